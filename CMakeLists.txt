@@ -1,0 +1,49 @@
+cmake_minimum_required(VERSION 3.25)
+project(phasecast VERSION 0.1.0 LANGUAGES CXX)
+
+# phasecast: on-line stylistic prediction of human periodic motion.
+# Every dependency is a Debian 12 package found with find_package; nothing is
+# vendored or downloaded (see README.md, "Dependencies").
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(PHASECAST_WERROR "Treat compiler warnings as errors" OFF)
+option(PHASECAST_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(PHASECAST_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(PHASECAST_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
+
+# Warnings for our own targets only (not for Eigen's headers: they are SYSTEM).
+add_library(phasecast_warnings INTERFACE)
+target_compile_options(phasecast_warnings INTERFACE -Wall -Wextra -Wpedantic
+                       $<$<BOOL:${PHASECAST_WERROR}>:-Werror>)
+
+if(PHASECAST_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+# Eigen at -O0 makes the data tests crawl; -O1 keeps Debug debuggable and fast enough.
+string(APPEND CMAKE_CXX_FLAGS_DEBUG " -O1")
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(msgpack REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_path(LBFGSPP_INCLUDE_DIR LBFGS.h REQUIRED DOC "LBFGSpp (Debian: liblbfgspp-dev)")
+
+add_subdirectory(lib)
+add_subdirectory(tools)
+
+if(PHASECAST_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

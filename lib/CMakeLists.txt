@@ -1,0 +1,20 @@
+# The engine: mocap I/O, alignment, factorisation, GP bases, model file.
+# No sockets here (ZeroMQ lives in daemon/ and tools/).
+add_library(phasecast
+  src/error.cpp
+  src/mocap.cpp
+  src/signal.cpp
+  src/alignment.cpp
+  src/factorisation.cpp
+  src/gp.cpp
+  src/model.cpp
+  src/training.cpp
+)
+add_library(phasecast::phasecast ALIAS phasecast)
+target_include_directories(phasecast PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(phasecast SYSTEM PRIVATE ${LBFGSPP_INCLUDE_DIR})
+target_compile_definitions(phasecast PUBLIC MSGPACK_NO_BOOST PRIVATE PHASECAST_VERSION="${PROJECT_VERSION}")
+target_link_libraries(phasecast
+  PUBLIC Eigen3::Eigen
+  PRIVATE msgpackc-cxx ZLIB::ZLIB phasecast_warnings)
+target_compile_definitions(phasecast PRIVATE PHASECAST_VERSION="${PROJECT_VERSION}")

@@ -1,0 +1,70 @@
+/// @file
+/// A trained phasecast model and its versioned, self-describing file format.
+///
+/// File layout (msgpack): a map {"magic": "phasecast-model", "format": 1,
+/// "crc32": CRC-32 of payload, "payload": bin}, where the payload is itself a
+/// msgpack map holding everything below. Matrices are {"rows", "cols", "data"} with
+/// data column-major float64.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "phasecast/gp.h"
+
+namespace phasecast {
+
+/// One training trial as the model remembers it.
+struct TrainingStyle {
+  std::string trial;        ///< e.g. "08_02"
+  double period_s = 0.0;    ///< full cycle, seconds
+  double phase_shift = 0.0; ///< alignment shift, radians in [0, 2 pi)
+  double rmse_deg = 0.0;    ///< mean-cycle reconstruction RMSE over D channels, degrees
+  Eigen::VectorXd style;    ///< w_s, J
+};
+
+struct Model {
+  static constexpr int kFormatVersion = 1;
+
+  std::vector<std::string> channels;  ///< D channel names, `bone.dof`
+  double rate_hz = 60.0;              ///< frame rate the model was trained at
+  int phases = 64;                    ///< C, training phase grid
+  std::vector<PhaseGp> bases;         ///< mu_j, J of them (eq. 11), each over D channels
+  std::vector<TrainingStyle> training;  ///< S trials
+  Eigen::VectorXd mean_style;         ///< J, mean of the training styles
+  Eigen::VectorXd singular_values;    ///< spectrum of the factorisation (eq. 6)
+  /// Transition noise as spectral densities: Q(dt) = dt * diag(q_omega, q_phase)
+  /// for x = [omega, phi]. Units rad^2/s^3 and rad^2/s.
+  double q_omega = 0.0;
+  double q_phase = 0.0;
+  Eigen::VectorXd r_deg2;             ///< D, observation noise variance, degrees^2
+  double omega_min = 0.0;             ///< slowest training cycle, rad/s
+  double omega_max = 0.0;             ///< fastest training cycle, rad/s
+  std::string producer;               ///< program and version that trained it
+  std::uint32_t crc32 = 0;            ///< payload checksum as read from / written to the file
+
+  int style_count() const { return static_cast<int>(bases.size()); }
+  int channel_count() const { return static_cast<int>(channels.size()); }
+
+  /// Style-specific mean sum_j w_j mu_j(g(phi)) (eq. 12), D channels, degrees.
+  Eigen::VectorXd mean(double phi, const Eigen::VectorXd& style) const;
+  /// Style-specific variance sum_j w_j^2 s_j(g(phi)) + R (eq. 12), D channels, degrees^2.
+  Eigen::VectorXd variance(double phi, const Eigen::VectorXd& style) const;
+
+  /// Throws Error if the dimensions disagree with each other.
+  void validate() const;
+};
+
+/// Serialise to the file format (deterministic: the same model gives the same bytes).
+std::vector<std::uint8_t> encode_model(const Model& model);
+/// Parse the file format; `source` names the file in errors. Rejects wrong magic,
+/// unsupported format versions, checksum mismatch, truncation and missing fields.
+Model decode_model(const std::vector<std::uint8_t>& bytes, const std::string& source);
+
+void save_model(const Model& model, const std::filesystem::path& path);
+Model load_model(const std::filesystem::path& path);
+
+}  // namespace phasecast

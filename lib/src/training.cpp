@@ -1,0 +1,273 @@
+#include "phasecast/training.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <sstream>
+#include <unordered_map>
+
+#include "phasecast/error.h"
+#include "phasecast/signal.h"
+
+namespace phasecast {
+
+const char* version() { return PHASECAST_VERSION; }
+
+namespace {
+
+constexpr double kTwoPi = 2.0 * std::numbers::pi;
+
+/// The clip's joint angles in the reference channel order.
+Eigen::MatrixXd in_layout(const MotionClip& clip, const std::vector<std::string>& layout) {
+  std::unordered_map<std::string, Eigen::Index> column;
+  for (size_t i = 0; i < clip.joint_channels.size(); ++i) column[clip.joint_channels[i]] = static_cast<Eigen::Index>(i);
+  if (clip.joint_channels.size() != layout.size())
+    throw Error("trial " + clip.name + " has " + std::to_string(clip.joint_channels.size()) + " joint channels, the first trial has " +
+                std::to_string(layout.size()));
+  Eigen::MatrixXd out(clip.joints.rows(), static_cast<Eigen::Index>(layout.size()));
+  for (size_t i = 0; i < layout.size(); ++i) {
+    auto it = column.find(layout[i]);
+    if (it == column.end()) throw Error("trial " + clip.name + " has no channel '" + layout[i] + "' (present in the first trial)");
+    out.col(static_cast<Eigen::Index>(i)) = clip.joints.col(it->second);
+  }
+  return out;
+}
+
+struct PreparedTrial {
+  size_t clip = 0;           // index into the clips
+  Eigen::MatrixXd frames;    // T x D at the training rate, deglitched
+  double period_frames = 0;  // at the training rate
+  Eigen::MatrixXd fine;      // mean cycle on the fine grid, starting at frame 0
+  double shift = 0;          // fraction of a cycle: model phase 0 is at trial cycle fraction `shift`
+  Eigen::MatrixXd cycle;     // C x D aligned mean cycle
+};
+
+/// Best phase (rad) of frame y against a style's mean on a fine phase table,
+/// searched within +-window rad of `guess`, refined by a parabola through the best point.
+double fit_phase(const Eigen::MatrixXd& table, const Eigen::RowVectorXd& y, double guess, double window) {
+  const auto G = table.rows();
+  const double step = kTwoPi / static_cast<double>(G);
+  const auto half = static_cast<Eigen::Index>(std::ceil(window / step));
+  const auto centre = static_cast<Eigen::Index>(std::llround(guess / step));
+  auto cost = [&](Eigen::Index k) { return (table.row(((k % G) + G) % G) - y).squaredNorm(); };
+  Eigen::Index best = centre;
+  double best_cost = cost(centre);
+  for (Eigen::Index k = centre - half; k <= centre + half; ++k)
+    if (const double c = cost(k); c < best_cost) {
+      best_cost = c;
+      best = k;
+    }
+  const double cm = cost(best - 1), cp = cost(best + 1);
+  const double denom = cm - 2.0 * best_cost + cp;
+  const double off = denom > 0 ? std::clamp(0.5 * (cm - cp) / denom, -0.5, 0.5) : 0.0;
+  return (static_cast<double>(best) + off) * step;
+}
+
+double variance_of(const std::vector<double>& v) {
+  if (v.size() < 2) return 0.0;
+  double m = 0;
+  for (double x : v) m += x;
+  m /= static_cast<double>(v.size());
+  double s = 0;
+  for (double x : v) s += (x - m) * (x - m);
+  return s / static_cast<double>(v.size() - 1);
+}
+
+}  // namespace
+
+Model train_model(const std::vector<MotionClip>& clips, const TrainOptions& opt, TrainReport* report_out,
+                  const Progress& progress) {
+  auto say = [&](const std::string& s) {
+    if (progress) progress(s);
+  };
+  if (clips.empty()) throw Error("train: no trials given");
+  if (opt.phases < 8) throw Error("train: --phases must be at least 8, got " + std::to_string(opt.phases));
+  if (opt.styles < 1) throw Error("train: --styles must be at least 1, got " + std::to_string(opt.styles));
+  if (!(opt.rate_hz > 0)) throw Error("train: --rate must be positive");
+  TrainReport report;
+  const std::vector<std::string> layout = clips[0].joint_channels;
+  const Eigen::Index D = static_cast<Eigen::Index>(layout.size());
+
+  // 1. Condition, resample, estimate the period (eq. 3), fine mean cycle.
+  std::vector<PreparedTrial> trials;
+  for (size_t i = 0; i < clips.size(); ++i) {
+    const MotionClip& clip = clips[i];
+    TrialReport tr;
+    tr.name = clip.name;
+    Eigen::MatrixXd native = in_layout(clip, layout);
+    const DeglitchReport dg = unwrap_and_deglitch(native, opt.max_jump_deg);
+    for (size_t d = 0; d < dg.wraps.size(); ++d) {
+      tr.wraps_removed += dg.wraps[d];
+      tr.jumps_removed += dg.jumps[d];
+    }
+    PreparedTrial p;
+    p.clip = i;
+    p.frames = resample(native, clip.rate_hz, opt.rate_hz);
+    tr.frames = static_cast<int>(p.frames.rows());
+    const PeriodEstimate pe = estimate_period(p.frames, opt.rate_hz, opt.period);
+    tr.period_s = pe.period_frames / opt.rate_hz;
+    tr.period_score = pe.score;
+    if (!pe.periodic) {
+      tr.excluded_because = pe.reason;
+    } else if (p.frames.rows() - 1 < pe.period_frames) {
+      tr.excluded_because = "shorter than one cycle";
+    } else {
+      p.period_frames = pe.period_frames;
+      tr.cycles = static_cast<int>(std::floor((p.frames.rows() - 1) / pe.period_frames + 1e-9));
+      p.fine = mean_cycle(p.frames, p.period_frames, opt.alignment_phases);
+      tr.used = true;
+      trials.push_back(std::move(p));
+    }
+    std::ostringstream msg;
+    msg.precision(3);
+    msg << "trial " << tr.name << ": " << tr.frames << " frames, ";
+    if (tr.used) msg << "period " << tr.period_s << " s (score " << tr.period_score << ", " << tr.cycles << " cycles)";
+    else msg << "EXCLUDED: " << tr.excluded_because << " (best period " << tr.period_s << " s, score " << tr.period_score << ")";
+    say(msg.str());
+    report.trials.push_back(tr);
+  }
+  const int S = static_cast<int>(trials.size());
+  if (S < opt.styles)
+    throw Error("train: " + std::to_string(S) + " periodic trials remain but " + std::to_string(opt.styles) +
+                " style components were requested (use --styles " + std::to_string(std::max(S, 1)) + " or add trials)");
+  auto report_of = [&](const PreparedTrial& p) -> TrialReport& {
+    for (auto& tr : report.trials)
+      if (tr.name == clips[p.clip].name) return tr;
+    throw Error("internal: trial report missing");
+  };
+
+  // 2. Phase alignment (eq. 4-5): reference = shortest period; circular cross-correlation.
+  size_t ref = 0;
+  for (size_t s = 1; s < trials.size(); ++s)
+    if (trials[s].period_frames < trials[ref].period_frames) ref = s;
+  report.reference_trial = clips[trials[ref].clip].name;
+  std::vector<Eigen::MatrixXd> cycles;
+  for (auto& p : trials) {
+    p.shift = circular_alignment(p.fine, trials[ref].fine);
+    p.cycle = resample_cycle(p.fine, opt.phases, p.shift);
+    report_of(p).phase_shift_rad = kTwoPi * p.shift;
+    cycles.push_back(p.cycle);
+  }
+  say("aligned " + std::to_string(S) + " trials to " + report.reference_trial + " (shortest period)");
+
+  // 3. Bilinear factorisation (eq. 6) and MAP refinement (eq. 7-10).
+  BilinearFactors factors = factorise_svd(cycles, opt.styles);
+  report.singular_values = factors.singular_values;
+  {
+    std::ostringstream msg;
+    msg.precision(4);
+    msg << "singular values:";
+    for (Eigen::Index k = 0; k < factors.singular_values.size(); ++k) msg << ' ' << factors.singular_values(k);
+    say(msg.str());
+  }
+  if (opt.map_refinement) {
+    say("MAP refinement (L-BFGS, GPDM smoothness prior)...");
+    report.map = refine_map(factors, cycles, opt.map_iterations);
+    report.map_ran = true;
+    std::ostringstream msg;
+    msg << "MAP: negative log posterior " << report.map.objective_before << " -> " << report.map.objective_after << " in "
+        << report.map.iterations << " iterations";
+    say(msg.str());
+  } else {
+    factors.normalise();
+  }
+
+  // 4. One GP per basis over the phase circle (eq. 11), hyperparameters by ML-II.
+  Model model;
+  model.channels = layout;
+  model.rate_hz = opt.rate_hz;
+  model.phases = opt.phases;
+  model.producer = std::string("phasecast ") + version();
+  for (int j = 0; j < opt.styles; ++j) {
+    const Eigen::MatrixXd& B = factors.bases[static_cast<size_t>(j)];
+    const GpHyper h = fit_gp_hyper(B);
+    model.bases.emplace_back(h, B);
+    report.gp_hyper.push_back(h);
+    report.gp_log_likelihood.push_back(gp_log_marginal_likelihood(B, h));
+    std::ostringstream msg;
+    msg.precision(4);
+    msg << "GP basis " << j << ": b1 " << h.signal_variance << ", b2 " << h.inv_length_sq << ", b3 " << h.linear_variance
+        << ", 1/b4 " << 1.0 / h.noise_precision << ", log ML " << report.gp_log_likelihood.back();
+    say(msg.str());
+  }
+
+  // 5. Styles, reconstruction error, noise estimates.
+  model.mean_style = factors.styles.colwise().mean().transpose();
+  std::vector<double> phase_steps;      // one-step phase-deviation increments, rad
+  std::vector<double> omega_steps;      // changes of half-cycle mean omega, rad/s
+  std::vector<double> omega_step_dt;    // their time spans, s
+  Eigen::VectorXd r_sum = Eigen::VectorXd::Zero(D);
+  Eigen::Index r_count = 0;
+  const double dt = 1.0 / opt.rate_hz;
+  model.omega_min = std::numeric_limits<double>::infinity();
+  model.omega_max = 0.0;
+  const int G = opt.alignment_phases;
+  for (int s = 0; s < S; ++s) {
+    const PreparedTrial& p = trials[static_cast<size_t>(s)];
+    TrialReport& tr = report_of(p);
+    const Eigen::VectorXd w = factors.styles.row(s).transpose();
+    Eigen::MatrixXd recon(opt.phases, D);
+    for (int c = 0; c < opt.phases; ++c) recon.row(c) = model.mean(kTwoPi * c / opt.phases, w).transpose();
+    tr.rmse_deg = std::sqrt((recon - p.cycle).array().square().mean());
+    model.training.push_back(TrainingStyle{tr.name, tr.period_s, tr.phase_shift_rad, tr.rmse_deg, w});
+    const double omega = kTwoPi / (p.period_frames * dt);
+    model.omega_min = std::min(model.omega_min, omega);
+    model.omega_max = std::max(model.omega_max, omega);
+
+    // Per-frame phase by local search around the alignment's phase; residuals give R,
+    // phase increments give Q.
+    Eigen::MatrixXd table(G, D);
+    for (int g = 0; g < G; ++g) table.row(g) = model.mean(kTwoPi * g / G, w).transpose();
+    const Eigen::Index T = p.frames.rows();
+    std::vector<double> deviation(static_cast<size_t>(T));  // fitted phase - constant-rate phase, rad
+    double prev_fit = 0.0;
+    for (Eigen::Index t = 0; t < T; ++t) {
+      double nominal = kTwoPi * (static_cast<double>(t) / p.period_frames - p.shift);
+      nominal -= kTwoPi * std::floor(nominal / kTwoPi);
+      const double fit = fit_phase(table, p.frames.row(t), nominal, std::numbers::pi / 3.0);
+      const Eigen::RowVectorXd resid = p.frames.row(t) - model.mean(fit, w).transpose();
+      r_sum += resid.transpose().cwiseAbs2();
+      ++r_count;
+      double dev = std::remainder(fit - nominal, kTwoPi);
+      if (t > 0) dev = prev_fit + std::remainder(dev - prev_fit, kTwoPi);  // unwrap
+      deviation[static_cast<size_t>(t)] = prev_fit = dev;
+      if (t > 0) phase_steps.push_back(dev - deviation[static_cast<size_t>(t - 1)]);
+    }
+    const auto window = static_cast<Eigen::Index>(std::floor(p.period_frames / 2.0));
+    if (window >= 2) {
+      std::vector<double> omega_windows;
+      for (Eigen::Index a = 0; a + window < T; a += window)
+        omega_windows.push_back(omega + (deviation[static_cast<size_t>(a + window)] - deviation[static_cast<size_t>(a)]) /
+                                            (static_cast<double>(window) * dt));
+      for (size_t k = 1; k < omega_windows.size(); ++k) {
+        omega_steps.push_back(omega_windows[k] - omega_windows[k - 1]);
+        omega_step_dt.push_back(static_cast<double>(window) * dt);
+      }
+    }
+  }
+  model.singular_values = factors.singular_values;
+  model.r_deg2 = r_sum / static_cast<double>(std::max<Eigen::Index>(r_count, 1));
+  // Q as spectral densities: the phase noise from one-step increments of the phase
+  // deviation (an upper bound: it includes the per-frame fitting noise); the omega
+  // random walk from changes of the half-cycle mean omega between neighbouring windows.
+  model.q_phase = variance_of(phase_steps) / dt;
+  if (!omega_steps.empty()) {
+    double mean_span = 0;
+    for (double v : omega_step_dt) mean_span += v;
+    mean_span /= static_cast<double>(omega_step_dt.size());
+    model.q_omega = variance_of(omega_steps) / mean_span;
+  }
+  {
+    std::ostringstream msg;
+    msg.precision(4);
+    msg << "noise: q_omega " << model.q_omega << " rad^2/s^3, q_phase " << model.q_phase << " rad^2/s, R "
+        << std::sqrt(model.r_deg2.mean()) << " deg rms; omega range " << model.omega_min << ".." << model.omega_max << " rad/s";
+    say(msg.str());
+  }
+  model.validate();
+  if (report_out) *report_out = std::move(report);
+  return model;
+}
+
+}  // namespace phasecast

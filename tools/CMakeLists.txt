@@ -1,0 +1,11 @@
+# `phasecast`: one CLI with a subcommand per job, thin over lib/.
+add_executable(phasecast_cli
+  phasecast/main.cpp
+  phasecast/cmd_train.cpp
+  phasecast/cmd_inspect.cpp
+  phasecast/inputs.cpp
+)
+set_target_properties(phasecast_cli PROPERTIES OUTPUT_NAME phasecast)
+target_link_libraries(phasecast_cli PRIVATE phasecast CLI11::CLI11 spdlog::spdlog
+                      nlohmann_json::nlohmann_json phasecast_warnings)
+install(TARGETS phasecast_cli RUNTIME DESTINATION bin)

@@ -1,0 +1,13 @@
+/// @file
+/// Subcommands of the `phasecast` CLI. Each registers itself on the app and runs
+/// through the callback; errors surface as phasecast::Error with a message for the user.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+namespace phasecast::cli {
+
+void add_train(CLI::App& app);
+void add_inspect(CLI::App& app);
+
+}  // namespace phasecast::cli

@@ -1,0 +1,40 @@
+// phasecast: train, inspect, evaluate and drive the on-line stylistic predictor.
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <CLI/CLI.hpp>
+#include <exception>
+
+#include "commands.h"
+#include "phasecast/error.h"
+#include "phasecast/training.h"
+
+int main(int argc, char** argv) {
+  // Logs and progress go to stderr so stdout stays clean for reports and JSON.
+  spdlog::set_default_logger(spdlog::stderr_color_mt("phasecast"));
+  spdlog::set_pattern("%^%l%$ %v");
+
+  CLI::App app{"phasecast: forecasts human periodic motion (walking, running) 0.5 s ahead,\n"
+               "personalised to the person's style (On-line Stylistic Prediction for Human\n"
+               "Periodic Motions). Run 'phasecast <command> --help' for each command."};
+  app.set_version_flag("--version", std::string("phasecast ") + phasecast::version());
+  std::string log_level = "info";
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
+  app.require_subcommand(1);
+  app.parse_complete_callback([&] { spdlog::set_level(spdlog::level::from_str(log_level)); });
+  phasecast::cli::add_train(app);
+  phasecast::cli::add_inspect(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const phasecast::Error& e) {
+    spdlog::error("{}", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    spdlog::critical("unexpected error: {}", e.what());
+    return 2;
+  }
+  return 0;
+}
