@@ -1,2 +1,28 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
+
+# Fast unit tests on synthetic data made inside each test.
+add_executable(phasecast_unit_tests
+  unit/test_mocap.cpp
+  unit/test_signal.cpp
+  unit/test_alignment.cpp
+  unit/test_gp.cpp
+  unit/test_factorisation.cpp
+  unit/test_model.cpp
+  unit/test_training.cpp
+)
+target_link_libraries(phasecast_unit_tests PRIVATE phasecast GTest::gtest_main phasecast_warnings)
+target_include_directories(phasecast_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+gtest_discover_tests(phasecast_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+
+# Data tests on the real CMU trials (PHASECAST_DATA, default ../shared/data beside the
+# checkout). They skip with a visible message when the data is absent.
+add_executable(phasecast_data_tests data/test_cmu.cpp)
+target_link_libraries(phasecast_data_tests PRIVATE phasecast GTest::gtest_main phasecast_warnings)
+target_include_directories(phasecast_data_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(phasecast_data_tests PRIVATE
+  PHASECAST_DEFAULT_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
+  PHASECAST_CLI="$<TARGET_FILE:phasecast_cli>"
+  PHASECAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(phasecast_data_tests phasecast_cli)
+gtest_discover_tests(phasecast_data_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS data)

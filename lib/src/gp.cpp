@@ -130,10 +130,14 @@ PhaseGp::PhaseGp(const GpHyper& hyper, const Eigen::MatrixXd& targets) : hyper_(
   k_inverse_ = llt.solve(Eigen::MatrixXd::Identity(C, C));
 }
 
-PhaseGp::PhaseGp(const GpHyper& hyper, Eigen::MatrixXd weights, Eigen::MatrixXd k_inverse)
-    : hyper_(hyper), weights_(std::move(weights)), k_inverse_(std::move(k_inverse)) {
-  if (k_inverse_.rows() != weights_.rows() || k_inverse_.cols() != weights_.rows())
-    throw Error("PhaseGp: K^-1 must be C x C with C = " + std::to_string(weights_.rows()));
+PhaseGp PhaseGp::from_weights(const GpHyper& hyper, Eigen::MatrixXd weights) {
+  if (weights.rows() < 2) throw Error("PhaseGp: need at least 2 phases, got " + std::to_string(weights.rows()));
+  PhaseGp gp;
+  gp.hyper_ = hyper;
+  const Eigen::Index C = weights.rows();
+  gp.k_inverse_ = factor(grid_kernel(hyper, C).K).solve(Eigen::MatrixXd::Identity(C, C));
+  gp.weights_ = std::move(weights);
+  return gp;
 }
 
 Eigen::VectorXd PhaseGp::kernel_vector(double phi) const {

@@ -210,13 +210,11 @@ std::vector<std::uint8_t> encode_model(const Model& m) {
   pack_str(pk, "bases");
   pk.pack_array(static_cast<uint32_t>(m.bases.size()));
   for (const auto& b : m.bases) {
-    pk.pack_map(3);
+    pk.pack_map(2);
     pack_str(pk, "hyper");
     pack_hyper(pk, b.hyper());
     pack_str(pk, "weights");
     pack_matrix(pk, b.weights());
-    pack_str(pk, "k_inverse");
-    pack_matrix(pk, b.k_inverse());
   }
   pack_str(pk, "training");
   pk.pack_array(static_cast<uint32_t>(m.training.size()));
@@ -293,7 +291,11 @@ Model decode_model(const std::vector<std::uint8_t>& bytes, const std::string& so
   if (static_cast<int64_t>(bases.size) != J) f.fail("bases", "has " + std::to_string(bases.size) + " entries, expected styles = " + std::to_string(J));
   for (uint32_t j = 0; j < bases.size; ++j) {
     const Fields b(bases.ptr[j], source, "bases[" + std::to_string(j) + "]");
-    m.bases.emplace_back(b.hyper("hyper"), b.matrix("weights"), b.matrix("k_inverse"));
+    try {
+      m.bases.push_back(PhaseGp::from_weights(b.hyper("hyper"), b.matrix("weights")));
+    } catch (const Error& e) {
+      b.fail("", e.what());
+    }
   }
   const auto& training = f.array("training");
   for (uint32_t s = 0; s < training.size; ++s) {

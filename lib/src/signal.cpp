@@ -39,20 +39,24 @@ DeglitchReport unwrap_and_deglitch(Eigen::MatrixXd& frames, double max_jump_deg)
   for (Eigen::Index d = 0; d < D; ++d) {
     double correction = 0.0;  // added to every raw sample from here on
     double prev_raw = T > 0 ? frames(0, d) : 0.0;
+    double prev_step = 0.0;  // last accepted frame-to-frame change
     for (Eigen::Index t = 1; t < T; ++t) {
       const double raw = frames(t, d);
       double step = raw - prev_raw;
       prev_raw = raw;
       const double wraps = std::round(step / 360.0);
-      if (wraps != 0.0) {
+      if (wraps != 0.0 && std::abs(step - 360.0 * wraps) <= max_jump_deg) {
         correction -= 360.0 * wraps;
         step -= 360.0 * wraps;
         report.wraps[static_cast<size_t>(d)] += static_cast<int>(std::abs(wraps));
-      }
-      if (std::abs(step) > max_jump_deg) {
-        correction -= step;
+      } else if (std::abs(step) > max_jump_deg) {
+        // An Euler flip or a glitch: replace the jump by the previous change, so the
+        // motion continues smoothly.
+        correction -= step - prev_step;
+        step = prev_step;
         ++report.jumps[static_cast<size_t>(d)];
       }
+      prev_step = step;
       frames(t, d) = raw + correction;
     }
     if (T > 0) {

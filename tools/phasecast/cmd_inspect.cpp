@@ -46,12 +46,8 @@ nlohmann::ordered_json to_json(const Model& m, bool weights) {
                                 {"b2_inv_length_sq", b.hyper().inv_length_sq},
                                 {"b3_linear_variance", b.hyper().linear_variance},
                                 {"b4_noise_precision", b.hyper().noise_precision}}},
-                              {"weights_shape", {b.weights().rows(), b.weights().cols()}},
-                              {"k_inverse_shape", {b.k_inverse().rows(), b.k_inverse().cols()}}};
-    if (weights) {
-      jb["weights"] = rows_of(b.weights());
-      jb["k_inverse"] = rows_of(b.k_inverse());
-    }
+                              {"weights_shape", {b.weights().rows(), b.weights().cols()}}};
+    if (weights) jb["weights"] = rows_of(b.weights());
     j["bases"].push_back(std::move(jb));
   }
   j["q_omega_rad2_per_s3"] = m.q_omega;
@@ -102,7 +98,7 @@ void add_inspect(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("inspect", "Show what a model file holds (text, or JSON with --json).");
   cmd->add_option("model", args->model, "model file")->required()->check(CLI::ExistingFile);
   cmd->add_flag("--json", args->json, "print JSON (stable keys, for other tools)");
-  cmd->add_flag("--weights", args->weights, "with --json: include the GP weights and K^-1 matrices");
+  cmd->add_flag("--weights", args->weights, "with --json: include the GP weights K^-1 Y (C x D per basis)");
   cmd->callback([args] {
     const Model m = load_model(args->model);
     if (args->json) fmt::print("{}\n", to_json(m, args->weights).dump(2));

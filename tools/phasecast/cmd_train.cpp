@@ -21,6 +21,7 @@ struct TrainArgs {
   std::filesystem::path out;
   std::optional<std::filesystem::path> asf;
   std::optional<std::filesystem::path> list;
+  std::optional<std::filesystem::path> list_base;
   std::vector<std::filesystem::path> files;
   bool no_map = false;
 };
@@ -72,15 +73,17 @@ void add_train(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
   cmd->add_option("--asf", args->asf, "skeleton for every trial")->check(CLI::ExistingFile);
-  cmd->add_option("--list", args->list, "file listing AMC paths, one per line (relative to the list file)")
+  cmd->add_option("--list", args->list, "file listing AMC paths, one per line ('#' comments)")
       ->check(CLI::ExistingFile);
+  cmd->add_option("--list-base", args->list_base, "directory that relative --list paths start from (default: the list file's)")
+      ->check(CLI::ExistingDirectory);
   cmd->add_flag("--no-map", args->no_map, "skip the MAP refinement (SVD factors only)");
   cmd->add_option("--out,-o", args->out, "model file to write")->required();
   cmd->add_option("files", args->files, "AMC trials")->check(CLI::ExistingFile);
   cmd->callback([args] {
     std::vector<std::filesystem::path> files = args->files;
     if (args->list) {
-      const auto listed = read_path_list(*args->list);
+      const auto listed = read_path_list(*args->list, args->list_base);
       files.insert(files.end(), listed.begin(), listed.end());
     }
     if (files.empty()) throw Error("train: no AMC files given (pass files or --list FILE)");

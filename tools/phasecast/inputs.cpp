@@ -9,7 +9,8 @@
 
 namespace phasecast::cli {
 
-std::vector<std::filesystem::path> read_path_list(const std::filesystem::path& list) {
+std::vector<std::filesystem::path> read_path_list(const std::filesystem::path& list,
+                                                  const std::optional<std::filesystem::path>& base) {
   const std::string text = read_text_file(list);
   std::vector<std::filesystem::path> out;
   std::istringstream in(text);
@@ -20,7 +21,7 @@ std::vector<std::filesystem::path> read_path_list(const std::filesystem::path& l
     if (first == std::string::npos) continue;
     const auto last = line.find_last_not_of(" \t\r");
     std::filesystem::path p = line.substr(first, last - first + 1);
-    out.push_back(p.is_relative() ? list.parent_path() / p : p);
+    out.push_back(p.is_relative() ? base.value_or(list.parent_path()) / p : p);
   }
   return out;
 }

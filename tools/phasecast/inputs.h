@@ -12,8 +12,9 @@
 namespace phasecast::cli {
 
 /// Paths from a list file: one per line, `#` comments and blank lines ignored,
-/// relative paths taken relative to the list file's directory.
-std::vector<std::filesystem::path> read_path_list(const std::filesystem::path& list);
+/// relative paths taken relative to `base` (default: the list file's directory).
+std::vector<std::filesystem::path> read_path_list(const std::filesystem::path& list,
+                                                  const std::optional<std::filesystem::path>& base = {});
 
 /// Parse every AMC file with its skeleton (`asf` if given, else `<subject>.asf`
 /// beside each file; each skeleton parsed once). Logs progress.

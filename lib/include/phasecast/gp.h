@@ -37,9 +37,9 @@ class PhaseGp {
   PhaseGp() = default;
   /// Condition on targets (C x D) with the given hyperparameters.
   PhaseGp(const GpHyper& hyper, const Eigen::MatrixXd& targets);
-  /// Rebuild from stored weights (the model file); `weights` is C x D = K^-1 Y and
-  /// `k_inverse` the C x C inverse kernel matrix.
-  PhaseGp(const GpHyper& hyper, Eigen::MatrixXd weights, Eigen::MatrixXd k_inverse);
+  /// Rebuild from stored weights (the model file): `weights` is C x D = K^-1 Y. K^-1
+  /// depends only on the hyperparameters and C, so it is recomputed, not stored.
+  static PhaseGp from_weights(const GpHyper& hyper, Eigen::MatrixXd weights);
 
   int phases() const { return static_cast<int>(weights_.rows()); }
   int channels() const { return static_cast<int>(weights_.cols()); }

@@ -4,7 +4,8 @@
 /// File layout (msgpack): a map {"magic": "phasecast-model", "format": 1,
 /// "crc32": CRC-32 of payload, "payload": bin}, where the payload is itself a
 /// msgpack map holding everything below. Matrices are {"rows", "cols", "data"} with
-/// data column-major float64.
+/// data column-major float64. Each basis is stored as its hyperparameters and its
+/// weights K^-1 Y (C x D); K^-1 itself follows from them and is rebuilt on load.
 #pragma once
 
 #include <Eigen/Core>

@@ -20,11 +20,12 @@ struct DeglitchReport {
   int total() const;
 };
 
-/// Make each channel continuous (ALGORITHM.md section 5): a frame-to-frame change
-/// is first reduced by the nearest multiple of 360 degrees (a wrap), and a change
-/// still larger than `max_jump_deg` (an Euler flip or a glitch) is removed, so the
-/// channel continues from its previous value. Finally each channel is shifted by a
-/// multiple of 360 degrees so that its mean lies in (-180, 180]. In place.
+/// Make each channel continuous (ALGORITHM.md section 5). A frame-to-frame change
+/// within `max_jump_deg` of a non-zero multiple of 360 degrees is a wrap and is
+/// undone; any other change larger than `max_jump_deg` (an Euler flip, a glitch) is
+/// replaced by the previous frame-to-frame change, so the channel continues smoothly.
+/// Finally each channel is shifted by a multiple of 360 degrees so that its mean lies
+/// in (-180, 180]. In place.
 DeglitchReport unwrap_and_deglitch(Eigen::MatrixXd& frames, double max_jump_deg = 90.0);
 
 }  // namespace phasecast

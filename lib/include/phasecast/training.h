@@ -22,6 +22,7 @@ struct TrainOptions {
   double rate_hz = 60.0;       ///< frames are resampled to this rate
   double max_jump_deg = 90.0;  ///< frame-to-frame jumps above this are removed (deglitch)
   int alignment_phases = 512;  ///< fine phase grid used for alignment
+  int alignment_iterations = 10; ///< rank-J re-alignment rounds after cross-correlation (0: paper)
   bool map_refinement = true;  ///< run the MAP step (eq. 7-10) after the SVD
   int map_iterations = 300;
   PeriodOptions period;

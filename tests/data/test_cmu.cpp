@@ -1,0 +1,156 @@
+// Data tests on the real CMU trials in PHASECAST_DATA/cmu (skipped when absent).
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <map>
+#include <memory>
+
+#include "data_support.h"
+#include "phasecast/mocap.h"
+#include "phasecast/model.h"
+#include "phasecast/training.h"
+
+namespace phasecast {
+namespace {
+
+using test::trial_path;
+
+std::vector<MotionClip> load(const std::vector<std::string>& names) {
+  std::map<std::string, AsfSkeleton> skeletons;
+  std::vector<MotionClip> clips;
+  for (const auto& n : names) {
+    const auto path = trial_path(n);
+    const auto asf = default_asf_for(path);
+    auto it = skeletons.find(asf.string());
+    if (it == skeletons.end()) it = skeletons.emplace(asf.string(), parse_asf(asf)).first;
+    clips.push_back(parse_amc(path, it->second));
+  }
+  return clips;
+}
+
+const std::vector<std::string> kOfflineTrain = {"08_02", "08_03", "08_04", "08_06", "08_08", "08_09"};
+const std::vector<std::string> kOnlineTrain = {"08_02", "08_03", "08_04", "08_06", "08_08", "35_20", "35_21", "35_22"};
+
+TEST(CmuData, EveryManifestFileParsesWithTheExpectedShape) {
+  PHASECAST_REQUIRE_DATA();
+  std::map<std::string, AsfSkeleton> skeletons;
+  int amcs = 0;
+  for (const auto& row : test::manifest()) {
+    const auto path = test::cmu_dir() / row.subject / row.file;
+    if (row.file.ends_with(".asf")) {
+      const AsfSkeleton s = parse_asf(path);
+      EXPECT_EQ(s.root_order.size(), 6u) << row.file;
+      EXPECT_EQ(s.bones.size(), 30u) << row.file;
+      skeletons.emplace(row.subject, s);
+      continue;
+    }
+    ASSERT_TRUE(skeletons.count(row.subject)) << "manifest lists the ASF before its trials";
+    const MotionClip c = parse_amc(path, skeletons.at(row.subject));
+    ++amcs;
+    EXPECT_EQ(c.frames(), row.frames_120hz) << row.file;
+    EXPECT_EQ(c.joint_channels.size(), 56u) << row.file;
+    EXPECT_EQ(c.joint_channels.front(), "lowerback.rx") << row.file;
+    EXPECT_EQ(c.root.cols(), 6) << row.file;
+    EXPECT_TRUE(c.joints.allFinite()) << row.file;
+  }
+  EXPECT_EQ(amcs, 42);
+}
+
+TEST(CmuData, OfflineSplitWithTwoStylesGivesWalkingPeriodsAndSmallReconstructionError) {
+  PHASECAST_REQUIRE_DATA();
+  TrainOptions o;
+  o.styles = 2;
+  TrainReport r;
+  const Model m = train_model(load(kOfflineTrain), o, &r);
+  ASSERT_EQ(m.training.size(), kOfflineTrain.size());
+  for (const auto& t : r.trials) {
+    EXPECT_TRUE(t.used) << t.name;
+    EXPECT_GT(t.period_s, 0.85) << t.name;  // walks: about 1 s
+    EXPECT_LT(t.period_s, 1.4) << t.name;
+    EXPECT_LT(t.rmse_deg, 3.0) << t.name;
+  }
+  EXPECT_LT(r.map.objective_after, r.map.objective_before);
+}
+
+TEST(CmuData, OnlineSplitSeparatesWalksFromRunsAndIsDeterministic) {
+  PHASECAST_REQUIRE_DATA();
+  const auto clips = load(kOnlineTrain);
+  TrainOptions o;  // J = 4
+  TrainReport r;
+  const Model m = train_model(clips, o, &r);
+  for (const auto& t : r.trials) {
+    ASSERT_TRUE(t.used) << t.name;
+    if (t.name.starts_with("35_")) {
+      EXPECT_NEAR(t.period_s, 0.73, 0.08) << t.name << " (run)";
+    } else {
+      EXPECT_GT(t.period_s, 0.85) << t.name << " (walk)";
+      EXPECT_LT(t.period_s, 1.4) << t.name << " (walk)";
+    }
+    EXPECT_LT(t.rmse_deg, 3.0) << t.name;
+  }
+  EXPECT_EQ(encode_model(m), encode_model(train_model(clips, o))) << "same input, same bytes";
+}
+
+TEST(CmuData, KickAndCartwheelAreExcludedWalksAndRunsKept) {
+  PHASECAST_REQUIRE_DATA();
+  std::vector<std::string> names;
+  for (const auto& row : test::manifest())
+    if (row.file.ends_with(".amc")) names.push_back(row.file.substr(0, row.file.size() - 4));
+  TrainOptions o;
+  o.map_refinement = false;  // the exclusion is decided before the factorisation
+  TrainReport r;
+  train_model(load(names), o, &r);
+  const auto rows = test::manifest();
+  for (const auto& t : r.trials) {
+    const bool periodic_label = t.name != "10_01" && t.name != "49_06";
+    EXPECT_EQ(t.used, periodic_label) << t.name << ": " << t.excluded_because << " score " << t.period_score;
+  }
+}
+
+// The shipped default model is what its documented command produces from this data.
+TEST(CmuData, ShippedDefaultModelIsReproducedByItsCommand) {
+  PHASECAST_REQUIRE_DATA();
+  const std::filesystem::path shipped = std::filesystem::path(PHASECAST_SOURCE_DIR) / "config/default.pcm";
+  ASSERT_TRUE(std::filesystem::exists(shipped)) << shipped;
+  const auto out = std::filesystem::temp_directory_path() / ("phasecast_default_" + std::to_string(::getpid()) + ".pcm");
+  const std::string cmd = std::string(PHASECAST_CLI) + " --log-level warn train --styles 4 --list-base " +
+                          test::cmu_dir().string() + " --list " + PHASECAST_SOURCE_DIR +
+                          "/config/default-model.list --out " + out.string() + " > /dev/null";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  const Model fresh = load_model(out), committed = load_model(shipped);
+  std::filesystem::remove(out);
+  ASSERT_EQ(fresh.training.size(), committed.training.size());
+  EXPECT_EQ(fresh.channels, committed.channels);
+  // Bit-identical on the machine that made it; allow for another compiler's rounding.
+  for (double phi : {0.0, 1.0, 2.0, 4.0, 6.0})
+    EXPECT_LT((fresh.mean(phi, fresh.mean_style) - committed.mean(phi, committed.mean_style)).cwiseAbs().maxCoeff(), 1e-6);
+}
+
+TEST(CmuData, TrainCliReportsBadInputWithFileAndLine) {
+  PHASECAST_REQUIRE_DATA();
+  const auto dir = std::filesystem::temp_directory_path() / ("phasecast_bad_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  std::filesystem::copy_file(test::cmu_dir() / "08/08.asf", dir / "08.asf");
+  {
+    std::ifstream in(trial_path("08_01"));
+    std::ofstream out(dir / "08_01.amc");
+    std::string line;
+    for (int n = 1; std::getline(in, line); ++n) out << (n == 40 ? "rtibia 59.3 oops" : line) << '\n';
+  }
+  const std::string cmd = std::string(PHASECAST_CLI) + " train --out " + (dir / "m.pcm").string() + " " +
+                          (dir / "08_01.amc").string() + " 2>&1";
+  std::unique_ptr<FILE, int (*)(FILE*)> pipe(popen(cmd.c_str(), "r"), pclose);
+  std::string output;
+  std::array<char, 512> buf{};
+  while (fgets(buf.data(), buf.size(), pipe.get())) output += buf.data();
+  const int status = pclose(pipe.release());
+  std::filesystem::remove_all(dir);
+  EXPECT_NE(status, 0);
+  EXPECT_NE(output.find("08_01.amc:40: bone 'rtibia': expected 1 values, got 2"), std::string::npos) << output;
+}
+
+}  // namespace
+}  // namespace phasecast

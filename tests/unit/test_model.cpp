@@ -1,0 +1,126 @@
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <fstream>
+
+#include "phasecast/error.h"
+#include "phasecast/model.h"
+#include "synthetic.h"
+
+namespace phasecast {
+namespace {
+
+using test::kTwoPi;
+
+Model small_model() {
+  Model m;
+  const int C = 16, D = 4, J = 2;
+  for (int d = 0; d < D; ++d) m.channels.push_back("bone.r" + std::to_string(d));
+  m.phases = C;
+  for (int j = 0; j < J; ++j) {
+    Eigen::MatrixXd y(C, D);
+    for (int c = 0; c < C; ++c)
+      for (int d = 0; d < D; ++d) y(c, d) = test::basis_value(j, d, kTwoPi * c / C);
+    m.bases.emplace_back(GpHyper{100.0, 2.0, 1.0, 1e3}, y);
+  }
+  m.training.push_back({"a_01", 1.0, 0.5, 0.2, Eigen::Vector2d(1.0, 0.2)});
+  m.training.push_back({"b_02", 0.7, 1.5, 0.3, Eigen::Vector2d(0.9, -0.1)});
+  m.mean_style = Eigen::Vector2d(0.95, 0.05);
+  m.singular_values = Eigen::Vector2d(10.0, 2.0);
+  m.q_omega = 0.5;
+  m.q_phase = 0.1;
+  m.r_deg2 = Eigen::VectorXd::LinSpaced(D, 1.0, 4.0);
+  m.omega_min = 4.0;
+  m.omega_max = 9.0;
+  m.producer = "test";
+  return m;
+}
+
+std::filesystem::path temp_path(const std::string& name) {
+  return std::filesystem::temp_directory_path() / ("phasecast_test_" + std::to_string(::getpid()) + "_" + name);
+}
+
+void expect_decode_error(const std::vector<std::uint8_t>& bytes, const std::string& needle) {
+  try {
+    decode_model(bytes, "m.pcm");
+    FAIL() << "expected an error containing '" << needle << "'";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    EXPECT_EQ(std::string(e.what()).rfind("m.pcm: ", 0), 0u) << "names the file: " << e.what();
+  }
+}
+
+TEST(ModelFile, RoundTripGivesIdenticalPredictionsAndBytes) {
+  const Model m = small_model();
+  const auto path = temp_path("rt.pcm");
+  save_model(m, path);
+  const Model back = load_model(path);
+  std::filesystem::remove(path);
+  EXPECT_EQ(back.channels, m.channels);
+  EXPECT_EQ(back.training.size(), 2u);
+  EXPECT_EQ(back.training[1].trial, "b_02");
+  EXPECT_NE(back.crc32, 0u);
+  for (double phi : {0.0, 0.7, 3.3, 6.0}) {
+    EXPECT_EQ(back.mean(phi, m.mean_style), m.mean(phi, m.mean_style));
+    EXPECT_EQ(back.variance(phi, m.mean_style), m.variance(phi, m.mean_style));
+  }
+  EXPECT_EQ(encode_model(back), encode_model(m)) << "deterministic encoding";
+}
+
+TEST(ModelFile, CorruptTruncatedAndForeignFilesAreRejectedClearly) {
+  const auto good = encode_model(small_model());
+  auto flipped = good;
+  flipped[flipped.size() - 20] ^= 0x40;
+  expect_decode_error(flipped, "checksum mismatch");
+  expect_decode_error(std::vector<std::uint8_t>(good.begin(), good.begin() + static_cast<long>(good.size() / 2)),
+                      "truncated");
+  expect_decode_error({}, "truncated");
+  expect_decode_error({'h', 'e', 'l', 'l', 'o'}, "4 trailing bytes");  // 'h' is a msgpack integer
+  expect_decode_error({0xc1, 0x00}, "not valid msgpack");
+  expect_decode_error({0x01}, "no header map");
+  auto extra = good;
+  extra.push_back(0);
+  expect_decode_error(extra, "trailing bytes");
+}
+
+TEST(ModelFile, WrongMagicAndWrongVersionAreNamed) {
+  auto bytes = encode_model(small_model());
+  std::string s(bytes.begin(), bytes.end());
+  auto wrong = s;
+  wrong.replace(wrong.find("phasecast-model"), 15, "phasecast-mod3l");
+  expect_decode_error({wrong.begin(), wrong.end()}, "wrong magic");
+  // The format field follows its key as a positive fixint (1).
+  auto ver = s;
+  const auto at = ver.find("format") + 6;
+  ASSERT_EQ(static_cast<unsigned char>(ver[at]), 0x01);
+  ver[at] = 0x07;
+  expect_decode_error({ver.begin(), ver.end()}, "format version 7 is not supported");
+}
+
+TEST(ModelFile, InconsistentModelsAreRefusedOnSave) {
+  Model m = small_model();
+  m.r_deg2 = Eigen::VectorXd::Ones(3);
+  EXPECT_THROW(encode_model(m), Error);
+  m = small_model();
+  m.mean_style = Eigen::VectorXd::Ones(5);
+  EXPECT_THROW(encode_model(m), Error);
+}
+
+TEST(ModelFile, MissingFileIsAClearError) {
+  EXPECT_THROW(load_model("/nonexistent/model.pcm"), Error);
+}
+
+TEST(Model, MeanAndVarianceFollowEquation12) {
+  const Model m = small_model();
+  const Eigen::Vector2d w(0.8, -0.3);
+  const double phi = 1.1;
+  const Eigen::VectorXd expect = 0.8 * m.bases[0].mean(phi) - 0.3 * m.bases[1].mean(phi);
+  EXPECT_LT((m.mean(phi, w) - expect).norm(), 1e-12);
+  const double latent = 0.64 * m.bases[0].variance(phi) + 0.09 * m.bases[1].variance(phi);
+  EXPECT_LT((m.variance(phi, w).array() - (m.r_deg2.array() + latent)).abs().maxCoeff(), 1e-12);
+}
+
+}  // namespace
+}  // namespace phasecast
