@@ -17,7 +17,6 @@ endif()
 option(PHASECAST_WERROR "Treat compiler warnings as errors" OFF)
 option(PHASECAST_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
 option(PHASECAST_BUILD_TESTS "Build the GoogleTest suites" ON)
-option(PHASECAST_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 
 # Warnings for our own targets only (not for Eigen's headers: they are SYSTEM).
 add_library(phasecast_warnings INTERFACE)

@@ -18,7 +18,8 @@ gtest_discover_tests(phasecast_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS
 # Data tests on the real CMU trials (PHASECAST_DATA, default ../shared/data beside the
 # checkout). They skip with a visible message when the data is absent.
 add_executable(phasecast_data_tests data/test_cmu.cpp)
-target_link_libraries(phasecast_data_tests PRIVATE phasecast GTest::gtest_main phasecast_warnings)
+target_link_libraries(phasecast_data_tests PRIVATE phasecast GTest::gtest_main nlohmann_json::nlohmann_json
+                      phasecast_warnings)
 target_include_directories(phasecast_data_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(phasecast_data_tests PRIVATE
   PHASECAST_DEFAULT_DATA="${PROJECT_SOURCE_DIR}/../shared/data"

@@ -1,12 +1,15 @@
 // Data tests on the real CMU trials in PHASECAST_DATA/cmu (skipped when absent).
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <array>
 #include <cstdio>
 #include <map>
 #include <memory>
+
+#include <nlohmann/json.hpp>
 
 #include "data_support.h"
 #include "phasecast/mocap.h"
@@ -17,6 +20,16 @@ namespace phasecast {
 namespace {
 
 using test::trial_path;
+
+/// Run a command, return (exit status, stdout + stderr).
+std::pair<int, std::string> run(const std::string& cmd) {
+  std::unique_ptr<FILE, int (*)(FILE*)> pipe(popen((cmd + " 2>&1").c_str(), "r"), pclose);
+  std::string output;
+  std::array<char, 4096> buf{};
+  while (fgets(buf.data(), buf.size(), pipe.get())) output += buf.data();
+  const int status = pclose(pipe.release());
+  return {status, output};
+}
 
 std::vector<MotionClip> load(const std::vector<std::string>& names) {
   std::map<std::string, AsfSkeleton> skeletons;
@@ -140,16 +153,48 @@ TEST(CmuData, TrainCliReportsBadInputWithFileAndLine) {
     std::string line;
     for (int n = 1; std::getline(in, line); ++n) out << (n == 40 ? "rtibia 59.3 oops" : line) << '\n';
   }
-  const std::string cmd = std::string(PHASECAST_CLI) + " train --out " + (dir / "m.pcm").string() + " " +
-                          (dir / "08_01.amc").string() + " 2>&1";
-  std::unique_ptr<FILE, int (*)(FILE*)> pipe(popen(cmd.c_str(), "r"), pclose);
-  std::string output;
-  std::array<char, 512> buf{};
-  while (fgets(buf.data(), buf.size(), pipe.get())) output += buf.data();
-  const int status = pclose(pipe.release());
+  const auto [status, output] = run(std::string(PHASECAST_CLI) + " train --out " + (dir / "m.pcm").string() + " " +
+                                    (dir / "08_01.amc").string());
   std::filesystem::remove_all(dir);
   EXPECT_NE(status, 0);
   EXPECT_NE(output.find("08_01.amc:40: bone 'rtibia': expected 1 values, got 2"), std::string::npos) << output;
+}
+
+// Needs no data: the shipped model is in the repository.
+TEST(Cli, InspectJsonHoldsTheWholeShippedModel) {
+  const std::string model = std::string(PHASECAST_SOURCE_DIR) + "/config/default.pcm";
+  const auto [status, output] = run(std::string(PHASECAST_CLI) + " inspect --json " + model);
+  ASSERT_EQ(status, 0) << output;
+  const auto j = nlohmann::json::parse(output);
+  EXPECT_EQ(j.at("format_version"), 1);
+  EXPECT_EQ(j.at("channels").size(), 56u);
+  EXPECT_EQ(j.at("channels")[0], "lowerback.rx");
+  EXPECT_EQ(j.at("styles"), 4);
+  EXPECT_EQ(j.at("phases"), 64);
+  EXPECT_EQ(j.at("rate_hz"), 60.0);
+  EXPECT_EQ(j.at("bases").size(), 4u);
+  EXPECT_EQ(j.at("training").size(), 40u);
+  EXPECT_EQ(j.at("r_deg2").size(), 56u);
+  EXPECT_GT(j.at("q_phase_rad2_per_s").get<double>(), 0.0);
+  const auto range = j.at("omega_range_rad_per_s");
+  EXPECT_LT(range[0].get<double>(), range[1].get<double>());
+  const auto [text_status, text] = run(std::string(PHASECAST_CLI) + " inspect " + model);
+  EXPECT_EQ(text_status, 0);
+  EXPECT_NE(text.find("J = 4 styles, D = 56 channels"), std::string::npos) << text;
+}
+
+TEST(Cli, CorruptModelFileIsAClearErrorNotACrash) {
+  const auto path = std::filesystem::temp_directory_path() / ("phasecast_corrupt_" + std::to_string(::getpid()) + ".pcm");
+  {
+    std::ifstream in(std::string(PHASECAST_SOURCE_DIR) + "/config/default.pcm", std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    bytes.resize(bytes.size() / 3);
+    std::ofstream(path, std::ios::binary) << bytes;
+  }
+  const auto [status, output] = run(std::string(PHASECAST_CLI) + " inspect " + path.string());
+  std::filesystem::remove(path);
+  EXPECT_EQ(WEXITSTATUS(status), 1) << output;
+  EXPECT_NE(output.find("is truncated"), std::string::npos) << output;
 }
 
 }  // namespace
