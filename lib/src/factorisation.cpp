@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 
+#include "optimise.h"
 #include "phasecast/error.h"
 
 namespace phasecast {
@@ -224,16 +225,6 @@ MapReport refine_map(BilinearFactors& factors, const std::vector<Eigen::MatrixXd
   report.noise_variance = objective.noise_variance();
   report.objective_before = objective(x, grad);
 
-  Eigen::VectorXd best_x = x;
-  double best_f = report.objective_before;
-  auto f = [&](const Eigen::VectorXd& z, Eigen::VectorXd& g) {
-    const double v = objective(z, g);
-    if (v < best_f) {
-      best_f = v;
-      best_x = z;
-    }
-    return v;
-  };
   LBFGSpp::LBFGSParam<double> param;
   param.max_iterations = max_iterations;
   param.epsilon = 1e-8;
@@ -241,15 +232,10 @@ MapReport refine_map(BilinearFactors& factors, const std::vector<Eigen::MatrixXd
   param.past = 5;
   param.delta = 1e-10;
   LBFGSpp::LBFGSSolver<double> solver(param);
-  double fx = 0;
-  try {
-    report.iterations = solver.minimize(f, x, fx);
-  } catch (const std::exception&) {
-    // The line search may give up close to the optimum; keep the best point reached.
-    report.iterations = max_iterations;
-  }
-  objective.unpack(best_x, factors);
-  report.objective_after = best_f;
+  const detail::Minimum best = detail::minimise_keeping_best(solver, objective, x, max_iterations);
+  objective.unpack(best.x, factors);
+  report.iterations = best.iterations;
+  report.objective_after = best.value;
   factors.normalise();
   return report;
 }

@@ -3,9 +3,9 @@
 #include <Eigen/Cholesky>
 #include <LBFGSB.h>
 #include <cmath>
-#include <limits>
 #include <numbers>
 
+#include "optimise.h"
 #include "phasecast/error.h"
 
 namespace phasecast {
@@ -88,9 +88,6 @@ GpHyper fit_gp_hyper(const Eigen::MatrixXd& Y) {
   ub << std::log(1e3 * v), std::log(1e3), std::log(1e3 * v), std::log(1e8 / v);
   x << std::log(v), std::log(1.0), std::log(1e-2 * v), std::log(1e4 / v);
 
-  // The line search may stop on a trial point, so the best point seen is kept.
-  Eigen::VectorXd best_x = x;
-  double best_f = std::numeric_limits<double>::infinity();
   auto objective = [&](const Eigen::VectorXd& z, Eigen::VectorXd& grad) {
     Eigen::Vector4d g;
     double value = 0;
@@ -101,10 +98,6 @@ GpHyper fit_gp_hyper(const Eigen::MatrixXd& Y) {
       return 1e300;  // not positive definite: reject the step
     }
     grad = -g;
-    if (-value < best_f) {
-      best_f = -value;
-      best_x = z;
-    }
     return -value;
   };
   LBFGSpp::LBFGSBParam<double> param;
@@ -114,13 +107,7 @@ GpHyper fit_gp_hyper(const Eigen::MatrixXd& Y) {
   param.past = 3;
   param.delta = 1e-10;
   LBFGSpp::LBFGSBSolver<double> solver(param);
-  double fx = 0;
-  try {
-    solver.minimize(objective, x, fx, lb, ub);
-  } catch (const std::exception&) {
-    // The line search can give up near the optimum; best_x is the best point reached.
-  }
-  return unpack(best_x);
+  return unpack(detail::minimise_keeping_best(solver, objective, x, param.max_iterations, lb, ub).x);
 }
 
 PhaseGp::PhaseGp(const GpHyper& hyper, const Eigen::MatrixXd& targets) : hyper_(hyper) {

@@ -15,8 +15,6 @@ namespace {
 constexpr const char* kMagic = "phasecast-model";
 using Packer = msgpack::packer<msgpack::sbuffer>;
 
-void pack_str(Packer& pk, const std::string& s) { pk.pack(s); }
-
 void pack_vector(Packer& pk, const Eigen::VectorXd& v) {
   pk.pack_array(static_cast<uint32_t>(v.size()));
   for (Eigen::Index i = 0; i < v.size(); ++i) pk.pack_double(v(i));
@@ -24,25 +22,34 @@ void pack_vector(Packer& pk, const Eigen::VectorXd& v) {
 
 void pack_matrix(Packer& pk, const Eigen::MatrixXd& m) {
   pk.pack_map(3);
-  pack_str(pk, "rows");
+  pk.pack(std::string("rows"));
   pk.pack(static_cast<int64_t>(m.rows()));
-  pack_str(pk, "cols");
+  pk.pack(std::string("cols"));
   pk.pack(static_cast<int64_t>(m.cols()));
-  pack_str(pk, "data");
+  pk.pack(std::string("data"));
   pk.pack_array(static_cast<uint32_t>(m.size()));
   for (Eigen::Index i = 0; i < m.size(); ++i) pk.pack_double(m.data()[i]);
 }
 
+void pack_value(Packer& pk, double v) { pk.pack_double(v); }
+void pack_value(Packer& pk, int64_t v) { pk.pack(v); }
+void pack_value(Packer& pk, const std::string& v) { pk.pack(v); }
+void pack_value(Packer& pk, const std::vector<std::string>& v) { pk.pack(v); }
+void pack_value(Packer& pk, const Eigen::VectorXd& v) { pack_vector(pk, v); }
+
+/// One "key": value entry of a map.
+template <typename T>
+void field(Packer& pk, const char* key, const T& value) {
+  pk.pack(std::string(key));
+  pack_value(pk, value);
+}
+
 void pack_hyper(Packer& pk, const GpHyper& h) {
   pk.pack_map(4);
-  pack_str(pk, "b1_signal_variance");
-  pk.pack_double(h.signal_variance);
-  pack_str(pk, "b2_inv_length_sq");
-  pk.pack_double(h.inv_length_sq);
-  pack_str(pk, "b3_linear_variance");
-  pk.pack_double(h.linear_variance);
-  pack_str(pk, "b4_noise_precision");
-  pk.pack_double(h.noise_precision);
+  field(pk, "b1_signal_variance", h.signal_variance);
+  field(pk, "b2_inv_length_sq", h.inv_length_sq);
+  field(pk, "b3_linear_variance", h.linear_variance);
+  field(pk, "b4_noise_precision", h.noise_precision);
 }
 
 uint32_t crc32_of(const char* data, size_t size) {
@@ -197,63 +204,44 @@ std::vector<std::uint8_t> encode_model(const Model& m) {
   msgpack::sbuffer payload;
   Packer pk(payload);
   pk.pack_map(13);
-  pack_str(pk, "producer");
-  pack_str(pk, m.producer);
-  pack_str(pk, "channels");
-  pk.pack(m.channels);
-  pack_str(pk, "rate_hz");
-  pk.pack_double(m.rate_hz);
-  pack_str(pk, "phases");
-  pk.pack(static_cast<int64_t>(m.phases));
-  pack_str(pk, "styles");
-  pk.pack(static_cast<int64_t>(m.style_count()));
-  pack_str(pk, "bases");
+  field(pk, "producer", m.producer);
+  field(pk, "channels", m.channels);
+  field(pk, "rate_hz", m.rate_hz);
+  field(pk, "phases", static_cast<int64_t>(m.phases));
+  field(pk, "styles", static_cast<int64_t>(m.style_count()));
+  pk.pack(std::string("bases"));
   pk.pack_array(static_cast<uint32_t>(m.bases.size()));
   for (const auto& b : m.bases) {
     pk.pack_map(2);
-    pack_str(pk, "hyper");
+    pk.pack(std::string("hyper"));
     pack_hyper(pk, b.hyper());
-    pack_str(pk, "weights");
+    pk.pack(std::string("weights"));
     pack_matrix(pk, b.weights());
   }
-  pack_str(pk, "training");
+  pk.pack(std::string("training"));
   pk.pack_array(static_cast<uint32_t>(m.training.size()));
   for (const auto& t : m.training) {
     pk.pack_map(5);
-    pack_str(pk, "trial");
-    pack_str(pk, t.trial);
-    pack_str(pk, "period_s");
-    pk.pack_double(t.period_s);
-    pack_str(pk, "phase_shift_rad");
-    pk.pack_double(t.phase_shift);
-    pack_str(pk, "rmse_deg");
-    pk.pack_double(t.rmse_deg);
-    pack_str(pk, "style");
-    pack_vector(pk, t.style);
+    field(pk, "trial", t.trial);
+    field(pk, "period_s", t.period_s);
+    field(pk, "phase_shift_rad", t.phase_shift);
+    field(pk, "rmse_deg", t.rmse_deg);
+    field(pk, "style", t.style);
   }
-  pack_str(pk, "mean_style");
-  pack_vector(pk, m.mean_style);
-  pack_str(pk, "singular_values");
-  pack_vector(pk, m.singular_values);
-  pack_str(pk, "q_omega");
-  pk.pack_double(m.q_omega);
-  pack_str(pk, "q_phase");
-  pk.pack_double(m.q_phase);
-  pack_str(pk, "r_deg2");
-  pack_vector(pk, m.r_deg2);
-  pack_str(pk, "omega_range");
-  pack_vector(pk, Eigen::Vector2d(m.omega_min, m.omega_max));
+  field(pk, "mean_style", m.mean_style);
+  field(pk, "singular_values", m.singular_values);
+  field(pk, "q_omega", m.q_omega);
+  field(pk, "q_phase", m.q_phase);
+  field(pk, "r_deg2", m.r_deg2);
+  field(pk, "omega_range", Eigen::VectorXd(Eigen::Vector2d(m.omega_min, m.omega_max)));
 
   msgpack::sbuffer file;
   Packer outer(file);
   outer.pack_map(4);
-  pack_str(outer, "magic");
-  pack_str(outer, kMagic);
-  pack_str(outer, "format");
-  outer.pack(static_cast<int64_t>(Model::kFormatVersion));
-  pack_str(outer, "crc32");
-  outer.pack(static_cast<uint64_t>(crc32_of(payload.data(), payload.size())));
-  pack_str(outer, "payload");
+  field(outer, "magic", std::string(kMagic));
+  field(outer, "format", static_cast<int64_t>(Model::kFormatVersion));
+  field(outer, "crc32", static_cast<int64_t>(crc32_of(payload.data(), payload.size())));
+  outer.pack(std::string("payload"));
   outer.pack_bin(static_cast<uint32_t>(payload.size()));
   outer.pack_bin_body(payload.data(), static_cast<uint32_t>(payload.size()));
   return {reinterpret_cast<const std::uint8_t*>(file.data()),

@@ -29,6 +29,20 @@ Eigen::MatrixXd styles(int S, int J) {
   return W;
 }
 
+/// Central differences of `obj` at x against its analytic gradient, every variable.
+void expect_gradient_matches(const MapObjective& obj, const Eigen::VectorXd& x, double relative_step, double tolerance) {
+  Eigen::VectorXd g, scratch;
+  ASSERT_TRUE(std::isfinite(obj(x, g)));
+  for (Eigen::Index i = 0; i < x.size(); ++i) {
+    const double eps = relative_step * std::max(1.0, std::abs(x(i)));
+    Eigen::VectorXd xp = x, xm = x;
+    xp(i) += eps;
+    xm(i) -= eps;
+    const double fd = (obj(xp, scratch) - obj(xm, scratch)) / (2 * eps);
+    EXPECT_NEAR(g(i), fd, tolerance * std::max(1.0, std::abs(fd))) << "variable " << i;
+  }
+}
+
 TEST(Svd, ExactMixturesAreReconstructedAndTheSpectrumShowsTheRank) {
   const auto cycles = mixtures(styles(6, 3), 32, 9);
   const BilinearFactors f = factorise_svd(cycles, 3);
@@ -55,17 +69,7 @@ TEST(Map, AnalyticGradientMatchesFiniteDifferences) {
   const MapObjective obj(cycles, init);
   Eigen::VectorXd x = obj.pack(init);
   x += 0.01 * Eigen::VectorXd::NullaryExpr(x.size(), [&] { return n(rng); }).cwiseProduct(x.cwiseAbs());
-  Eigen::VectorXd g, scratch;
-  const double f0 = obj(x, g);
-  ASSERT_TRUE(std::isfinite(f0));
-  for (Eigen::Index i = 0; i < x.size(); ++i) {
-    const double eps = 1e-6 * std::max(1.0, std::abs(x(i)));
-    Eigen::VectorXd xp = x, xm = x;
-    xp(i) += eps;
-    xm(i) -= eps;
-    const double fd = (obj(xp, scratch) - obj(xm, scratch)) / (2 * eps);
-    EXPECT_NEAR(g(i), fd, 1e-4 * std::max(1.0, std::abs(fd))) << "variable " << i;
-  }
+  expect_gradient_matches(obj, x, 1e-6, 1e-4);
 }
 
 TEST(Map, GpdmGradientIsCorrectWithExplicitKernelParameters) {
@@ -73,16 +77,7 @@ TEST(Map, GpdmGradientIsCorrectWithExplicitKernelParameters) {
   const auto cycles = mixtures(styles(3, 2), 6, 2);
   const BilinearFactors init = factorise_svd(cycles, 2);
   const MapObjective obj(cycles, 2, 1e6, 1e-3, {GpHyper{0.5, 3.0, 0.2, 50.0}, GpHyper{0.1, 1.0, 0.05, 80.0}});
-  Eigen::VectorXd x = obj.pack(init), g, scratch;
-  obj(x, g);
-  for (Eigen::Index i = 0; i < x.size(); ++i) {
-    const double eps = 1e-6;
-    Eigen::VectorXd xp = x, xm = x;
-    xp(i) += eps;
-    xm(i) -= eps;
-    const double fd = (obj(xp, scratch) - obj(xm, scratch)) / (2 * eps);
-    EXPECT_NEAR(g(i), fd, 1e-5 * std::max(1.0, std::abs(fd))) << "variable " << i;
-  }
+  expect_gradient_matches(obj, obj.pack(init), 1e-6, 1e-5);
 }
 
 TEST(Map, RefinementLowersTheObjectiveKeepsTheFitAndNormalisesBases) {
