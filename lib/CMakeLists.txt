@@ -9,6 +9,7 @@ add_library(phasecast
   src/gp.cpp
   src/model.cpp
   src/training.cpp
+  src/filter.cpp
 )
 add_library(phasecast::phasecast ALIAS phasecast)
 target_include_directories(phasecast PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

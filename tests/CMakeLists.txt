@@ -10,6 +10,7 @@ add_executable(phasecast_unit_tests
   unit/test_factorisation.cpp
   unit/test_model.cpp
   unit/test_training.cpp
+  unit/test_filter.cpp
 )
 target_link_libraries(phasecast_unit_tests PRIVATE phasecast GTest::gtest_main phasecast_warnings)
 target_include_directories(phasecast_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

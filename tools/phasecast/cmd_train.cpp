@@ -78,6 +78,9 @@ void add_train(CLI::App& app) {
   cmd->add_option("--list-base", args->list_base, "directory that relative --list paths start from (default: the list file's)")
       ->check(CLI::ExistingDirectory);
   cmd->add_flag("--no-map", args->no_map, "skip the MAP refinement (SVD factors only)");
+  cmd->add_option("--map-iterations", args->options.map_iterations, "L-BFGS iteration limit of the MAP step")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100000));
   cmd->add_option("--out,-o", args->out, "model file to write")->required();
   cmd->add_option("files", args->files, "AMC trials")->check(CLI::ExistingFile);
   cmd->callback([args] {
