@@ -10,6 +10,9 @@ add_library(phasecast
   src/model.cpp
   src/training.cpp
   src/filter.cpp
+  src/basis.cpp
+  src/estimator.cpp
+  src/evaluation.cpp
 )
 add_library(phasecast::phasecast ALIAS phasecast)
 target_include_directories(phasecast PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -3,6 +3,7 @@ add_executable(phasecast_cli
   phasecast/main.cpp
   phasecast/cmd_train.cpp
   phasecast/cmd_inspect.cpp
+  phasecast/cmd_eval.cpp
   phasecast/inputs.cpp
 )
 set_target_properties(phasecast_cli PROPERTIES OUTPUT_NAME phasecast)

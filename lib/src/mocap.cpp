@@ -34,6 +34,21 @@ std::filesystem::path default_asf_for(const std::filesystem::path& amc_path) {
   return amc_path.parent_path() / (subject + ".asf");
 }
 
+Eigen::MatrixXd joints_in_layout(const MotionClip& clip, const std::vector<std::string>& layout) {
+  if (clip.joint_channels.size() != layout.size())
+    throw Error("trial " + clip.name + " has " + std::to_string(clip.joint_channels.size()) + " joint channels, expected " +
+                std::to_string(layout.size()));
+  std::unordered_map<std::string, Eigen::Index> column;
+  for (size_t i = 0; i < clip.joint_channels.size(); ++i) column[clip.joint_channels[i]] = static_cast<Eigen::Index>(i);
+  Eigen::MatrixXd out(clip.joints.rows(), static_cast<Eigen::Index>(layout.size()));
+  for (size_t i = 0; i < layout.size(); ++i) {
+    auto it = column.find(layout[i]);
+    if (it == column.end()) throw Error("trial " + clip.name + " has no channel '" + layout[i] + "'");
+    out.col(static_cast<Eigen::Index>(i)) = clip.joints.col(it->second);
+  }
+  return out;
+}
+
 const AsfBone* AsfSkeleton::find_bone(std::string_view bone_name) const {
   for (const auto& b : bones)
     if (b.name == bone_name) return &b;

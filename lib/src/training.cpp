@@ -7,7 +7,6 @@
 #include <limits>
 #include <numbers>
 #include <sstream>
-#include <unordered_map>
 
 #include "phasecast/error.h"
 #include "phasecast/signal.h"
@@ -19,22 +18,6 @@ const char* version() { return PHASECAST_VERSION; }
 namespace {
 
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
-
-/// The clip's joint angles in the reference channel order.
-Eigen::MatrixXd in_layout(const MotionClip& clip, const std::vector<std::string>& layout) {
-  std::unordered_map<std::string, Eigen::Index> column;
-  for (size_t i = 0; i < clip.joint_channels.size(); ++i) column[clip.joint_channels[i]] = static_cast<Eigen::Index>(i);
-  if (clip.joint_channels.size() != layout.size())
-    throw Error("trial " + clip.name + " has " + std::to_string(clip.joint_channels.size()) + " joint channels, the first trial has " +
-                std::to_string(layout.size()));
-  Eigen::MatrixXd out(clip.joints.rows(), static_cast<Eigen::Index>(layout.size()));
-  for (size_t i = 0; i < layout.size(); ++i) {
-    auto it = column.find(layout[i]);
-    if (it == column.end()) throw Error("trial " + clip.name + " has no channel '" + layout[i] + "' (present in the first trial)");
-    out.col(static_cast<Eigen::Index>(i)) = clip.joints.col(it->second);
-  }
-  return out;
-}
 
 struct PreparedTrial {
   size_t clip = 0;           // index into the clips
@@ -168,7 +151,7 @@ Model train_model(const std::vector<MotionClip>& clips, const TrainOptions& opt,
     const MotionClip& clip = clips[i];
     TrialReport tr;
     tr.name = clip.name;
-    Eigen::MatrixXd native = in_layout(clip, layout);
+    Eigen::MatrixXd native = joints_in_layout(clip, layout);
     const DeglitchReport dg = unwrap_and_deglitch(native, opt.max_jump_deg);
     for (size_t d = 0; d < dg.wraps.size(); ++d) {
       tr.wraps_removed += dg.wraps[d];

@@ -9,5 +9,6 @@ namespace phasecast::cli {
 
 void add_train(CLI::App& app);
 void add_inspect(CLI::App& app);
+void add_eval(CLI::App& app);
 
 }  // namespace phasecast::cli

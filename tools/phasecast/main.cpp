@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   app.parse_complete_callback([&] { spdlog::set_level(spdlog::level::from_str(log_level)); });
   phasecast::cli::add_train(app);
   phasecast::cli::add_inspect(app);
+  phasecast::cli::add_eval(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -75,6 +75,10 @@ MotionClip parse_amc(const std::filesystem::path& path, const AsfSkeleton& skele
 MotionClip parse_amc_text(std::string_view text, const std::string& source,
                           const AsfSkeleton& skeleton, double rate_hz = 120.0);
 
+/// The clip's joint angles (T x D) with columns in `layout` order, matched by channel
+/// name. Throws Error naming the clip and the first channel it lacks.
+Eigen::MatrixXd joints_in_layout(const MotionClip& clip, const std::vector<std::string>& layout);
+
 /// The skeleton beside an AMC file: `<dir>/<subject>.asf` for `<dir>/<subject>_<trial>.amc`.
 std::filesystem::path default_asf_for(const std::filesystem::path& amc_path);
 

@@ -1,0 +1,156 @@
+/// @file
+/// The per-stream on-line estimator: EKF over [omega, phi] (E-step) plus on-line EM
+/// with a forgetting factor over the style (M-step), and N-step forecasts with a
+/// per-channel standard deviation (paper section 3, appendix A; ALGORITHM.md 4-5).
+///
+/// One Estimator per tracked person. It holds no lock and allocates nothing per frame
+/// after construction; the Model and BasisTable it reads are shared and immutable, so
+/// many estimators may run on many threads.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "phasecast/basis.h"
+#include "phasecast/filter.h"
+#include "phasecast/model.h"
+
+namespace phasecast {
+
+/// `paper`: sections 2-4 as written (style prior towards 0, no offsets, no robust
+/// weighting, no change detection, no omega clamp; the phase grid initialisation is
+/// kept because the EKF cannot start without it). `product`: the default, with every
+/// addition of ALGORITHM.md section 5.
+enum class Preset { kPaper, kProduct };
+
+/// Parse "paper" / "default"; throws Error on anything else.
+Preset parse_preset(const std::string& name);
+
+struct EstimatorConfig {
+  bool adapt = true;                 ///< run the M-step (false: the "average model" baseline)
+  double forgetting = 0.99;          ///< lambda of the on-line EM (eq. 14-16); 1 = no forgetting
+  double style_prior_frames = 0.1;   ///< strength of the style prior, in frames' worth of data
+  bool style_prior_at_mean = true;   ///< shrink w towards the training mean (else towards 0)
+  bool offsets = true;               ///< adapt a per-channel offset b: y = M(phi) w + b
+  double offset_prior_frames = 30.0; ///< ridge of b towards 0: pseudo-frames of 0 at the start, forgotten like data
+  double snap_deg = 45.0;            ///< a channel off by more than this for snap_frames frames...
+  int snap_frames = 3;               ///< ...takes the whole difference into its offset at once
+  bool robust = true;                ///< Cauchy weights on normalised per-channel residuals
+  double robust_scale = 3.0;         ///< Cauchy scale, in standard deviations
+  double gate_level = 8.0;           ///< reject a frame whose median |normalised residual| exceeds this
+  bool change_detection = true;      ///< re-initialise on a sudden rise of the innovation level
+  double change_ratio = 3.0;         ///< short-term level / long-run level that signals a change
+  double change_floor = 1.5;         ///< ... and the short-term level must exceed this
+  int change_frames = 4;             ///< frames in the short-term level
+  bool reset_offsets_on_change = true;  ///< forget offsets and adapted R at a change (another person?)
+  double long_run_s = 1.0;           ///< time constant of the long-run level, seconds
+  bool clamp_omega = true;           ///< keep omega in [0.5 omega_min, 2 omega_max] of training
+  double q_scale = 0.1;              ///< multiplies the model's Q (ALGORITHM.md 5: smaller Q forecasts better)
+  double r_floor_scale = 1.0;        ///< multiplies the model's R as the floor of the adapted R
+  double r_adapt_s = 2.0;            ///< time constant of the on-line R estimate, seconds (0: off)
+  double max_gap_s = 0.5;            ///< a gap between frames longer than this re-initialises
+  double warmup_s = 0.2;             ///< status is `warming` for this long after (re)initialisation
+  int init_phases = 128;             ///< phase grid of the initialisation
+  int init_speeds = 7;               ///< omega grid of the re-initialisation on recent frames
+  int history_frames = 6;            ///< recent frames kept for re-initialisation
+
+  static EstimatorConfig preset(Preset p);
+};
+
+enum class TrackStatus { kWarming, kTracking, kLost };
+const char* to_string(TrackStatus s);
+
+/// What one update did.
+struct UpdateResult {
+  bool initialised = false;  ///< the phase was (re)initialised on this frame
+  bool accepted = false;     ///< the measurement update ran (false: gated, or no channel observed)
+  bool change = false;       ///< the change detector fired
+  int observed = 0;          ///< channels observed in the frame
+  double level = 0.0;        ///< median |normalised residual| of the frame
+};
+
+/// N-step forecast, step-major as on the wire: step k (1..N) at t + k dt.
+struct Forecast {
+  double dt_s = 0.0;
+  Eigen::MatrixXd mean;  ///< D x N, degrees
+  Eigen::MatrixXd std;   ///< D x N, degrees
+};
+
+class Estimator {
+ public:
+  Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const BasisTable> table,
+            const EstimatorConfig& config = {});
+
+  /// Feed a frame at time t (seconds, increasing) with D angles in degrees (NaN =
+  /// channel not observed). Throws Error if t does not increase or the size is wrong
+  /// (the state is untouched then).
+  UpdateResult update(double t_s, const Eigen::Ref<const Eigen::VectorXd>& angles_deg);
+
+  /// Forecast `steps` steps of `dt_s` seconds from the current state into `out`
+  /// (resized once; no allocation when called again with the same size).
+  void forecast(int steps, double dt_s, Forecast& out) const;
+
+  /// Forget everything: the next frame initialises afresh at any time.
+  void reset();
+
+  bool initialised() const { return initialised_; }
+  double time() const { return t_; }
+  double phase() const { return ekf_.phase(); }    ///< rad, [0, 2 pi)
+  double omega() const { return ekf_.omega(); }    ///< rad/s
+  const Eigen::Matrix2d& covariance() const { return ekf_.covariance(); }
+  const Eigen::VectorXd& style() const { return w_; }    ///< J
+  const Eigen::VectorXd& offset() const { return b_; }   ///< D, degrees
+  TrackStatus status() const;
+  double fit_rms_deg() const { return fit_rms_; }  ///< RMS innovation of the last frame, degrees
+  std::uint64_t frames() const { return frames_; }
+  const EstimatorConfig& config() const { return cfg_; }
+
+ private:
+  void initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, bool use_history);
+  double robust_cost(double phi, const Eigen::Ref<const Eigen::VectorXd>& y);
+  void restart_statistics();
+  void m_step(const Eigen::Ref<const Eigen::VectorXd>& y);
+
+  std::shared_ptr<const Model> model_;
+  std::shared_ptr<const BasisTable> table_;
+  EstimatorConfig cfg_;
+  int D_, J_;
+  ProcessNoise q_;
+  double omega_lo_, omega_hi_;
+
+  // State.
+  bool initialised_ = false;
+  double t_ = 0.0, t_init_ = 0.0;
+  std::uint64_t frames_ = 0;
+  PhaseEkf ekf_;
+  Eigen::VectorXd w_, b_, r_eff_;  // style J; offset D; adapted R (deg^2) D
+  double fit_rms_ = 0.0;
+  double last_level_ = 0.0;  // median |normalised residual| of the last frame
+  int rejected_run_ = 0;     // consecutive gated frames
+  double omega_mean_ = 0.0;  // mean training omega, rad/s: the initial speed
+  // On-line EM statistics (forgetting averages, eq. 25-28).
+  double eta_ = 1.0;
+  Eigen::MatrixXd G_;       // J x J: <sum_d l_d M_d^T M_d>
+  Eigen::VectorXd g_;       // J:     <sum_d l_d M_d^T (y_d - b_d)>
+  Eigen::VectorXd b_sum_;   // D: forgetting sum of y_d - M_d w (plus the prior's zeros)
+  Eigen::VectorXd b_count_; // D: forgetting count of frames (plus the prior's pseudo-frames)
+  Eigen::VectorXi snap_run_;// D:     consecutive frames a channel was off by more than snap_deg
+  double frame_info_ = 0.0; // <trace of one frame's information>, for the prior's scale
+  // Change detection.
+  Eigen::VectorXd recent_levels_;  // ring of the last change_frames levels
+  int recent_count_ = 0;
+  double long_level_ = 1.0;
+  // History for re-initialisation: ring of recent frames.
+  Eigen::MatrixXd hist_y_;  // D x H
+  Eigen::VectorXd hist_t_;  // H
+  int hist_count_ = 0, hist_next_ = 0;
+  // Work space (no per-frame allocation).
+  mutable Eigen::MatrixXd M_;                  // D x J
+  mutable Eigen::VectorXd mu_, dmu_, r_, rinv_, weight_, z_, sorted_;
+  mutable Eigen::MatrixXd solve_;              // J x J
+  mutable Eigen::VectorXd wsol_;               // J
+};
+
+}  // namespace phasecast

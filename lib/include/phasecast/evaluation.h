@@ -1,0 +1,75 @@
+/// @file
+/// Forecast accuracy of the estimator and of the baselines on recorded clips
+/// (the metrics of `phasecast eval`; issue 3).
+///
+/// Metric: at frame t, the RMSE over the channels between the forecast made at t for
+/// t + k and the true frame t + k. Scored frames run from `skip_s` after a segment
+/// starts to the last frame whose whole horizon lies inside that segment. Errors are
+/// reported on all channels and on the body channels (hands, fingers, thumbs left out).
+#pragma once
+
+#include <Eigen/Core>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "phasecast/estimator.h"
+#include "phasecast/model.h"
+
+namespace phasecast {
+
+/// One recorded clip at the model's rate, in the model's channel order (T x D, degrees).
+struct Segment {
+  std::string name;
+  Eigen::MatrixXd frames;
+};
+
+struct EvalOptions {
+  double horizon_s = 0.5;
+  double skip_s = 0.2;              ///< not scored: the first seconds of each segment
+  std::vector<int> report_steps = {6, 12, 24, 30};
+  bool keep_series = true;          ///< keep per-frame errors and forecasts for plots
+};
+
+/// Squared-error sums by horizon step, turned into RMSE on demand.
+struct ErrorTable {
+  Eigen::VectorXd sse_all, sse_body;  ///< per step k = 1..N
+  double frames = 0;                  ///< scored frames
+  int channels_all = 0, channels_body = 0;
+  void resize(int steps, int all, int body);
+  void add(const ErrorTable& o);
+  double rmse_all(int step) const;    ///< step in 1..N
+  double rmse_body(int step) const;
+  double mean_rmse_all() const;       ///< RMSE pooled over steps 1..N
+  double mean_rmse_body() const;
+};
+
+struct SegmentResult {
+  std::string name;
+  int frames = 0, scored = 0;
+  ErrorTable model;
+  std::map<std::string, ErrorTable> baselines;  ///< zero_velocity, constant_velocity, average_model
+  double convergence_s = 0.0;  ///< NaN if the error never settles
+  double coverage_2std = 0.0;  ///< fraction of true values inside mean +- 2 std
+  double covered = 0, counted = 0;
+  // Per scored frame (keep_series): time (s), 0.5 s model and baseline RMSE (all channels).
+  std::vector<double> t_s, horizon_rmse, horizon_rmse_zero, horizon_rmse_average;
+};
+
+struct EvalResult {
+  double rate_hz = 0.0, horizon_s = 0.0;
+  int steps = 0;
+  std::string protocol;
+  std::vector<SegmentResult> segments;
+  SegmentResult overall;  ///< pooled over every scored frame
+};
+
+/// Body channels: every channel except hands, fingers and thumbs (46 of the CMU 56).
+std::vector<bool> body_channel_mask(const std::vector<std::string>& channels);
+
+/// The paper's on-line protocol: the segments are played back to back as one stream
+/// (no reset at the switches), a forecast every frame; baselines in the same pass.
+EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std::vector<Segment>& segments,
+                           const EstimatorConfig& config, const EvalOptions& options = {});
+
+}  // namespace phasecast

@@ -1,0 +1,377 @@
+#include "phasecast/estimator.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+#include "phasecast/error.h"
+
+namespace phasecast {
+
+namespace {
+constexpr double kTwoPi = 2.0 * std::numbers::pi;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+/// Solve (A) x = rhs in place for a small SPD A (J x J) by Cholesky, no allocation.
+/// A is overwritten by its factor. Returns false if A is not positive definite.
+bool cholesky_solve(Eigen::MatrixXd& A, Eigen::VectorXd& x) {
+  const Eigen::Index n = A.rows();
+  for (Eigen::Index j = 0; j < n; ++j) {
+    double d = A(j, j);
+    for (Eigen::Index k = 0; k < j; ++k) d -= A(j, k) * A(j, k);
+    if (!(d > 0.0)) return false;
+    A(j, j) = std::sqrt(d);
+    for (Eigen::Index i = j + 1; i < n; ++i) {
+      double v = A(i, j);
+      for (Eigen::Index k = 0; k < j; ++k) v -= A(i, k) * A(j, k);
+      A(i, j) = v / A(j, j);
+    }
+  }
+  for (Eigen::Index i = 0; i < n; ++i) {  // L y = b
+    for (Eigen::Index k = 0; k < i; ++k) x(i) -= A(i, k) * x(k);
+    x(i) /= A(i, i);
+  }
+  for (Eigen::Index i = n - 1; i >= 0; --i) {  // L^T x = y
+    for (Eigen::Index k = i + 1; k < n; ++k) x(i) -= A(k, i) * x(k);
+    x(i) /= A(i, i);
+  }
+  return true;
+}
+}  // namespace
+
+Preset parse_preset(const std::string& name) {
+  if (name == "paper") return Preset::kPaper;
+  if (name == "default" || name == "product") return Preset::kProduct;
+  throw Error("unknown preset '" + name + "' (expected 'paper' or 'default')");
+}
+
+EstimatorConfig EstimatorConfig::preset(Preset p) {
+  EstimatorConfig c;
+  if (p == Preset::kPaper) {
+    c.style_prior_at_mean = false;
+    c.offsets = false;
+    c.robust = false;
+    c.gate_level = kInf;
+    c.change_detection = false;
+    c.clamp_omega = false;
+    c.q_scale = 1.0;
+    c.r_adapt_s = 0.0;
+  }
+  return c;
+}
+
+const char* to_string(TrackStatus s) {
+  switch (s) {
+    case TrackStatus::kWarming: return "warming";
+    case TrackStatus::kTracking: return "tracking";
+    case TrackStatus::kLost: return "lost";
+  }
+  return "lost";
+}
+
+Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const BasisTable> table,
+                     const EstimatorConfig& config)
+    : model_(std::move(model)), table_(std::move(table)), cfg_(config) {
+  if (!model_ || !table_) throw Error("Estimator: model and basis table are required");
+  D_ = model_->channel_count();
+  J_ = model_->style_count();
+  if (table_->channels() != D_ || table_->styles() != J_) throw Error("Estimator: basis table does not match the model");
+  if (!(cfg_.forgetting > 0.0 && cfg_.forgetting <= 1.0))
+    throw Error("Estimator: forgetting factor must be in (0, 1], got " + std::to_string(cfg_.forgetting));
+  q_ = {model_->q_omega * cfg_.q_scale, model_->q_phase * cfg_.q_scale};
+  omega_lo_ = cfg_.clamp_omega ? 0.5 * model_->omega_min : -kInf;
+  omega_hi_ = cfg_.clamp_omega ? 2.0 * model_->omega_max : kInf;
+  omega_mean_ = 0.0;
+  for (const auto& t : model_->training) omega_mean_ += kTwoPi / t.period_s;
+  omega_mean_ = model_->training.empty() ? 0.5 * (model_->omega_min + model_->omega_max)
+                                         : omega_mean_ / static_cast<double>(model_->training.size());
+  const int H = std::max(1, cfg_.history_frames);
+  hist_y_.resize(D_, H);
+  hist_t_.resize(H);
+  recent_levels_.resize(std::max(1, cfg_.change_frames));
+  M_.resize(D_, J_);
+  mu_.resize(D_);
+  dmu_.resize(D_);
+  r_.resize(D_);
+  rinv_.resize(D_);
+  weight_.resize(D_);
+  z_.resize(D_);
+  sorted_.resize(D_);
+  solve_.resize(J_, J_);
+  wsol_.resize(J_);
+  G_.resize(J_, J_);
+  g_.resize(J_);
+  b_sum_.resize(D_);
+  b_count_.resize(D_);
+  snap_run_ = Eigen::VectorXi::Zero(D_);
+  reset();
+}
+
+void Estimator::reset() {
+  initialised_ = false;
+  t_ = t_init_ = 0.0;
+  frames_ = 0;
+  w_ = model_->mean_style;
+  b_ = Eigen::VectorXd::Zero(D_);
+  snap_run_.setZero();
+  b_count_ = Eigen::VectorXd::Constant(D_, cfg_.offset_prior_frames);
+  r_eff_ = model_->r_deg2 * cfg_.r_floor_scale;
+  fit_rms_ = last_level_ = 0.0;
+  rejected_run_ = 0;
+  recent_count_ = 0;
+  long_level_ = 1.0;
+  hist_count_ = hist_next_ = 0;
+  ekf_.reset(omega_mean_, 0.0, Eigen::Matrix2d::Identity());
+  restart_statistics();
+}
+
+void Estimator::restart_statistics() {
+  eta_ = 0.0;
+  G_.setZero();
+  g_.setZero();
+  b_count_ = Eigen::VectorXd::Constant(D_, cfg_.offset_prior_frames);
+  b_sum_ = b_.cwiseProduct(b_count_);  // the offsets carry over (a person's calibration)
+  frame_info_ = 0.0;
+  w_ = model_->mean_style;
+}
+
+TrackStatus Estimator::status() const {
+  if (!initialised_ || t_ - t_init_ < cfg_.warmup_s) return TrackStatus::kWarming;
+  if (rejected_run_ > 0 || last_level_ > cfg_.gate_level) return TrackStatus::kLost;
+  return TrackStatus::kTracking;
+}
+
+double Estimator::robust_cost(double phi, const Eigen::Ref<const Eigen::VectorXd>& y) {
+  table_->mean(phi, w_, mu_, dmu_);
+  double cost = 0.0;
+  const double c2 = cfg_.robust_scale * cfg_.robust_scale;
+  for (int d = 0; d < D_; ++d) {
+    if (!std::isfinite(y(d))) continue;
+    const double e = y(d) - mu_(d) - b_(d);
+    const double z2 = e * e / r_eff_(d);
+    cost += cfg_.robust ? std::log1p(z2 / c2) : z2;
+  }
+  return cost;
+}
+
+void Estimator::initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, bool use_history) {
+  // Grid search (beyond the paper): the EKF is a single Gaussian and walking is nearly
+  // symmetric, so a wrong start converges to the wrong half-cycle. Score a phase grid
+  // against the current frame, or a phase x speed grid against the recent frames.
+  const int P = std::max(8, cfg_.init_phases);
+  const int S = use_history && hist_count_ >= 3 ? std::max(1, cfg_.init_speeds) : 1;
+  double best = kInf, best_phi = 0.0, best_omega = omega_mean_;
+  for (int si = 0; si < S; ++si) {
+    const double omega = S == 1 ? omega_mean_
+                                : model_->omega_min + (model_->omega_max - model_->omega_min) * si / (S - 1);
+    for (int pi = 0; pi < P; ++pi) {
+      const double phi = kTwoPi * pi / P;
+      double cost = 0.0;
+      if (S == 1) {
+        cost = robust_cost(phi, y);
+      } else {
+        for (int k = 0; k < hist_count_; ++k)
+          cost += robust_cost(phi - omega * (t_s - hist_t_(k)), hist_y_.col(k));
+      }
+      if (cost < best) {
+        best = cost;
+        best_phi = phi;
+        best_omega = omega;
+      }
+    }
+  }
+  const double sd_omega = std::max(0.5, 0.5 * (model_->omega_max - model_->omega_min));
+  const double sd_phi = 2.0 * kTwoPi / P;
+  ekf_.reset(best_omega, best_phi, Eigen::Vector2d(sd_omega * sd_omega, sd_phi * sd_phi).asDiagonal());
+  initialised_ = true;
+  t_init_ = t_s;
+  recent_count_ = 0;
+  rejected_run_ = 0;
+}
+
+UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y) {
+  if (y.size() != D_)
+    throw Error("Estimator::update: frame has " + std::to_string(y.size()) + " channels, the model " + std::to_string(D_));
+  if (!std::isfinite(t_s)) throw Error("Estimator::update: time is not finite");
+  if (initialised_ && !(t_s > t_))
+    throw Error("Estimator::update: time must increase (" + std::to_string(t_s) + " s after " + std::to_string(t_) + " s)");
+  UpdateResult res;
+  for (int d = 0; d < D_; ++d) res.observed += std::isfinite(y(d)) ? 1 : 0;
+
+  // Keep the frame for a later re-initialisation (only frames that observe something).
+  if (res.observed > 0) {
+    hist_y_.col(hist_next_) = y;
+    hist_t_(hist_next_) = t_s;
+    hist_next_ = (hist_next_ + 1) % static_cast<int>(hist_t_.size());
+    hist_count_ = std::min(hist_count_ + 1, static_cast<int>(hist_t_.size()));
+  }
+
+  const bool gap = initialised_ && t_s - t_ > cfg_.max_gap_s;
+  if (!initialised_ || gap) {
+    if (res.observed == 0) {  // nothing to start from: stay uninitialised
+      t_ = t_s;
+      ++frames_;
+      return res;
+    }
+    if (gap) restart_statistics();
+    initialise(t_s, y, false);
+    res.initialised = true;
+  } else {
+    ekf_.predict(t_s - t_, q_);
+  }
+  const double dt = res.initialised ? 0.0 : t_s - t_;
+  t_ = t_s;
+  ++frames_;
+  if (res.observed == 0) return res;  // prediction only
+
+  // Innovation, normalised residuals and robust weights at the predicted state.
+  auto linearise = [&] {
+    table_->mean(ekf_.phase(), w_, mu_, dmu_);
+    mu_ += b_;
+    const double p_phi = ekf_.covariance()(1, 1);
+    const double c2 = cfg_.robust_scale * cfg_.robust_scale;
+    int n = 0;
+    double ss = 0.0;
+    for (int d = 0; d < D_; ++d) {
+      if (!std::isfinite(y(d))) {
+        r_(d) = 0.0;
+        rinv_(d) = 0.0;
+        weight_(d) = 0.0;
+        continue;
+      }
+      r_(d) = y(d) - mu_(d);
+      ss += r_(d) * r_(d);
+      z_(d) = r_(d) / std::sqrt(r_eff_(d) + dmu_(d) * dmu_(d) * p_phi);
+      weight_(d) = cfg_.robust ? 1.0 / (1.0 + z_(d) * z_(d) / c2) : 1.0;
+      rinv_(d) = weight_(d) / r_eff_(d);
+      sorted_(n++) = std::abs(z_(d));
+    }
+    std::nth_element(sorted_.data(), sorted_.data() + n / 2, sorted_.data() + n);
+    fit_rms_ = std::sqrt(ss / n);
+    return sorted_(n / 2);
+  };
+  double level = linearise();
+
+  // Change detection (ALGORITHM.md 5): short-term median level against its long-run value.
+  if (cfg_.change_detection && !res.initialised) {
+    const int F = static_cast<int>(recent_levels_.size());
+    recent_levels_(recent_count_ % F) = level;
+    ++recent_count_;
+    if (recent_count_ >= F) {
+      sorted_.head(F) = recent_levels_;
+      std::nth_element(sorted_.data(), sorted_.data() + F / 2, sorted_.data() + F);
+      const double short_level = sorted_(F / 2);
+      if (short_level > cfg_.change_floor && short_level > cfg_.change_ratio * long_level_) {
+        if (cfg_.reset_offsets_on_change) {  // it may be a new person: offsets and noise differ
+          b_.setZero();
+          r_eff_ = model_->r_deg2 * cfg_.r_floor_scale;
+        }
+        restart_statistics();
+        initialise(t_s, y, true);
+        res.change = res.initialised = true;
+        level = linearise();
+      }
+    }
+  }
+  res.level = last_level_ = level;
+
+  if (level > cfg_.gate_level && !res.initialised) {
+    ++rejected_run_;  // a corrupt frame: do not let it move the phase or the style
+    return res;
+  }
+  rejected_run_ = 0;
+  ekf_.correct(r_, dmu_, rinv_);
+  if (cfg_.clamp_omega) ekf_.clamp_omega(omega_lo_, omega_hi_);
+  res.accepted = true;
+  if (dt > 0.0 && cfg_.long_run_s > 0.0) {
+    const double a = std::min(1.0, dt / cfg_.long_run_s);
+    long_level_ += a * (std::min(level, cfg_.gate_level) - long_level_);
+  }
+  if (cfg_.r_adapt_s > 0.0 && dt > 0.0) {
+    // On-line R (ALGORITHM.md 5, calibration): the training R is too small for new
+    // people; follow the squared innovations, floored at the training R.
+    const double a = std::min(1.0, dt / cfg_.r_adapt_s);
+    for (int d = 0; d < D_; ++d) {
+      if (!std::isfinite(y(d))) continue;
+      const double floor = model_->r_deg2(d) * cfg_.r_floor_scale;
+      const double target = std::min(r_(d) * r_(d), 100.0 * r_eff_(d));  // one wild frame moves it little
+      r_eff_(d) = std::max(floor, r_eff_(d) + a * (target - r_eff_(d)));
+    }
+  }
+  if (cfg_.adapt) m_step(y);
+  return res;
+}
+
+void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y) {
+  // Sato & Ishii on-line EM (eq. 25-28): eta_t = (1 + lambda / eta_{t-1})^-1, first eta = 1.
+  eta_ = eta_ == 0.0 ? 1.0 : 1.0 / (1.0 + cfg_.forgetting / eta_);
+  const double keep = 1.0 - eta_;
+  table_->basis(ekf_.phase(), M_);  // M(x_t) at the posterior mean, D x J
+
+  // Offsets: per-channel forgetting mean of y - M w, ridge towards 0. Unweighted, so
+  // that a channel far off (an Euler flip of the training pose) can still be absorbed.
+  // Offsets: per channel, a forgetting sum of y - M w with K pseudo-frames of 0 at the
+  // start (the ridge towards 0, ALGORITHM.md 5), forgotten at the same rate as the data:
+  // b = S / N with S <- lambda S + e, N <- lambda N + 1, N starting at K. Unweighted, so
+  // a channel far off can still be absorbed. One that stays grossly off (08_10's
+  // rhand.rx sits at +176 deg, an equivalent Euler solution of the training trials' -18)
+  // takes the difference at once instead of waiting.
+  if (cfg_.offsets) {
+    for (int d = 0; d < D_; ++d) {
+      if (!std::isfinite(y(d))) continue;
+      const double e = y(d) - M_.row(d).dot(w_);
+      b_sum_(d) = cfg_.forgetting * b_sum_(d) + e;
+      b_count_(d) = cfg_.forgetting * b_count_(d) + 1.0;
+      snap_run_(d) = std::abs(e - b_(d)) > cfg_.snap_deg ? snap_run_(d) + 1 : 0;
+      if (snap_run_(d) >= cfg_.snap_frames) {
+        b_sum_(d) = e * b_count_(d);
+        snap_run_(d) = 0;
+      }
+      b_(d) = b_sum_(d) / b_count_(d);
+    }
+  }
+
+  // Style: weighted normal equations <M^T L M> w = <M^T L (y - b)>, L = robust / R.
+  G_ *= keep;
+  g_ *= keep;
+  double info = 0.0;
+  for (int d = 0; d < D_; ++d) {
+    const double l = rinv_(d);
+    if (l <= 0.0) continue;
+    const double e = y(d) - b_(d);
+    for (int i = 0; i < J_; ++i) {
+      g_(i) += eta_ * l * M_(d, i) * e;
+      for (int j = 0; j <= i; ++j) G_(i, j) += eta_ * l * M_(d, i) * M_(d, j);
+    }
+    info += l * M_.row(d).squaredNorm();
+  }
+  frame_info_ = keep * frame_info_ + eta_ * info;
+  const double gamma = cfg_.style_prior_frames * eta_ * frame_info_ / J_;
+  for (int i = 0; i < J_; ++i) {
+    for (int j = 0; j <= i; ++j) solve_(i, j) = solve_(j, i) = G_(i, j);
+    solve_(i, i) += gamma;
+  }
+  for (int i = 0; i < J_; ++i) wsol_(i) = g_(i) + gamma * (cfg_.style_prior_at_mean ? model_->mean_style(i) : 0.0);
+  if (cholesky_solve(solve_, wsol_)) w_ = wsol_;
+}
+
+void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
+  if (!initialised_) throw Error("Estimator::forecast: no frame yet");
+  if (steps < 1 || !(dt_s > 0.0)) throw Error("Estimator::forecast: need steps >= 1 and dt > 0");
+  out.dt_s = dt_s;
+  out.mean.resize(D_, steps);
+  out.std.resize(D_, steps);
+  PhaseEkf f = ekf_;
+  for (int k = 0; k < steps; ++k) {
+    f.predict(dt_s, q_);
+    const double phi = f.phase();
+    table_->mean(phi, w_, mu_, dmu_);
+    const double latent = table_->latent_variance(phi, w_);
+    const double p_phi = f.covariance()(1, 1);
+    out.mean.col(k) = mu_ + b_;
+    out.std.col(k) = (r_eff_.array() + latent + dmu_.array().square() * p_phi).sqrt();
+  }
+}
+
+}  // namespace phasecast

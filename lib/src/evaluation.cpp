@@ -1,0 +1,180 @@
+#include "phasecast/evaluation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "phasecast/basis.h"
+#include "phasecast/error.h"
+
+namespace phasecast {
+
+void ErrorTable::resize(int steps, int all, int body) {
+  sse_all = Eigen::VectorXd::Zero(steps);
+  sse_body = Eigen::VectorXd::Zero(steps);
+  frames = 0;
+  channels_all = all;
+  channels_body = body;
+}
+
+void ErrorTable::add(const ErrorTable& o) {
+  if (sse_all.size() == 0) resize(static_cast<int>(o.sse_all.size()), o.channels_all, o.channels_body);
+  sse_all += o.sse_all;
+  sse_body += o.sse_body;
+  frames += o.frames;
+}
+
+double ErrorTable::rmse_all(int step) const {
+  return std::sqrt(sse_all(step - 1) / (frames * channels_all));
+}
+double ErrorTable::rmse_body(int step) const {
+  return std::sqrt(sse_body(step - 1) / (frames * channels_body));
+}
+double ErrorTable::mean_rmse_all() const {
+  return std::sqrt(sse_all.sum() / (frames * channels_all * static_cast<double>(sse_all.size())));
+}
+double ErrorTable::mean_rmse_body() const {
+  return std::sqrt(sse_body.sum() / (frames * channels_body * static_cast<double>(sse_body.size())));
+}
+
+std::vector<bool> body_channel_mask(const std::vector<std::string>& channels) {
+  std::vector<bool> body;
+  for (const auto& c : channels) {
+    const std::string bone = c.substr(0, c.find('.'));
+    const bool extremity = bone.find("hand") != std::string::npos || bone.find("finger") != std::string::npos ||
+                           bone.find("thumb") != std::string::npos;
+    body.push_back(!extremity);
+  }
+  return body;
+}
+
+namespace {
+
+/// Accumulates one predictor's errors for one forecast into a table.
+struct Scorer {
+  const std::vector<bool>& body;
+  template <typename Prediction>
+  double add(ErrorTable& table, const Eigen::MatrixXd& truth_rows, Eigen::Index t, int steps, Prediction&& predict) {
+    double last = 0.0;
+    for (int k = 1; k <= steps; ++k) {
+      double all = 0.0, sub = 0.0;
+      for (Eigen::Index d = 0; d < truth_rows.cols(); ++d) {
+        const double e = predict(k, d) - truth_rows(t + k, d);
+        all += e * e;
+        if (body[static_cast<size_t>(d)]) sub += e * e;
+      }
+      table.sse_all(k - 1) += all;
+      table.sse_body(k - 1) += sub;
+      if (k == steps) last = std::sqrt(all / static_cast<double>(truth_rows.cols()));
+    }
+    table.frames += 1;
+    return last;
+  }
+};
+
+double convergence_time(const SegmentResult& s, double segment_start_s) {
+  if (s.horizon_rmse.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::vector<double> sorted = s.horizon_rmse;
+  std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());
+  const double threshold = 1.25 * sorted[sorted.size() / 2];
+  size_t first = s.horizon_rmse.size();
+  while (first > 0 && s.horizon_rmse[first - 1] < threshold) --first;
+  if (first == s.horizon_rmse.size()) return std::numeric_limits<double>::quiet_NaN();
+  return s.t_s[first] - segment_start_s;
+}
+
+}  // namespace
+
+EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std::vector<Segment>& segments,
+                           const EstimatorConfig& config, const EvalOptions& opt) {
+  const int D = model->channel_count();
+  const double rate = model->rate_hz, dt = 1.0 / rate;
+  const int N = static_cast<int>(std::lround(opt.horizon_s * rate));
+  if (N < 1) throw Error("eval: the horizon must be at least one frame");
+  const auto body = body_channel_mask(model->channels);
+  const int n_body = static_cast<int>(std::count(body.begin(), body.end(), true));
+
+  Eigen::Index total = 0;
+  for (const auto& s : segments) {
+    if (s.frames.cols() != D)
+      throw Error("eval: segment " + s.name + " has " + std::to_string(s.frames.cols()) + " channels, the model " +
+                  std::to_string(D));
+    total += s.frames.rows();
+  }
+  Eigen::MatrixXd Y(total, D);
+  std::vector<Eigen::Index> start;
+  for (const auto& s : segments) {
+    start.push_back(start.empty() ? 0 : start.back() + segments[start.size() - 1].frames.rows());
+    Y.middleRows(start.back(), s.frames.rows()) = s.frames;
+  }
+
+  const auto table = std::make_shared<const BasisTable>(*model);
+  Estimator est(model, table, config);
+  EstimatorConfig fixed = config;
+  fixed.adapt = false;  // the "average model": style fixed at the training mean, no M-step
+  fixed.offsets = false;
+  Estimator average(model, table, fixed);
+
+  EvalResult result;
+  result.rate_hz = rate;
+  result.horizon_s = N * dt;
+  result.steps = N;
+  result.protocol = "online";
+  const char* kBaselines[] = {"zero_velocity", "constant_velocity", "average_model"};
+  Forecast fc, fa;
+  Scorer scorer{body};
+  const auto skip = static_cast<Eigen::Index>(std::lround(opt.skip_s * rate));
+  for (size_t si = 0; si < segments.size(); ++si) {
+    SegmentResult seg;
+    seg.name = segments[si].name;
+    seg.frames = static_cast<int>(segments[si].frames.rows());
+    seg.model.resize(N, D, n_body);
+    for (const char* b : kBaselines) seg.baselines[b].resize(N, D, n_body);
+    const Eigen::Index s0 = start[si], s1 = s0 + segments[si].frames.rows();
+    for (Eigen::Index t = s0; t < s1; ++t) {
+      const double time = static_cast<double>(t) * dt;
+      est.update(time, Y.row(t).transpose());
+      average.update(time, Y.row(t).transpose());
+      if (t - s0 < skip || t + N >= s1) continue;
+      ++seg.scored;
+      est.forecast(N, dt, fc);
+      average.forecast(N, dt, fa);
+      const double e_model = scorer.add(seg.model, Y, t, N, [&](int k, Eigen::Index d) { return fc.mean(d, k - 1); });
+      for (int k = 1; k <= N; ++k)
+        for (Eigen::Index d = 0; d < D; ++d) {
+          seg.covered += std::abs(fc.mean(d, k - 1) - Y(t + k, d)) <= 2.0 * fc.std(d, k - 1) ? 1 : 0;
+          seg.counted += 1;
+        }
+      const double e_zero = scorer.add(seg.baselines["zero_velocity"], Y, t, N, [&](int, Eigen::Index d) { return Y(t, d); });
+      const bool has_prev = t > s0;  // velocity from within the segment only
+      scorer.add(seg.baselines["constant_velocity"], Y, t, N, [&](int k, Eigen::Index d) {
+        return Y(t, d) + (has_prev ? k * (Y(t, d) - Y(t - 1, d)) : 0.0);
+      });
+      const double e_avg = scorer.add(seg.baselines["average_model"], Y, t, N, [&](int k, Eigen::Index d) { return fa.mean(d, k - 1); });
+      if (opt.keep_series) {
+        seg.t_s.push_back(time);
+        seg.horizon_rmse.push_back(e_model);
+        seg.horizon_rmse_zero.push_back(e_zero);
+        seg.horizon_rmse_average.push_back(e_avg);
+      }
+    }
+    seg.coverage_2std = seg.counted > 0 ? seg.covered / seg.counted : 0.0;
+    seg.convergence_s = convergence_time(seg, static_cast<double>(s0) * dt);
+    result.segments.push_back(std::move(seg));
+  }
+  SegmentResult& all = result.overall;
+  all.name = "overall";
+  for (const auto& s : result.segments) {
+    all.frames += s.frames;
+    all.scored += s.scored;
+    all.model.add(s.model);
+    for (const auto& [k, v] : s.baselines) all.baselines[k].add(v);
+    all.covered += s.covered;
+    all.counted += s.counted;
+  }
+  all.coverage_2std = all.counted > 0 ? all.covered / all.counted : 0.0;
+  all.convergence_s = std::numeric_limits<double>::quiet_NaN();
+  return result;
+}
+
+}  // namespace phasecast

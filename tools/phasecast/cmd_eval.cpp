@@ -1,0 +1,140 @@
+// phasecast eval: forecast accuracy against the baselines, as text, JSON and CSV.
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "commands.h"
+#include "inputs.h"
+#include "phasecast/error.h"
+#include "phasecast/evaluation.h"
+#include "phasecast/signal.h"
+
+namespace phasecast::cli {
+
+namespace {
+
+struct EvalArgs {
+  std::filesystem::path model;
+  std::string protocol = "online";
+  std::string preset = "default";
+  double horizon_s = 0.5;
+  std::optional<double> lambda;
+  double adapt_s = 1.67;
+  double input_rate_hz = 120.0;
+  std::optional<std::filesystem::path> asf, json, csv, plot;
+  std::vector<std::filesystem::path> files;
+};
+
+const char* kStepKeys[] = {"0.1", "0.2", "0.4", "0.5"};
+
+nlohmann::ordered_json rmse_json(const ErrorTable& t, const std::vector<int>& steps, bool body) {
+  nlohmann::ordered_json j;
+  for (size_t i = 0; i < steps.size() && i < 4; ++i)
+    j[kStepKeys[i]] = steps[i] <= t.sse_all.size() ? (body ? t.rmse_body(steps[i]) : t.rmse_all(steps[i])) : NAN;
+  j["mean"] = body ? t.mean_rmse_body() : t.mean_rmse_all();
+  return j;
+}
+
+nlohmann::ordered_json segment_json(const SegmentResult& s, const std::vector<int>& steps) {
+  nlohmann::ordered_json j;
+  j["file"] = s.name;
+  j["frames"] = s.frames;
+  j["scored_frames"] = s.scored;
+  j["rmse_deg"] = rmse_json(s.model, steps, false);
+  j["rmse_deg_body"] = rmse_json(s.model, steps, true);
+  j["convergence_s"] = std::isfinite(s.convergence_s) ? nlohmann::ordered_json(s.convergence_s) : nlohmann::ordered_json();
+  j["coverage_2std"] = s.coverage_2std;
+  for (const auto& [name, table] : s.baselines)
+    j["baselines"][name] = {{"rmse_deg", rmse_json(table, steps, false)}, {"rmse_deg_body", rmse_json(table, steps, true)}};
+  return j;
+}
+
+void print_table(const EvalResult& r, const std::vector<int>& steps, const std::string& preset) {
+  fmt::print("phasecast eval: {} protocol, preset {}, horizon {:.2f} s at {} Hz ({} steps)\n", r.protocol, preset,
+             r.horizon_s, r.rate_hz, r.steps);
+  fmt::print("RMSE in degrees over all channels [body channels]; baselines at 0.5 s\n");
+  fmt::print("  {:<10} {:>6} {:>15} {:>15} {:>15} {:>15} {:>15} {:>7} {:>7} {:>8} {:>8} {:>8}\n", "segment", "scored",
+             "0.1 s", "0.2 s", "0.4 s", "0.5 s", "mean", "conv_s", "cover", "zero_v", "const_v", "average");
+  auto row = [&](const SegmentResult& s) {
+    auto cell = [&](int k) { return fmt::format("{:6.2f} [{:6.2f}]", s.model.rmse_all(k), s.model.rmse_body(k)); };
+    const int n = static_cast<int>(s.model.sse_all.size());
+    fmt::print("  {:<10} {:>6} {:>15} {:>15} {:>15} {:>15} {:>15} {:>7} {:>6.1f}% {:>8.2f} {:>8.2f} {:>8.2f}\n", s.name,
+               s.scored, cell(std::min(steps[0], n)), cell(std::min(steps[1], n)), cell(std::min(steps[2], n)),
+               cell(std::min(steps[3], n)),
+               fmt::format("{:6.2f} [{:6.2f}]", s.model.mean_rmse_all(), s.model.mean_rmse_body()),
+               std::isfinite(s.convergence_s) ? fmt::format("{:.2f}", s.convergence_s) : "-", 100.0 * s.coverage_2std,
+               s.baselines.at("zero_velocity").rmse_all(n), s.baselines.at("constant_velocity").rmse_all(n),
+               s.baselines.at("average_model").rmse_all(n));
+  };
+  for (const auto& s : r.segments) row(s);
+  row(r.overall);
+}
+
+}  // namespace
+
+void add_eval(CLI::App& app) {
+  auto args = std::make_shared<EvalArgs>();
+  CLI::App* cmd = app.add_subcommand("eval", "Forecast accuracy on AMC trials against zero-velocity, constant-velocity "
+                                             "and average-model baselines.");
+  cmd->footer(
+      "online: the files are played back to back as one stream (no reset at the switches),\n"
+      "a forecast every frame. Scored frames start 0.2 s into each file and end where the\n"
+      "horizon still lies inside it.\n"
+      "Example (the paper's on-line protocol):\n"
+      "  phasecast eval --model online.pcm 08_09.amc 35_18.amc 08_10.amc");
+  cmd->add_option("--model,-m", args->model, "model file")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--protocol", args->protocol, "online")->capture_default_str()->check(CLI::IsMember({"online"}));
+  cmd->add_option("--preset", args->preset, "estimator preset: default or paper")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"default", "paper"}));
+  cmd->add_option("--horizon", args->horizon_s, "forecast horizon, seconds")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--lambda", args->lambda, "forgetting factor of the on-line EM, (0, 1]")->check(CLI::Range(1e-6, 1.0));
+  cmd->add_option("--input-rate", args->input_rate_hz, "capture rate of the AMC files, Hz")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--asf", args->asf, "skeleton for every file (default <subject>.asf beside each)")->check(CLI::ExistingFile);
+  cmd->add_option("--json", args->json, "write the results as JSON");
+  cmd->add_option("--csv", args->csv, "write per-frame 0.5 s errors as CSV (for plots)");
+  cmd->add_option("files", args->files, "AMC files")->required()->check(CLI::ExistingFile);
+  cmd->callback([args] {
+    auto model = std::make_shared<const Model>(load_model(args->model));
+    EstimatorConfig cfg = EstimatorConfig::preset(parse_preset(args->preset));
+    if (args->lambda) cfg.forgetting = *args->lambda;
+    std::vector<Segment> segments;
+    for (const auto& clip : load_trials(args->files, args->asf, args->input_rate_hz))
+      segments.push_back({clip.name, resample(joints_in_layout(clip, model->channels), clip.rate_hz, model->rate_hz)});
+    EvalOptions opt;
+    opt.horizon_s = args->horizon_s;
+    spdlog::info("evaluating {} segments ({} protocol, preset {})", segments.size(), args->protocol, args->preset);
+    const EvalResult r = evaluate_online(model, segments, cfg, opt);
+    print_table(r, opt.report_steps, args->preset);
+    if (args->json) {
+      nlohmann::ordered_json j;
+      j["horizon_s"] = r.horizon_s;
+      j["rate_hz"] = r.rate_hz;
+      j["protocol"] = r.protocol;
+      j["preset"] = args->preset;
+      j["model"] = args->model.string();
+      j["segments"] = nlohmann::ordered_json::array();
+      for (const auto& s : r.segments) j["segments"].push_back(segment_json(s, opt.report_steps));
+      j["overall"] = segment_json(r.overall, opt.report_steps);
+      std::ofstream(*args->json) << j.dump(2) << '\n';
+      spdlog::info("wrote {}", args->json->string());
+    }
+    if (args->csv) {
+      std::ofstream out(*args->csv);
+      out << "segment,t_s,model_rmse_deg,zero_velocity_rmse_deg,average_model_rmse_deg\n";
+      for (const auto& s : r.segments)
+        for (size_t i = 0; i < s.t_s.size(); ++i)
+          out << s.name << ',' << s.t_s[i] << ',' << s.horizon_rmse[i] << ',' << s.horizon_rmse_zero[i] << ','
+              << s.horizon_rmse_average[i] << '\n';
+      spdlog::info("wrote {}", args->csv->string());
+    }
+  });
+}
+
+}  // namespace phasecast::cli
