@@ -18,6 +18,8 @@ add_library(phasecast::phasecast ALIAS phasecast)
 target_include_directories(phasecast PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(phasecast SYSTEM PRIVATE ${LBFGSPP_INCLUDE_DIR})
 target_compile_definitions(phasecast PUBLIC MSGPACK_NO_BOOST PRIVATE PHASECAST_VERSION="${PROJECT_VERSION}")
+# sqrt without errno lets the forecast's standard-deviation loop vectorise.
+target_compile_options(phasecast PRIVATE -fno-math-errno)
 target_link_libraries(phasecast
   PUBLIC Eigen3::Eigen
   PRIVATE msgpackc-cxx ZLIB::ZLIB phasecast_warnings)

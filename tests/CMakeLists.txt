@@ -11,6 +11,9 @@ add_executable(phasecast_unit_tests
   unit/test_model.cpp
   unit/test_training.cpp
   unit/test_filter.cpp
+  unit/test_basis.cpp
+  unit/test_estimator.cpp
+  unit/test_evaluation.cpp
 )
 target_link_libraries(phasecast_unit_tests PRIVATE phasecast GTest::gtest_main phasecast_warnings)
 target_include_directories(phasecast_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
@@ -28,3 +31,10 @@ target_compile_definitions(phasecast_data_tests PRIVATE
   PHASECAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(phasecast_data_tests phasecast_cli)
 gtest_discover_tests(phasecast_data_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS data)
+
+# Benchmarks (numbers in README.md come from a Release build of these).
+find_package(benchmark REQUIRED)
+add_executable(phasecast_bench bench/bench_estimator.cpp)
+target_link_libraries(phasecast_bench PRIVATE phasecast benchmark::benchmark phasecast_warnings)
+target_include_directories(phasecast_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+set_target_properties(phasecast_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/bench)

@@ -99,6 +99,12 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   z_.resize(D_);
   sorted_.resize(D_);
   solve_.resize(J_, J_);
+  mw_.resize(D_);
+  e_.resize(D_);
+  lm_.resize(D_, J_);
+  dmu_f_.resize(D_);
+  b_f_.resize(D_);
+  r_eff_f_.resize(D_);
   wsol_.resize(J_);
   G_.resize(J_, J_);
   g_.resize(J_);
@@ -317,10 +323,11 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y) {
   // a channel far off can still be absorbed. One that stays grossly off (08_10's
   // rhand.rx sits at +176 deg, an equivalent Euler solution of the training trials' -18)
   // takes the difference at once instead of waiting.
+  mw_.noalias() = M_ * w_;
   if (cfg_.offsets) {
     for (int d = 0; d < D_; ++d) {
       if (!std::isfinite(y(d))) continue;
-      const double e = y(d) - M_.row(d).dot(w_);
+      const double e = y(d) - mw_(d);
       b_sum_(d) = cfg_.forgetting * b_sum_(d) + e;
       b_count_(d) = cfg_.forgetting * b_count_(d) + 1.0;
       snap_run_(d) = std::abs(e - b_(d)) > cfg_.snap_deg ? snap_run_(d) + 1 : 0;
@@ -332,26 +339,19 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y) {
     }
   }
 
-  // Style: weighted normal equations <M^T L M> w = <M^T L (y - b)>, L = robust / R.
+  // Style: weighted normal equations <M^T L M> w = <M^T L (y - b)>, L = robust / R
+  // (zero for unobserved channels).
+  for (int d = 0; d < D_; ++d) e_(d) = rinv_(d) > 0.0 ? rinv_(d) * (y(d) - b_(d)) : 0.0;
+  lm_.noalias() = rinv_.asDiagonal() * M_;
   G_ *= keep;
+  G_.noalias() += eta_ * (M_.transpose() * lm_);
   g_ *= keep;
-  double info = 0.0;
-  for (int d = 0; d < D_; ++d) {
-    const double l = rinv_(d);
-    if (l <= 0.0) continue;
-    const double e = y(d) - b_(d);
-    for (int i = 0; i < J_; ++i) {
-      g_(i) += eta_ * l * M_(d, i) * e;
-      for (int j = 0; j <= i; ++j) G_(i, j) += eta_ * l * M_(d, i) * M_(d, j);
-    }
-    info += l * M_.row(d).squaredNorm();
-  }
+  g_.noalias() += eta_ * (M_.transpose() * e_);
+  const double info = (lm_.array() * M_.array()).sum();
   frame_info_ = keep * frame_info_ + eta_ * info;
   const double gamma = cfg_.style_prior_frames * eta_ * frame_info_ / J_;
-  for (int i = 0; i < J_; ++i) {
-    for (int j = 0; j <= i; ++j) solve_(i, j) = solve_(j, i) = G_(i, j);
-    solve_(i, i) += gamma;
-  }
+  solve_ = G_;
+  solve_.diagonal().array() += gamma;
   for (int i = 0; i < J_; ++i) wsol_(i) = g_(i) + gamma * (cfg_.style_prior_at_mean ? model_->mean_style(i) : 0.0);
   if (cholesky_solve(solve_, wsol_)) w_ = wsol_;
 }
@@ -362,15 +362,24 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
   out.dt_s = dt_s;
   out.mean.resize(D_, steps);
   out.std.resize(D_, steps);
+  b_f_ = b_.cast<float>();
+  r_eff_f_ = r_eff_.cast<float>();
   PhaseEkf f = ekf_;
   for (int k = 0; k < steps; ++k) {
+    // x_{t+k|t} = A^k x_t (section 3.3) with its covariance; the std adds the phase
+    // uncertainty through d mu / d phi, the GP variance and R (eq. 12).
     f.predict(dt_s, q_);
     const double phi = f.phase();
-    table_->mean(phi, w_, mu_, dmu_);
-    const double latent = table_->latent_variance(phi, w_);
-    const double p_phi = f.covariance()(1, 1);
-    out.mean.col(k) = mu_ + b_;
-    out.std.col(k) = (r_eff_.array() + latent + dmu_.array().square() * p_phi).sqrt();
+    float* mean = out.mean.col(k).data();
+    double latent_d = 0.0;
+    table_->mean(phi, w_, mean, dmu_f_.data(), &latent_d);
+    const auto latent = static_cast<float>(latent_d);
+    const auto p_phi = static_cast<float>(f.covariance()(1, 1));
+    float* sd = out.std.col(k).data();
+    for (int d = 0; d < D_; ++d) {
+      mean[d] += b_f_(d);
+      sd[d] = std::sqrt(r_eff_f_(d) + latent + dmu_f_(d) * dmu_f_(d) * p_phi);
+    }
   }
 }
 

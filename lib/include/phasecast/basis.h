@@ -3,11 +3,13 @@
 ///
 /// The GP means of eq. 11 are smooth periodic functions of phase; evaluating them
 /// exactly costs a kernel against every training phase (C) for every call. Here they
-/// are tabulated once, with their phase derivatives, on G equally spaced nodes and
-/// evaluated by cubic Hermite interpolation (error O(h^4); under 1e-4 degrees for the
-/// shipped model with G = 256, see tests). The GP variance s_j(phi) is tabulated too
-/// and interpolated linearly. Read-only after construction: share one table between
-/// any number of estimators and threads.
+/// are tabulated once on G equally spaced phases and interpolated linearly; the phase
+/// derivative is the slope of the interpolant. With the default G = 1024 the values
+/// stay within 0.001 degrees of the exact GP mean on the CMU models (tests check
+/// 0.01). Values are stored in single precision (1e-5 degrees is far below anything
+/// measured; it halves the memory traffic and doubles the SIMD width of the forecast
+/// loop). The GP variance s_j(phi) is tabulated too. Read-only after construction:
+/// share one table between any number of estimators and threads.
 #pragma once
 
 #include <Eigen/Core>
@@ -18,7 +20,7 @@ namespace phasecast {
 
 class BasisTable {
  public:
-  explicit BasisTable(const Model& model, int nodes = 256);
+  explicit BasisTable(const Model& model, int nodes = 1024);
 
   int channels() const { return static_cast<int>(values_.rows()); }
   int styles() const { return styles_; }
@@ -27,9 +29,16 @@ class BasisTable {
   /// M(phi), D x J (column j = mu_j(phi), degrees), and dM/dphi (degrees/rad) if non-null.
   void basis(double phi, Eigen::Ref<Eigen::MatrixXd> M, Eigen::MatrixXd* dM_dphi = nullptr) const;
 
-  /// mean = M(phi) w (D, degrees) and dmean = dM/dphi w (D, degrees/rad), without forming M.
+  /// mean = M(phi) w (D, degrees) and dmean = dM/dphi w (D, degrees/rad), without
+  /// forming M, into arrays of D values (T = double or float); `latent`, if given,
+  /// receives latent_variance(phi, w).
+  template <typename T>
+  void mean(double phi, const Eigen::Ref<const Eigen::VectorXd>& style, T* mean, T* dmean_dphi,
+            double* latent = nullptr) const;
   void mean(double phi, const Eigen::Ref<const Eigen::VectorXd>& style, Eigen::Ref<Eigen::VectorXd> mean,
-            Eigen::Ref<Eigen::VectorXd> dmean_dphi) const;
+            Eigen::Ref<Eigen::VectorXd> dmean_dphi) const {
+    this->mean<double>(phi, style, mean.data(), dmean_dphi.data());
+  }
 
   /// sum_j w_j^2 s_j(phi): the latent GP variance of eq. 12 (degrees^2, same for every channel).
   double latent_variance(double phi, const Eigen::Ref<const Eigen::VectorXd>& style) const;
@@ -40,13 +49,13 @@ class BasisTable {
     double t;                  // position in the cell, [0, 1)
   };
   Cell locate(double phi) const;
+  double latent_at(const Cell& c, const Eigen::Ref<const Eigen::VectorXd>& style) const;
 
   int nodes_ = 0;
   int styles_ = 0;
-  double step_ = 0.0;        // rad between nodes
-  Eigen::MatrixXd values_;   // D x (G J): node g's block mu_j(phi_g) at columns [g J, g J + J)
-  Eigen::MatrixXd slopes_;   // D x (G J): d mu_j / d phi at the nodes
-  Eigen::MatrixXd variance_; // J x G: s_j(phi_g)
+  double step_ = 0.0;         // rad between nodes
+  Eigen::MatrixXf values_;    // D x (G J): node g's block mu_j(phi_g) at columns [g J, g J + J)
+  Eigen::MatrixXd variance_;  // J x G: s_j(phi_g)
 };
 
 }  // namespace phasecast

@@ -71,11 +71,12 @@ struct UpdateResult {
   double level = 0.0;        ///< median |normalised residual| of the frame
 };
 
-/// N-step forecast, step-major as on the wire: step k (1..N) at t + k dt.
+/// N-step forecast; column k - 1 is step k (1..N) at t + k dt, so the column-major
+/// storage is step-major as on the wire. Single precision, as sent.
 struct Forecast {
   double dt_s = 0.0;
-  Eigen::MatrixXd mean;  ///< D x N, degrees
-  Eigen::MatrixXd std;   ///< D x N, degrees
+  Eigen::MatrixXf mean;  ///< D x N, degrees
+  Eigen::MatrixXf std;   ///< D x N, degrees
 };
 
 class Estimator {
@@ -149,7 +150,10 @@ class Estimator {
   // Work space (no per-frame allocation).
   mutable Eigen::MatrixXd M_;                  // D x J
   mutable Eigen::VectorXd mu_, dmu_, r_, rinv_, weight_, z_, sorted_;
+  mutable Eigen::VectorXf dmu_f_, b_f_, r_eff_f_;  // forecast work space (single precision)
   mutable Eigen::MatrixXd solve_;              // J x J
+  mutable Eigen::VectorXd mw_, e_;             // D: M w; weighted y - b
+  mutable Eigen::MatrixXd lm_;                 // D x J: L M
   mutable Eigen::VectorXd wsol_;               // J
 };
 

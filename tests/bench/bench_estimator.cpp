@@ -1,0 +1,82 @@
+// Google Benchmark: the per-frame cost of the estimator (update + forecast), one core.
+// Run a Release build: build/tests/bench/phasecast_bench
+#include <benchmark/benchmark.h>
+
+#include <map>
+
+#include "phasecast/estimator.h"
+#include "phasecast/training.h"
+#include "synthetic.h"
+
+namespace {
+
+using namespace phasecast;
+
+/// A model with J styles, C phases and the CMU channel count (D = 56), trained on
+/// synthetic trials: the per-frame cost depends on the shapes, not on the data.
+std::shared_ptr<const Model> model_for(int J, int C) {
+  static std::map<std::pair<int, int>, std::shared_ptr<const Model>> cache;
+  auto& m = cache[{J, C}];
+  if (!m) {
+    std::vector<MotionClip> clips;
+    for (int s = 0; s < J + 2; ++s) {
+      Eigen::VectorXd w = Eigen::VectorXd::Zero(4);
+      w(0) = 1.0;
+      w(1 + s % 3) = 0.3 + 0.1 * s;
+      clips.push_back(test::make_clip(std::string(1, 's').append(std::to_string(s)), w, 0.7 + 0.1 * s, 0.4 * s, 3.0,
+                                      56, 120.0, 0.3, static_cast<unsigned>(s + 1)));
+    }
+    TrainOptions o;
+    o.styles = J;
+    o.phases = C;
+    o.map_iterations = 30;
+    m = std::make_shared<const Model>(train_model(clips, o));
+  }
+  return m;
+}
+
+/// Frames of exactly 10 one-second cycles, so that cycling through them is seamless.
+Eigen::MatrixXd stream(const Model& m) {
+  Eigen::MatrixXd y(m.channel_count(), 600);
+  for (int k = 0; k < 600; ++k) y.col(k) = m.mean(test::kTwoPi * k / 60.0, m.training[0].style);
+  return y;
+}
+
+void BM_UpdateAndForecast(benchmark::State& state) {
+  const int J = static_cast<int>(state.range(0)), C = static_cast<int>(state.range(1));
+  const int steps = static_cast<int>(state.range(2));
+  const auto model = model_for(J, C);
+  const auto table = std::make_shared<const BasisTable>(*model);
+  Estimator est(model, table);
+  const Eigen::MatrixXd y = stream(*model);
+  Forecast f;
+  long k = 0;
+  for (int warm = 0; warm < 120; ++warm, ++k) est.update(k / 60.0, y.col(k % 600));
+  for (auto _ : state) {
+    est.update(k / 60.0, y.col(k % 600));
+    est.forecast(steps, 1.0 / 60.0, f);
+    benchmark::DoNotOptimize(f.mean.data());
+    ++k;
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.SetLabel("J=" + std::to_string(J) + " C=" + std::to_string(C) + " D=56 steps=" + std::to_string(steps));
+}
+BENCHMARK(BM_UpdateAndForecast)->Args({4, 64, 30})->Args({2, 64, 30})->Args({4, 128, 30})->Unit(benchmark::kMicrosecond);
+
+void BM_UpdateOnly(benchmark::State& state) {
+  const auto model = model_for(4, 64);
+  const auto table = std::make_shared<const BasisTable>(*model);
+  Estimator est(model, table);
+  const Eigen::MatrixXd y = stream(*model);
+  long k = 0;
+  for (auto _ : state) {
+    est.update(k / 60.0, y.col(k % 600));
+    ++k;
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_UpdateOnly)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,35 @@
+/// @file
+/// A small trained model from synthetic trials, shared by estimator-level tests.
+#pragma once
+
+#include <memory>
+
+#include "phasecast/training.h"
+#include "synthetic.h"
+
+namespace phasecast::test {
+
+/// Styles of the synthetic training trials (J = 2 mixtures of the synthetic bases).
+inline std::vector<Eigen::Vector2d> training_styles() {
+  return {{1.0, 0.2}, {0.9, 0.5}, {1.1, -0.2}, {0.8, 0.1}, {1.0, 0.8}, {1.2, 0.3}};
+}
+
+/// Train once per process: 6 trials, D = 12, J = 2, C = 32, periods 0.7-1.2 s.
+inline std::shared_ptr<const Model> synthetic_model() {
+  static const std::shared_ptr<const Model> model = [] {
+    const double periods[] = {1.05, 0.95, 1.2, 0.75, 0.7, 0.88};
+    std::vector<MotionClip> clips;
+    const auto styles = training_styles();
+    for (size_t s = 0; s < styles.size(); ++s)
+      clips.push_back(make_clip(std::string(1, 't').append(std::to_string(s)), styles[s], periods[s], 0.5 * s, 3.0, 12,
+                                120.0, 0.3, static_cast<unsigned>(s + 1)));
+    TrainOptions o;
+    o.styles = 2;
+    o.phases = 32;
+    o.map_iterations = 50;
+    return std::make_shared<const Model>(train_model(clips, o));
+  }();
+  return model;
+}
+
+}  // namespace phasecast::test

@@ -1,0 +1,47 @@
+#include <gtest/gtest.h>
+
+#include "model_fixture.h"
+#include "phasecast/basis.h"
+#include "phasecast/error.h"
+
+namespace phasecast {
+namespace {
+
+using test::kTwoPi;
+
+TEST(BasisTable, MatchesTheExactGpMeanWithinAHundredthOfADegree) {
+  const auto model = test::synthetic_model();
+  const BasisTable table(*model);
+  const Eigen::VectorXd w = model->mean_style;
+  Eigen::VectorXd mean(model->channel_count()), dmean(model->channel_count());
+  Eigen::MatrixXd M(model->channel_count(), model->style_count()), dM;
+  double worst = 0.0, worst_slope = 0.0;
+  for (int i = 0; i <= 2000; ++i) {
+    const double phi = -0.3 + i * (kTwoPi + 0.6) / 2000;  // beyond [0, 2 pi) on both sides
+    table.mean(phi, w, mean, dmean);
+    worst = std::max(worst, (mean - model->mean(phi, w)).cwiseAbs().maxCoeff());
+    Eigen::VectorXd slope = Eigen::VectorXd::Zero(model->channel_count());
+    for (int j = 0; j < model->style_count(); ++j) slope += w(j) * model->bases[static_cast<size_t>(j)].dmean_dphi(phi);
+    worst_slope = std::max(worst_slope, (dmean - slope).cwiseAbs().maxCoeff() / std::max(1.0, slope.cwiseAbs().maxCoeff()));
+    table.basis(phi, M, &dM);
+    EXPECT_LT((M * w - mean).cwiseAbs().maxCoeff(), 1e-6);
+    EXPECT_LT((dM * w - dmean).cwiseAbs().maxCoeff(), 1e-4);
+  }
+  EXPECT_LT(worst, 0.01) << "degrees";
+  EXPECT_LT(worst_slope, 1e-2) << "the slope of the interpolant is a secant";
+}
+
+TEST(BasisTable, LatentVarianceFollowsTheGps) {
+  const auto model = test::synthetic_model();
+  const BasisTable table(*model);
+  const Eigen::Vector2d w(1.0, 0.5);
+  for (double phi : {0.0, 0.77, 3.0, 6.2}) {
+    const double exact = model->variance(phi, w)(0) - model->r_deg2(0);
+    EXPECT_NEAR(table.latent_variance(phi, w), exact, 1e-3 * std::max(exact, 1e-6) + 1e-12);
+  }
+}
+
+TEST(BasisTable, RejectsTooFewNodes) { EXPECT_THROW(BasisTable(*test::synthetic_model(), 4), Error); }
+
+}  // namespace
+}  // namespace phasecast

@@ -1,0 +1,177 @@
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "model_fixture.h"
+#include "phasecast/error.h"
+#include "phasecast/estimator.h"
+
+namespace phasecast {
+namespace {
+
+using test::kTwoPi;
+
+/// A stream from the model itself: y(t) = M(phi(t)) w + noise, phi(t) = phi0 + omega t.
+struct Generator {
+  std::shared_ptr<const Model> model;
+  Eigen::VectorXd style;
+  double omega, phi0, noise_deg;
+  std::mt19937 rng{9};
+  double phase(double t) const { return phi0 + omega * t; }
+  Eigen::VectorXd frame(double t) {
+    std::normal_distribution<double> n(0.0, noise_deg);
+    Eigen::VectorXd y = model->mean(phase(t), style);
+    for (Eigen::Index d = 0; d < y.size(); ++d) y(d) += n(rng);
+    return y;
+  }
+};
+
+double phase_error(double a, double b) { return std::abs(std::remainder(a - b, kTwoPi)); }
+
+class EstimatorTest : public ::testing::Test {
+ protected:
+  std::shared_ptr<const Model> model = test::synthetic_model();
+  std::shared_ptr<const BasisTable> table = std::make_shared<const BasisTable>(*model);
+  Estimator make(const EstimatorConfig& c = {}) { return Estimator(model, table, c); }
+  static constexpr double dt = 1.0 / 60.0;
+};
+
+TEST_F(EstimatorTest, RecoversPhaseSpeedAndStyleOfAGeneratedStream) {
+  Generator gen{model, model->training[2].style, kTwoPi / 1.1, 2.0, 0.5};
+  Estimator est = make();
+  for (int k = 0; k < 120; ++k) est.update(k * dt, gen.frame(k * dt));
+  const double t = 119 * dt;
+  EXPECT_LT(phase_error(est.phase(), gen.phase(t)), 0.05);
+  EXPECT_NEAR(est.omega(), gen.omega, 0.05 * gen.omega);
+  EXPECT_EQ(est.status(), TrackStatus::kTracking);
+  // The fitted pose matches the clean one (offsets and style together).
+  Forecast f;
+  est.forecast(30, dt, f);
+  double se = 0;
+  for (int k = 1; k <= 30; ++k) se += (f.mean.col(k - 1).cast<double>() - model->mean(gen.phase(t + k * dt), gen.style)).squaredNorm();
+  EXPECT_LT(std::sqrt(se / (30.0 * model->channel_count())), 1.0) << "0.5 s forecast RMSE, degrees";
+  EXPECT_LT((est.style() - gen.style).norm() / gen.style.norm(), 0.15);
+}
+
+TEST_F(EstimatorTest, ReconvergesAfterASuddenStyleAndSpeedSwitch) {
+  Generator walk{model, model->training[0].style, kTwoPi / 1.05, 0.3, 0.5};
+  Generator run{model, model->training[4].style, kTwoPi / 0.7, 4.0, 0.5};
+  Estimator est = make();
+  bool changed = false;
+  for (int k = 0; k < 120; ++k) est.update(k * dt, walk.frame(k * dt));
+  for (int k = 120; k < 180; ++k) changed |= est.update(k * dt, run.frame(k * dt)).change;
+  EXPECT_TRUE(changed) << "the change detector fires";
+  const double t = 179 * dt;
+  EXPECT_LT(phase_error(est.phase(), run.phase(t)), 0.1);
+  EXPECT_NEAR(est.omega(), run.omega, 0.08 * run.omega);
+}
+
+TEST_F(EstimatorTest, TracksWithHalfTheChannelsMissingAndFramesDropped) {
+  Generator gen{model, model->training[1].style, kTwoPi / 0.95, 1.0, 0.5};
+  Estimator est = make();
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> jitter(-0.003, 0.003);
+  double t = 0;
+  for (int k = 0; k < 200; ++k) {
+    t += (k % 3 == 2 ? 2 : 1) * dt + jitter(rng);  // every third frame lost, timing jitter
+    Eigen::VectorXd y = gen.frame(t);
+    for (Eigen::Index d = (k % 2); d < y.size(); d += 2) y(d) = std::numeric_limits<double>::quiet_NaN();
+    const UpdateResult r = est.update(t, y);
+    EXPECT_EQ(r.observed, model->channel_count() / 2);
+  }
+  EXPECT_LT(phase_error(est.phase(), gen.phase(t)), 0.06);
+  EXPECT_NEAR(est.omega(), gen.omega, 0.05 * gen.omega);
+}
+
+TEST_F(EstimatorTest, GateRejectsACorruptFrameWithoutMovingThePhase) {
+  Generator gen{model, model->training[3].style, kTwoPi / 1.0, 0.5, 0.5};
+  Estimator est = make();
+  for (int k = 0; k < 90; ++k) est.update(k * dt, gen.frame(k * dt));
+  Eigen::VectorXd bad = gen.frame(90 * dt);
+  bad.array() += 120.0;
+  const Eigen::VectorXd style_before = est.style();
+  const UpdateResult r = est.update(90 * dt, bad);
+  EXPECT_FALSE(r.accepted);
+  EXPECT_EQ(est.style(), style_before);
+  EXPECT_LT(phase_error(est.phase(), gen.phase(90 * dt)), 0.05) << "prediction only";
+  EXPECT_EQ(est.status(), TrackStatus::kLost);
+  for (int k = 91; k < 100; ++k) EXPECT_TRUE(est.update(k * dt, gen.frame(k * dt)).accepted);
+  EXPECT_LT(phase_error(est.phase(), gen.phase(99 * dt)), 0.05);
+}
+
+TEST_F(EstimatorTest, AnAllMissingFrameOnlyPropagates) {
+  Generator gen{model, model->training[0].style, kTwoPi / 1.0, 0.5, 0.3};
+  Estimator est = make();
+  for (int k = 0; k < 60; ++k) est.update(k * dt, gen.frame(k * dt));
+  const double phi = est.phase(), omega = est.omega();
+  const UpdateResult r = est.update(60 * dt, Eigen::VectorXd::Constant(model->channel_count(), NAN));
+  EXPECT_EQ(r.observed, 0);
+  EXPECT_FALSE(r.accepted);
+  EXPECT_NEAR(est.phase(), wrap_phase(phi + omega * dt), 1e-12);
+}
+
+TEST_F(EstimatorTest, BadCallsThrowAndLeaveTheStateAlone) {
+  Generator gen{model, model->training[0].style, kTwoPi / 1.0, 0.5, 0.3};
+  Estimator est = make();
+  for (int k = 0; k < 30; ++k) est.update(k * dt, gen.frame(k * dt));
+  const double phi = est.phase();
+  EXPECT_THROW(est.update(29 * dt, gen.frame(29 * dt)), Error);  // time does not increase
+  EXPECT_THROW(est.update(31 * dt, Eigen::VectorXd::Zero(3)), Error);
+  EXPECT_THROW(est.update(NAN, gen.frame(0)), Error);
+  EXPECT_EQ(est.phase(), phi);
+  EXPECT_EQ(est.frames(), 30u);
+}
+
+TEST_F(EstimatorTest, AGapReinitialisesAndResetForgetsEverything) {
+  Generator gen{model, model->training[0].style, kTwoPi / 1.0, 0.5, 0.3};
+  EstimatorConfig c;
+  c.max_gap_s = 0.5;
+  Estimator est = make(c);
+  for (int k = 0; k < 30; ++k) est.update(k * dt, gen.frame(k * dt));
+  EXPECT_TRUE(est.update(29 * dt + 0.8, gen.frame(29 * dt + 0.8)).initialised);
+  est.reset();
+  EXPECT_FALSE(est.initialised());
+  EXPECT_TRUE(est.update(-5.0, gen.frame(0.0)).initialised) << "after reset any time is accepted";
+}
+
+TEST_F(EstimatorTest, IsDeterministicAndResetEqualsFresh) {
+  Generator gen{model, model->training[5].style, kTwoPi / 0.88, 1.5, 0.5};
+  std::vector<Eigen::VectorXd> frames;
+  for (int k = 0; k < 90; ++k) frames.push_back(gen.frame(k * dt));
+  auto run = [&](Estimator& e) {
+    Forecast f;
+    for (int k = 0; k < 90; ++k) e.update(k * dt, frames[static_cast<size_t>(k)]);
+    e.forecast(30, dt, f);
+    return Eigen::MatrixXf(f.mean);
+  };
+  Estimator a = make(), b = make();
+  const Eigen::MatrixXf first = run(a);
+  EXPECT_EQ(first, run(b));
+  a.reset();
+  EXPECT_EQ(first, run(a));
+}
+
+TEST_F(EstimatorTest, ForecastStdIsPositiveAndGrowsWithTheHorizon) {
+  Generator gen{model, model->training[0].style, kTwoPi / 1.0, 0.5, 0.5};
+  Estimator est = make();
+  for (int k = 0; k < 60; ++k) est.update(k * dt, gen.frame(k * dt));
+  Forecast f;
+  est.forecast(30, dt, f);
+  ASSERT_EQ(f.mean.cols(), 30);
+  EXPECT_GT(f.std.minCoeff(), 0.0);
+  EXPECT_GE(f.std.col(29).mean(), f.std.col(0).mean());
+  EXPECT_THROW(Estimator(model, table).forecast(30, dt, f), Error) << "no frame yet";
+}
+
+TEST(Preset, NamesParse) {
+  EXPECT_EQ(parse_preset("paper"), Preset::kPaper);
+  EXPECT_EQ(parse_preset("default"), Preset::kProduct);
+  EXPECT_THROW(parse_preset("fast"), Error);
+  const EstimatorConfig paper = EstimatorConfig::preset(Preset::kPaper);
+  EXPECT_FALSE(paper.offsets);
+  EXPECT_FALSE(paper.change_detection);
+  EXPECT_FALSE(paper.style_prior_at_mean);
+}
+
+}  // namespace
+}  // namespace phasecast
