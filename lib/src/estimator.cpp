@@ -86,6 +86,12 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   for (const auto& t : model_->training) omega_mean_ += kTwoPi / t.period_s;
   omega_mean_ = model_->training.empty() ? 0.5 * (model_->omega_min + model_->omega_max)
                                          : omega_mean_ / static_cast<double>(model_->training.size());
+  omega_spread_ = 0.0;
+  for (const auto& t : model_->training) omega_spread_ += std::pow(kTwoPi / t.period_s - omega_mean_, 2);
+  omega_spread_ = model_->training.size() > 1
+                      ? std::sqrt(omega_spread_ / static_cast<double>(model_->training.size() - 1))
+                      : 0.25 * (model_->omega_max - model_->omega_min);
+  omega_spread_ = std::max(omega_spread_, 0.1);
   const int H = std::max(1, cfg_.history_frames);
   hist_y_.resize(D_, H);
   hist_t_.resize(H);
@@ -99,6 +105,7 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   z_.resize(D_);
   sorted_.resize(D_);
   solve_.resize(J_, J_);
+  zero_style_ = Eigen::VectorXd::Zero(J_);
   mw_.resize(D_);
   e_.resize(D_);
   lm_.resize(D_, J_);
@@ -125,6 +132,7 @@ void Estimator::reset() {
   r_eff_ = model_->r_deg2 * cfg_.r_floor_scale;
   fit_rms_ = last_level_ = 0.0;
   rejected_run_ = 0;
+  implausible_run_ = 0;
   recent_count_ = 0;
   long_level_ = 1.0;
   hist_count_ = hist_next_ = 0;
@@ -133,12 +141,10 @@ void Estimator::reset() {
 }
 
 void Estimator::restart_statistics() {
-  eta_ = 0.0;
   G_.setZero();
   g_.setZero();
   b_count_ = Eigen::VectorXd::Constant(D_, cfg_.offset_prior_frames);
   b_sum_ = b_.cwiseProduct(b_count_);  // the offsets carry over (a person's calibration)
-  frame_info_ = 0.0;
   w_ = model_->mean_style;
 }
 
@@ -161,12 +167,13 @@ double Estimator::robust_cost(double phi, const Eigen::Ref<const Eigen::VectorXd
   return cost;
 }
 
-void Estimator::initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, bool use_history) {
+void Estimator::initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, int recent) {
   // Grid search (beyond the paper): the EKF is a single Gaussian and walking is nearly
   // symmetric, so a wrong start converges to the wrong half-cycle. Score a phase grid
   // against the current frame, or a phase x speed grid against the recent frames.
   const int P = std::max(8, cfg_.init_phases);
-  const int S = use_history && hist_count_ >= 3 ? std::max(1, cfg_.init_speeds) : 1;
+  const int frames = std::min(recent, hist_count_);
+  const int S = frames >= 3 ? std::max(1, cfg_.init_speeds) : 1;
   double best = kInf, best_phi = 0.0, best_omega = omega_mean_;
   for (int si = 0; si < S; ++si) {
     const double omega = S == 1 ? omega_mean_
@@ -177,8 +184,11 @@ void Estimator::initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& 
       if (S == 1) {
         cost = robust_cost(phi, y);
       } else {
-        for (int k = 0; k < hist_count_; ++k)
+        const int H = static_cast<int>(hist_t_.size());
+        for (int back = 1; back <= frames; ++back) {  // the most recent frames
+          const int k = (hist_next_ - back + H) % H;
           cost += robust_cost(phi - omega * (t_s - hist_t_(k)), hist_y_.col(k));
+        }
       }
       if (cost < best) {
         best = cost;
@@ -187,7 +197,7 @@ void Estimator::initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& 
       }
     }
   }
-  const double sd_omega = std::max(0.5, 0.5 * (model_->omega_max - model_->omega_min));
+  const double sd_omega = cfg_.init_omega_sd > 0.0 ? cfg_.init_omega_sd : omega_spread_;
   const double sd_phi = 2.0 * kTwoPi / P;
   ekf_.reset(best_omega, best_phi, Eigen::Vector2d(sd_omega * sd_omega, sd_phi * sd_phi).asDiagonal());
   initialised_ = true;
@@ -221,7 +231,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
       return res;
     }
     if (gap) restart_statistics();
-    initialise(t_s, y, false);
+    initialise(t_s, y, 1);
     res.initialised = true;
   } else {
     ekf_.predict(t_s - t_, q_);
@@ -260,7 +270,8 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
   double level = linearise();
 
   // Change detection (ALGORITHM.md 5): short-term median level against its long-run value.
-  if (cfg_.change_detection && !res.initialised) {
+  // Not while warming up: the level is still settling from the initialisation.
+  if (cfg_.change_detection && !res.initialised && t_s - t_init_ >= cfg_.warmup_s) {
     const int F = static_cast<int>(recent_levels_.size());
     recent_levels_(recent_count_ % F) = level;
     ++recent_count_;
@@ -274,7 +285,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
           r_eff_ = model_->r_deg2 * cfg_.r_floor_scale;
         }
         restart_statistics();
-        initialise(t_s, y, true);
+        initialise(t_s, y, cfg_.change_frames);  // the frames since the change
         res.change = res.initialised = true;
         level = linearise();
       }
@@ -290,6 +301,18 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
   ekf_.correct(r_, dmu_, rinv_);
   if (cfg_.clamp_omega) ekf_.clamp_omega(omega_lo_, omega_hi_);
   res.accepted = true;
+  // A track whose speed leaves the range seen in training has lost lock (a plateau of
+  // poorly modelled poses dragged omega away): re-acquire phase and speed on the
+  // recent frames, keeping the style and the offsets.
+  if (cfg_.relock && !res.initialised) {
+    const bool implausible = ekf_.omega() < 0.75 * model_->omega_min || ekf_.omega() > 1.33 * model_->omega_max;
+    implausible_run_ = implausible ? implausible_run_ + 1 : 0;
+    if (implausible_run_ >= 3 && hist_count_ == static_cast<int>(hist_t_.size())) {
+      initialise(t_s, y, hist_count_);
+      implausible_run_ = 0;
+      res.initialised = res.relocked = true;
+    }
+  }
   if (dt > 0.0 && cfg_.long_run_s > 0.0) {
     const double a = std::min(1.0, dt / cfg_.long_run_s);
     long_level_ += a * (std::min(level, cfg_.gate_level) - long_level_);
@@ -310,26 +333,26 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
 }
 
 void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y) {
-  // Sato & Ishii on-line EM (eq. 25-28): eta_t = (1 + lambda / eta_{t-1})^-1, first eta = 1.
-  eta_ = eta_ == 0.0 ? 1.0 : 1.0 / (1.0 + cfg_.forgetting / eta_);
-  const double keep = 1.0 - eta_;
+  // On-line EM (eq. 14-16, 25-28, Sato & Ishii) as discounted sums: with
+  // eta_t = (1 + lambda / eta_{t-1})^-1 the normalised statistics <<.>>_t are
+  // S_t / sum_s lambda^(t-s) with S_t = lambda S_{t-1} + x_t, and the M-step solution
+  // w = <<M^T M>>^-1 <<M^T y>> is the same for either; the sums make the priors
+  // pseudo-frames that are forgotten like data.
+  const double lambda = cfg_.forgetting;
   table_->basis(ekf_.phase(), M_);  // M(x_t) at the posterior mean, D x J
-
-  // Offsets: per-channel forgetting mean of y - M w, ridge towards 0. Unweighted, so
-  // that a channel far off (an Euler flip of the training pose) can still be absorbed.
-  // Offsets: per channel, a forgetting sum of y - M w with K pseudo-frames of 0 at the
-  // start (the ridge towards 0, ALGORITHM.md 5), forgotten at the same rate as the data:
-  // b = S / N with S <- lambda S + e, N <- lambda N + 1, N starting at K. Unweighted, so
-  // a channel far off can still be absorbed. One that stays grossly off (08_10's
-  // rhand.rx sits at +176 deg, an equivalent Euler solution of the training trials' -18)
-  // takes the difference at once instead of waiting.
   mw_.noalias() = M_ * w_;
+
+  // Offsets b = S / N, S <- lambda S + (y - M w), N <- lambda N + 1, N starting at K
+  // pseudo-frames of 0 (the ridge towards 0, ALGORITHM.md 5). Unweighted, so that a
+  // channel far off can still be absorbed. One that stays grossly off (08_10's rhand.rx
+  // sits at +176 deg, an equivalent Euler solution of the training trials' -18) takes
+  // the difference at once.
   if (cfg_.offsets) {
     for (int d = 0; d < D_; ++d) {
       if (!std::isfinite(y(d))) continue;
       const double e = y(d) - mw_(d);
-      b_sum_(d) = cfg_.forgetting * b_sum_(d) + e;
-      b_count_(d) = cfg_.forgetting * b_count_(d) + 1.0;
+      b_sum_(d) = lambda * b_sum_(d) + e;
+      b_count_(d) = lambda * b_count_(d) + 1.0;
       snap_run_(d) = std::abs(e - b_(d)) > cfg_.snap_deg ? snap_run_(d) + 1 : 0;
       if (snap_run_(d) >= cfg_.snap_frames) {
         b_sum_(d) = e * b_count_(d);
@@ -339,20 +362,22 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y) {
     }
   }
 
-  // Style: weighted normal equations <M^T L M> w = <M^T L (y - b)>, L = robust / R
+  // Style: weighted normal equations (sum M^T L M) w = sum M^T L (y - b), L = robust / R
   // (zero for unobserved channels).
   for (int d = 0; d < D_; ++d) e_(d) = rinv_(d) > 0.0 ? rinv_(d) * (y(d) - b_(d)) : 0.0;
   lm_.noalias() = rinv_.asDiagonal() * M_;
-  G_ *= keep;
-  G_.noalias() += eta_ * (M_.transpose() * lm_);
-  g_ *= keep;
-  g_.noalias() += eta_ * (M_.transpose() * e_);
-  const double info = (lm_.array() * M_.array()).sum();
-  frame_info_ = keep * frame_info_ + eta_ * info;
-  const double gamma = cfg_.style_prior_frames * eta_ * frame_info_ / J_;
+  const double frame_info = (lm_.array() * M_.array()).sum() / J_;  // per style component
+  const auto& target = cfg_.style_prior_at_mean ? model_->mean_style : zero_style_;
+  G_ *= lambda;
+  G_.noalias() += M_.transpose() * lm_;
+  g_ *= lambda;
+  g_.noalias() += M_.transpose() * e_;
+  // A weak ridge towards the target style, in frames' worth of the current frame: it
+  // keeps the first frames after a (re)start well posed without slowing adaptation.
+  const double gamma = cfg_.style_prior_frames * frame_info;
   solve_ = G_;
   solve_.diagonal().array() += gamma;
-  for (int i = 0; i < J_; ++i) wsol_(i) = g_(i) + gamma * (cfg_.style_prior_at_mean ? model_->mean_style(i) : 0.0);
+  wsol_ = g_ + gamma * target;
   if (cholesky_solve(solve_, wsol_)) w_ = wsol_;
 }
 

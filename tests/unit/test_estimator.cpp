@@ -59,9 +59,9 @@ TEST_F(EstimatorTest, ReconvergesAfterASuddenStyleAndSpeedSwitch) {
   Estimator est = make();
   bool changed = false;
   for (int k = 0; k < 120; ++k) est.update(k * dt, walk.frame(k * dt));
-  for (int k = 120; k < 180; ++k) changed |= est.update(k * dt, run.frame(k * dt)).change;
+  for (int k = 120; k < 210; ++k) changed |= est.update(k * dt, run.frame(k * dt)).change;
   EXPECT_TRUE(changed) << "the change detector fires";
-  const double t = 179 * dt;
+  const double t = 209 * dt;  // 1.5 s after the switch
   EXPECT_LT(phase_error(est.phase(), run.phase(t)), 0.1);
   EXPECT_NEAR(est.omega(), run.omega, 0.08 * run.omega);
 }

@@ -31,11 +31,11 @@ Preset parse_preset(const std::string& name);
 struct EstimatorConfig {
   bool adapt = true;                 ///< run the M-step (false: the "average model" baseline)
   double forgetting = 0.99;          ///< lambda of the on-line EM (eq. 14-16); 1 = no forgetting
-  double style_prior_frames = 0.1;   ///< strength of the style prior, in frames' worth of data
+  double style_prior_frames = 0.01;  ///< ridge on the style, in frames' worth of the current frame
   bool style_prior_at_mean = true;   ///< shrink w towards the training mean (else towards 0)
   bool offsets = true;               ///< adapt a per-channel offset b: y = M(phi) w + b
   double offset_prior_frames = 30.0; ///< ridge of b towards 0: pseudo-frames of 0 at the start, forgotten like data
-  double snap_deg = 45.0;            ///< a channel off by more than this for snap_frames frames...
+  double snap_deg = 90.0;            ///< a channel off by more than this for snap_frames frames...
   int snap_frames = 3;               ///< ...takes the whole difference into its offset at once
   bool robust = true;                ///< Cauchy weights on normalised per-channel residuals
   double robust_scale = 3.0;         ///< Cauchy scale, in standard deviations
@@ -52,9 +52,11 @@ struct EstimatorConfig {
   double r_adapt_s = 2.0;            ///< time constant of the on-line R estimate, seconds (0: off)
   double max_gap_s = 0.5;            ///< a gap between frames longer than this re-initialises
   double warmup_s = 0.2;             ///< status is `warming` for this long after (re)initialisation
+  double init_omega_sd = 0.0;        ///< prior sd of omega at (re)initialisation, rad/s (0: training spread)
   int init_phases = 128;             ///< phase grid of the initialisation
   int init_speeds = 7;               ///< omega grid of the re-initialisation on recent frames
-  int history_frames = 6;            ///< recent frames kept for re-initialisation
+  int history_frames = 12;           ///< recent frames kept for re-acquiring lock
+  bool relock = true;                ///< re-acquire when omega leaves [0.75 min, 1.33 max] of training
 
   static EstimatorConfig preset(Preset p);
 };
@@ -67,6 +69,7 @@ struct UpdateResult {
   bool initialised = false;  ///< the phase was (re)initialised on this frame
   bool accepted = false;     ///< the measurement update ran (false: gated, or no channel observed)
   bool change = false;       ///< the change detector fired
+  bool relocked = false;     ///< lock was lost (implausible speed) and re-acquired
   int observed = 0;          ///< channels observed in the frame
   double level = 0.0;        ///< median |normalised residual| of the frame
 };
@@ -109,7 +112,8 @@ class Estimator {
   const EstimatorConfig& config() const { return cfg_; }
 
  private:
-  void initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, bool use_history);
+  /// Grid search over phase (one frame) or phase x speed (the `recent` latest frames).
+  void initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, int recent);
   double robust_cost(double phi, const Eigen::Ref<const Eigen::VectorXd>& y);
   void restart_statistics();
   void m_step(const Eigen::Ref<const Eigen::VectorXd>& y);
@@ -130,15 +134,16 @@ class Estimator {
   double fit_rms_ = 0.0;
   double last_level_ = 0.0;  // median |normalised residual| of the last frame
   int rejected_run_ = 0;     // consecutive gated frames
-  double omega_mean_ = 0.0;  // mean training omega, rad/s: the initial speed
-  // On-line EM statistics (forgetting averages, eq. 25-28).
-  double eta_ = 1.0;
-  Eigen::MatrixXd G_;       // J x J: <sum_d l_d M_d^T M_d>
-  Eigen::VectorXd g_;       // J:     <sum_d l_d M_d^T (y_d - b_d)>
+  int implausible_run_ = 0;  // consecutive frames with omega outside the training range
+  double omega_mean_ = 0.0;    // mean training omega, rad/s: the initial speed
+  double omega_spread_ = 0.0;  // its standard deviation over the training trials, rad/s
+  // On-line EM statistics as discounted sums (eq. 25-28, see m_step).
+  Eigen::MatrixXd G_;       // J x J: sum lambda^(t-s) M^T L M
+  Eigen::VectorXd g_;       // J:     sum lambda^(t-s) M^T L (y - b)
+  Eigen::VectorXd zero_style_;
   Eigen::VectorXd b_sum_;   // D: forgetting sum of y_d - M_d w (plus the prior's zeros)
   Eigen::VectorXd b_count_; // D: forgetting count of frames (plus the prior's pseudo-frames)
   Eigen::VectorXi snap_run_;// D:     consecutive frames a channel was off by more than snap_deg
-  double frame_info_ = 0.0; // <trace of one frame's information>, for the prior's scale
   // Change detection.
   Eigen::VectorXd recent_levels_;  // ring of the last change_frames levels
   int recent_count_ = 0;
