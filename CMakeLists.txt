@@ -16,7 +16,11 @@ endif()
 
 option(PHASECAST_WERROR "Treat compiler warnings as errors" OFF)
 option(PHASECAST_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
-option(PHASECAST_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(PHASECAST_BUILD_TESTS "Build the GoogleTest suites and benchmarks" ON)
+set(PHASECAST_ARCH "" CACHE STRING "Target CPU for -march (e.g. x86-64-v3, native); empty: the compiler's portable default")
+if(PHASECAST_ARCH)
+  add_compile_options(-march=${PHASECAST_ARCH})
+endif()
 
 # Warnings for our own targets only (not for Eigen's headers: they are SYSTEM).
 add_library(phasecast_warnings INTERFACE)

@@ -9,4 +9,8 @@ add_executable(phasecast_cli
 set_target_properties(phasecast_cli PROPERTIES OUTPUT_NAME phasecast)
 target_link_libraries(phasecast_cli PRIVATE phasecast CLI11::CLI11 spdlog::spdlog
                       nlohmann_json::nlohmann_json phasecast_warnings)
+# The plot helper: found beside the sources in a build tree, installed with the binary.
+target_compile_definitions(phasecast_cli PRIVATE
+  PHASECAST_PLOT_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/plot_eval.py")
 install(TARGETS phasecast_cli RUNTIME DESTINATION bin)
+install(PROGRAMS plot_eval.py DESTINATION bin)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # phasecast set-up on Debian 12: install what is missing, build, and run a job.
 #
-#   tools/setup.sh demo   install + Release build + the main job end to end
+#   tools/setup.sh demo   install + Release build + train and evaluate end to end
 #   tools/setup.sh test   install + Debug (ASan/UBSan, -Werror) build + the whole test suite
 #   tools/setup.sh deps   only install the missing Debian packages
 #
@@ -58,17 +58,23 @@ case "$cmd" in
     dir=${BUILD_DIR:-build/release}
     configure_build "$dir" -DCMAKE_BUILD_TYPE=Release -DPHASECAST_BUILD_TESTS=OFF
     cli=$dir/tools/phasecast
-    if have_data; then
-      echo
-      echo "== phasecast train: every walk and run in $PHASECAST_DATA/cmu (J = 4, C = 64) =="
-      "$cli" train --styles 4 --list-base "$PHASECAST_DATA/cmu" --list config/default-model.list \
-        --out "$dir/demo-model.pcm"
-    else
-      echo "setup: no CMU data at $PHASECAST_DATA/cmu; skipping the training step"
-    fi
     echo
     echo "== phasecast inspect config/default.pcm (the shipped default model) =="
     "$cli" inspect config/default.pcm
+    if have_data; then
+      cmu=$PHASECAST_DATA/cmu
+      echo
+      echo "== phasecast train: the paper's on-line training split (walks 08_02..08_08, runs 35_20..35_22; J = 4) =="
+      "$cli" train --styles 4 --out "$dir/online.pcm" \
+        "$cmu"/08/08_0{2,3,4,6,8}.amc "$cmu"/35/35_2{0,1,2}.amc
+      echo
+      echo "== phasecast eval: 08_09 -> 35_18 -> 08_10 played back to back, 0.5 s forecasts every frame =="
+      "$cli" eval --model "$dir/online.pcm" --json "$dir/eval.json" --plot "$dir/eval.png" \
+        "$cmu"/08/08_09.amc "$cmu"/35/35_18.amc "$cmu"/08/08_10.amc
+      echo "setup: results in $dir/eval.json, plot in $dir/eval.png"
+    else
+      echo "setup: no CMU data at $PHASECAST_DATA/cmu; skipping training and evaluation"
+    fi
     ;;
   test)
     install_deps

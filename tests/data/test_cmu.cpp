@@ -14,6 +14,8 @@
 #include "data_support.h"
 #include "phasecast/mocap.h"
 #include "phasecast/model.h"
+#include "phasecast/evaluation.h"
+#include "phasecast/signal.h"
 #include "phasecast/training.h"
 
 namespace phasecast {
@@ -158,6 +160,75 @@ TEST(CmuData, TrainCliReportsBadInputWithFileAndLine) {
   std::filesystem::remove_all(dir);
   EXPECT_NE(status, 0);
   EXPECT_NE(output.find("08_01.amc:40: bone 'rtibia': expected 1 values, got 2"), std::string::npos) << output;
+}
+
+// ------------------------------------------------------------------ forecasting accuracy
+// The figures of README.md, "Forecast accuracy", asserted with margins. Where the
+// issue's target is not met yet the assertion holds the measured level (see README).
+
+std::shared_ptr<const Model> trained(const std::vector<std::string>& names, int styles) {
+  static std::map<std::pair<std::vector<std::string>, int>, std::shared_ptr<const Model>> cache;
+  auto& m = cache[{names, styles}];
+  if (!m) {
+    TrainOptions o;
+    o.styles = styles;
+    m = std::make_shared<const Model>(train_model(load(names), o));
+  }
+  return m;
+}
+
+std::vector<Segment> segments(const Model& m, const std::vector<std::string>& names) {
+  std::vector<Segment> out;
+  for (const auto& c : load(names)) out.push_back({c.name, resample(joints_in_layout(c, m.channels), c.rate_hz, m.rate_hz)});
+  return out;
+}
+
+const std::vector<std::string> kOnlineTest = {"08_09", "35_18", "08_10"};
+
+TEST(CmuForecast, PaperOnlineProtocolBeatsZeroVelocityAndRecoversAfterEachSwitch) {
+  PHASECAST_REQUIRE_DATA();
+  const auto model = trained(kOnlineTrain, 4);
+  const EstimatorConfig cfg = EstimatorConfig::preset(Preset::kProduct);
+  const EvalResult r = evaluate_online(model, segments(*model, kOnlineTest), cfg);
+  const auto& all = r.overall;
+  EXPECT_LT(all.model.rmse_all(30), 5.0) << "pooled 0.5 s RMSE (README: 4.50)";
+  EXPECT_LT(all.model.rmse_all(6), 4.4) << "pooled 0.1 s RMSE (README: 4.06; target 4.0)";
+  EXPECT_GT(all.coverage_2std, 0.90);
+  EXPECT_LT(all.coverage_2std, 0.98);
+  for (const auto& s : r.segments) {
+    EXPECT_LT(s.model.rmse_all(30), 0.4 * s.baselines.at("zero_velocity").rmse_all(30)) << s.name;
+    EXPECT_LT(s.model.rmse_all(30), s.baselines.at("average_model").rmse_all(30)) << s.name;
+  }
+  // After each switch, within 10 % of the same trial played alone.
+  for (size_t i = 1; i < r.segments.size(); ++i) {
+    const EvalResult alone = evaluate_online(model, segments(*model, {kOnlineTest[i]}), cfg);
+    EXPECT_LT(r.segments[i].model.rmse_all(30), 1.1 * alone.segments[0].model.rmse_all(30)) << kOnlineTest[i];
+  }
+}
+
+TEST(CmuForecast, PaperPresetRunsThroughTheSameEvaluation) {
+  PHASECAST_REQUIRE_DATA();
+  const auto model = trained(kOnlineTrain, 4);
+  const EvalResult paper = evaluate_online(model, segments(*model, kOnlineTest), EstimatorConfig::preset(Preset::kPaper));
+  const EvalResult product = evaluate_online(model, segments(*model, kOnlineTest), EstimatorConfig::preset(Preset::kProduct));
+  // ALGORITHM.md 5: the paper as written does not beat zero velocity here; ours does.
+  EXPECT_GT(paper.overall.model.rmse_all(30), 1.5 * product.overall.model.rmse_all(30));
+}
+
+TEST(CmuForecast, UnseenPeopleAreForecastWellBelowZeroVelocity) {
+  PHASECAST_REQUIRE_DATA();
+  std::vector<std::string> train, held_out;
+  for (const auto& row : test::manifest()) {
+    if (!row.file.ends_with(".amc") || (row.label != "walk" && row.label != "slow walk" && row.label != "run")) continue;
+    const std::string name = row.file.substr(0, row.file.size() - 4);
+    (row.subject == "02" || row.subject == "12" || row.subject == "38" ? held_out : train).push_back(name);
+  }
+  const auto model = trained(train, 4);
+  for (const auto& name : held_out) {
+    const EvalResult r = evaluate_online(model, segments(*model, {name}), EstimatorConfig::preset(Preset::kProduct));
+    const double ratio = r.overall.baselines.at("zero_velocity").rmse_all(30) / r.overall.model.rmse_all(30);
+    EXPECT_GT(ratio, 1.8) << name << " (README: 2.0-2.9; target 2.5)";
+  }
 }
 
 // Needs no data: the shipped model is in the repository.

@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -99,6 +100,8 @@ void add_eval(CLI::App& app) {
   cmd->add_option("--asf", args->asf, "skeleton for every file (default <subject>.asf beside each)")->check(CLI::ExistingFile);
   cmd->add_option("--json", args->json, "write the results as JSON");
   cmd->add_option("--csv", args->csv, "write per-frame 0.5 s errors as CSV (for plots)");
+  cmd->add_option("--plot", args->plot, "draw the 0.5 s error over time (like the paper's Fig. 4) to a PNG "
+                                        "(tools/plot_eval.py, matplotlib)");
   cmd->add_option("files", args->files, "AMC files")->required()->check(CLI::ExistingFile);
   cmd->callback([args] {
     auto model = std::make_shared<const Model>(load_model(args->model));
@@ -125,14 +128,25 @@ void add_eval(CLI::App& app) {
       std::ofstream(*args->json) << j.dump(2) << '\n';
       spdlog::info("wrote {}", args->json->string());
     }
-    if (args->csv) {
-      std::ofstream out(*args->csv);
+    const auto csv = args->csv ? *args->csv
+                               : args->plot ? std::filesystem::path(args->plot->string() + ".csv")
+                                            : std::filesystem::path();
+    if (!csv.empty()) {
+      std::ofstream out(csv);
+      if (!out) throw Error(csv.string() + ": cannot open for writing");
       out << "segment,t_s,model_rmse_deg,zero_velocity_rmse_deg,average_model_rmse_deg\n";
       for (const auto& s : r.segments)
         for (size_t i = 0; i < s.t_s.size(); ++i)
           out << s.name << ',' << s.t_s[i] << ',' << s.horizon_rmse[i] << ',' << s.horizon_rmse_zero[i] << ','
               << s.horizon_rmse_average[i] << '\n';
-      spdlog::info("wrote {}", args->csv->string());
+      spdlog::info("wrote {}", csv.string());
+    }
+    if (args->plot) {
+      const char* env = std::getenv("PHASECAST_PLOT_SCRIPT");
+      const std::string script = env && *env ? env : PHASECAST_PLOT_SCRIPT;
+      const std::string cmd = "/usr/bin/python3 '" + script + "' '" + csv.string() + "' '" + args->plot->string() + "'";
+      if (std::system(cmd.c_str()) != 0)
+        throw Error("plotting failed (" + cmd + "); is python3-matplotlib installed?");
     }
   });
 }
