@@ -13,6 +13,7 @@ add_library(phasecast
   src/basis.cpp
   src/estimator.cpp
   src/evaluation.cpp
+  src/offline.cpp
 )
 add_library(phasecast::phasecast ALIAS phasecast)
 target_include_directories(phasecast PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -14,6 +14,7 @@ add_executable(phasecast_unit_tests
   unit/test_basis.cpp
   unit/test_estimator.cpp
   unit/test_evaluation.cpp
+  unit/test_offline.cpp
 )
 target_link_libraries(phasecast_unit_tests PRIVATE phasecast GTest::gtest_main phasecast_warnings)
 target_include_directories(phasecast_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

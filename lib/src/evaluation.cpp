@@ -6,36 +6,39 @@
 
 #include "phasecast/basis.h"
 #include "phasecast/error.h"
+#include "phasecast/offline.h"
 
 namespace phasecast {
 
 void ErrorTable::resize(int steps, int all, int body) {
   sse_all = Eigen::VectorXd::Zero(steps);
   sse_body = Eigen::VectorXd::Zero(steps);
+  count = Eigen::VectorXd::Zero(steps);
   frames = 0;
   channels_all = all;
   channels_body = body;
 }
 
 void ErrorTable::add(const ErrorTable& o) {
-  if (sse_all.size() == 0) resize(static_cast<int>(o.sse_all.size()), o.channels_all, o.channels_body);
-  sse_all += o.sse_all;
-  sse_body += o.sse_body;
+  if (o.steps() > steps()) {
+    ErrorTable grown;
+    grown.resize(o.steps(), o.channels_all, o.channels_body);
+    grown.sse_all.head(steps()) = sse_all;
+    grown.sse_body.head(steps()) = sse_body;
+    grown.count.head(steps()) = count;
+    grown.frames = frames;
+    *this = grown;
+  }
+  sse_all.head(o.steps()) += o.sse_all;
+  sse_body.head(o.steps()) += o.sse_body;
+  count.head(o.steps()) += o.count;
   frames += o.frames;
 }
 
-double ErrorTable::rmse_all(int step) const {
-  return std::sqrt(sse_all(step - 1) / (frames * channels_all));
-}
-double ErrorTable::rmse_body(int step) const {
-  return std::sqrt(sse_body(step - 1) / (frames * channels_body));
-}
-double ErrorTable::mean_rmse_all() const {
-  return std::sqrt(sse_all.sum() / (frames * channels_all * static_cast<double>(sse_all.size())));
-}
-double ErrorTable::mean_rmse_body() const {
-  return std::sqrt(sse_body.sum() / (frames * channels_body * static_cast<double>(sse_body.size())));
-}
+double ErrorTable::rmse_all(int step) const { return std::sqrt(sse_all(step - 1) / (count(step - 1) * channels_all)); }
+double ErrorTable::rmse_body(int step) const { return std::sqrt(sse_body(step - 1) / (count(step - 1) * channels_body)); }
+double ErrorTable::mean_rmse_all() const { return std::sqrt(sse_all.sum() / (count.sum() * channels_all)); }
+double ErrorTable::mean_rmse_body() const { return std::sqrt(sse_body.sum() / (count.sum() * channels_body)); }
 
 std::vector<bool> body_channel_mask(const std::vector<std::string>& channels) {
   std::vector<bool> body;
@@ -65,6 +68,7 @@ struct Scorer {
       }
       table.sse_all(k - 1) += all;
       table.sse_body(k - 1) += sub;
+      table.count(k - 1) += 1;
       if (k == steps) last = std::sqrt(all / static_cast<double>(truth_rows.cols()));
     }
     table.frames += 1;
@@ -162,6 +166,71 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
     seg.convergence_s = convergence_time(seg, static_cast<double>(s0) * dt);
     result.segments.push_back(std::move(seg));
   }
+  SegmentResult& all = result.overall;
+  all.name = "overall";
+  for (const auto& s : result.segments) {
+    all.frames += s.frames;
+    all.scored += s.scored;
+    all.model.add(s.model);
+    for (const auto& [k, v] : s.baselines) all.baselines[k].add(v);
+    all.covered += s.covered;
+    all.counted += s.counted;
+  }
+  all.coverage_2std = all.counted > 0 ? all.covered / all.counted : 0.0;
+  all.convergence_s = std::numeric_limits<double>::quiet_NaN();
+  return result;
+}
+
+EvalResult evaluate_offline(const std::shared_ptr<const Model>& model, const std::vector<Segment>& segments,
+                            const EstimatorConfig& config, double adapt_s) {
+  const int D = model->channel_count();
+  const double rate = model->rate_hz, dt = 1.0 / rate;
+  const auto body = body_channel_mask(model->channels);
+  const int n_body = static_cast<int>(std::count(body.begin(), body.end(), true));
+  const BasisTable table(*model);
+  EstimatorConfig fixed = config;
+  fixed.offsets = false;
+  EvalResult result;
+  result.rate_hz = rate;
+  result.protocol = "offline";
+  Scorer scorer{body};
+  const auto adapt = static_cast<Eigen::Index>(std::lround(adapt_s * rate));
+  for (const auto& s : segments) {
+    if (s.frames.cols() != D) throw Error("eval: segment " + s.name + " has the wrong number of channels");
+    const Eigen::Index T = s.frames.rows();
+    if (adapt < 3 || adapt >= T)
+      throw Error("eval: " + s.name + " has " + std::to_string(T) + " frames, too few for " + std::to_string(adapt_s) +
+                  " s of adaptation and a prediction");
+    const int N = static_cast<int>(T - adapt);
+    SegmentResult seg;
+    seg.name = s.name;
+    seg.frames = static_cast<int>(T);
+    seg.scored = 1;
+    seg.model.resize(N, D, n_body);
+    for (const char* b : {"zero_velocity", "constant_velocity", "average_model"}) seg.baselines[b].resize(N, D, n_body);
+    const Eigen::MatrixXd head = s.frames.topRows(adapt);
+    const OfflineFit fit = fit_offline(model, table, head, rate, config);
+    const OfflineFit avg = fit_offline(model, table, head, rate, fixed, 1);  // E-step only: style stays the mean
+    Forecast fc, fa;
+    forecast_offline(fit, *model, table, config, N, dt, fc);
+    forecast_offline(avg, *model, table, fixed, N, dt, fa);
+    const Eigen::Index t = adapt - 1;  // the last adapted frame; step k is frame t + k
+    scorer.add(seg.model, s.frames, t, N, [&](int k, Eigen::Index d) { return fc.mean(d, k - 1); });
+    scorer.add(seg.baselines["zero_velocity"], s.frames, t, N, [&](int, Eigen::Index d) { return s.frames(t, d); });
+    scorer.add(seg.baselines["constant_velocity"], s.frames, t, N,
+               [&](int k, Eigen::Index d) { return s.frames(t, d) + k * (s.frames(t, d) - s.frames(t - 1, d)); });
+    scorer.add(seg.baselines["average_model"], s.frames, t, N, [&](int k, Eigen::Index d) { return fa.mean(d, k - 1); });
+    for (int k = 1; k <= N; ++k)
+      for (Eigen::Index d = 0; d < D; ++d) {
+        seg.covered += std::abs(fc.mean(d, k - 1) - s.frames(t + k, d)) <= 2.0 * fc.std(d, k - 1) ? 1 : 0;
+        seg.counted += 1;
+      }
+    seg.coverage_2std = seg.covered / seg.counted;
+    seg.convergence_s = std::numeric_limits<double>::quiet_NaN();
+    result.steps = std::max(result.steps, N);
+    result.segments.push_back(std::move(seg));
+  }
+  result.horizon_s = result.steps * dt;
   SegmentResult& all = result.overall;
   all.name = "overall";
   for (const auto& s : result.segments) {

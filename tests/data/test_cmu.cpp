@@ -206,6 +206,20 @@ TEST(CmuForecast, PaperOnlineProtocolBeatsZeroVelocityAndRecoversAfterEachSwitch
   }
 }
 
+TEST(CmuForecast, PaperOfflineProtocolPredictsOpenLoopWithin3Point5Degrees) {
+  PHASECAST_REQUIRE_DATA();
+  const auto model = trained(kOfflineTrain, 2);
+  const EvalResult r =
+      evaluate_offline(model, segments(*model, {"08_01", "08_10"}), EstimatorConfig::preset(Preset::kProduct), 1.67);
+  ASSERT_EQ(r.segments.size(), 2u);
+  for (const auto& s : r.segments) {
+    EXPECT_LT(s.model.mean_rmse_body(), 3.5) << s.name << " (README: 3.32, 3.13)";
+    EXPECT_GT(s.coverage_2std, 0.90) << s.name;
+    EXPECT_LT(s.coverage_2std, 0.98) << s.name;
+  }
+  EXPECT_LT(r.segments[1].model.mean_rmse_all(), 3.5) << "08_10 on all 56 channels (README: 3.40)";
+}
+
 TEST(CmuForecast, PaperPresetRunsThroughTheSameEvaluation) {
   PHASECAST_REQUIRE_DATA();
   const auto model = trained(kOnlineTrain, 4);

@@ -35,7 +35,7 @@ const char* kStepKeys[] = {"0.1", "0.2", "0.4", "0.5"};
 nlohmann::ordered_json rmse_json(const ErrorTable& t, const std::vector<int>& steps, bool body) {
   nlohmann::ordered_json j;
   for (size_t i = 0; i < steps.size() && i < 4; ++i)
-    j[kStepKeys[i]] = steps[i] <= t.sse_all.size() ? (body ? t.rmse_body(steps[i]) : t.rmse_all(steps[i])) : NAN;
+    j[kStepKeys[i]] = steps[i] <= t.steps() ? (body ? t.rmse_body(steps[i]) : t.rmse_all(steps[i])) : NAN;
   j["mean"] = body ? t.mean_rmse_body() : t.mean_rmse_all();
   return j;
 }
@@ -62,7 +62,7 @@ void print_table(const EvalResult& r, const std::vector<int>& steps, const std::
              "0.1 s", "0.2 s", "0.4 s", "0.5 s", "mean", "conv_s", "cover", "zero_v", "const_v", "average");
   auto row = [&](const SegmentResult& s) {
     auto cell = [&](int k) { return fmt::format("{:6.2f} [{:6.2f}]", s.model.rmse_all(k), s.model.rmse_body(k)); };
-    const int n = static_cast<int>(s.model.sse_all.size());
+    const int n = s.model.steps();
     fmt::print("  {:<10} {:>6} {:>15} {:>15} {:>15} {:>15} {:>15} {:>7} {:>6.1f}% {:>8.2f} {:>8.2f} {:>8.2f}\n", s.name,
                s.scored, cell(std::min(steps[0], n)), cell(std::min(steps[1], n)), cell(std::min(steps[2], n)),
                cell(std::min(steps[3], n)),
@@ -85,10 +85,18 @@ void add_eval(CLI::App& app) {
       "online: the files are played back to back as one stream (no reset at the switches),\n"
       "a forecast every frame. Scored frames start 0.2 s into each file and end where the\n"
       "horizon still lies inside it.\n"
+      "offline: each file is adapted on its first --adapt-s seconds by offline EM (EKF + RTS\n"
+      "smoother) and predicted open loop to its end; 'mean' is over the whole prediction.\n"
       "Example (the paper's on-line protocol):\n"
       "  phasecast eval --model online.pcm 08_09.amc 35_18.amc 08_10.amc");
   cmd->add_option("--model,-m", args->model, "model file")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--protocol", args->protocol, "online")->capture_default_str()->check(CLI::IsMember({"online"}));
+  cmd->add_option("--protocol", args->protocol, "online: one stream, a forecast every frame; offline: adapt on the "
+                                                "first --adapt-s of each file, then predict it open loop")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"online", "offline"}));
+  cmd->add_option("--adapt-s", args->adapt_s, "offline: seconds of each file used for adaptation")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--preset", args->preset, "estimator preset: default or paper")
       ->capture_default_str()
       ->check(CLI::IsMember({"default", "paper"}));
@@ -113,7 +121,8 @@ void add_eval(CLI::App& app) {
     EvalOptions opt;
     opt.horizon_s = args->horizon_s;
     spdlog::info("evaluating {} segments ({} protocol, preset {})", segments.size(), args->protocol, args->preset);
-    const EvalResult r = evaluate_online(model, segments, cfg, opt);
+    const EvalResult r = args->protocol == "offline" ? evaluate_offline(model, segments, cfg, args->adapt_s)
+                                                     : evaluate_online(model, segments, cfg, opt);
     print_table(r, opt.report_steps, args->preset);
     if (args->json) {
       nlohmann::ordered_json j;

@@ -34,13 +34,15 @@ struct EvalOptions {
 /// Squared-error sums by horizon step, turned into RMSE on demand.
 struct ErrorTable {
   Eigen::VectorXd sse_all, sse_body;  ///< per step k = 1..N
-  double frames = 0;                  ///< scored frames
+  Eigen::VectorXd count;              ///< forecasts scored at each step
+  double frames = 0;                  ///< forecasts scored
   int channels_all = 0, channels_body = 0;
   void resize(int steps, int all, int body);
-  void add(const ErrorTable& o);
+  void add(const ErrorTable& o);      ///< pool; a shorter table adds to the first steps
+  int steps() const { return static_cast<int>(sse_all.size()); }
   double rmse_all(int step) const;    ///< step in 1..N
   double rmse_body(int step) const;
-  double mean_rmse_all() const;       ///< RMSE pooled over steps 1..N
+  double mean_rmse_all() const;       ///< RMSE pooled over every scored step
   double mean_rmse_body() const;
 };
 
@@ -71,5 +73,12 @@ std::vector<bool> body_channel_mask(const std::vector<std::string>& channels);
 /// (no reset at the switches), a forecast every frame; baselines in the same pass.
 EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std::vector<Segment>& segments,
                            const EstimatorConfig& config, const EvalOptions& options = {});
+
+/// The paper's offline protocol: each segment is adapted on its first `adapt_s` seconds
+/// by offline EM (EKF + RTS smoother), then predicted open loop to its end; step k is
+/// k frames after the adaptation window. Baselines from the last adapted frame(s), and
+/// the average model (style fixed at the training mean, no offsets).
+EvalResult evaluate_offline(const std::shared_ptr<const Model>& model, const std::vector<Segment>& segments,
+                            const EstimatorConfig& config, double adapt_s);
 
 }  // namespace phasecast

@@ -1,0 +1,213 @@
+#include "phasecast/offline.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/LU>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+#include "phasecast/error.h"
+
+namespace phasecast {
+
+namespace {
+
+constexpr double kTwoPi = 2.0 * std::numbers::pi;
+
+struct Pass {
+  std::vector<Eigen::Vector2d> x_pred, x_filt;  // [omega, phi unwrapped]
+  std::vector<Eigen::Matrix2d> P_pred, P_filt;
+  double log_likelihood = 0.0;
+};
+
+/// Per-channel weights: robust (Cauchy on normalised residuals) or 1; 0 if unobserved.
+double weight_of(double residual, double variance, const EstimatorConfig& c) {
+  if (!c.robust) return 1.0;
+  const double z2 = residual * residual / variance;
+  return 1.0 / (1.0 + z2 / (c.robust_scale * c.robust_scale));
+}
+
+}  // namespace
+
+OfflineFit fit_offline(const std::shared_ptr<const Model>& model, const BasisTable& table, const Eigen::MatrixXd& Y,
+                       double rate_hz, const EstimatorConfig& cfg, int max_iterations, double tolerance) {
+  const Eigen::Index T = Y.rows(), D = Y.cols();
+  const int J = model->style_count();
+  if (D != model->channel_count()) throw Error("fit_offline: frames have the wrong number of channels");
+  if (T < 3) throw Error("fit_offline: need at least 3 frames");
+  const double dt = 1.0 / rate_hz;
+  const ProcessNoise q{model->q_omega * cfg.q_scale, model->q_phase * cfg.q_scale};
+  const Eigen::VectorXd target = cfg.style_prior_at_mean ? model->mean_style : Eigen::VectorXd::Zero(J);
+
+  OfflineFit fit;
+  fit.style = model->mean_style;
+  fit.offset = Eigen::VectorXd::Zero(D);
+  fit.r_deg2 = model->r_deg2 * cfg.r_floor_scale;
+  Eigen::VectorXd mu(D), dmu(D);
+
+  // Initial state: a phase x speed grid over the whole clip (robust cost).
+  auto clip_cost = [&](double phi0, double omega) {
+    double cost = 0.0;
+    for (Eigen::Index t = 0; t < T; t += 2) {
+      table.mean(phi0 + omega * t * dt, fit.style, mu, dmu);
+      for (Eigen::Index d = 0; d < D; ++d) {
+        if (!std::isfinite(Y(t, d))) continue;
+        const double z2 = std::pow(Y(t, d) - mu(d) - fit.offset(d), 2) / fit.r_deg2(d);
+        cost += cfg.robust ? std::log1p(z2 / (cfg.robust_scale * cfg.robust_scale)) : z2;
+      }
+    }
+    return cost;
+  };
+  double best = std::numeric_limits<double>::infinity(), phi0 = 0.0, omega0 = 0.5 * (model->omega_min + model->omega_max);
+  const int P = std::max(8, cfg.init_phases), S = 13;
+  for (int si = 0; si < S; ++si) {
+    const double omega = model->omega_min + (model->omega_max - model->omega_min) * si / (S - 1);
+    for (int pi = 0; pi < P; ++pi) {
+      const double c = clip_cost(kTwoPi * pi / P, omega);
+      if (c < best) {
+        best = c;
+        phi0 = kTwoPi * pi / P;
+        omega0 = omega;
+      }
+    }
+  }
+
+  Eigen::MatrixXd M(D, J);
+  std::vector<double> smoothed(static_cast<size_t>(T));
+  double last_ll = -std::numeric_limits<double>::infinity();
+  for (int it = 0; it < max_iterations; ++it) {
+    // E-step, forward: the EKF on the unwrapped phase.
+    Pass pass;
+    Eigen::Vector2d x(omega0, phi0);
+    Eigen::Matrix2d Pm = Eigen::Vector2d(std::pow(0.25 * (model->omega_max - model->omega_min), 2), std::pow(kTwoPi / P, 2)).asDiagonal();
+    for (Eigen::Index t = 0; t < T; ++t) {
+      if (t > 0) {
+        Eigen::Matrix2d A;
+        A << 1.0, 0.0, dt, 1.0;
+        x = A * x;
+        Pm = A * Pm * A.transpose();
+        Pm(0, 0) += q.q_omega * dt;
+        Pm(1, 1) += q.q_phase * dt;
+      }
+      pass.x_pred.push_back(x);
+      pass.P_pred.push_back(Pm);
+      table.mean(x(1), fit.style, mu, dmu);
+      double a = 0.0, b = 0.0, rr = 0.0, logdet_r = 0.0;
+      int n = 0;
+      for (Eigen::Index d = 0; d < D; ++d) {
+        if (!std::isfinite(Y(t, d))) continue;
+        const double r = Y(t, d) - mu(d) - fit.offset(d);
+        const double var = fit.r_deg2(d) / weight_of(r, fit.r_deg2(d) + dmu(d) * dmu(d) * Pm(1, 1), cfg);
+        a += dmu(d) * dmu(d) / var;
+        b += dmu(d) * r / var;
+        rr += r * r / var;
+        logdet_r += std::log(var);
+        ++n;
+      }
+      if (n > 0) {
+        Eigen::Matrix2d info = Pm.inverse();
+        info(1, 1) += a;
+        const Eigen::Matrix2d post = info.inverse();
+        const Eigen::Vector2d g(0.0, b);
+        // log N(r; 0, S) with S = H P H^T + R via Woodbury and the determinant lemma.
+        const double m2 = rr - g.dot(post * g);
+        const double logdet_s = logdet_r + std::log(Pm.determinant()) - std::log(post.determinant());
+        pass.log_likelihood += -0.5 * (m2 + logdet_s + n * std::log(kTwoPi));
+        x += post * g;
+        Pm = 0.5 * (post + post.transpose());
+      }
+      if (cfg.clamp_omega) x(0) = std::clamp(x(0), 0.5 * model->omega_min, 2.0 * model->omega_max);
+      pass.x_filt.push_back(x);
+      pass.P_filt.push_back(Pm);
+    }
+    // E-step, backward: Rauch-Tung-Striebel smoother.
+    std::vector<Eigen::Vector2d> xs(pass.x_filt);
+    std::vector<Eigen::Matrix2d> Ps(pass.P_filt);
+    Eigen::Matrix2d A;
+    A << 1.0, 0.0, dt, 1.0;
+    for (Eigen::Index t = T - 2; t >= 0; --t) {
+      const auto k = static_cast<size_t>(t);
+      const Eigen::Matrix2d C = pass.P_filt[k] * A.transpose() * pass.P_pred[k + 1].inverse();
+      xs[k] = pass.x_filt[k] + C * (xs[k + 1] - pass.x_pred[k + 1]);
+      Ps[k] = pass.P_filt[k] + C * (Ps[k + 1] - pass.P_pred[k + 1]) * C.transpose();
+    }
+    for (Eigen::Index t = 0; t < T; ++t) smoothed[static_cast<size_t>(t)] = xs[static_cast<size_t>(t)](1);
+    fit.log_likelihood.push_back(pass.log_likelihood);
+    fit.iterations = it + 1;
+    fit.omega = pass.x_filt.back()(0);
+    fit.phase = wrap_phase(pass.x_filt.back()(1));
+    fit.covariance = pass.P_filt.back();
+    const bool converged = it > 0 && std::abs(pass.log_likelihood - last_ll) <= tolerance * std::abs(last_ll);
+    if (converged || it + 1 == max_iterations) break;
+    last_ll = pass.log_likelihood;
+    phi0 = xs[0](1);
+    omega0 = xs[0](0);
+
+    // M-step (eq. 13, 24): batch normal equations at the smoothed phases; offsets and
+    // style alternate twice (each is a closed-form least-squares step).
+    for (int round = 0; round < 2; ++round) {
+      if (cfg.offsets) {
+        Eigen::VectorXd sum = Eigen::VectorXd::Zero(D), count = Eigen::VectorXd::Constant(D, cfg.offset_prior_frames);
+        for (Eigen::Index t = 0; t < T; ++t) {
+          table.basis(smoothed[static_cast<size_t>(t)], M);
+          const Eigen::VectorXd mw = M * fit.style;
+          for (Eigen::Index d = 0; d < D; ++d)
+            if (std::isfinite(Y(t, d))) {
+              sum(d) += Y(t, d) - mw(d);
+              count(d) += 1.0;
+            }
+        }
+        // The ridge as in the on-line estimator; a channel grossly off on average (an
+        // Euler flip, ALGORITHM.md 5) takes its whole mean difference.
+        for (Eigen::Index d = 0; d < D; ++d) {
+          const double n = count(d) - cfg.offset_prior_frames;
+          const double mean = n > 0 ? sum(d) / n : 0.0;
+          fit.offset(d) = std::abs(mean) > cfg.snap_deg ? mean : sum(d) / count(d);
+        }
+      }
+      Eigen::MatrixXd G = Eigen::MatrixXd::Zero(J, J);
+      Eigen::VectorXd g = Eigen::VectorXd::Zero(J);
+      double info = 0.0;
+      for (Eigen::Index t = 0; t < T; ++t) {
+        table.basis(smoothed[static_cast<size_t>(t)], M);
+        const Eigen::VectorXd resid = Y.row(t).transpose() - M * fit.style - fit.offset;
+        for (Eigen::Index d = 0; d < D; ++d) {
+          if (!std::isfinite(Y(t, d))) continue;
+          const double l = weight_of(resid(d), fit.r_deg2(d), cfg) / fit.r_deg2(d);
+          G += l * M.row(d).transpose() * M.row(d);
+          g += l * M.row(d).transpose() * (Y(t, d) - fit.offset(d));
+          info += l * M.row(d).squaredNorm() / J;
+        }
+      }
+      const double gamma = cfg.style_prior_frames * info / static_cast<double>(T);
+      G.diagonal().array() += gamma;
+      g += gamma * target;
+      fit.style = G.llt().solve(g);
+    }
+  }
+  fit.smoothed_phase = smoothed;
+  return fit;
+}
+
+void forecast_offline(const OfflineFit& fit, const Model& model, const BasisTable& table, const EstimatorConfig& cfg,
+                      int steps, double dt_s, Forecast& out) {
+  (void)model;
+  out.dt_s = dt_s;
+  out.mean.resize(fit.offset.size(), steps);
+  out.std.resize(fit.offset.size(), steps);
+  PhaseEkf f;
+  f.reset(fit.omega, fit.phase, fit.covariance);
+  const ProcessNoise q{model.q_omega * cfg.q_scale, model.q_phase * cfg.q_scale};
+  Eigen::VectorXf mu(fit.offset.size()), dmu(fit.offset.size());
+  for (int k = 0; k < steps; ++k) {
+    f.predict(dt_s, q);
+    double latent = 0.0;
+    table.mean(f.phase(), fit.style, mu.data(), dmu.data(), &latent);
+    out.mean.col(k) = mu + fit.offset.cast<float>();
+    out.std.col(k) = (fit.r_deg2.cast<float>().array() + static_cast<float>(latent) +
+                      dmu.array().square() * static_cast<float>(f.covariance()(1, 1)))
+                         .sqrt();
+  }
+}
+
+}  // namespace phasecast

@@ -1,0 +1,63 @@
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "model_fixture.h"
+#include "phasecast/error.h"
+#include "phasecast/evaluation.h"
+#include "phasecast/offline.h"
+
+namespace phasecast {
+namespace {
+
+using test::kTwoPi;
+
+Eigen::MatrixXd generated(const Model& m, const Eigen::VectorXd& w, double omega, double phi0, int frames,
+                          double noise_deg, unsigned seed = 5) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n(0.0, noise_deg);
+  Eigen::MatrixXd y(frames, m.channel_count());
+  for (int t = 0; t < frames; ++t) {
+    y.row(t) = m.mean(phi0 + omega * t / 60.0, w).transpose();
+    for (Eigen::Index d = 0; d < y.cols(); ++d) y(t, d) += n(rng);
+  }
+  return y;
+}
+
+TEST(OfflineEm, RecoversStateAndStyleAndTheLikelihoodImproves) {
+  const auto model = test::synthetic_model();
+  const BasisTable table(*model);
+  const Eigen::VectorXd w = model->training[3].style;
+  const double omega = kTwoPi / 0.8, phi0 = 1.3;
+  const Eigen::MatrixXd y = generated(*model, w, omega, phi0, 100, 0.5);
+  const OfflineFit fit = fit_offline(model, table, y, 60.0, EstimatorConfig{});
+  ASSERT_GE(fit.iterations, 2);
+  EXPECT_GT(fit.log_likelihood.back(), fit.log_likelihood.front());
+  EXPECT_NEAR(std::remainder(fit.phase - (phi0 + omega * 99 / 60.0), kTwoPi), 0.0, 0.03);
+  EXPECT_NEAR(fit.omega, omega, 0.03 * omega);
+  ASSERT_EQ(fit.smoothed_phase.size(), 100u);
+  // The smoothed phase follows the true one along the whole clip.
+  for (int t = 0; t < 100; t += 10)
+    EXPECT_NEAR(std::remainder(fit.smoothed_phase[static_cast<size_t>(t)] - (phi0 + omega * t / 60.0), kTwoPi), 0.0, 0.05) << t;
+  // Open-loop forecast matches the clean continuation.
+  Forecast f;
+  forecast_offline(fit, *model, table, EstimatorConfig{}, 30, 1 / 60.0, f);
+  double se = 0;
+  for (int k = 1; k <= 30; ++k)
+    se += (f.mean.col(k - 1).cast<double>() - model->mean(phi0 + omega * (99 + k) / 60.0, w)).squaredNorm();
+  EXPECT_LT(std::sqrt(se / (30.0 * model->channel_count())), 1.0);
+}
+
+TEST(OfflineEm, ProtocolScoresEachSegmentsOpenLoopPrediction) {
+  const auto model = test::synthetic_model();
+  const Segment s{"clip", generated(*model, model->training[1].style, kTwoPi / 0.95, 0.4, 140, 0.3)};
+  const EvalResult r = evaluate_offline(model, {s}, EstimatorConfig{}, 1.67);
+  ASSERT_EQ(r.segments.size(), 1u);
+  EXPECT_EQ(r.protocol, "offline");
+  EXPECT_EQ(r.segments[0].model.steps(), 140 - 100);
+  EXPECT_LT(r.segments[0].model.mean_rmse_all(), 0.3 * r.segments[0].baselines.at("zero_velocity").mean_rmse_all());
+  EXPECT_THROW(evaluate_offline(model, {s}, EstimatorConfig{}, 3.0), Error) << "nothing left to predict";
+}
+
+}  // namespace
+}  // namespace phasecast
