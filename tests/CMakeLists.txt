@@ -20,6 +20,13 @@ target_link_libraries(phasecast_unit_tests PRIVATE phasecast GTest::gtest_main p
 target_include_directories(phasecast_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 gtest_discover_tests(phasecast_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
+# Run-time properties (allocation counting replaces operator new: its own binary).
+find_package(Threads REQUIRED)
+add_executable(phasecast_runtime_tests unit/test_estimator_runtime.cpp)
+target_link_libraries(phasecast_runtime_tests PRIVATE phasecast GTest::gtest_main Threads::Threads phasecast_warnings)
+target_include_directories(phasecast_runtime_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+gtest_discover_tests(phasecast_runtime_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+
 # Data tests on the real CMU trials (PHASECAST_DATA, default ../shared/data beside the
 # checkout). They skip with a visible message when the data is absent.
 add_executable(phasecast_data_tests data/test_cmu.cpp)

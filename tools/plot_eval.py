@@ -1,8 +1,8 @@
 #!/usr/bin/python3
-"""Plot `phasecast eval --csv` output like the paper's Fig. 4: the 0.5 s forecast
-error over time, segment boundaries marked, baselines beside it.
+"""Plots of `phasecast eval` output, like the paper's figures.
 
-    tools/plot_eval.py EVAL.csv OUT.png [--title TEXT]
+    tools/plot_eval.py errors EVAL.csv OUT.png   # Fig. 4: 0.5 s error over time, baselines beside it
+    tools/plot_eval.py joints EVAL-joints.csv OUT.png  # Fig. 3: predicted vs observed joints
 
 Uses Debian's python3-matplotlib (run with /usr/bin/python3).
 """
@@ -16,12 +16,48 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
+def plot_joints(args) -> int:
+    by_channel = {}
+    with open(args.csv, newline="") as f:
+        for r in csv.DictReader(f):
+            by_channel.setdefault(r["channel"], []).append(r)
+    if not by_channel:
+        print(f"{args.csv}: no rows", file=sys.stderr)
+        return 1
+    fig, axes = plt.subplots(len(by_channel), 1, figsize=(10, 2.6 * len(by_channel)), sharex=True, squeeze=False)
+    for ax, (channel, rows) in zip(axes[:, 0], by_channel.items()):
+        segments = []
+        for r in rows:
+            if not segments or segments[-1][0] != r["segment"]:
+                segments.append((r["segment"], []))
+            segments[-1][1].append(r)
+        for i, (name, seg) in enumerate(segments):
+            t = [float(r["t_s"]) for r in seg]
+            ax.plot(t, [float(r["observed_deg"]) for r in seg], color="k", lw=1.5, label="observed" if i == 0 else None)
+            ax.plot(t, [float(r["predicted_deg"]) for r in seg], color="C0", lw=1.5, ls="--",
+                    label="predicted 0.5 s ahead" if i == 0 else None)
+            if i % 2:
+                ax.axvspan(t[0], t[-1], color="0.92", zorder=0)
+        ax.set_ylabel(f"{channel} (deg)")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(loc="upper right", ncol=2, frameon=False)
+    axes[0, 0].set_title(args.title or "phasecast: predicted vs observed joint angles (on-line protocol)")
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(args.out, dpi=120)
+    print(f"wrote {args.out}")
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("mode", choices=["errors", "joints"])
     ap.add_argument("csv", help="CSV written by phasecast eval --csv")
     ap.add_argument("out", help="PNG to write")
-    ap.add_argument("--title", default="phasecast: 0.5 s forecast error (on-line protocol)")
+    ap.add_argument("--title", default=None)
     args = ap.parse_args()
+    if args.mode == "joints":
+        return plot_joints(args)
 
     rows = []
     with open(args.csv, newline="") as f:
@@ -55,7 +91,7 @@ def main() -> int:
     ax.set_ylim(0, top * 1.25)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("RMSE over channels (deg)")
-    ax.set_title(args.title)
+    ax.set_title(args.title or "phasecast: 0.5 s forecast error (on-line protocol)")
     ax.legend(loc="upper center", ncol=3, bbox_to_anchor=(0.5, -0.15), frameon=False)
     ax.grid(alpha=0.3)
     fig.tight_layout()

@@ -57,6 +57,7 @@ EstimatorConfig EstimatorConfig::preset(Preset p) {
     c.clamp_omega = false;
     c.q_scale = 1.0;
     c.r_adapt_s = 0.0;
+    c.residual_ar = false;
   }
   return c;
 }
@@ -110,6 +111,7 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   e_.resize(D_);
   lm_.resize(D_, J_);
   dmu_f_.resize(D_);
+  resid_f_.resize(D_);
   b_f_.resize(D_);
   r_eff_f_.resize(D_);
   wsol_.resize(J_);
@@ -129,6 +131,10 @@ void Estimator::reset() {
   b_ = Eigen::VectorXd::Zero(D_);
   snap_run_.setZero();
   b_count_ = Eigen::VectorXd::Constant(D_, cfg_.offset_prior_frames);
+  resid_hist_ = Eigen::MatrixXf::Zero(D_, std::max(1, cfg_.residual_lags) + 1);
+  resid_norm2_ = Eigen::VectorXd::Zero(resid_hist_.cols());
+  resid_xy_ = resid_xx_ = beta_ = Eigen::VectorXd::Zero(std::max(1, cfg_.residual_lags));
+  resid_count_ = resid_next_ = 0;
   r_eff_ = model_->r_deg2 * cfg_.r_floor_scale;
   fit_rms_ = last_level_ = 0.0;
   rejected_run_ = 0;
@@ -202,6 +208,7 @@ void Estimator::initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& 
   ekf_.reset(best_omega, best_phi, Eigen::Vector2d(sd_omega * sd_omega, sd_phi * sd_phi).asDiagonal());
   initialised_ = true;
   t_init_ = t_s;
+  resid_count_ = 0;  // residuals from before are not this track's
   recent_count_ = 0;
   rejected_run_ = 0;
 }
@@ -329,7 +336,33 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     }
   }
   if (cfg_.adapt) m_step(y);
+  if (cfg_.residual_ar) update_residual(y, dt);
   return res;
+}
+
+void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& y, double dt) {
+  // M_ holds M(phi) at the posterior phase (the M-step computed it; else compute it).
+  if (!cfg_.adapt) table_->basis(ekf_.phase(), M_);
+  mw_.noalias() = M_ * w_;
+  const int H = static_cast<int>(resid_hist_.cols());
+  auto e = resid_hist_.col(resid_next_);
+  for (int d = 0; d < D_; ++d) e(d) = std::isfinite(y(d)) ? static_cast<float>(y(d) - mw_(d) - b_(d)) : 0.0f;
+  resid_norm2_(resid_next_) = e.cast<double>().squaredNorm();
+  const double keep = cfg_.residual_memory_s > 0.0 ? std::exp(-dt / cfg_.residual_memory_s) : 1.0;
+  for (int k = 1; k <= static_cast<int>(beta_.size()) && k < resid_count_ + 1; ++k) {
+    const int past = (resid_next_ - k + H) % H;
+    resid_xy_(k - 1) = keep * resid_xy_(k - 1) + static_cast<double>(resid_hist_.col(past).dot(e));
+    resid_xx_(k - 1) = keep * resid_xx_(k - 1) + resid_norm2_(past);
+    beta_(k - 1) = resid_xx_(k - 1) > 0.0 ? std::clamp(resid_xy_(k - 1) / resid_xx_(k - 1), -1.0, 1.0) : 0.0;
+  }
+  resid_next_ = (resid_next_ + 1) % H;
+  resid_count_ = std::min(resid_count_ + 1, H);
+}
+
+const float* Estimator::latest_residual() const {
+  if (resid_count_ == 0) return nullptr;
+  const int H = static_cast<int>(resid_hist_.cols());
+  return resid_hist_.col((resid_next_ - 1 + H) % H).data();
 }
 
 void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y) {
@@ -389,20 +422,28 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
   out.std.resize(D_, steps);
   b_f_ = b_.cast<float>();
   r_eff_f_ = r_eff_.cast<float>();
-  PhaseEkf f = ekf_;
+  const float* e = cfg_.residual_ar ? latest_residual() : nullptr;
+  for (int d = 0; d < D_; ++d) resid_f_(d) = e ? e[d] : 0.0f;
+  // x_{t+k|t} = A^k x_t (section 3.3) with its covariance, propagated in scalars (the
+  // same recursion as PhaseEkf::predict); the std adds the phase uncertainty through
+  // d mu / d phi, the GP variance and R (eq. 12).
+  const Eigen::Matrix2d& P0 = ekf_.covariance();
+  double p_ww = P0(0, 0), p_wp = P0(0, 1), p_pp = P0(1, 1);
+  const double omega = ekf_.omega();
   for (int k = 0; k < steps; ++k) {
-    // x_{t+k|t} = A^k x_t (section 3.3) with its covariance; the std adds the phase
-    // uncertainty through d mu / d phi, the GP variance and R (eq. 12).
-    f.predict(dt_s, q_);
-    const double phi = f.phase();
+    p_pp += dt_s * (2.0 * p_wp + dt_s * p_ww) + q_.q_phase * dt_s;
+    p_wp += dt_s * p_ww;
+    p_ww += q_.q_omega * dt_s;
+    const double phi = ekf_.phase() + omega * dt_s * (k + 1);
     float* mean = out.mean.col(k).data();
     double latent_d = 0.0;
     table_->mean(phi, w_, mean, dmu_f_.data(), &latent_d);
     const auto latent = static_cast<float>(latent_d);
-    const auto p_phi = static_cast<float>(f.covariance()(1, 1));
+    const auto p_phi = static_cast<float>(p_pp);
     float* sd = out.std.col(k).data();
+    const float beta = k < beta_.size() ? static_cast<float>(beta_(k)) : 0.0f;  // step k + 1
     for (int d = 0; d < D_; ++d) {
-      mean[d] += b_f_(d);
+      mean[d] += b_f_(d) + beta * resid_f_(d);
       sd[d] = std::sqrt(r_eff_f_(d) + latent + dmu_f_(d) * dmu_f_(d) * p_phi);
     }
   }

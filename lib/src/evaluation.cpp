@@ -128,12 +128,18 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
   Forecast fc, fa;
   Scorer scorer{body};
   const auto skip = static_cast<Eigen::Index>(std::lround(opt.skip_s * rate));
+  std::vector<std::pair<std::string, Eigen::Index>> traced;
+  for (const auto& name : opt.trace_channels)
+    for (size_t c = 0; c < model->channels.size(); ++c)
+      if (model->channels[c] == name) traced.emplace_back(name, static_cast<Eigen::Index>(c));
   for (size_t si = 0; si < segments.size(); ++si) {
     SegmentResult seg;
     seg.name = segments[si].name;
     seg.frames = static_cast<int>(segments[si].frames.rows());
     seg.model.resize(N, D, n_body);
     for (const char* b : kBaselines) seg.baselines[b].resize(N, D, n_body);
+    if (opt.keep_series)
+      for (const auto& [name, c] : traced) seg.traces.push_back(ChannelTrace{name, {}, {}, {}});
     const Eigen::Index s0 = start[si], s1 = s0 + segments[si].frames.rows();
     for (Eigen::Index t = s0; t < s1; ++t) {
       const double time = static_cast<double>(t) * dt;
@@ -160,6 +166,11 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
         seg.horizon_rmse.push_back(e_model);
         seg.horizon_rmse_zero.push_back(e_zero);
         seg.horizon_rmse_average.push_back(e_avg);
+        for (size_t i = 0; i < traced.size(); ++i) {
+          seg.traces[i].t_s.push_back(time + N * dt);
+          seg.traces[i].predicted.push_back(fc.mean(traced[i].second, N - 1));
+          seg.traces[i].observed.push_back(Y(t + N, traced[i].second));
+        }
       }
     }
     seg.coverage_2std = seg.counted > 0 ? seg.covered / seg.counted : 0.0;

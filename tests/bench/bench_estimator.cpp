@@ -5,6 +5,7 @@
 #include <map>
 
 #include "phasecast/estimator.h"
+#include "phasecast/offline.h"
 #include "phasecast/training.h"
 #include "synthetic.h"
 
@@ -76,6 +77,21 @@ void BM_UpdateOnly(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 BENCHMARK(BM_UpdateOnly)->Unit(benchmark::kMicrosecond);
+
+void BM_OfflineEm2s(benchmark::State& state) {
+  const auto model = model_for(4, 64);
+  const BasisTable table(*model);
+  const Eigen::MatrixXd clip = stream(*model).leftCols(120).transpose();  // 2 s at 60 Hz, T x D
+  const EstimatorConfig cfg;
+  int iterations = 0;
+  for (auto _ : state) {
+    const OfflineFit fit = fit_offline(model, table, clip, 60.0, cfg);
+    iterations = fit.iterations;
+    benchmark::DoNotOptimize(fit.phase);
+  }
+  state.SetLabel("J=4 C=64 D=56, 120 frames, " + std::to_string(iterations) + " EM iterations");
+}
+BENCHMARK(BM_OfflineEm2s)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -191,8 +191,8 @@ TEST(CmuForecast, PaperOnlineProtocolBeatsZeroVelocityAndRecoversAfterEachSwitch
   const EstimatorConfig cfg = EstimatorConfig::preset(Preset::kProduct);
   const EvalResult r = evaluate_online(model, segments(*model, kOnlineTest), cfg);
   const auto& all = r.overall;
-  EXPECT_LT(all.model.rmse_all(30), 5.0) << "pooled 0.5 s RMSE (README: 4.50)";
-  EXPECT_LT(all.model.rmse_all(6), 4.4) << "pooled 0.1 s RMSE (README: 4.06; target 4.0)";
+  EXPECT_LT(all.model.rmse_all(30), 5.0) << "pooled 0.5 s RMSE (README: 4.55)";
+  EXPECT_LT(all.model.rmse_all(6), 4.0) << "pooled 0.1 s RMSE (README: 3.72)";
   EXPECT_GT(all.coverage_2std, 0.90);
   EXPECT_LT(all.coverage_2std, 0.98);
   for (const auto& s : r.segments) {
@@ -241,7 +241,7 @@ TEST(CmuForecast, UnseenPeopleAreForecastWellBelowZeroVelocity) {
   for (const auto& name : held_out) {
     const EvalResult r = evaluate_online(model, segments(*model, {name}), EstimatorConfig::preset(Preset::kProduct));
     const double ratio = r.overall.baselines.at("zero_velocity").rmse_all(30) / r.overall.model.rmse_all(30);
-    EXPECT_GT(ratio, 1.8) << name << " (README: 2.0-2.9; target 2.5)";
+    EXPECT_GT(ratio, 1.8) << name << " (README: 2.0-3.05; target 2.5)";
   }
 }
 

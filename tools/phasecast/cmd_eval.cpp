@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <tuple>
 #include <memory>
 #include <nlohmann/json.hpp>
 
@@ -150,12 +151,27 @@ void add_eval(CLI::App& app) {
               << s.horizon_rmse_average[i] << '\n';
       spdlog::info("wrote {}", csv.string());
     }
+    std::filesystem::path joints_csv;
+    if (!csv.empty() && r.protocol == "online") {
+      joints_csv = csv.parent_path() / (csv.stem().string() + "-joints.csv");
+      std::ofstream out(joints_csv);
+      if (!out) throw Error(joints_csv.string() + ": cannot open for writing");
+      out << "segment,channel,t_s,predicted_deg,observed_deg\n";
+      for (const auto& s : r.segments)
+        for (const auto& tr : s.traces)
+          for (size_t i = 0; i < tr.t_s.size(); ++i)
+            out << s.name << ',' << tr.channel << ',' << tr.t_s[i] << ',' << tr.predicted[i] << ',' << tr.observed[i] << '\n';
+      spdlog::info("wrote {}", joints_csv.string());
+    }
     if (args->plot) {
+      if (r.protocol != "online") throw Error("--plot draws the on-line protocol's figures; use --protocol online");
       const char* env = std::getenv("PHASECAST_PLOT_SCRIPT");
       const std::string script = env && *env ? env : PHASECAST_PLOT_SCRIPT;
-      const std::string cmd = "/usr/bin/python3 '" + script + "' '" + csv.string() + "' '" + args->plot->string() + "'";
-      if (std::system(cmd.c_str()) != 0)
-        throw Error("plotting failed (" + cmd + "); is python3-matplotlib installed?");
+      const auto joints_png = args->plot->parent_path() / (args->plot->stem().string() + "-joints.png");
+      for (const auto& [mode, in, png] : {std::tuple{"errors", csv, *args->plot}, std::tuple{"joints", joints_csv, joints_png}}) {
+        const std::string cmd = "/usr/bin/python3 '" + script + "' " + mode + " '" + in.string() + "' '" + png.string() + "'";
+        if (std::system(cmd.c_str()) != 0) throw Error("plotting failed (" + cmd + "); is python3-matplotlib installed?");
+      }
     }
   });
 }

@@ -50,6 +50,9 @@ struct EstimatorConfig {
   double q_scale = 0.1;              ///< multiplies the model's Q (ALGORITHM.md 5: smaller Q forecasts better)
   double r_floor_scale = 1.0;        ///< multiplies the model's R as the floor of the adapted R
   double r_adapt_s = 2.0;            ///< time constant of the on-line R estimate, seconds (0: off)
+  bool residual_ar = true;           ///< carry the last residual into the forecast, by regression per lag
+  int residual_lags = 30;            ///< lags (frames) whose residual regression is learned
+  double residual_memory_s = 2.0;    ///< time constant of the regression statistics, seconds
   double max_gap_s = 0.5;            ///< a gap between frames longer than this re-initialises
   double warmup_s = 0.2;             ///< status is `warming` for this long after (re)initialisation
   double init_omega_sd = 0.0;        ///< prior sd of omega at (re)initialisation, rad/s (0: training spread)
@@ -117,6 +120,8 @@ class Estimator {
   double robust_cost(double phi, const Eigen::Ref<const Eigen::VectorXd>& y);
   void restart_statistics();
   void m_step(const Eigen::Ref<const Eigen::VectorXd>& y);
+  void update_residual(const Eigen::Ref<const Eigen::VectorXd>& y, double dt);
+  const float* latest_residual() const;  // nullptr if none
 
   std::shared_ptr<const Model> model_;
   std::shared_ptr<const BasisTable> table_;
@@ -144,6 +149,13 @@ class Estimator {
   Eigen::VectorXd b_sum_;   // D: forgetting sum of y_d - M_d w (plus the prior's zeros)
   Eigen::VectorXd b_count_; // D: forgetting count of frames (plus the prior's pseudo-frames)
   Eigen::VectorXi snap_run_;// D:     consecutive frames a channel was off by more than snap_deg
+  // Residual carry (beyond the paper): the model's error at the current phase persists
+  // for a while, so step k of the forecast adds beta_k e_t, with beta_k the regression of
+  // e_{t+k} on e_t pooled over channels, learned on-line from the stream's own residuals.
+  Eigen::MatrixXf resid_hist_;     // D x (L + 1): ring of recent residuals, degrees (0 = unobserved)
+  Eigen::VectorXd resid_norm2_;    // L + 1: |e|^2 of each ring column
+  Eigen::VectorXd resid_xy_, resid_xx_, beta_;  // L each
+  int resid_count_ = 0, resid_next_ = 0;
   // Change detection.
   Eigen::VectorXd recent_levels_;  // ring of the last change_frames levels
   int recent_count_ = 0;
@@ -155,7 +167,7 @@ class Estimator {
   // Work space (no per-frame allocation).
   mutable Eigen::MatrixXd M_;                  // D x J
   mutable Eigen::VectorXd mu_, dmu_, r_, rinv_, weight_, z_, sorted_;
-  mutable Eigen::VectorXf dmu_f_, b_f_, r_eff_f_;  // forecast work space (single precision)
+  mutable Eigen::VectorXf dmu_f_, b_f_, r_eff_f_, resid_f_;  // forecast work space (single precision)
   mutable Eigen::MatrixXd solve_;              // J x J
   mutable Eigen::VectorXd mw_, e_;             // D: M w; weighted y - b
   mutable Eigen::MatrixXd lm_;                 // D x J: L M

@@ -29,6 +29,17 @@ struct EvalOptions {
   double skip_s = 0.2;              ///< not scored: the first seconds of each segment
   std::vector<int> report_steps = {6, 12, 24, 30};
   bool keep_series = true;          ///< keep per-frame errors and forecasts for plots
+  /// Channels whose horizon forecast and truth are kept per frame (the paper's Fig. 3);
+  /// names absent from the model are skipped.
+  std::vector<std::string> trace_channels = {"rfemur.rx", "rtibia.rx", "lhumerus.rz"};
+};
+
+/// One channel's forecast at the horizon against the truth, per scored frame.
+struct ChannelTrace {
+  std::string channel;
+  std::vector<double> t_s;        ///< time the forecast is for (frame time + horizon), seconds
+  std::vector<double> predicted;  ///< degrees
+  std::vector<double> observed;   ///< degrees
 };
 
 /// Squared-error sums by horizon step, turned into RMSE on demand.
@@ -56,6 +67,7 @@ struct SegmentResult {
   double covered = 0, counted = 0;
   // Per scored frame (keep_series): time (s), 0.5 s model and baseline RMSE (all channels).
   std::vector<double> t_s, horizon_rmse, horizon_rmse_zero, horizon_rmse_average;
+  std::vector<ChannelTrace> traces;
 };
 
 struct EvalResult {
