@@ -87,6 +87,22 @@ double convergence_time(const SegmentResult& s, double segment_start_s) {
   return s.t_s[first] - segment_start_s;
 }
 
+/// result.overall: every segment's scored frames pooled.
+void pool_overall(EvalResult& result) {
+  SegmentResult& all = result.overall;
+  all.name = "overall";
+  for (const auto& s : result.segments) {
+    all.frames += s.frames;
+    all.scored += s.scored;
+    all.model.add(s.model);
+    for (const auto& [k, v] : s.baselines) all.baselines[k].add(v);
+    all.covered += s.covered;
+    all.counted += s.counted;
+  }
+  all.coverage_2std = all.counted > 0 ? all.covered / all.counted : 0.0;
+  all.convergence_s = std::numeric_limits<double>::quiet_NaN();
+}
+
 }  // namespace
 
 EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std::vector<Segment>& segments,
@@ -177,18 +193,7 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
     seg.convergence_s = convergence_time(seg, static_cast<double>(s0) * dt);
     result.segments.push_back(std::move(seg));
   }
-  SegmentResult& all = result.overall;
-  all.name = "overall";
-  for (const auto& s : result.segments) {
-    all.frames += s.frames;
-    all.scored += s.scored;
-    all.model.add(s.model);
-    for (const auto& [k, v] : s.baselines) all.baselines[k].add(v);
-    all.covered += s.covered;
-    all.counted += s.counted;
-  }
-  all.coverage_2std = all.counted > 0 ? all.covered / all.counted : 0.0;
-  all.convergence_s = std::numeric_limits<double>::quiet_NaN();
+  pool_overall(result);
   return result;
 }
 
@@ -242,18 +247,7 @@ EvalResult evaluate_offline(const std::shared_ptr<const Model>& model, const std
     result.segments.push_back(std::move(seg));
   }
   result.horizon_s = result.steps * dt;
-  SegmentResult& all = result.overall;
-  all.name = "overall";
-  for (const auto& s : result.segments) {
-    all.frames += s.frames;
-    all.scored += s.scored;
-    all.model.add(s.model);
-    for (const auto& [k, v] : s.baselines) all.baselines[k].add(v);
-    all.covered += s.covered;
-    all.counted += s.counted;
-  }
-  all.coverage_2std = all.counted > 0 ? all.covered / all.counted : 0.0;
-  all.convergence_s = std::numeric_limits<double>::quiet_NaN();
+  pool_overall(result);
   return result;
 }
 
