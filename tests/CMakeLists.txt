@@ -25,6 +25,9 @@ find_package(Threads REQUIRED)
 add_executable(phasecast_runtime_tests unit/test_estimator_runtime.cpp)
 target_link_libraries(phasecast_runtime_tests PRIVATE phasecast GTest::gtest_main Threads::Threads phasecast_warnings)
 target_include_directories(phasecast_runtime_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+# The replacement operator delete frees what the replacement operator new malloc'ed;
+# GCC 12 cannot see that pairing and warns (a false positive).
+target_compile_options(phasecast_runtime_tests PRIVATE -Wno-mismatched-new-delete)
 gtest_discover_tests(phasecast_runtime_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
 # Data tests on the real CMU trials (PHASECAST_DATA, default ../shared/data beside the
