@@ -191,7 +191,6 @@ OfflineFit fit_offline(const std::shared_ptr<const Model>& model, const BasisTab
 
 void forecast_offline(const OfflineFit& fit, const Model& model, const BasisTable& table, const EstimatorConfig& cfg,
                       int steps, double dt_s, Forecast& out) {
-  (void)model;
   out.dt_s = dt_s;
   out.mean.resize(fit.offset.size(), steps);
   out.std.resize(fit.offset.size(), steps);
