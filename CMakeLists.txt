@@ -44,6 +44,7 @@ find_package(nlohmann_json 3 REQUIRED)
 find_path(LBFGSPP_INCLUDE_DIR LBFGS.h REQUIRED DOC "LBFGSpp (Debian: liblbfgspp-dev)")
 
 add_subdirectory(lib)
+add_subdirectory(proto)
 add_subdirectory(tools)
 
 if(PHASECAST_BUILD_TESTS)

@@ -20,6 +20,11 @@ target_link_libraries(phasecast_unit_tests PRIVATE phasecast GTest::gtest_main p
 target_include_directories(phasecast_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 gtest_discover_tests(phasecast_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
+# The wire codecs (proto/).
+add_executable(phasecast_proto_tests unit/test_proto.cpp)
+target_link_libraries(phasecast_proto_tests PRIVATE phasecast_proto msgpackc-cxx GTest::gtest_main phasecast_warnings)
+gtest_discover_tests(phasecast_proto_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+
 # Run-time properties (allocation counting replaces operator new: its own binary).
 find_package(Threads REQUIRED)
 add_executable(phasecast_runtime_tests unit/test_estimator_runtime.cpp)

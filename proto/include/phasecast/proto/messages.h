@@ -1,0 +1,100 @@
+/// @file
+/// The wire messages of phasecastd (PROTOCOL.md, version 1) and their msgpack codecs.
+///
+/// Every data message is two ZeroMQ frames: a topic (`pose/<stream>`,
+/// `forecast/<stream>`) and a msgpack map with string keys; unknown keys are ignored.
+/// Decoding validates everything the protocol lists that can be checked from one
+/// message and returns a typed error; it never throws and never reads past the buffer.
+/// Checks that need a stream's history (seq and t increasing, the model's channel
+/// count) belong to the daemon.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <variant>
+#include <vector>
+
+namespace phasecast::proto {
+
+inline constexpr int kVersion = 1;
+inline constexpr std::size_t kDefaultMaxPayload = 1 << 20;  ///< 1 MiB
+
+/// Pose frame, topic `pose/<stream>`.
+struct PoseFrame {
+  std::string stream;
+  std::uint64_t seq = 0;
+  double t = 0.0;                     ///< capture time, seconds (source clock)
+  std::vector<double> q;              ///< D joint angles, degrees; NaN = unobserved
+  std::optional<std::vector<std::string>> channels;  ///< names, when the source sends them
+};
+
+/// Forecast, topic `forecast/<stream>`; one per accepted pose frame.
+struct ForecastMessage {
+  std::string stream;
+  std::uint64_t seq = 0;  ///< of the pose frame it follows
+  double t = 0.0;         ///< of that frame, seconds
+  double dt = 0.0;        ///< seconds between steps
+  int n = 0;              ///< steps
+  int d = 0;              ///< channels per step
+  std::vector<float> mean;  ///< n * d, degrees, step-major (step k at t + k dt)
+  std::vector<float> std;   ///< n * d, degrees
+  double phase = 0.0;       ///< radians in [0, 2 pi)
+  double omega = 0.0;       ///< rad/s
+  std::vector<double> style;
+  std::string status;       ///< warming, tracking or lost
+};
+
+/// Why a message was rejected; the daemon counts drops per reason.
+enum class DecodeError {
+  kOversized,        ///< payload larger than the configured limit
+  kWrongFrameCount,  ///< not exactly two ZeroMQ frames
+  kNotMsgpack,       ///< not valid msgpack (or trailing bytes)
+  kTruncated,        ///< msgpack that ends early
+  kNotAMap,
+  kMissingKey,
+  kWrongType,        ///< e.g. a float or negative seq
+  kUnknownVersion,
+  kInvalidStream,    ///< not [A-Za-z0-9_.-]{1,64}
+  kTopicMismatch,    ///< topic stream differs from the payload's, or a wrong topic prefix
+  kNonFinite,        ///< +-inf in q, t NaN or inf
+  kBadValue,         ///< e.g. n * d not matching the arrays
+};
+
+/// Stable name of a reason, for counters and logs ("not_msgpack", ...).
+const char* to_string(DecodeError e);
+
+struct Rejection {
+  DecodeError reason;
+  std::string detail;  ///< human-readable: which key, what was expected
+};
+
+template <typename T>
+using Decoded = std::variant<T, Rejection>;
+
+/// `[A-Za-z0-9_.-]{1,64}`.
+bool valid_stream_id(std::string_view id);
+
+/// Decode a pose frame from its topic and payload.
+Decoded<PoseFrame> decode_pose(std::string_view topic, std::span<const std::uint8_t> payload,
+                               std::size_t max_payload = kDefaultMaxPayload);
+std::vector<std::uint8_t> encode_pose(const PoseFrame& frame);
+std::string pose_topic(std::string_view stream);
+
+Decoded<ForecastMessage> decode_forecast(std::string_view topic, std::span<const std::uint8_t> payload,
+                                         std::size_t max_payload = 64 << 20);
+std::vector<std::uint8_t> encode_forecast(const ForecastMessage& forecast);
+std::string forecast_topic(std::string_view stream);
+
+/// Control request `{"cmd": "status" | "reset" | "reload", "stream": s}`.
+struct ControlRequest {
+  std::string cmd;
+  std::optional<std::string> stream;
+};
+Decoded<ControlRequest> decode_control(std::span<const std::uint8_t> payload,
+                                       std::size_t max_payload = kDefaultMaxPayload);
+std::vector<std::uint8_t> encode_control(const ControlRequest& request);
+
+}  // namespace phasecast::proto

@@ -1,0 +1,350 @@
+#include "phasecast/proto/messages.h"
+
+#include <msgpack.hpp>
+
+#include <cmath>
+#include <map>
+
+namespace phasecast::proto {
+
+namespace {
+
+using Packer = msgpack::packer<msgpack::sbuffer>;
+
+Rejection reject(DecodeError e, std::string detail) { return Rejection{e, std::move(detail)}; }
+
+/// Unpack exactly one msgpack object covering the whole payload, within sane limits so
+/// that a hostile message cannot make us allocate without bound.
+std::variant<msgpack::object_handle, Rejection> unpack(std::span<const std::uint8_t> payload, std::size_t max_payload) {
+  if (payload.size() > max_payload)
+    return reject(DecodeError::kOversized,
+                  "payload of " + std::to_string(payload.size()) + " bytes exceeds the limit of " + std::to_string(max_payload));
+  const msgpack::unpack_limit limit(/*array=*/1 << 22, /*map=*/1024, /*str=*/1 << 16, /*bin=*/1 << 24, /*ext=*/0,
+                                    /*depth=*/8);
+  std::size_t offset = 0;
+  try {
+    msgpack::object_handle oh = msgpack::unpack(reinterpret_cast<const char*>(payload.data()), payload.size(), offset,
+                                                nullptr, nullptr, limit);
+    if (offset != payload.size())
+      return reject(DecodeError::kNotMsgpack, std::to_string(payload.size() - offset) + " bytes after the message");
+    return oh;
+  } catch (const msgpack::insufficient_bytes&) {
+    return reject(DecodeError::kTruncated, "payload ends inside a msgpack value");
+  } catch (const std::exception& e) {
+    return reject(DecodeError::kNotMsgpack, std::string("not msgpack: ") + e.what());
+  }
+}
+
+/// The string-keyed entries of a msgpack map (unknown keys are simply not looked up).
+class MapView {
+ public:
+  static std::variant<MapView, Rejection> of(const msgpack::object& o) {
+    if (o.type != msgpack::type::MAP) return reject(DecodeError::kNotAMap, "payload is not a msgpack map");
+    MapView m;
+    for (uint32_t i = 0; i < o.via.map.size; ++i) {
+      const auto& kv = o.via.map.ptr[i];
+      if (kv.key.type == msgpack::type::STR) m.fields_.emplace(std::string(kv.key.via.str.ptr, kv.key.via.str.size), &kv.val);
+    }
+    return m;
+  }
+  const msgpack::object* find(const char* key) const {
+    auto it = fields_.find(key);
+    return it == fields_.end() ? nullptr : it->second;
+  }
+
+ private:
+  std::map<std::string, const msgpack::object*> fields_;
+};
+
+bool as_number(const msgpack::object& o, double& out) {
+  switch (o.type) {
+    case msgpack::type::FLOAT32:
+    case msgpack::type::FLOAT64: out = o.via.f64; return true;
+    case msgpack::type::POSITIVE_INTEGER: out = static_cast<double>(o.via.u64); return true;
+    case msgpack::type::NEGATIVE_INTEGER: out = static_cast<double>(o.via.i64); return true;
+    default: return false;
+  }
+}
+
+std::string type_name(const msgpack::object& o) {
+  switch (o.type) {
+    case msgpack::type::NIL: return "nil";
+    case msgpack::type::BOOLEAN: return "bool";
+    case msgpack::type::POSITIVE_INTEGER: return "uint";
+    case msgpack::type::NEGATIVE_INTEGER: return "negative int";
+    case msgpack::type::FLOAT32:
+    case msgpack::type::FLOAT64: return "float";
+    case msgpack::type::STR: return "str";
+    case msgpack::type::BIN: return "bin";
+    case msgpack::type::ARRAY: return "array";
+    case msgpack::type::MAP: return "map";
+    default: return "ext";
+  }
+}
+
+/// Typed field access with the protocol's error reasons.
+struct Reader {
+  const MapView& map;
+  std::optional<Rejection> error;
+
+  const msgpack::object* need(const char* key) {
+    if (error) return nullptr;
+    const msgpack::object* o = map.find(key);
+    if (!o) error = reject(DecodeError::kMissingKey, std::string("missing key '") + key + "'");
+    return o;
+  }
+  void wrong(const char* key, const char* expected, const msgpack::object& o) {
+    if (!error) error = reject(DecodeError::kWrongType, std::string("'") + key + "' must be " + expected + ", got " + type_name(o));
+  }
+  std::uint64_t uint(const char* key) {
+    const auto* o = need(key);
+    if (!o) return 0;
+    if (o->type != msgpack::type::POSITIVE_INTEGER) {
+      wrong(key, "an unsigned integer", *o);
+      return 0;
+    }
+    return o->via.u64;
+  }
+  double number(const char* key) {
+    const auto* o = need(key);
+    double v = 0.0;
+    if (o && !as_number(*o, v)) wrong(key, "a number", *o);
+    return v;
+  }
+  std::string str(const char* key) {
+    const auto* o = need(key);
+    if (!o) return {};
+    if (o->type != msgpack::type::STR) {
+      wrong(key, "a string", *o);
+      return {};
+    }
+    return std::string(o->via.str.ptr, o->via.str.size);
+  }
+  template <typename T>
+  std::vector<T> numbers(const char* key) {
+    const auto* o = need(key);
+    std::vector<T> out;
+    if (!o) return out;
+    if (o->type != msgpack::type::ARRAY) {
+      wrong(key, "an array of numbers", *o);
+      return out;
+    }
+    out.reserve(o->via.array.size);
+    for (uint32_t i = 0; i < o->via.array.size; ++i) {
+      double v = 0.0;
+      if (!as_number(o->via.array.ptr[i], v)) {
+        wrong(key, "an array of numbers", o->via.array.ptr[i]);
+        return {};
+      }
+      out.push_back(static_cast<T>(v));
+    }
+    return out;
+  }
+};
+
+/// Common header: version, stream id, and the topic `<prefix><stream>`.
+std::optional<Rejection> check_header(Reader& r, std::string_view topic, std::string_view prefix, std::string& stream) {
+  const auto* v = r.need("v");
+  if (r.error) return r.error;
+  if (v->type != msgpack::type::POSITIVE_INTEGER) return reject(DecodeError::kWrongType, "'v' must be an integer");
+  if (v->via.u64 != static_cast<std::uint64_t>(kVersion))
+    return reject(DecodeError::kUnknownVersion, "protocol version " + std::to_string(v->via.u64) + " (this daemon speaks " +
+                                                    std::to_string(kVersion) + ")");
+  stream = r.str("stream");
+  if (r.error) return r.error;
+  if (!valid_stream_id(stream)) return reject(DecodeError::kInvalidStream, "stream id must match [A-Za-z0-9_.-]{1,64}");
+  if (topic.substr(0, prefix.size()) != prefix || topic.substr(prefix.size()) != stream)
+    return reject(DecodeError::kTopicMismatch,
+                  "topic '" + std::string(topic.substr(0, 80)) + "' does not match stream '" + stream + "'");
+  return std::nullopt;
+}
+
+void key(Packer& pk, const char* k) { pk.pack(std::string_view(k)); }
+
+std::vector<std::uint8_t> bytes_of(const msgpack::sbuffer& b) {
+  return {reinterpret_cast<const std::uint8_t*>(b.data()), reinterpret_cast<const std::uint8_t*>(b.data()) + b.size()};
+}
+
+}  // namespace
+
+const char* to_string(DecodeError e) {
+  switch (e) {
+    case DecodeError::kOversized: return "oversized";
+    case DecodeError::kWrongFrameCount: return "wrong_frame_count";
+    case DecodeError::kNotMsgpack: return "not_msgpack";
+    case DecodeError::kTruncated: return "truncated";
+    case DecodeError::kNotAMap: return "not_a_map";
+    case DecodeError::kMissingKey: return "missing_key";
+    case DecodeError::kWrongType: return "wrong_type";
+    case DecodeError::kUnknownVersion: return "unknown_version";
+    case DecodeError::kInvalidStream: return "invalid_stream";
+    case DecodeError::kTopicMismatch: return "topic_mismatch";
+    case DecodeError::kNonFinite: return "non_finite";
+    case DecodeError::kBadValue: return "bad_value";
+  }
+  return "unknown";
+}
+
+bool valid_stream_id(std::string_view id) {
+  if (id.empty() || id.size() > 64) return false;
+  for (char c : id)
+    if (!((c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' || c == '.' || c == '-'))
+      return false;
+  return true;
+}
+
+std::string pose_topic(std::string_view stream) { return "pose/" + std::string(stream); }
+std::string forecast_topic(std::string_view stream) { return "forecast/" + std::string(stream); }
+
+Decoded<PoseFrame> decode_pose(std::string_view topic, std::span<const std::uint8_t> payload, std::size_t max_payload) {
+  auto handle = unpack(payload, max_payload);
+  if (auto* rej = std::get_if<Rejection>(&handle)) return *rej;
+  auto view = MapView::of(std::get<msgpack::object_handle>(handle).get());
+  if (auto* rej = std::get_if<Rejection>(&view)) return *rej;
+  Reader r{std::get<MapView>(view), std::nullopt};
+  PoseFrame f;
+  if (auto e = check_header(r, topic, "pose/", f.stream)) return *e;
+  if (const auto* seq = r.need("seq"); seq && seq->type == msgpack::type::NEGATIVE_INTEGER)
+    return reject(DecodeError::kWrongType, "'seq' must not be negative");
+  f.seq = r.uint("seq");
+  f.t = r.number("t");
+  f.q = r.numbers<double>("q");
+  if (r.error) return *r.error;
+  if (!std::isfinite(f.t)) return reject(DecodeError::kNonFinite, "'t' must be finite");
+  for (size_t i = 0; i < f.q.size(); ++i)
+    if (std::isinf(f.q[i])) return reject(DecodeError::kNonFinite, "q[" + std::to_string(i) + "] is infinite");
+  if (const auto* ch = r.map.find("channels")) {
+    if (ch->type != msgpack::type::ARRAY) return reject(DecodeError::kWrongType, "'channels' must be an array of strings");
+    std::vector<std::string> names;
+    for (uint32_t i = 0; i < ch->via.array.size; ++i) {
+      const auto& o = ch->via.array.ptr[i];
+      if (o.type != msgpack::type::STR) return reject(DecodeError::kWrongType, "'channels' must be an array of strings");
+      names.emplace_back(o.via.str.ptr, o.via.str.size);
+    }
+    if (names.size() != f.q.size())
+      return reject(DecodeError::kBadValue, "'channels' names " + std::to_string(names.size()) + " channels but 'q' has " +
+                                                std::to_string(f.q.size()));
+    f.channels = std::move(names);
+  }
+  return f;
+}
+
+std::vector<std::uint8_t> encode_pose(const PoseFrame& f) {
+  msgpack::sbuffer buf;
+  Packer pk(buf);
+  pk.pack_map(f.channels ? 6 : 5);
+  key(pk, "v");
+  pk.pack(kVersion);
+  key(pk, "stream");
+  pk.pack(f.stream);
+  key(pk, "seq");
+  pk.pack(f.seq);
+  key(pk, "t");
+  pk.pack_double(f.t);
+  key(pk, "q");
+  pk.pack_array(static_cast<uint32_t>(f.q.size()));
+  for (double v : f.q) pk.pack_double(v);
+  if (f.channels) {
+    key(pk, "channels");
+    pk.pack(*f.channels);
+  }
+  return bytes_of(buf);
+}
+
+Decoded<ForecastMessage> decode_forecast(std::string_view topic, std::span<const std::uint8_t> payload,
+                                         std::size_t max_payload) {
+  auto handle = unpack(payload, max_payload);
+  if (auto* rej = std::get_if<Rejection>(&handle)) return *rej;
+  auto view = MapView::of(std::get<msgpack::object_handle>(handle).get());
+  if (auto* rej = std::get_if<Rejection>(&view)) return *rej;
+  Reader r{std::get<MapView>(view), std::nullopt};
+  ForecastMessage m;
+  if (auto e = check_header(r, topic, "forecast/", m.stream)) return *e;
+  m.seq = r.uint("seq");
+  m.t = r.number("t");
+  m.dt = r.number("dt");
+  m.n = static_cast<int>(r.uint("n"));
+  m.d = static_cast<int>(r.uint("d"));
+  m.mean = r.numbers<float>("mean");
+  m.std = r.numbers<float>("std");
+  m.phase = r.number("phase");
+  m.omega = r.number("omega");
+  m.style = r.numbers<double>("style");
+  m.status = r.str("status");
+  if (r.error) return *r.error;
+  const auto cells = static_cast<std::size_t>(m.n) * static_cast<std::size_t>(m.d);
+  if (m.mean.size() != cells || m.std.size() != cells)
+    return reject(DecodeError::kBadValue, "'mean' and 'std' must hold n * d = " + std::to_string(cells) + " values");
+  return m;
+}
+
+std::vector<std::uint8_t> encode_forecast(const ForecastMessage& m) {
+  msgpack::sbuffer buf;
+  Packer pk(buf);
+  pk.pack_map(13);
+  key(pk, "v");
+  pk.pack(kVersion);
+  key(pk, "stream");
+  pk.pack(m.stream);
+  key(pk, "seq");
+  pk.pack(m.seq);
+  key(pk, "t");
+  pk.pack_double(m.t);
+  key(pk, "dt");
+  pk.pack_double(m.dt);
+  key(pk, "n");
+  pk.pack(m.n);
+  key(pk, "d");
+  pk.pack(m.d);
+  key(pk, "mean");
+  pk.pack_array(static_cast<uint32_t>(m.mean.size()));
+  for (float v : m.mean) pk.pack_float(v);
+  key(pk, "std");
+  pk.pack_array(static_cast<uint32_t>(m.std.size()));
+  for (float v : m.std) pk.pack_float(v);
+  key(pk, "phase");
+  pk.pack_double(m.phase);
+  key(pk, "omega");
+  pk.pack_double(m.omega);
+  key(pk, "style");
+  pk.pack_array(static_cast<uint32_t>(m.style.size()));
+  for (double v : m.style) pk.pack_double(v);
+  key(pk, "status");
+  pk.pack(m.status);
+  return bytes_of(buf);
+}
+
+Decoded<ControlRequest> decode_control(std::span<const std::uint8_t> payload, std::size_t max_payload) {
+  auto handle = unpack(payload, max_payload);
+  if (auto* rej = std::get_if<Rejection>(&handle)) return *rej;
+  auto view = MapView::of(std::get<msgpack::object_handle>(handle).get());
+  if (auto* rej = std::get_if<Rejection>(&view)) return *rej;
+  Reader r{std::get<MapView>(view), std::nullopt};
+  ControlRequest c;
+  c.cmd = r.str("cmd");
+  if (r.error) return *r.error;
+  if (c.cmd != "status" && c.cmd != "reset" && c.cmd != "reload")
+    return reject(DecodeError::kBadValue, "unknown command '" + c.cmd + "' (expected status, reset or reload)");
+  if (const auto* s = r.map.find("stream")) {
+    if (s->type != msgpack::type::STR) return reject(DecodeError::kWrongType, "'stream' must be a string");
+    c.stream = std::string(s->via.str.ptr, s->via.str.size);
+    if (!valid_stream_id(*c.stream)) return reject(DecodeError::kInvalidStream, "stream id must match [A-Za-z0-9_.-]{1,64}");
+  }
+  if (c.cmd == "reset" && !c.stream) return reject(DecodeError::kMissingKey, "'reset' needs a 'stream'");
+  return c;
+}
+
+std::vector<std::uint8_t> encode_control(const ControlRequest& c) {
+  msgpack::sbuffer buf;
+  Packer pk(buf);
+  pk.pack_map(c.stream ? 2 : 1);
+  key(pk, "cmd");
+  pk.pack(c.cmd);
+  if (c.stream) {
+    key(pk, "stream");
+    pk.pack(*c.stream);
+  }
+  return bytes_of(buf);
+}
+
+}  // namespace phasecast::proto

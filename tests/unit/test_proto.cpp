@@ -1,0 +1,205 @@
+#include <gtest/gtest.h>
+#include <msgpack.hpp>
+
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include "phasecast/proto/messages.h"
+
+namespace phasecast::proto {
+namespace {
+
+PoseFrame frame() {
+  PoseFrame f;
+  f.stream = "walker-1.a_b";
+  f.seq = 42;
+  f.t = 12.5;
+  f.q = {1.0, -2.5, std::numeric_limits<double>::quiet_NaN(), 180.0};
+  return f;
+}
+
+/// A payload built by hand, for the malformed cases.
+template <typename Fill>
+std::vector<std::uint8_t> build(int entries, Fill&& fill) {
+  msgpack::sbuffer buf;
+  msgpack::packer<msgpack::sbuffer> pk(buf);
+  pk.pack_map(static_cast<uint32_t>(entries));
+  fill(pk);
+  return {reinterpret_cast<const std::uint8_t*>(buf.data()), reinterpret_cast<const std::uint8_t*>(buf.data()) + buf.size()};
+}
+
+void expect_rejected(const Decoded<PoseFrame>& d, DecodeError reason, const std::string& needle = "") {
+  ASSERT_TRUE(std::holds_alternative<Rejection>(d)) << "expected " << to_string(reason);
+  const Rejection& r = std::get<Rejection>(d);
+  EXPECT_EQ(r.reason, reason) << to_string(r.reason) << ": " << r.detail;
+  if (!needle.empty()) {
+    EXPECT_NE(r.detail.find(needle), std::string::npos) << r.detail;
+  }
+}
+
+TEST(Proto, PoseRoundTripKeepsNanAndOptionalChannels) {
+  PoseFrame f = frame();
+  auto d = decode_pose(pose_topic(f.stream), encode_pose(f));
+  ASSERT_TRUE(std::holds_alternative<PoseFrame>(d)) << std::get<Rejection>(d).detail;
+  const PoseFrame& g = std::get<PoseFrame>(d);
+  EXPECT_EQ(g.stream, f.stream);
+  EXPECT_EQ(g.seq, 42u);
+  EXPECT_EQ(g.t, 12.5);
+  ASSERT_EQ(g.q.size(), 4u);
+  EXPECT_TRUE(std::isnan(g.q[2]));
+  EXPECT_FALSE(g.channels);
+  f.channels = std::vector<std::string>{"a.rx", "b.rx", "c.rx", "d.rz"};
+  auto e = decode_pose(pose_topic(f.stream), encode_pose(f));
+  ASSERT_TRUE(std::holds_alternative<PoseFrame>(e));
+  EXPECT_EQ(std::get<PoseFrame>(e).channels, f.channels);
+}
+
+TEST(Proto, EveryBadInputOfTheProtocolIsRejectedWithItsReason) {
+  const std::string topic = "pose/s1";
+  auto base = [](msgpack::packer<msgpack::sbuffer>& pk, bool v = true, bool stream = true, bool seq = true, bool t = true,
+                 bool q = true) {
+    if (v) pk.pack(std::string("v")), pk.pack(1);
+    if (stream) pk.pack(std::string("stream")), pk.pack(std::string("s1"));
+    if (seq) pk.pack(std::string("seq")), pk.pack(7u);
+    if (t) pk.pack(std::string("t")), pk.pack(1.5);
+    if (q) pk.pack(std::string("q")), pk.pack(std::vector<double>{1.0, 2.0});
+  };
+  // A good one first, with an unknown key that must be ignored.
+  const auto good = build(6, [&](auto& pk) {
+    base(pk);
+    pk.pack(std::string("extra")), pk.pack(std::string("ignored"));
+  });
+  ASSERT_TRUE(std::holds_alternative<PoseFrame>(decode_pose(topic, good)));
+
+  expect_rejected(decode_pose(topic, std::vector<std::uint8_t>{0xc1, 0x00}), DecodeError::kNotMsgpack);
+  expect_rejected(decode_pose(topic, std::vector<std::uint8_t>(good.begin(), good.end() - 3)), DecodeError::kTruncated);
+  auto trailing = good;
+  trailing.push_back(0x01);
+  expect_rejected(decode_pose(topic, trailing), DecodeError::kNotMsgpack, "after the message");
+  expect_rejected(decode_pose(topic, std::vector<std::uint8_t>{0x92, 0x01, 0x02}), DecodeError::kNotAMap);
+  for (int missing = 0; missing < 5; ++missing) {
+    const auto p = build(4, [&](auto& pk) { base(pk, missing != 0, missing != 1, missing != 2, missing != 3, missing != 4); });
+    expect_rejected(decode_pose(topic, p), DecodeError::kMissingKey, "missing key");
+  }
+  const auto float_seq = build(5, [&](auto& pk) {
+    base(pk, true, true, false);
+    pk.pack(std::string("seq")), pk.pack_double(7.5);
+  });
+  expect_rejected(decode_pose(topic, float_seq), DecodeError::kWrongType, "'seq'");
+  const auto negative_seq = build(5, [&](auto& pk) {
+    base(pk, true, true, false);
+    pk.pack(std::string("seq")), pk.pack(-3);
+  });
+  expect_rejected(decode_pose(topic, negative_seq), DecodeError::kWrongType, "negative");
+  const auto v2 = build(5, [&](auto& pk) {
+    base(pk, false);
+    pk.pack(std::string("v")), pk.pack(2);
+  });
+  expect_rejected(decode_pose(topic, v2), DecodeError::kUnknownVersion);
+  for (const std::string& bad : {std::string("has space"), std::string(""), std::string(65, 'a'), std::string("a/b")}) {
+    const auto p = build(5, [&](auto& pk) {
+      base(pk, true, false);
+      pk.pack(std::string("stream")), pk.pack(bad);
+    });
+    expect_rejected(decode_pose("pose/" + bad, p), DecodeError::kInvalidStream);
+  }
+  expect_rejected(decode_pose("pose/other", good), DecodeError::kTopicMismatch);
+  expect_rejected(decode_pose("forecast/s1", good), DecodeError::kTopicMismatch);
+  const auto inf_q = build(5, [&](auto& pk) {
+    base(pk, true, true, true, true, false);
+    pk.pack(std::string("q")), pk.pack(std::vector<double>{1.0, std::numeric_limits<double>::infinity()});
+  });
+  expect_rejected(decode_pose(topic, inf_q), DecodeError::kNonFinite, "q[1]");
+  const auto nan_t = build(5, [&](auto& pk) {
+    base(pk, true, true, true, false);
+    pk.pack(std::string("t")), pk.pack(std::numeric_limits<double>::quiet_NaN());
+  });
+  expect_rejected(decode_pose(topic, nan_t), DecodeError::kNonFinite, "'t'");
+  const auto string_q = build(5, [&](auto& pk) {
+    base(pk, true, true, true, true, false);
+    pk.pack(std::string("q")), pk.pack(std::string("1 2"));
+  });
+  expect_rejected(decode_pose(topic, string_q), DecodeError::kWrongType, "'q'");
+  const auto channels = build(6, [&](auto& pk) {
+    base(pk);
+    pk.pack(std::string("channels")), pk.pack(std::vector<std::string>{"only.one"});
+  });
+  expect_rejected(decode_pose(topic, channels), DecodeError::kBadValue, "channels");
+  // Oversized: rejected before parsing, whatever the bytes.
+  expect_rejected(decode_pose(topic, std::vector<std::uint8_t>(10 << 20, 0x00)), DecodeError::kOversized);
+  expect_rejected(decode_pose(topic, good, good.size() - 1), DecodeError::kOversized);
+}
+
+TEST(Proto, RandomBytesNeverCrashAndAreRejected) {
+  std::mt19937 rng(17);
+  std::uniform_int_distribution<int> byte(0, 255), length(0, 300);
+  const auto good = encode_pose(frame());
+  for (int i = 0; i < 3000; ++i) {
+    std::vector<std::uint8_t> p = good;
+    if (i % 2) {  // flip bytes of a valid message
+      for (int k = 0; k < 1 + i % 5; ++k) p[static_cast<size_t>(byte(rng)) % p.size()] = static_cast<std::uint8_t>(byte(rng));
+    } else {  // pure noise
+      p.resize(static_cast<size_t>(length(rng)));
+      for (auto& b : p) b = static_cast<std::uint8_t>(byte(rng));
+    }
+    const auto d = decode_pose(pose_topic(frame().stream), p);
+    if (const auto* f = std::get_if<PoseFrame>(&d)) {
+      EXPECT_TRUE(valid_stream_id(f->stream));
+    }
+  }
+}
+
+TEST(Proto, ForecastRoundTripAndShapeCheck) {
+  ForecastMessage m;
+  m.stream = "s1";
+  m.seq = 9;
+  m.t = 3.25;
+  m.dt = 1.0 / 60;
+  m.n = 2;
+  m.d = 3;
+  m.mean = {1, 2, 3, 4, 5, 6};
+  m.std = {0.5f, 0.5f, 0.5f, 1, 1, 1};
+  m.phase = 1.2;
+  m.omega = 6.5;
+  m.style = {1200, -30};
+  m.status = "tracking";
+  auto d = decode_forecast(forecast_topic("s1"), encode_forecast(m));
+  ASSERT_TRUE(std::holds_alternative<ForecastMessage>(d)) << std::get<Rejection>(d).detail;
+  const auto& g = std::get<ForecastMessage>(d);
+  EXPECT_EQ(g.mean, m.mean);
+  EXPECT_EQ(g.std, m.std);
+  EXPECT_EQ(g.style, m.style);
+  EXPECT_EQ(g.status, "tracking");
+  EXPECT_EQ(g.n * g.d, 6);
+  m.n = 3;  // claims 9 values
+  const auto bad = decode_forecast(forecast_topic("s1"), encode_forecast(m));
+  ASSERT_TRUE(std::holds_alternative<Rejection>(bad));
+  EXPECT_EQ(std::get<Rejection>(bad).reason, DecodeError::kBadValue);
+}
+
+TEST(Proto, ControlRequests) {
+  for (const char* cmd : {"status", "reload"}) {
+    const auto d = decode_control(encode_control({cmd, std::nullopt}));
+    ASSERT_TRUE(std::holds_alternative<ControlRequest>(d));
+    EXPECT_EQ(std::get<ControlRequest>(d).cmd, cmd);
+  }
+  const auto reset = decode_control(encode_control({"reset", std::string("s1")}));
+  ASSERT_TRUE(std::holds_alternative<ControlRequest>(reset));
+  EXPECT_EQ(std::get<ControlRequest>(reset).stream, "s1");
+  const auto no_stream = decode_control(encode_control({"reset", std::nullopt}));
+  ASSERT_TRUE(std::holds_alternative<Rejection>(no_stream));
+  EXPECT_EQ(std::get<Rejection>(no_stream).reason, DecodeError::kMissingKey);
+  const auto unknown = decode_control(encode_control({"explode", std::nullopt}));
+  ASSERT_TRUE(std::holds_alternative<Rejection>(unknown));
+  EXPECT_EQ(std::get<Rejection>(unknown).reason, DecodeError::kBadValue);
+}
+
+TEST(Proto, ReasonNamesAreStable) {
+  EXPECT_STREQ(to_string(DecodeError::kNotMsgpack), "not_msgpack");
+  EXPECT_STREQ(to_string(DecodeError::kOversized), "oversized");
+  EXPECT_STREQ(to_string(DecodeError::kTopicMismatch), "topic_mismatch");
+}
+
+}  // namespace
+}  // namespace phasecast::proto
