@@ -1,9 +1,8 @@
 #include "phasecast/proto/messages.h"
 
-#include <msgpack.hpp>
-
 #include <cmath>
 #include <map>
+#include <msgpack.hpp>
 
 namespace phasecast::proto {
 
@@ -15,18 +14,22 @@ Rejection reject(DecodeError e, std::string detail) { return Rejection{e, std::m
 
 /// Unpack exactly one msgpack object covering the whole payload, within sane limits so
 /// that a hostile message cannot make us allocate without bound.
-std::variant<msgpack::object_handle, Rejection> unpack(std::span<const std::uint8_t> payload, std::size_t max_payload) {
+std::variant<msgpack::object_handle, Rejection> unpack(std::span<const std::uint8_t> payload,
+                                                       std::size_t max_payload) {
   if (payload.size() > max_payload)
-    return reject(DecodeError::kOversized,
-                  "payload of " + std::to_string(payload.size()) + " bytes exceeds the limit of " + std::to_string(max_payload));
-  const msgpack::unpack_limit limit(/*array=*/1 << 22, /*map=*/1024, /*str=*/1 << 16, /*bin=*/1 << 24, /*ext=*/0,
+    return reject(DecodeError::kOversized, "payload of " + std::to_string(payload.size()) +
+                                               " bytes exceeds the limit of " +
+                                               std::to_string(max_payload));
+  const msgpack::unpack_limit limit(/*array=*/1 << 22, /*map=*/1024, /*str=*/1 << 16,
+                                    /*bin=*/1 << 24, /*ext=*/0,
                                     /*depth=*/8);
   std::size_t offset = 0;
   try {
-    msgpack::object_handle oh = msgpack::unpack(reinterpret_cast<const char*>(payload.data()), payload.size(), offset,
-                                                nullptr, nullptr, limit);
+    msgpack::object_handle oh = msgpack::unpack(reinterpret_cast<const char*>(payload.data()),
+                                                payload.size(), offset, nullptr, nullptr, limit);
     if (offset != payload.size())
-      return reject(DecodeError::kNotMsgpack, std::to_string(payload.size() - offset) + " bytes after the message");
+      return reject(DecodeError::kNotMsgpack,
+                    std::to_string(payload.size() - offset) + " bytes after the message");
     return oh;
   } catch (const msgpack::insufficient_bytes&) {
     return reject(DecodeError::kTruncated, "payload ends inside a msgpack value");
@@ -39,11 +42,13 @@ std::variant<msgpack::object_handle, Rejection> unpack(std::span<const std::uint
 class MapView {
  public:
   static std::variant<MapView, Rejection> of(const msgpack::object& o) {
-    if (o.type != msgpack::type::MAP) return reject(DecodeError::kNotAMap, "payload is not a msgpack map");
+    if (o.type != msgpack::type::MAP)
+      return reject(DecodeError::kNotAMap, "payload is not a msgpack map");
     MapView m;
     for (uint32_t i = 0; i < o.via.map.size; ++i) {
       const auto& kv = o.via.map.ptr[i];
-      if (kv.key.type == msgpack::type::STR) m.fields_.emplace(std::string(kv.key.via.str.ptr, kv.key.via.str.size), &kv.val);
+      if (kv.key.type == msgpack::type::STR)
+        m.fields_.emplace(std::string(kv.key.via.str.ptr, kv.key.via.str.size), &kv.val);
     }
     return m;
   }
@@ -59,26 +64,43 @@ class MapView {
 bool as_number(const msgpack::object& o, double& out) {
   switch (o.type) {
     case msgpack::type::FLOAT32:
-    case msgpack::type::FLOAT64: out = o.via.f64; return true;
-    case msgpack::type::POSITIVE_INTEGER: out = static_cast<double>(o.via.u64); return true;
-    case msgpack::type::NEGATIVE_INTEGER: out = static_cast<double>(o.via.i64); return true;
-    default: return false;
+    case msgpack::type::FLOAT64:
+      out = o.via.f64;
+      return true;
+    case msgpack::type::POSITIVE_INTEGER:
+      out = static_cast<double>(o.via.u64);
+      return true;
+    case msgpack::type::NEGATIVE_INTEGER:
+      out = static_cast<double>(o.via.i64);
+      return true;
+    default:
+      return false;
   }
 }
 
 std::string type_name(const msgpack::object& o) {
   switch (o.type) {
-    case msgpack::type::NIL: return "nil";
-    case msgpack::type::BOOLEAN: return "bool";
-    case msgpack::type::POSITIVE_INTEGER: return "uint";
-    case msgpack::type::NEGATIVE_INTEGER: return "negative int";
+    case msgpack::type::NIL:
+      return "nil";
+    case msgpack::type::BOOLEAN:
+      return "bool";
+    case msgpack::type::POSITIVE_INTEGER:
+      return "uint";
+    case msgpack::type::NEGATIVE_INTEGER:
+      return "negative int";
     case msgpack::type::FLOAT32:
-    case msgpack::type::FLOAT64: return "float";
-    case msgpack::type::STR: return "str";
-    case msgpack::type::BIN: return "bin";
-    case msgpack::type::ARRAY: return "array";
-    case msgpack::type::MAP: return "map";
-    default: return "ext";
+    case msgpack::type::FLOAT64:
+      return "float";
+    case msgpack::type::STR:
+      return "str";
+    case msgpack::type::BIN:
+      return "bin";
+    case msgpack::type::ARRAY:
+      return "array";
+    case msgpack::type::MAP:
+      return "map";
+    default:
+      return "ext";
   }
 }
 
@@ -94,7 +116,9 @@ struct Reader {
     return o;
   }
   void wrong(const char* key, const char* expected, const msgpack::object& o) {
-    if (!error) error = reject(DecodeError::kWrongType, std::string("'") + key + "' must be " + expected + ", got " + type_name(o));
+    if (!error)
+      error = reject(DecodeError::kWrongType,
+                     std::string("'") + key + "' must be " + expected + ", got " + type_name(o));
   }
   std::uint64_t uint(const char* key) {
     const auto* o = need(key);
@@ -143,44 +167,90 @@ struct Reader {
 };
 
 /// Common header: version, stream id, and the topic `<prefix><stream>`.
-std::optional<Rejection> check_header(Reader& r, std::string_view topic, std::string_view prefix, std::string& stream) {
+std::optional<Rejection> check_header(Reader& r, std::string_view topic, std::string_view prefix,
+                                      std::string& stream) {
   const auto* v = r.need("v");
   if (r.error) return r.error;
-  if (v->type != msgpack::type::POSITIVE_INTEGER) return reject(DecodeError::kWrongType, "'v' must be an integer");
+  if (v->type != msgpack::type::POSITIVE_INTEGER)
+    return reject(DecodeError::kWrongType, "'v' must be an integer");
   if (v->via.u64 != static_cast<std::uint64_t>(kVersion))
-    return reject(DecodeError::kUnknownVersion, "protocol version " + std::to_string(v->via.u64) + " (this daemon speaks " +
+    return reject(DecodeError::kUnknownVersion, "protocol version " + std::to_string(v->via.u64) +
+                                                    " (this daemon speaks " +
                                                     std::to_string(kVersion) + ")");
   stream = r.str("stream");
   if (r.error) return r.error;
-  if (!valid_stream_id(stream)) return reject(DecodeError::kInvalidStream, "stream id must match [A-Za-z0-9_.-]{1,64}");
+  if (!valid_stream_id(stream))
+    return reject(DecodeError::kInvalidStream, "stream id must match [A-Za-z0-9_.-]{1,64}");
   if (topic.substr(0, prefix.size()) != prefix || topic.substr(prefix.size()) != stream)
-    return reject(DecodeError::kTopicMismatch,
-                  "topic '" + std::string(topic.substr(0, 80)) + "' does not match stream '" + stream + "'");
+    return reject(DecodeError::kTopicMismatch, "topic '" + std::string(topic.substr(0, 80)) +
+                                                   "' does not match stream '" + stream + "'");
   return std::nullopt;
 }
 
-void key(Packer& pk, const char* k) { pk.pack(std::string_view(k)); }
+/// Unpack, require a map, and hand its fields to `fill`, which builds the message.
+template <typename T, typename Fill>
+Decoded<T> decode_map(std::span<const std::uint8_t> payload, std::size_t max_payload, Fill&& fill) {
+  auto handle = unpack(payload, max_payload);
+  if (auto* rej = std::get_if<Rejection>(&handle)) return *rej;
+  auto view = MapView::of(std::get<msgpack::object_handle>(handle).get());
+  if (auto* rej = std::get_if<Rejection>(&view)) return *rej;
+  Reader r{std::get<MapView>(view), std::nullopt};
+  return fill(r);
+}
+
+// One "key": value entry of a map; numbers as float64, the forecast arrays as float32.
+void pack_value(Packer& pk, int v) { pk.pack(v); }
+void pack_value(Packer& pk, std::uint64_t v) { pk.pack(v); }
+void pack_value(Packer& pk, double v) { pk.pack_double(v); }
+void pack_value(Packer& pk, const std::string& v) { pk.pack(v); }
+void pack_value(Packer& pk, const std::vector<std::string>& v) { pk.pack(v); }
+void pack_value(Packer& pk, const std::vector<double>& v) {
+  pk.pack_array(static_cast<uint32_t>(v.size()));
+  for (double x : v) pk.pack_double(x);
+}
+void pack_value(Packer& pk, const std::vector<float>& v) {
+  pk.pack_array(static_cast<uint32_t>(v.size()));
+  for (float x : v) pk.pack_float(x);
+}
+template <typename T>
+void field(Packer& pk, const char* k, const T& value) {
+  pk.pack(std::string_view(k));
+  pack_value(pk, value);
+}
 
 std::vector<std::uint8_t> bytes_of(const msgpack::sbuffer& b) {
-  return {reinterpret_cast<const std::uint8_t*>(b.data()), reinterpret_cast<const std::uint8_t*>(b.data()) + b.size()};
+  return {reinterpret_cast<const std::uint8_t*>(b.data()),
+          reinterpret_cast<const std::uint8_t*>(b.data()) + b.size()};
 }
 
 }  // namespace
 
 const char* to_string(DecodeError e) {
   switch (e) {
-    case DecodeError::kOversized: return "oversized";
-    case DecodeError::kWrongFrameCount: return "wrong_frame_count";
-    case DecodeError::kNotMsgpack: return "not_msgpack";
-    case DecodeError::kTruncated: return "truncated";
-    case DecodeError::kNotAMap: return "not_a_map";
-    case DecodeError::kMissingKey: return "missing_key";
-    case DecodeError::kWrongType: return "wrong_type";
-    case DecodeError::kUnknownVersion: return "unknown_version";
-    case DecodeError::kInvalidStream: return "invalid_stream";
-    case DecodeError::kTopicMismatch: return "topic_mismatch";
-    case DecodeError::kNonFinite: return "non_finite";
-    case DecodeError::kBadValue: return "bad_value";
+    case DecodeError::kOversized:
+      return "oversized";
+    case DecodeError::kWrongFrameCount:
+      return "wrong_frame_count";
+    case DecodeError::kNotMsgpack:
+      return "not_msgpack";
+    case DecodeError::kTruncated:
+      return "truncated";
+    case DecodeError::kNotAMap:
+      return "not_a_map";
+    case DecodeError::kMissingKey:
+      return "missing_key";
+    case DecodeError::kWrongType:
+      return "wrong_type";
+    case DecodeError::kUnknownVersion:
+      return "unknown_version";
+    case DecodeError::kInvalidStream:
+      return "invalid_stream";
+    case DecodeError::kTopicMismatch:
+      return "topic_mismatch";
+    case DecodeError::kNonFinite:
+      return "non_finite";
+    case DecodeError::kBadValue:
+      return "bad_value";
   }
   return "unknown";
 }
@@ -188,7 +258,8 @@ const char* to_string(DecodeError e) {
 bool valid_stream_id(std::string_view id) {
   if (id.empty() || id.size() > 64) return false;
   for (char c : id)
-    if (!((c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' || c == '.' || c == '-'))
+    if (!((c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' ||
+          c == '.' || c == '-'))
       return false;
   return true;
 }
@@ -196,154 +267,130 @@ bool valid_stream_id(std::string_view id) {
 std::string pose_topic(std::string_view stream) { return "pose/" + std::string(stream); }
 std::string forecast_topic(std::string_view stream) { return "forecast/" + std::string(stream); }
 
-Decoded<PoseFrame> decode_pose(std::string_view topic, std::span<const std::uint8_t> payload, std::size_t max_payload) {
-  auto handle = unpack(payload, max_payload);
-  if (auto* rej = std::get_if<Rejection>(&handle)) return *rej;
-  auto view = MapView::of(std::get<msgpack::object_handle>(handle).get());
-  if (auto* rej = std::get_if<Rejection>(&view)) return *rej;
-  Reader r{std::get<MapView>(view), std::nullopt};
-  PoseFrame f;
-  if (auto e = check_header(r, topic, "pose/", f.stream)) return *e;
-  if (const auto* seq = r.need("seq"); seq && seq->type == msgpack::type::NEGATIVE_INTEGER)
-    return reject(DecodeError::kWrongType, "'seq' must not be negative");
-  f.seq = r.uint("seq");
-  f.t = r.number("t");
-  f.q = r.numbers<double>("q");
-  if (r.error) return *r.error;
-  if (!std::isfinite(f.t)) return reject(DecodeError::kNonFinite, "'t' must be finite");
-  for (size_t i = 0; i < f.q.size(); ++i)
-    if (std::isinf(f.q[i])) return reject(DecodeError::kNonFinite, "q[" + std::to_string(i) + "] is infinite");
-  if (const auto* ch = r.map.find("channels")) {
-    if (ch->type != msgpack::type::ARRAY) return reject(DecodeError::kWrongType, "'channels' must be an array of strings");
-    std::vector<std::string> names;
-    for (uint32_t i = 0; i < ch->via.array.size; ++i) {
-      const auto& o = ch->via.array.ptr[i];
-      if (o.type != msgpack::type::STR) return reject(DecodeError::kWrongType, "'channels' must be an array of strings");
-      names.emplace_back(o.via.str.ptr, o.via.str.size);
+Decoded<PoseFrame> decode_pose(std::string_view topic, std::span<const std::uint8_t> payload,
+                               std::size_t max_payload) {
+  return decode_map<PoseFrame>(payload, max_payload, [&](Reader& r) -> Decoded<PoseFrame> {
+    PoseFrame f;
+    if (auto e = check_header(r, topic, "pose/", f.stream)) return *e;
+    if (const auto* seq = r.need("seq"); seq && seq->type == msgpack::type::NEGATIVE_INTEGER)
+      return reject(DecodeError::kWrongType, "'seq' must not be negative");
+    f.seq = r.uint("seq");
+    f.t = r.number("t");
+    f.q = r.numbers<double>("q");
+    if (r.error) return *r.error;
+    if (!std::isfinite(f.t)) return reject(DecodeError::kNonFinite, "'t' must be finite");
+    for (size_t i = 0; i < f.q.size(); ++i)
+      if (std::isinf(f.q[i]))
+        return reject(DecodeError::kNonFinite, "q[" + std::to_string(i) + "] is infinite");
+    if (const auto* ch = r.map.find("channels")) {
+      if (ch->type != msgpack::type::ARRAY)
+        return reject(DecodeError::kWrongType, "'channels' must be an array of strings");
+      std::vector<std::string> names;
+      for (uint32_t i = 0; i < ch->via.array.size; ++i) {
+        const auto& o = ch->via.array.ptr[i];
+        if (o.type != msgpack::type::STR)
+          return reject(DecodeError::kWrongType, "'channels' must be an array of strings");
+        names.emplace_back(o.via.str.ptr, o.via.str.size);
+      }
+      if (names.size() != f.q.size())
+        return reject(DecodeError::kBadValue, "'channels' names " + std::to_string(names.size()) +
+                                                  " channels but 'q' has " +
+                                                  std::to_string(f.q.size()));
+      f.channels = std::move(names);
     }
-    if (names.size() != f.q.size())
-      return reject(DecodeError::kBadValue, "'channels' names " + std::to_string(names.size()) + " channels but 'q' has " +
-                                                std::to_string(f.q.size()));
-    f.channels = std::move(names);
-  }
-  return f;
+    return f;
+  });
 }
 
 std::vector<std::uint8_t> encode_pose(const PoseFrame& f) {
   msgpack::sbuffer buf;
   Packer pk(buf);
   pk.pack_map(f.channels ? 6 : 5);
-  key(pk, "v");
-  pk.pack(kVersion);
-  key(pk, "stream");
-  pk.pack(f.stream);
-  key(pk, "seq");
-  pk.pack(f.seq);
-  key(pk, "t");
-  pk.pack_double(f.t);
-  key(pk, "q");
-  pk.pack_array(static_cast<uint32_t>(f.q.size()));
-  for (double v : f.q) pk.pack_double(v);
-  if (f.channels) {
-    key(pk, "channels");
-    pk.pack(*f.channels);
-  }
+  field(pk, "v", kVersion);
+  field(pk, "stream", f.stream);
+  field(pk, "seq", f.seq);
+  field(pk, "t", f.t);
+  field(pk, "q", f.q);
+  if (f.channels) field(pk, "channels", *f.channels);
   return bytes_of(buf);
 }
 
-Decoded<ForecastMessage> decode_forecast(std::string_view topic, std::span<const std::uint8_t> payload,
+Decoded<ForecastMessage> decode_forecast(std::string_view topic,
+                                         std::span<const std::uint8_t> payload,
                                          std::size_t max_payload) {
-  auto handle = unpack(payload, max_payload);
-  if (auto* rej = std::get_if<Rejection>(&handle)) return *rej;
-  auto view = MapView::of(std::get<msgpack::object_handle>(handle).get());
-  if (auto* rej = std::get_if<Rejection>(&view)) return *rej;
-  Reader r{std::get<MapView>(view), std::nullopt};
-  ForecastMessage m;
-  if (auto e = check_header(r, topic, "forecast/", m.stream)) return *e;
-  m.seq = r.uint("seq");
-  m.t = r.number("t");
-  m.dt = r.number("dt");
-  m.n = static_cast<int>(r.uint("n"));
-  m.d = static_cast<int>(r.uint("d"));
-  m.mean = r.numbers<float>("mean");
-  m.std = r.numbers<float>("std");
-  m.phase = r.number("phase");
-  m.omega = r.number("omega");
-  m.style = r.numbers<double>("style");
-  m.status = r.str("status");
-  if (r.error) return *r.error;
-  const auto cells = static_cast<std::size_t>(m.n) * static_cast<std::size_t>(m.d);
-  if (m.mean.size() != cells || m.std.size() != cells)
-    return reject(DecodeError::kBadValue, "'mean' and 'std' must hold n * d = " + std::to_string(cells) + " values");
-  return m;
+  return decode_map<ForecastMessage>(
+      payload, max_payload, [&](Reader& r) -> Decoded<ForecastMessage> {
+        ForecastMessage m;
+        if (auto e = check_header(r, topic, "forecast/", m.stream)) return *e;
+        m.seq = r.uint("seq");
+        m.t = r.number("t");
+        m.dt = r.number("dt");
+        m.n = static_cast<int>(r.uint("n"));
+        m.d = static_cast<int>(r.uint("d"));
+        m.mean = r.numbers<float>("mean");
+        m.std = r.numbers<float>("std");
+        m.phase = r.number("phase");
+        m.omega = r.number("omega");
+        m.style = r.numbers<double>("style");
+        m.status = r.str("status");
+        if (r.error) return *r.error;
+        const auto cells = static_cast<std::size_t>(m.n) * static_cast<std::size_t>(m.d);
+        if (m.mean.size() != cells || m.std.size() != cells)
+          return reject(DecodeError::kBadValue,
+                        "'mean' and 'std' must hold n * d = " + std::to_string(cells) + " values");
+        return m;
+      });
 }
 
 std::vector<std::uint8_t> encode_forecast(const ForecastMessage& m) {
   msgpack::sbuffer buf;
   Packer pk(buf);
   pk.pack_map(13);
-  key(pk, "v");
-  pk.pack(kVersion);
-  key(pk, "stream");
-  pk.pack(m.stream);
-  key(pk, "seq");
-  pk.pack(m.seq);
-  key(pk, "t");
-  pk.pack_double(m.t);
-  key(pk, "dt");
-  pk.pack_double(m.dt);
-  key(pk, "n");
-  pk.pack(m.n);
-  key(pk, "d");
-  pk.pack(m.d);
-  key(pk, "mean");
-  pk.pack_array(static_cast<uint32_t>(m.mean.size()));
-  for (float v : m.mean) pk.pack_float(v);
-  key(pk, "std");
-  pk.pack_array(static_cast<uint32_t>(m.std.size()));
-  for (float v : m.std) pk.pack_float(v);
-  key(pk, "phase");
-  pk.pack_double(m.phase);
-  key(pk, "omega");
-  pk.pack_double(m.omega);
-  key(pk, "style");
-  pk.pack_array(static_cast<uint32_t>(m.style.size()));
-  for (double v : m.style) pk.pack_double(v);
-  key(pk, "status");
-  pk.pack(m.status);
+  field(pk, "v", kVersion);
+  field(pk, "stream", m.stream);
+  field(pk, "seq", m.seq);
+  field(pk, "t", m.t);
+  field(pk, "dt", m.dt);
+  field(pk, "n", m.n);
+  field(pk, "d", m.d);
+  field(pk, "mean", m.mean);
+  field(pk, "std", m.std);
+  field(pk, "phase", m.phase);
+  field(pk, "omega", m.omega);
+  field(pk, "style", m.style);
+  field(pk, "status", m.status);
   return bytes_of(buf);
 }
 
-Decoded<ControlRequest> decode_control(std::span<const std::uint8_t> payload, std::size_t max_payload) {
-  auto handle = unpack(payload, max_payload);
-  if (auto* rej = std::get_if<Rejection>(&handle)) return *rej;
-  auto view = MapView::of(std::get<msgpack::object_handle>(handle).get());
-  if (auto* rej = std::get_if<Rejection>(&view)) return *rej;
-  Reader r{std::get<MapView>(view), std::nullopt};
-  ControlRequest c;
-  c.cmd = r.str("cmd");
-  if (r.error) return *r.error;
-  if (c.cmd != "status" && c.cmd != "reset" && c.cmd != "reload")
-    return reject(DecodeError::kBadValue, "unknown command '" + c.cmd + "' (expected status, reset or reload)");
-  if (const auto* s = r.map.find("stream")) {
-    if (s->type != msgpack::type::STR) return reject(DecodeError::kWrongType, "'stream' must be a string");
-    c.stream = std::string(s->via.str.ptr, s->via.str.size);
-    if (!valid_stream_id(*c.stream)) return reject(DecodeError::kInvalidStream, "stream id must match [A-Za-z0-9_.-]{1,64}");
-  }
-  if (c.cmd == "reset" && !c.stream) return reject(DecodeError::kMissingKey, "'reset' needs a 'stream'");
-  return c;
+Decoded<ControlRequest> decode_control(std::span<const std::uint8_t> payload,
+                                       std::size_t max_payload) {
+  return decode_map<ControlRequest>(
+      payload, max_payload, [&](Reader& r) -> Decoded<ControlRequest> {
+        ControlRequest c;
+        c.cmd = r.str("cmd");
+        if (r.error) return *r.error;
+        if (c.cmd != "status" && c.cmd != "reset" && c.cmd != "reload")
+          return reject(DecodeError::kBadValue,
+                        "unknown command '" + c.cmd + "' (expected status, reset or reload)");
+        if (const auto* s = r.map.find("stream")) {
+          if (s->type != msgpack::type::STR)
+            return reject(DecodeError::kWrongType, "'stream' must be a string");
+          c.stream = std::string(s->via.str.ptr, s->via.str.size);
+          if (!valid_stream_id(*c.stream))
+            return reject(DecodeError::kInvalidStream, "stream id must match [A-Za-z0-9_.-]{1,64}");
+        }
+        if (c.cmd == "reset" && !c.stream)
+          return reject(DecodeError::kMissingKey, "'reset' needs a 'stream'");
+        return c;
+      });
 }
 
 std::vector<std::uint8_t> encode_control(const ControlRequest& c) {
   msgpack::sbuffer buf;
   Packer pk(buf);
   pk.pack_map(c.stream ? 2 : 1);
-  key(pk, "cmd");
-  pk.pack(c.cmd);
-  if (c.stream) {
-    key(pk, "stream");
-    pk.pack(*c.stream);
-  }
+  field(pk, "cmd", c.cmd);
+  if (c.stream) field(pk, "stream", *c.stream);
   return bytes_of(buf);
 }
 
