@@ -8,7 +8,25 @@ namespace phasecast::proto {
 
 namespace {
 
-using Packer = msgpack::packer<msgpack::sbuffer>;
+/// msgpack output straight into a byte vector (whose capacity a caller may reuse).
+struct VectorStream {
+  std::vector<std::uint8_t>* out;
+  void write(const char* p, std::size_t n) {
+    out->insert(out->end(), reinterpret_cast<const std::uint8_t*>(p),
+                reinterpret_cast<const std::uint8_t*>(p) + n);
+  }
+};
+using Packer = msgpack::packer<VectorStream>;
+
+/// Runs `fill(packer)` into a fresh vector.
+template <typename Fill>
+std::vector<std::uint8_t> packed(Fill&& fill) {
+  std::vector<std::uint8_t> out;
+  VectorStream stream{&out};
+  Packer pk(stream);
+  fill(pk);
+  return out;
+}
 
 Rejection reject(DecodeError e, std::string detail) { return Rejection{e, std::move(detail)}; }
 
@@ -204,24 +222,25 @@ void pack_value(Packer& pk, std::uint64_t v) { pk.pack(v); }
 void pack_value(Packer& pk, double v) { pk.pack_double(v); }
 void pack_value(Packer& pk, const std::string& v) { pk.pack(v); }
 void pack_value(Packer& pk, const std::vector<std::string>& v) { pk.pack(v); }
-void pack_value(Packer& pk, const std::vector<double>& v) {
+void pack_value(Packer& pk, const std::vector<double>& v);
+void pack_value(Packer& pk, bool v) { pk.pack(v); }
+void pack_value(Packer& pk, std::string_view v) { pk.pack(v); }
+void pack_value(Packer& pk, std::span<const double> v) {
   pk.pack_array(static_cast<uint32_t>(v.size()));
   for (double x : v) pk.pack_double(x);
 }
-void pack_value(Packer& pk, const std::vector<float>& v) {
+void pack_value(Packer& pk, std::span<const float> v) {
   pk.pack_array(static_cast<uint32_t>(v.size()));
   for (float x : v) pk.pack_float(x);
 }
+
 template <typename T>
 void field(Packer& pk, const char* k, const T& value) {
   pk.pack(std::string_view(k));
   pack_value(pk, value);
 }
 
-std::vector<std::uint8_t> bytes_of(const msgpack::sbuffer& b) {
-  return {reinterpret_cast<const std::uint8_t*>(b.data()),
-          reinterpret_cast<const std::uint8_t*>(b.data()) + b.size()};
-}
+void pack_value(Packer& pk, const std::vector<double>& v) { pack_value(pk, std::span<const double>(v)); }
 
 }  // namespace
 
@@ -303,16 +322,15 @@ Decoded<PoseFrame> decode_pose(std::string_view topic, std::span<const std::uint
 }
 
 std::vector<std::uint8_t> encode_pose(const PoseFrame& f) {
-  msgpack::sbuffer buf;
-  Packer pk(buf);
-  pk.pack_map(f.channels ? 6 : 5);
-  field(pk, "v", kVersion);
-  field(pk, "stream", f.stream);
-  field(pk, "seq", f.seq);
-  field(pk, "t", f.t);
-  field(pk, "q", f.q);
-  if (f.channels) field(pk, "channels", *f.channels);
-  return bytes_of(buf);
+  return packed([&](Packer& pk) {
+    pk.pack_map(f.channels ? 6 : 5);
+    field(pk, "v", kVersion);
+    field(pk, "stream", f.stream);
+    field(pk, "seq", f.seq);
+    field(pk, "t", f.t);
+    field(pk, "q", f.q);
+    if (f.channels) field(pk, "channels", *f.channels);
+  });
 }
 
 Decoded<ForecastMessage> decode_forecast(std::string_view topic,
@@ -342,9 +360,10 @@ Decoded<ForecastMessage> decode_forecast(std::string_view topic,
       });
 }
 
-std::vector<std::uint8_t> encode_forecast(const ForecastMessage& m) {
-  msgpack::sbuffer buf;
-  Packer pk(buf);
+void encode_forecast(const ForecastView& m, std::vector<std::uint8_t>& out) {
+  out.clear();
+  VectorStream stream{&out};
+  Packer pk(stream);
   pk.pack_map(13);
   field(pk, "v", kVersion);
   field(pk, "stream", m.stream);
@@ -359,7 +378,14 @@ std::vector<std::uint8_t> encode_forecast(const ForecastMessage& m) {
   field(pk, "omega", m.omega);
   field(pk, "style", m.style);
   field(pk, "status", m.status);
-  return bytes_of(buf);
+}
+
+std::vector<std::uint8_t> encode_forecast(const ForecastMessage& m) {
+  std::vector<std::uint8_t> out;
+  encode_forecast(ForecastView{m.stream, m.seq, m.t, m.dt, m.n, m.d, m.mean, m.std, m.phase,
+                               m.omega, m.style, m.status},
+                  out);
+  return out;
 }
 
 Decoded<ControlRequest> decode_control(std::span<const std::uint8_t> payload,
@@ -386,12 +412,141 @@ Decoded<ControlRequest> decode_control(std::span<const std::uint8_t> payload,
 }
 
 std::vector<std::uint8_t> encode_control(const ControlRequest& c) {
-  msgpack::sbuffer buf;
-  Packer pk(buf);
-  pk.pack_map(c.stream ? 2 : 1);
-  field(pk, "cmd", c.cmd);
-  if (c.stream) field(pk, "stream", *c.stream);
-  return bytes_of(buf);
+  return packed([&](Packer& pk) {
+    pk.pack_map(c.stream ? 2 : 1);
+    field(pk, "cmd", c.cmd);
+    if (c.stream) field(pk, "stream", *c.stream);
+  });
+}
+
+namespace {
+
+void pack_status(Packer& pk, const DaemonStatus& s) {
+  pk.pack_map(10);
+  field(pk, "v", kVersion);
+  field(pk, "uptime_s", s.uptime_s);
+  field(pk, "model", s.model);
+  field(pk, "threads", s.threads);
+  field(pk, "frames_in", s.frames_in);
+  field(pk, "forecasts_out", s.forecasts_out);
+  field(pk, "streams_created", s.streams_created);
+  field(pk, "streams_expired", s.streams_expired);
+  pk.pack(std::string_view("dropped"));
+  pk.pack_map(static_cast<uint32_t>(s.dropped.size()));
+  for (const auto& [reason, count] : s.dropped) field(pk, reason.c_str(), count);
+  pk.pack(std::string_view("streams"));
+  pk.pack_array(static_cast<uint32_t>(s.streams.size()));
+  for (const StreamStatus& st : s.streams) {
+    pk.pack_map(11);
+    field(pk, "stream", st.stream);
+    field(pk, "frames", st.frames);
+    field(pk, "forecasts", st.forecasts);
+    field(pk, "dropped", st.dropped);
+    field(pk, "last_seq", st.last_seq);
+    field(pk, "last_t", st.last_t);
+    field(pk, "idle_s", st.idle_s);
+    field(pk, "status", st.status);
+    field(pk, "phase", st.phase);
+    field(pk, "omega", st.omega);
+    field(pk, "error", st.error);
+  }
+}
+
+Decoded<DaemonStatus> read_status(Reader& r) {
+  DaemonStatus s;
+  if (const auto* v = r.need("v"); v && (v->type != msgpack::type::POSITIVE_INTEGER ||
+                                         v->via.u64 != static_cast<std::uint64_t>(kVersion)))
+    return reject(DecodeError::kUnknownVersion, "status of an unknown protocol version");
+  s.uptime_s = r.number("uptime_s");
+  s.model = r.str("model");
+  s.threads = static_cast<int>(r.uint("threads"));
+  s.frames_in = r.uint("frames_in");
+  s.forecasts_out = r.uint("forecasts_out");
+  s.streams_created = r.uint("streams_created");
+  s.streams_expired = r.uint("streams_expired");
+  if (r.error) return *r.error;
+  const auto* dropped = r.need("dropped");
+  const auto* streams = r.need("streams");
+  if (r.error) return *r.error;
+  if (dropped->type != msgpack::type::MAP)
+    return reject(DecodeError::kWrongType, "'dropped' must be a map");
+  for (uint32_t i = 0; i < dropped->via.map.size; ++i) {
+    const auto& kv = dropped->via.map.ptr[i];
+    if (kv.key.type != msgpack::type::STR || kv.val.type != msgpack::type::POSITIVE_INTEGER)
+      return reject(DecodeError::kWrongType, "'dropped' must map reason names to counts");
+    s.dropped[std::string(kv.key.via.str.ptr, kv.key.via.str.size)] = kv.val.via.u64;
+  }
+  if (streams->type != msgpack::type::ARRAY)
+    return reject(DecodeError::kWrongType, "'streams' must be an array");
+  for (uint32_t i = 0; i < streams->via.array.size; ++i) {
+    auto view = MapView::of(streams->via.array.ptr[i]);
+    if (auto* rej = std::get_if<Rejection>(&view)) return *rej;
+    Reader e{std::get<MapView>(view), std::nullopt};
+    StreamStatus st;
+    st.stream = e.str("stream");
+    st.frames = e.uint("frames");
+    st.forecasts = e.uint("forecasts");
+    st.dropped = e.uint("dropped");
+    st.last_seq = e.uint("last_seq");
+    st.last_t = e.number("last_t");
+    st.idle_s = e.number("idle_s");
+    st.status = e.str("status");
+    st.phase = e.number("phase");
+    st.omega = e.number("omega");
+    st.error = e.str("error");
+    if (e.error) return *e.error;
+    s.streams.push_back(std::move(st));
+  }
+  return s;
+}
+
+}  // namespace
+
+std::vector<std::uint8_t> encode_status(const DaemonStatus& status) {
+  return packed([&](Packer& pk) { pack_status(pk, status); });
+}
+
+Decoded<DaemonStatus> decode_status(std::span<const std::uint8_t> payload, std::size_t max_payload) {
+  return decode_map<DaemonStatus>(payload, max_payload, read_status);
+}
+
+std::vector<std::uint8_t> encode_control_reply(const ControlReply& c) {
+  return packed([&](Packer& pk) {
+    pk.pack_map(1 + !c.ok + c.status.has_value() + c.existed.has_value() + c.model.has_value());
+    field(pk, "ok", c.ok);
+    if (!c.ok) field(pk, "error", c.error);
+    if (c.existed) field(pk, "existed", *c.existed);
+    if (c.model) field(pk, "model", *c.model);
+    if (c.status) {
+      pk.pack(std::string_view("status"));
+      pack_status(pk, *c.status);
+    }
+  });
+}
+
+Decoded<ControlReply> decode_control_reply(std::span<const std::uint8_t> payload,
+                                           std::size_t max_payload) {
+  return decode_map<ControlReply>(payload, max_payload, [](Reader& r) -> Decoded<ControlReply> {
+    ControlReply c;
+    const auto* ok = r.need("ok");
+    if (r.error) return *r.error;
+    if (ok->type != msgpack::type::BOOLEAN) return reject(DecodeError::kWrongType, "'ok' must be a bool");
+    c.ok = ok->via.boolean;
+    if (!c.ok) c.error = r.str("error");
+    if (const auto* e = r.map.find("existed"); e && e->type == msgpack::type::BOOLEAN)
+      c.existed = e->via.boolean;
+    if (r.map.find("model")) c.model = r.str("model");
+    if (const auto* st = r.map.find("status")) {
+      auto view = MapView::of(*st);
+      if (auto* rej = std::get_if<Rejection>(&view)) return *rej;
+      Reader sr{std::get<MapView>(view), std::nullopt};
+      auto decoded = read_status(sr);
+      if (auto* rej = std::get_if<Rejection>(&decoded)) return *rej;
+      c.status = std::move(std::get<DaemonStatus>(decoded));
+    }
+    if (r.error) return *r.error;
+    return c;
+  });
 }
 
 }  // namespace phasecast::proto

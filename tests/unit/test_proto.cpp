@@ -195,6 +195,77 @@ TEST(Proto, ControlRequests) {
   EXPECT_EQ(std::get<Rejection>(unknown).reason, DecodeError::kBadValue);
 }
 
+TEST(Proto, StatusAndControlRepliesRoundTrip) {
+  DaemonStatus s;
+  s.uptime_s = 12.5;
+  s.model = "config/default.pcm";
+  s.threads = 2;
+  s.frames_in = 100;
+  s.forecasts_out = 97;
+  s.streams_created = 2;
+  s.streams_expired = 1;
+  s.dropped = {{"not_msgpack", 2}, {"seq_not_increasing", 1}};
+  StreamStatus st;
+  st.stream = "walker";
+  st.frames = 97;
+  st.forecasts = 97;
+  st.dropped = 1;
+  st.last_seq = 99;
+  st.last_t = 1.65;
+  st.status = "tracking";
+  st.phase = 3.0;
+  st.omega = 6.5;
+  st.error = "";
+  s.streams = {st};
+  const auto d = decode_status(encode_status(s));
+  ASSERT_TRUE(std::holds_alternative<DaemonStatus>(d)) << std::get<Rejection>(d).detail;
+  const DaemonStatus& g = std::get<DaemonStatus>(d);
+  EXPECT_EQ(g.frames_in, 100u);
+  EXPECT_EQ(g.dropped, s.dropped);
+  ASSERT_EQ(g.streams.size(), 1u);
+  EXPECT_EQ(g.streams[0].stream, "walker");
+  EXPECT_EQ(g.streams[0].last_seq, 99u);
+  EXPECT_DOUBLE_EQ(g.streams[0].omega, 6.5);
+
+  ControlReply ok;
+  ok.status = s;
+  const auto r = decode_control_reply(encode_control_reply(ok));
+  ASSERT_TRUE(std::holds_alternative<ControlReply>(r)) << std::get<Rejection>(r).detail;
+  EXPECT_TRUE(std::get<ControlReply>(r).ok);
+  ASSERT_TRUE(std::get<ControlReply>(r).status);
+  EXPECT_EQ(std::get<ControlReply>(r).status->streams.size(), 1u);
+
+  ControlReply failed;
+  failed.ok = false;
+  failed.error = "model.pcm: checksum mismatch";
+  const auto f = decode_control_reply(encode_control_reply(failed));
+  ASSERT_TRUE(std::holds_alternative<ControlReply>(f));
+  EXPECT_FALSE(std::get<ControlReply>(f).ok);
+  EXPECT_EQ(std::get<ControlReply>(f).error, failed.error);
+  EXPECT_FALSE(std::get<ControlReply>(f).status);
+}
+
+TEST(Proto, ForecastViewEncodesLikeTheMessageAndReusesItsBuffer) {
+  ForecastMessage m;
+  m.stream = "s1";
+  m.seq = 3;
+  m.t = 0.05;
+  m.dt = 1.0 / 60.0;
+  m.n = 2;
+  m.d = 2;
+  m.mean = {1.f, 2.f, 3.f, 4.f};
+  m.std = {0.5f, 0.5f, 0.6f, 0.6f};
+  m.style = {1.0, 0.2};
+  m.status = "tracking";
+  std::vector<std::uint8_t> out(1000, 0xff);
+  const auto* data = out.data();
+  encode_forecast(ForecastView{m.stream, m.seq, m.t, m.dt, m.n, m.d, m.mean, m.std, m.phase, m.omega,
+                               m.style, m.status},
+                  out);
+  EXPECT_EQ(out, encode_forecast(m));
+  EXPECT_EQ(out.data(), data) << "a warm buffer must not reallocate";
+}
+
 TEST(Proto, ReasonNamesAreStable) {
   EXPECT_STREQ(to_string(DecodeError::kNotMsgpack), "not_msgpack");
   EXPECT_STREQ(to_string(DecodeError::kOversized), "oversized");

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <optional>
 #include <span>
 #include <string>
@@ -88,6 +89,56 @@ Decoded<ForecastMessage> decode_forecast(std::string_view topic, std::span<const
 std::vector<std::uint8_t> encode_forecast(const ForecastMessage& forecast);
 std::string forecast_topic(std::string_view stream);
 
+/// A forecast to encode straight from the estimator's buffers (no copies into vectors).
+struct ForecastView {
+  std::string_view stream;
+  std::uint64_t seq = 0;
+  double t = 0.0, dt = 0.0;     ///< seconds
+  int n = 0, d = 0;
+  std::span<const float> mean;  ///< n * d, degrees, step-major
+  std::span<const float> std;   ///< n * d, degrees
+  double phase = 0.0;           ///< radians in [0, 2 pi)
+  double omega = 0.0;           ///< rad/s
+  std::span<const double> style;
+  std::string_view status;
+};
+/// Encode into `out` (cleared; its capacity is reused, so a warm buffer does not allocate).
+void encode_forecast(const ForecastView& forecast, std::vector<std::uint8_t>& out);
+
+/// Topic of the daemon's once-a-second status message on the forecast socket.
+inline constexpr std::string_view kStatusTopic = "status";
+
+/// One stream as the daemon reports it.
+struct StreamStatus {
+  std::string stream;
+  std::uint64_t frames = 0;     ///< accepted pose frames
+  std::uint64_t forecasts = 0;  ///< forecasts published
+  std::uint64_t dropped = 0;    ///< frames dropped as bad input (by reason: the totals)
+  std::uint64_t last_seq = 0;
+  double last_t = 0.0;          ///< seconds, source clock
+  double idle_s = 0.0;          ///< wall seconds since its last accepted frame
+  std::string status;           ///< warming, tracking or lost
+  double phase = 0.0;           ///< rad
+  double omega = 0.0;           ///< rad/s
+  std::string error;            ///< last per-stream error (e.g. a channel-name mismatch), or empty
+};
+
+/// Daemon-wide status: topic `status` once a second, and the reply to `{"cmd": "status"}`.
+struct DaemonStatus {
+  double uptime_s = 0.0;
+  std::string model;            ///< path of the model being served
+  int threads = 0;              ///< worker threads
+  std::uint64_t frames_in = 0;  ///< pose messages received (good and bad)
+  std::uint64_t forecasts_out = 0;
+  std::uint64_t streams_created = 0;
+  std::uint64_t streams_expired = 0;  ///< dropped after the idle timeout
+  std::map<std::string, std::uint64_t> dropped;  ///< reason name -> messages dropped
+  std::vector<StreamStatus> streams;
+};
+std::vector<std::uint8_t> encode_status(const DaemonStatus& status);
+Decoded<DaemonStatus> decode_status(std::span<const std::uint8_t> payload,
+                                    std::size_t max_payload = 64 << 20);
+
 /// Control request `{"cmd": "status" | "reset" | "reload", "stream": s}`.
 struct ControlRequest {
   std::string cmd;
@@ -96,5 +147,18 @@ struct ControlRequest {
 Decoded<ControlRequest> decode_control(std::span<const std::uint8_t> payload,
                                        std::size_t max_payload = kDefaultMaxPayload);
 std::vector<std::uint8_t> encode_control(const ControlRequest& request);
+
+/// Control reply: `ok`, `error` when not ok, and what the command reports
+/// (`status` for status, `existed` for reset, `model` for reload).
+struct ControlReply {
+  bool ok = true;
+  std::string error;
+  std::optional<DaemonStatus> status;
+  std::optional<bool> existed;
+  std::optional<std::string> model;
+};
+std::vector<std::uint8_t> encode_control_reply(const ControlReply& reply);
+Decoded<ControlReply> decode_control_reply(std::span<const std::uint8_t> payload,
+                                           std::size_t max_payload = 64 << 20);
 
 }  // namespace phasecast::proto
