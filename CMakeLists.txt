@@ -45,6 +45,7 @@ find_path(LBFGSPP_INCLUDE_DIR LBFGS.h REQUIRED DOC "LBFGSpp (Debian: liblbfgspp-
 
 add_subdirectory(lib)
 add_subdirectory(proto)
+add_subdirectory(daemon)
 add_subdirectory(tools)
 
 if(PHASECAST_BUILD_TESTS)

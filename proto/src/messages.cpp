@@ -405,6 +405,11 @@ Decoded<ControlRequest> decode_control(std::span<const std::uint8_t> payload,
           if (!valid_stream_id(*c.stream))
             return reject(DecodeError::kInvalidStream, "stream id must match [A-Za-z0-9_.-]{1,64}");
         }
+        if (const auto* m = r.map.find("model")) {
+          if (m->type != msgpack::type::STR || m->via.str.size == 0)
+            return reject(DecodeError::kWrongType, "'model' must be a non-empty string (a model file path)");
+          c.model = std::string(m->via.str.ptr, m->via.str.size);
+        }
         if (c.cmd == "reset" && !c.stream)
           return reject(DecodeError::kMissingKey, "'reset' needs a 'stream'");
         return c;
@@ -413,9 +418,10 @@ Decoded<ControlRequest> decode_control(std::span<const std::uint8_t> payload,
 
 std::vector<std::uint8_t> encode_control(const ControlRequest& c) {
   return packed([&](Packer& pk) {
-    pk.pack_map(c.stream ? 2 : 1);
+    pk.pack_map(1 + c.stream.has_value() + c.model.has_value());
     field(pk, "cmd", c.cmd);
     if (c.stream) field(pk, "stream", *c.stream);
+    if (c.model) field(pk, "model", *c.model);
   });
 }
 

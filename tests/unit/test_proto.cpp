@@ -180,17 +180,17 @@ TEST(Proto, ForecastRoundTripAndShapeCheck) {
 
 TEST(Proto, ControlRequests) {
   for (const char* cmd : {"status", "reload"}) {
-    const auto d = decode_control(encode_control({cmd, std::nullopt}));
+    const auto d = decode_control(encode_control({cmd, std::nullopt, std::nullopt}));
     ASSERT_TRUE(std::holds_alternative<ControlRequest>(d));
     EXPECT_EQ(std::get<ControlRequest>(d).cmd, cmd);
   }
-  const auto reset = decode_control(encode_control({"reset", std::string("s1")}));
+  const auto reset = decode_control(encode_control({"reset", std::string("s1"), std::nullopt}));
   ASSERT_TRUE(std::holds_alternative<ControlRequest>(reset));
   EXPECT_EQ(std::get<ControlRequest>(reset).stream, "s1");
-  const auto no_stream = decode_control(encode_control({"reset", std::nullopt}));
+  const auto no_stream = decode_control(encode_control({"reset", std::nullopt, std::nullopt}));
   ASSERT_TRUE(std::holds_alternative<Rejection>(no_stream));
   EXPECT_EQ(std::get<Rejection>(no_stream).reason, DecodeError::kMissingKey);
-  const auto unknown = decode_control(encode_control({"explode", std::nullopt}));
+  const auto unknown = decode_control(encode_control({"explode", std::nullopt, std::nullopt}));
   ASSERT_TRUE(std::holds_alternative<Rejection>(unknown));
   EXPECT_EQ(std::get<Rejection>(unknown).reason, DecodeError::kBadValue);
 }

@@ -139,10 +139,12 @@ std::vector<std::uint8_t> encode_status(const DaemonStatus& status);
 Decoded<DaemonStatus> decode_status(std::span<const std::uint8_t> payload,
                                     std::size_t max_payload = 64 << 20);
 
-/// Control request `{"cmd": "status" | "reset" | "reload", "stream": s}`.
+/// Control request `{"cmd": "status" | "reset" | "reload", "stream": s}`; `reload` may
+/// name a model file in `model` (an addition to PROTOCOL.md; default: the configured one).
 struct ControlRequest {
   std::string cmd;
   std::optional<std::string> stream;
+  std::optional<std::string> model;
 };
 Decoded<ControlRequest> decode_control(std::span<const std::uint8_t> payload,
                                        std::size_t max_payload = kDefaultMaxPayload);

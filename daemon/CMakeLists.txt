@@ -1,0 +1,20 @@
+# phasecastd: sockets, threads and configuration around lib/ (the engine) and proto/.
+find_package(cppzmq REQUIRED)
+find_package(tomlplusplus REQUIRED)
+find_package(Threads REQUIRED)
+
+# Everything but main(), so the tests can drive the stream logic and the config.
+add_library(phasecastd_core STATIC src/config.cpp src/streams.cpp src/server.cpp)
+target_include_directories(phasecastd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(phasecastd_core PUBLIC phasecast phasecast_proto cppzmq spdlog::spdlog Threads::Threads
+                      PRIVATE tomlplusplus::tomlplusplus phasecast_warnings)
+include(GNUInstallDirs)
+target_compile_definitions(phasecastd_core PRIVATE
+  PHASECAST_SOURCE_MODEL="${PROJECT_SOURCE_DIR}/config/default.pcm"
+  PHASECAST_INSTALLED_MODEL="${CMAKE_INSTALL_FULL_DATADIR}/phasecast/default.pcm")
+
+add_executable(phasecastd src/main.cpp)
+target_link_libraries(phasecastd PRIVATE phasecastd_core CLI11::CLI11 phasecast_warnings)
+install(TARGETS phasecastd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(FILES ${PROJECT_SOURCE_DIR}/config/default.pcm ${PROJECT_SOURCE_DIR}/config/phasecastd.toml
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/phasecast)

@@ -1,0 +1,187 @@
+#include "config.h"
+
+#include <fmt/format.h>
+
+#include <functional>
+#include <map>
+#include <set>
+#include <sstream>
+#include <toml++/toml.h>
+
+#include "phasecast/error.h"
+
+namespace phasecast::daemon {
+
+namespace {
+
+// One settable key: reads its node into the config or returns what was wrong.
+using Setter = std::function<std::string(const toml::node&, DaemonConfig&, const std::filesystem::path& dir)>;
+
+template <typename T>
+Setter number(T DaemonConfig::*field) {
+  return [field](const toml::node& n, DaemonConfig& c, const std::filesystem::path&) -> std::string {
+    if constexpr (std::is_floating_point_v<T>) {
+      if (!n.is_number()) return "must be a number";
+      c.*field = static_cast<T>(*n.value<double>());
+    } else {
+      if (!n.is_integer()) return "must be an integer";
+      const std::int64_t v = *n.value<std::int64_t>();
+      if (v < 0) return "must not be negative";
+      c.*field = static_cast<T>(v);
+    }
+    return {};
+  };
+}
+
+Setter text(std::string DaemonConfig::*field) {
+  return [field](const toml::node& n, DaemonConfig& c, const std::filesystem::path&) -> std::string {
+    if (!n.is_string()) return "must be a string";
+    c.*field = *n.value<std::string>();
+    return {};
+  };
+}
+
+const std::map<std::string, std::map<std::string, Setter>>& schema() {
+  static const std::map<std::string, std::map<std::string, Setter>> s = {
+      {"endpoints",
+       {{"pose", text(&DaemonConfig::pose_endpoint)},
+        {"forecast", text(&DaemonConfig::forecast_endpoint)},
+        {"control", text(&DaemonConfig::control_endpoint)}}},
+      {"model",
+       {{"path",
+         [](const toml::node& n, DaemonConfig& c, const std::filesystem::path& dir) -> std::string {
+           if (!n.is_string()) return "must be a string";
+           const std::filesystem::path p = *n.value<std::string>();
+           c.model_path = p.is_relative() ? std::filesystem::absolute(dir / p).lexically_normal() : p;
+           return {};
+         }},
+        {"preset", text(&DaemonConfig::preset)}}},
+      {"forecast", {{"horizon_s", number(&DaemonConfig::horizon_s)}}},
+      {"estimator",
+       {{"forgetting", number(&DaemonConfig::forgetting)},
+        {"gate_level", number(&DaemonConfig::gate_level)},
+        {"max_gap_s", number(&DaemonConfig::max_gap_s)}}},
+      {"streams",
+       {{"idle_timeout_s", number(&DaemonConfig::idle_timeout_s)},
+        {"max_streams", number(&DaemonConfig::max_streams)},
+        {"max_payload_bytes", number(&DaemonConfig::max_payload_bytes)}}},
+      {"runtime",
+       {{"threads", number(&DaemonConfig::threads)},
+        {"status_interval_s", number(&DaemonConfig::status_interval_s)},
+        {"stats_log_interval_s", number(&DaemonConfig::stats_log_interval_s)},
+        {"log_level", text(&DaemonConfig::log_level)}}},
+      {"zmq",
+       {{"rcvhwm", number(&DaemonConfig::rcvhwm)},
+        {"sndhwm", number(&DaemonConfig::sndhwm)},
+        {"worker_queue", number(&DaemonConfig::worker_queue)},
+        {"linger_ms", number(&DaemonConfig::linger_ms)},
+        {"heartbeat_ivl_ms", number(&DaemonConfig::heartbeat_ivl_ms)},
+        {"heartbeat_timeout_ms", number(&DaemonConfig::heartbeat_timeout_ms)},
+        {"hard_max_message_bytes", number(&DaemonConfig::hard_max_message_bytes)}}},
+  };
+  return s;
+}
+
+std::string where(const std::filesystem::path& file, const toml::node& n) {
+  return fmt::format("{}:{}", file.string(), n.source().begin.line);
+}
+
+}  // namespace
+
+void DaemonConfig::validate() const {
+  auto fail = [](const std::string& key, const std::string& why) {
+    throw Error(fmt::format("invalid configuration: {} {}", key, why));
+  };
+  for (const auto& [key, ep] : {std::pair{"endpoints.pose", pose_endpoint},
+                                {"endpoints.forecast", forecast_endpoint},
+                                {"endpoints.control", control_endpoint}})
+    if (ep.find("://") == std::string::npos)
+      fail(key, fmt::format("= '{}' is not a ZeroMQ endpoint (e.g. tcp://127.0.0.1:5555)", ep));
+  if (pose_endpoint == forecast_endpoint || pose_endpoint == control_endpoint ||
+      forecast_endpoint == control_endpoint)
+    fail("endpoints", "must be three different endpoints");
+  if (preset != "default" && preset != "paper") fail("model.preset", "must be 'default' or 'paper'");
+  if (!(horizon_s > 0.0 && horizon_s <= 10.0)) fail("forecast.horizon_s", "must be in (0, 10] seconds");
+  if (!(forgetting > 0.0 && forgetting <= 1.0)) fail("estimator.forgetting", "must be in (0, 1]");
+  if (!(gate_level > 0.0)) fail("estimator.gate_level", "must be positive");
+  if (!(max_gap_s > 0.0)) fail("estimator.max_gap_s", "must be positive");
+  if (!(idle_timeout_s > 0.0)) fail("streams.idle_timeout_s", "must be positive");
+  if (max_streams < 1) fail("streams.max_streams", "must be at least 1");
+  if (max_payload_bytes < 64) fail("streams.max_payload_bytes", "must be at least 64");
+  if (max_payload_bytes > hard_max_message_bytes)
+    fail("streams.max_payload_bytes", "must not exceed zmq.hard_max_message_bytes");
+  if (threads < 0 || threads > 256) fail("runtime.threads", "must be in [0, 256] (0 = the number of cores)");
+  if (!(status_interval_s > 0.0)) fail("runtime.status_interval_s", "must be positive");
+  if (!(stats_log_interval_s >= 0.0)) fail("runtime.stats_log_interval_s", "must not be negative");
+  static const std::set<std::string> levels = {"trace", "debug", "info", "warn", "error", "critical", "off"};
+  if (!levels.count(log_level))
+    fail("runtime.log_level", "must be one of " + spdlog_levels());
+  if (rcvhwm < 1 || sndhwm < 1 || worker_queue < 1) fail("zmq", "high-water marks and worker_queue must be at least 1");
+  if (heartbeat_ivl_ms > 0 && heartbeat_timeout_ms <= heartbeat_ivl_ms)
+    fail("zmq.heartbeat_timeout_ms", "must exceed heartbeat_ivl_ms");
+}
+
+std::string DaemonConfig::spdlog_levels() { return "trace, debug, info, warn, error, critical, off"; }
+
+std::string DaemonConfig::to_toml() const {
+  std::ostringstream o;
+  o << "[endpoints]\n"
+    << fmt::format("pose = \"{}\"\nforecast = \"{}\"\ncontrol = \"{}\"\n", pose_endpoint,
+                   forecast_endpoint, control_endpoint)
+    << "\n[model]\n"
+    << fmt::format("path = \"{}\"\npreset = \"{}\"\n", model_path.string(), preset) << "\n[forecast]\n"
+    << fmt::format("horizon_s = {}\n", horizon_s) << "\n[estimator]\n"
+    << fmt::format("forgetting = {}\ngate_level = {}\nmax_gap_s = {}\n", forgetting, gate_level, max_gap_s)
+    << "\n[streams]\n"
+    << fmt::format("idle_timeout_s = {}\nmax_streams = {}\nmax_payload_bytes = {}\n", idle_timeout_s,
+                   max_streams, max_payload_bytes)
+    << "\n[runtime]\n"
+    << fmt::format("threads = {}\nstatus_interval_s = {}\nstats_log_interval_s = {}\nlog_level = \"{}\"\n",
+                   threads, status_interval_s, stats_log_interval_s, log_level)
+    << "\n[zmq]\n"
+    << fmt::format(
+           "rcvhwm = {}\nsndhwm = {}\nworker_queue = {}\nlinger_ms = {}\nheartbeat_ivl_ms = {}\n"
+           "heartbeat_timeout_ms = {}\nhard_max_message_bytes = {}\n",
+           rcvhwm, sndhwm, worker_queue, linger_ms, heartbeat_ivl_ms, heartbeat_timeout_ms,
+           hard_max_message_bytes);
+  return o.str();
+}
+
+void load_config_file(const std::filesystem::path& path, DaemonConfig& config) {
+  if (!std::filesystem::exists(path)) throw Error(fmt::format("{}: configuration file not found", path.string()));
+  toml::table root;
+  try {
+    root = toml::parse_file(path.string());
+  } catch (const toml::parse_error& e) {
+    throw Error(fmt::format("{}:{}: {}", path.string(), e.source().begin.line, e.description()));
+  }
+  const std::filesystem::path dir = path.parent_path();
+  for (const auto& [section, node] : root) {
+    const auto sec = schema().find(std::string(section.str()));
+    if (sec == schema().end())
+      throw Error(fmt::format("{}: unknown section [{}]", where(path, node), section.str()));
+    const toml::table* tbl = node.as_table();
+    if (!tbl) throw Error(fmt::format("{}: '{}' must be a [section]", where(path, node), section.str()));
+    for (const auto& [key, value] : *tbl) {
+      const auto set = sec->second.find(std::string(key.str()));
+      if (set == sec->second.end())
+        throw Error(fmt::format("{}: unknown key '{}' in [{}]", where(path, value), key.str(), section.str()));
+      if (std::string why = set->second(value, config, dir); !why.empty())
+        throw Error(fmt::format("{}: {}.{} {}", where(path, value), section.str(), key.str(), why));
+    }
+  }
+  try {
+    config.validate();
+  } catch (const Error& e) {
+    throw Error(fmt::format("{}: {}", path.string(), e.what()));
+  }
+}
+
+std::filesystem::path default_model_path() {
+  for (const char* candidate : {PHASECAST_SOURCE_MODEL, PHASECAST_INSTALLED_MODEL})
+    if (std::filesystem::exists(candidate)) return candidate;
+  throw Error(fmt::format("no model given and the shipped default is in neither {} nor {}; pass --model",
+                          PHASECAST_SOURCE_MODEL, PHASECAST_INSTALLED_MODEL));
+}
+
+}  // namespace phasecast::daemon

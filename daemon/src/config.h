@@ -1,0 +1,60 @@
+/// @file
+/// phasecastd's configuration: built-in defaults (those of PROTOCOL.md and
+/// config/phasecastd.toml), a TOML file over them, command-line flags over both.
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+namespace phasecast::daemon {
+
+struct DaemonConfig {
+  // [endpoints] (PROTOCOL.md; the daemon binds all three)
+  std::string pose_endpoint = "tcp://127.0.0.1:5555";      ///< SUB, pose frames in
+  std::string forecast_endpoint = "tcp://127.0.0.1:5556";  ///< PUB, forecasts and status out
+  std::string control_endpoint = "tcp://127.0.0.1:5557";   ///< REP, control
+  // [model]
+  std::filesystem::path model_path;  ///< empty: the shipped default (see default_model_path)
+  std::string preset = "default";    ///< estimator preset: default or paper
+  // [forecast]
+  double horizon_s = 0.5;            ///< forecast horizon; steps = round(horizon * model rate)
+  // [estimator] (overrides of the preset)
+  double forgetting = 0.99;          ///< lambda of the on-line EM, (0, 1]
+  double gate_level = 8.0;           ///< frame gate, median |normalised residual|
+  double max_gap_s = 0.5;            ///< a longer gap between frames re-initialises the stream
+  // [streams]
+  double idle_timeout_s = 30.0;      ///< wall seconds without a frame before a stream is dropped
+  int max_streams = 10000;           ///< new streams beyond this are refused (memory bound)
+  std::size_t max_payload_bytes = 1 << 20;  ///< larger pose payloads are dropped (sender kept)
+  // [runtime]
+  int threads = 0;                   ///< worker threads; 0 = the number of cores
+  double status_interval_s = 1.0;    ///< `status` topic period
+  double stats_log_interval_s = 10.0;///< period of the stats log line (0: never)
+  std::string log_level = "info";
+  // [zmq] (see daemon/README.md for why each is set)
+  int rcvhwm = 100000;               ///< pose SUB receive high-water mark, messages
+  int sndhwm = 10000;                ///< forecast PUB send high-water mark per subscriber, messages
+  int worker_queue = 20000;          ///< frames queued per worker before the daemon sheds load
+  int linger_ms = 500;               ///< on shutdown, how long queued forecasts may take to leave
+  int heartbeat_ivl_ms = 2000;       ///< ZMTP heartbeats: a dead peer is noticed...
+  int heartbeat_timeout_ms = 6000;   ///< ...after this long without traffic
+  std::size_t hard_max_message_bytes = 64u << 20;  ///< ZMQ_MAXMSGSIZE: beyond this ZeroMQ drops the connection
+
+  /// Throws Error naming the setting if a value is out of range.
+  void validate() const;
+  /// The effective configuration as TOML (for --print-config and the start-up log).
+  std::string to_toml() const;
+  /// The accepted log levels, for messages and --help.
+  static std::string spdlog_levels();
+};
+
+/// Read `path` over the defaults in `config`. Unknown sections or keys, wrong types
+/// and out-of-range values are errors naming the file, line and key. A relative
+/// model path is taken relative to the file's directory.
+void load_config_file(const std::filesystem::path& path, DaemonConfig& config);
+
+/// The shipped default model: the source tree's config/default.pcm when run from a
+/// build tree, else the installed share/phasecast/default.pcm. Throws Error if neither exists.
+std::filesystem::path default_model_path();
+
+}  // namespace phasecast::daemon

@@ -1,0 +1,274 @@
+#include "streams.h"
+
+#include <fmt/format.h>
+
+#include <cmath>
+
+#include "phasecast/error.h"
+
+namespace phasecast::daemon {
+
+static_assert(static_cast<int>(Drop::kWrongChannelCount) == static_cast<int>(proto::DecodeError::kBadValue) + 1,
+              "Drop continues proto::DecodeError");
+
+Drop drop_of(proto::DecodeError e) { return static_cast<Drop>(static_cast<int>(e)); }
+
+const char* to_string(Drop d) {
+  if (static_cast<int>(d) < static_cast<int>(Drop::kWrongChannelCount))
+    return proto::to_string(static_cast<proto::DecodeError>(static_cast<int>(d)));
+  switch (d) {
+    case Drop::kWrongChannelCount:
+      return "wrong_channel_count";
+    case Drop::kChannelMismatch:
+      return "channel_mismatch";
+    case Drop::kSeqNotIncreasing:
+      return "seq_not_increasing";
+    case Drop::kTimeNotIncreasing:
+      return "t_not_increasing";
+    case Drop::kTooManyStreams:
+      return "too_many_streams";
+    case Drop::kOverloaded:
+      return "overloaded";
+    case Drop::kInternal:
+      return "internal_error";
+    default:
+      return "unknown";
+  }
+}
+
+std::shared_ptr<const ServingModel> ServingModel::load(const std::filesystem::path& path,
+                                                       const DaemonConfig& config) {
+  auto m = std::make_shared<ServingModel>();
+  m->path = path;
+  m->model = std::make_shared<const Model>(load_model(path));
+  m->table = std::make_shared<const BasisTable>(*m->model);
+  m->estimator = EstimatorConfig::preset(parse_preset(config.preset));
+  m->estimator.forgetting = config.forgetting;
+  m->estimator.gate_level = config.gate_level;
+  m->estimator.max_gap_s = config.max_gap_s;
+  m->dt_s = 1.0 / m->model->rate_hz;
+  m->steps = static_cast<int>(std::lround(config.horizon_s * m->model->rate_hz));
+  if (m->steps < 1)
+    throw Error(fmt::format("{}: a horizon of {} s is less than one frame at {} Hz", path.string(),
+                            config.horizon_s, m->model->rate_hz));
+  for (int d = 0; d < m->model->channel_count(); ++d) m->channel_index.emplace(m->model->channels[d], d);
+  return m;
+}
+
+struct StreamTable::Stream {
+  Stream(const ServingModel& m, std::string stream_id)
+      : id(std::move(stream_id)), estimator(m.model, m.table, m.estimator), q(m.model->channel_count()) {}
+
+  std::string id;
+  Estimator estimator;
+  Eigen::VectorXd q;           // D, model order, degrees
+  Forecast forecast;
+  bool has_last = false;
+  std::uint64_t last_seq = 0;
+  double last_t = 0.0;
+  std::uint64_t frames = 0, forecasts = 0, dropped = 0;
+  Clock::time_point last_seen;
+  std::vector<std::string> channel_names;  // the last `channels` list seen, and its mapping:
+  std::vector<int> channel_map;            // incoming position -> model channel
+  std::string error;                        // last per-stream error, for status
+};
+
+StreamTable::StreamTable(std::shared_ptr<const ServingModel> model, const DaemonConfig& config)
+    : model_(std::move(model)), config_(config) {}
+StreamTable::~StreamTable() = default;
+StreamTable::StreamTable(StreamTable&&) noexcept = default;
+
+StreamTable::Stream* StreamTable::find(std::string_view id) {
+  auto it = streams_.find(std::string(id));
+  return it == streams_.end() ? nullptr : it->second.get();
+}
+
+Outcome StreamTable::drop(Drop reason, std::string detail, std::string_view stream, Stream* s) {
+  ++drops_[static_cast<int>(reason)];
+  if (s) {
+    ++s->dropped;
+    s->error = fmt::format("{}: {}", to_string(reason), detail);
+  }
+  return Outcome{false, reason, std::move(detail), std::string(stream)};
+}
+
+void StreamTable::count_drop(Drop reason, std::string_view topic) {
+  ++frames_in_;
+  std::string_view id = topic.starts_with("pose/") ? topic.substr(5) : std::string_view{};
+  drop(reason, "", id, find(id));
+}
+
+bool StreamTable::map_channels(Stream& s, const proto::PoseFrame& f, std::string& why) {
+  const int D = model_->model->channel_count();
+  if (!f.channels) {
+    if (static_cast<int>(f.q.size()) != D) {
+      why = fmt::format("q has {} values, the model has {} channels", f.q.size(), D);
+      return false;
+    }
+    for (int d = 0; d < D; ++d) s.q[d] = f.q[d];
+    return true;
+  }
+  if (*f.channels != s.channel_names) {  // a new layout: build (and check) its mapping once
+    std::vector<int> map(f.channels->size(), -1);
+    std::vector<bool> seen(D, false);
+    for (std::size_t i = 0; i < map.size(); ++i) {
+      const auto it = model_->channel_index.find((*f.channels)[i]);
+      if (it == model_->channel_index.end()) {
+        why = fmt::format("channel '{}' is not one of the model's", (*f.channels)[i]);
+        return false;
+      }
+      if (seen[it->second]) {
+        why = fmt::format("channel '{}' appears twice", (*f.channels)[i]);
+        return false;
+      }
+      seen[it->second] = true;
+      map[i] = it->second;
+    }
+    for (int d = 0; d < D; ++d)
+      if (!seen[d]) {
+        why = fmt::format("model channel '{}' is missing (send NaN for an unobserved channel)",
+                          model_->model->channels[d]);
+        return false;
+      }
+    s.channel_names = *f.channels;
+    s.channel_map = std::move(map);
+  }
+  for (std::size_t i = 0; i < s.channel_map.size(); ++i) s.q[s.channel_map[i]] = f.q[i];
+  return true;
+}
+
+Outcome StreamTable::handle(std::string_view topic, std::span<const std::uint8_t> payload, std::size_t parts,
+                            Clock::time_point now, std::string& topic_out,
+                            std::vector<std::uint8_t>& payload_out) {
+  ++frames_in_;
+  const std::string_view topic_id = topic.starts_with("pose/") ? topic.substr(5) : std::string_view{};
+  Stream* s = find(topic_id);  // for per-stream counting of bad messages; never created by one
+  if (parts != 2)
+    return drop(Drop::kWrongFrameCount, fmt::format("message of {} ZeroMQ frames (expected topic, payload)", parts),
+                topic_id, s);
+  if (payload.size() > config_.max_payload_bytes)
+    return drop(Drop::kOversized,
+                fmt::format("payload of {} bytes exceeds the limit of {}", payload.size(), config_.max_payload_bytes),
+                topic_id, s);
+  auto decoded = proto::decode_pose(topic, payload, config_.max_payload_bytes);
+  if (auto* rej = std::get_if<proto::Rejection>(&decoded))
+    return drop(drop_of(rej->reason), std::move(rej->detail), topic_id, s);
+  const proto::PoseFrame& f = std::get<proto::PoseFrame>(decoded);
+
+  const bool created_now = !s;
+  if (created_now) {
+    if (streams_.size() >= static_cast<std::size_t>(config_.max_streams))
+      return drop(Drop::kTooManyStreams, fmt::format("{} streams already (streams.max_streams)", streams_.size()),
+                  f.stream, nullptr);
+    auto fresh = std::make_unique<Stream>(*model_, f.stream);
+    s = fresh.get();
+    s->last_seen = now;
+    // Only a frame that passes every check below keeps the stream (see reject_new).
+    streams_.emplace(f.stream, std::move(fresh));
+    ++created_;
+  }
+  auto reject_new = [&](Drop reason, std::string why) {
+    Outcome o = drop(reason, std::move(why), f.stream, s);
+    if (created_now) {  // a stream is only created by a good frame
+      streams_.erase(f.stream);
+      --created_;
+    }
+    return o;
+  };
+  if (s->has_last && f.seq <= s->last_seq)
+    return reject_new(Drop::kSeqNotIncreasing, fmt::format("seq {} after {}", f.seq, s->last_seq));
+  if (s->has_last && !(f.t > s->last_t))
+    return reject_new(Drop::kTimeNotIncreasing, fmt::format("t {:.6f} s after {:.6f} s", f.t, s->last_t));
+  std::string why;
+  if (!map_channels(*s, f, why))
+    return reject_new(f.channels ? Drop::kChannelMismatch : Drop::kWrongChannelCount, std::move(why));
+
+  try {
+    s->estimator.update(f.t, s->q);
+    s->estimator.forecast(model_->steps, model_->dt_s, s->forecast);
+  } catch (const std::exception& e) {
+    // Not reachable by any input we know of (the checks above cover the estimator's);
+    // if it happens, the stream starts over rather than carry a half-updated state.
+    s->estimator.reset();
+    return reject_new(Drop::kInternal, fmt::format("estimator failed: {}", e.what()));
+  }
+  s->has_last = true;
+  s->last_seq = f.seq;
+  s->last_t = f.t;
+  s->last_seen = now;
+  ++s->frames;
+  s->error.clear();
+
+  const Forecast& fc = s->forecast;
+  const auto cells = static_cast<std::size_t>(fc.mean.size());
+  const Eigen::VectorXd& w = s->estimator.style();
+  proto::encode_forecast(
+      proto::ForecastView{s->id, f.seq, f.t, fc.dt_s, static_cast<int>(fc.mean.cols()),
+                          static_cast<int>(fc.mean.rows()), std::span<const float>(fc.mean.data(), cells),
+                          std::span<const float>(fc.std.data(), cells), s->estimator.phase(),
+                          s->estimator.omega(), std::span<const double>(w.data(), static_cast<std::size_t>(w.size())),
+                          to_string(s->estimator.status())},
+      payload_out);
+  topic_out.assign("forecast/").append(s->id);
+  ++s->forecasts;
+  ++forecasts_out_;
+  return Outcome{true, Drop::kCount, {}, s->id};
+}
+
+bool StreamTable::reset(const std::string& stream) { return streams_.erase(stream) > 0; }
+
+void StreamTable::set_model(std::shared_ptr<const ServingModel> model) {
+  model_ = std::move(model);
+  for (auto& [id, s] : streams_) {
+    auto fresh = std::make_unique<Stream>(*model_, id);
+    fresh->has_last = s->has_last;
+    fresh->last_seq = s->last_seq;
+    fresh->last_t = s->last_t;
+    fresh->frames = s->frames;
+    fresh->forecasts = s->forecasts;
+    fresh->dropped = s->dropped;
+    fresh->last_seen = s->last_seen;
+    s = std::move(fresh);
+  }
+}
+
+int StreamTable::expire(Clock::time_point now) {
+  const auto limit = std::chrono::duration<double>(config_.idle_timeout_s);
+  int n = 0;
+  for (auto it = streams_.begin(); it != streams_.end();) {
+    if (now - it->second->last_seen > limit) {
+      it = streams_.erase(it);
+      ++n;
+    } else {
+      ++it;
+    }
+  }
+  expired_ += static_cast<std::uint64_t>(n);
+  return n;
+}
+
+void StreamTable::snapshot(Clock::time_point now, proto::DaemonStatus& status) const {
+  status.frames_in += frames_in_;
+  status.forecasts_out += forecasts_out_;
+  status.streams_created += created_;
+  status.streams_expired += expired_;
+  for (int r = 0; r < kDropReasons; ++r)
+    if (drops_[r]) status.dropped[to_string(static_cast<Drop>(r))] += drops_[r];
+  for (const auto& [id, s] : streams_) {
+    proto::StreamStatus st;
+    st.stream = id;
+    st.frames = s->frames;
+    st.forecasts = s->forecasts;
+    st.dropped = s->dropped;
+    st.last_seq = s->last_seq;
+    st.last_t = s->last_t;
+    st.idle_s = std::chrono::duration<double>(now - s->last_seen).count();
+    st.status = to_string(s->estimator.status());
+    st.phase = s->estimator.phase();
+    st.omega = s->estimator.omega();
+    st.error = s->error;
+    status.streams.push_back(std::move(st));
+  }
+}
+
+}  // namespace phasecast::daemon

@@ -1,0 +1,114 @@
+/// @file
+/// The daemon's per-stream logic without sockets: decode and check a pose message,
+/// run the stream's estimator, encode its forecast. One StreamTable per worker thread
+/// owns its streams outright (no lock); the ServingModel it reads is immutable and shared.
+#pragma once
+
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <string_view>
+#include <unordered_map>
+#include <vector>
+
+#include "config.h"
+#include "phasecast/basis.h"
+#include "phasecast/estimator.h"
+#include "phasecast/model.h"
+#include "phasecast/proto/messages.h"
+
+namespace phasecast::daemon {
+
+using Clock = std::chrono::steady_clock;
+
+/// Why the daemon dropped a pose message: the codec's reasons, then the checks that
+/// need a stream's history or the model. Names are stable (status counters, logs).
+enum class Drop : int {
+  // proto::DecodeError, same order and names.
+  kOversized, kWrongFrameCount, kNotMsgpack, kTruncated, kNotAMap, kMissingKey, kWrongType,
+  kUnknownVersion, kInvalidStream, kTopicMismatch, kNonFinite, kBadValue,
+  // Checks against the stream and the model.
+  kWrongChannelCount,  ///< q has not the model's D values (and no `channels`)
+  kChannelMismatch,         ///< `channels` names a channel the model lacks, or omits one it has
+  kSeqNotIncreasing,
+  kTimeNotIncreasing,
+  kTooManyStreams,          ///< a new stream beyond streams.max_streams
+  kOverloaded,              ///< a worker's queue was full (counted by the receiver)
+  kInternal,                ///< the estimator threw: a bug; the stream is reset
+  kCount
+};
+inline constexpr int kDropReasons = static_cast<int>(Drop::kCount);
+Drop drop_of(proto::DecodeError e);
+const char* to_string(Drop d);
+
+using DropCounts = std::array<std::uint64_t, kDropReasons>;
+
+/// The model being served, with everything derived from it once (shared, immutable).
+struct ServingModel {
+  std::filesystem::path path;
+  std::shared_ptr<const Model> model;
+  std::shared_ptr<const BasisTable> table;
+  EstimatorConfig estimator;
+  int steps = 0;      ///< forecast steps: horizon * rate
+  double dt_s = 0.0;  ///< seconds per step: 1 / rate
+  std::unordered_map<std::string, int> channel_index;  ///< name -> model channel
+
+  /// Load and check a model file; throws Error (the file named) on any problem.
+  static std::shared_ptr<const ServingModel> load(const std::filesystem::path& path,
+                                                  const DaemonConfig& config);
+};
+
+/// What handling one message did.
+struct Outcome {
+  bool published = false;  ///< a forecast was encoded into the output buffer
+  Drop reason = Drop::kCount;
+  std::string detail;      ///< for the log, when dropped
+  std::string stream;      ///< stream id when known (from the topic), for logs
+};
+
+class StreamTable {
+ public:
+  StreamTable(std::shared_ptr<const ServingModel> model, const DaemonConfig& config);
+  ~StreamTable();
+  StreamTable(StreamTable&&) noexcept;
+
+  /// Handle one pose message of `parts` ZeroMQ frames (topic, payload). On success the
+  /// encoded forecast is in `payload_out` and its topic in `topic_out`.
+  Outcome handle(std::string_view topic, std::span<const std::uint8_t> payload, std::size_t parts,
+                 Clock::time_point now, std::string& topic_out, std::vector<std::uint8_t>& payload_out);
+
+  /// Count a drop decided before handle() (e.g. kOverloaded by the receiver).
+  void count_drop(Drop reason, std::string_view topic);
+
+  /// Forget a stream entirely (PROTOCOL.md `reset`); false if it did not exist.
+  bool reset(const std::string& stream);
+  /// Serve a new model: every stream restarts its estimator on it at its next frame
+  /// (counters, and the seq/t ordering, carry on).
+  void set_model(std::shared_ptr<const ServingModel> model);
+  /// Drop streams idle for longer than the configured timeout; returns how many.
+  int expire(Clock::time_point now);
+
+  /// Add this table's streams and counters to `status`.
+  void snapshot(Clock::time_point now, proto::DaemonStatus& status) const;
+
+  std::size_t size() const { return streams_.size(); }
+  const DropCounts& drops() const { return drops_; }
+
+ private:
+  struct Stream;
+  Stream* find(std::string_view id);
+  Outcome drop(Drop reason, std::string detail, std::string_view stream, Stream* s);
+  /// Map the frame's q into model order (by name when it has `channels`); false on a mismatch.
+  bool map_channels(Stream& s, const proto::PoseFrame& frame, std::string& why);
+
+  std::shared_ptr<const ServingModel> model_;
+  DaemonConfig config_;
+  std::unordered_map<std::string, std::unique_ptr<Stream>> streams_;
+  DropCounts drops_{};
+  std::uint64_t frames_in_ = 0, forecasts_out_ = 0, created_ = 0, expired_ = 0;
+};
+
+}  // namespace phasecast::daemon
