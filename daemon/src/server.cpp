@@ -328,6 +328,7 @@ proto::DaemonStatus Server::gather_status(bool expire) {
   proto::DaemonStatus total;
   total.uptime_s = std::chrono::duration<double>(Clock::now() - started_).count();
   total.model = config_.model_path.string();
+  total.channels = model_->model->channels;
   total.threads = static_cast<int>(workers_.size());
   for (auto& c : cmds) {
     if (c->done.get_future().wait_for(5s) != std::future_status::ready) {

@@ -207,7 +207,8 @@ Outcome StreamTable::handle(std::string_view topic, std::span<const std::uint8_t
                           static_cast<int>(fc.mean.rows()), std::span<const float>(fc.mean.data(), cells),
                           std::span<const float>(fc.std.data(), cells), s->estimator.phase(),
                           s->estimator.omega(), std::span<const double>(w.data(), static_cast<std::size_t>(w.size())),
-                          to_string(s->estimator.status())},
+                          to_string(s->estimator.status()),
+                          std::span<const double>(s->q.data(), static_cast<std::size_t>(s->q.size()))},
       payload_out);
   topic_out.assign("forecast/").append(s->id);
   ++s->forecasts;

@@ -351,6 +351,7 @@ Decoded<ForecastMessage> decode_forecast(std::string_view topic,
         m.omega = r.number("omega");
         m.style = r.numbers<double>("style");
         m.status = r.str("status");
+        if (r.map.find("q")) m.observed = r.numbers<float>("q");
         if (r.error) return *r.error;
         const auto cells = static_cast<std::size_t>(m.n) * static_cast<std::size_t>(m.d);
         if (m.mean.size() != cells || m.std.size() != cells)
@@ -364,7 +365,7 @@ void encode_forecast(const ForecastView& m, std::vector<std::uint8_t>& out) {
   out.clear();
   VectorStream stream{&out};
   Packer pk(stream);
-  pk.pack_map(13);
+  pk.pack_map(14);
   field(pk, "v", kVersion);
   field(pk, "stream", m.stream);
   field(pk, "seq", m.seq);
@@ -378,12 +379,16 @@ void encode_forecast(const ForecastView& m, std::vector<std::uint8_t>& out) {
   field(pk, "omega", m.omega);
   field(pk, "style", m.style);
   field(pk, "status", m.status);
+  pk.pack(std::string_view("q"));
+  pk.pack_array(static_cast<uint32_t>(m.observed.size()));
+  for (double x : m.observed) pk.pack_float(static_cast<float>(x));
 }
 
 std::vector<std::uint8_t> encode_forecast(const ForecastMessage& m) {
   std::vector<std::uint8_t> out;
+  const std::vector<double> observed(m.observed.begin(), m.observed.end());
   encode_forecast(ForecastView{m.stream, m.seq, m.t, m.dt, m.n, m.d, m.mean, m.std, m.phase,
-                               m.omega, m.style, m.status},
+                               m.omega, m.style, m.status, observed},
                   out);
   return out;
 }
@@ -428,10 +433,11 @@ std::vector<std::uint8_t> encode_control(const ControlRequest& c) {
 namespace {
 
 void pack_status(Packer& pk, const DaemonStatus& s) {
-  pk.pack_map(10);
+  pk.pack_map(11);
   field(pk, "v", kVersion);
   field(pk, "uptime_s", s.uptime_s);
   field(pk, "model", s.model);
+  field(pk, "channels", s.channels);
   field(pk, "threads", s.threads);
   field(pk, "frames_in", s.frames_in);
   field(pk, "forecasts_out", s.forecasts_out);
@@ -465,6 +471,10 @@ Decoded<DaemonStatus> read_status(Reader& r) {
     return reject(DecodeError::kUnknownVersion, "status of an unknown protocol version");
   s.uptime_s = r.number("uptime_s");
   s.model = r.str("model");
+  if (const auto* ch = r.map.find("channels"); ch && ch->type == msgpack::type::ARRAY)
+    for (uint32_t i = 0; i < ch->via.array.size; ++i)
+      if (ch->via.array.ptr[i].type == msgpack::type::STR)
+        s.channels.emplace_back(ch->via.array.ptr[i].via.str.ptr, ch->via.array.ptr[i].via.str.size);
   s.threads = static_cast<int>(r.uint("threads"));
   s.frames_in = r.uint("frames_in");
   s.forecasts_out = r.uint("forecasts_out");

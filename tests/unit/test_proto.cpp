@@ -199,6 +199,7 @@ TEST(Proto, StatusAndControlRepliesRoundTrip) {
   DaemonStatus s;
   s.uptime_s = 12.5;
   s.model = "config/default.pcm";
+  s.channels = {"rfemur.rx", "rtibia.rx"};
   s.threads = 2;
   s.frames_in = 100;
   s.forecasts_out = 97;
@@ -222,6 +223,7 @@ TEST(Proto, StatusAndControlRepliesRoundTrip) {
   const DaemonStatus& g = std::get<DaemonStatus>(d);
   EXPECT_EQ(g.frames_in, 100u);
   EXPECT_EQ(g.dropped, s.dropped);
+  EXPECT_EQ(g.channels, s.channels);
   ASSERT_EQ(g.streams.size(), 1u);
   EXPECT_EQ(g.streams[0].stream, "walker");
   EXPECT_EQ(g.streams[0].last_seq, 99u);
@@ -259,11 +261,18 @@ TEST(Proto, ForecastViewEncodesLikeTheMessageAndReusesItsBuffer) {
   m.status = "tracking";
   std::vector<std::uint8_t> out(1000, 0xff);
   const auto* data = out.data();
+  m.observed = {1.5f, std::numeric_limits<float>::quiet_NaN()};
+  const std::vector<double> observed = {1.5, std::numeric_limits<double>::quiet_NaN()};
   encode_forecast(ForecastView{m.stream, m.seq, m.t, m.dt, m.n, m.d, m.mean, m.std, m.phase, m.omega,
-                               m.style, m.status},
+                               m.style, m.status, observed},
                   out);
   EXPECT_EQ(out, encode_forecast(m));
   EXPECT_EQ(out.data(), data) << "a warm buffer must not reallocate";
+  const auto back = decode_forecast(forecast_topic("s1"), out);
+  ASSERT_TRUE(std::holds_alternative<ForecastMessage>(back));
+  ASSERT_EQ(std::get<ForecastMessage>(back).observed.size(), 2u);
+  EXPECT_EQ(std::get<ForecastMessage>(back).observed[0], 1.5f);
+  EXPECT_TRUE(std::isnan(std::get<ForecastMessage>(back).observed[1]));
 }
 
 TEST(Proto, ReasonNamesAreStable) {

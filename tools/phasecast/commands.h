@@ -10,5 +10,8 @@ namespace phasecast::cli {
 void add_train(CLI::App& app);
 void add_inspect(CLI::App& app);
 void add_eval(CLI::App& app);
+void add_replay(CLI::App& app);
+void add_listen(CLI::App& app);
+void add_synth(CLI::App& app);
 
 }  // namespace phasecast::cli

@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 #include <exception>
+#include <zmq.hpp>
 
 #include "commands.h"
 #include "phasecast/error.h"
@@ -26,10 +27,16 @@ int main(int argc, char** argv) {
   phasecast::cli::add_train(app);
   phasecast::cli::add_inspect(app);
   phasecast::cli::add_eval(app);
+  phasecast::cli::add_replay(app);
+  phasecast::cli::add_listen(app);
+  phasecast::cli::add_synth(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const zmq::error_t& e) {
+    spdlog::error("ZeroMQ: {}", e.what());
+    return 1;
   } catch (const phasecast::Error& e) {
     spdlog::error("{}", e.what());
     return 1;

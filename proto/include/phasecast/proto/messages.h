@@ -46,6 +46,10 @@ struct ForecastMessage {
   double omega = 0.0;       ///< rad/s
   std::vector<double> style;
   std::string status;       ///< warming, tracking or lost
+  /// Addition to PROTOCOL.md (key `q`): the frame this forecast follows, as the daemon
+  /// used it (d values in the model's channel order, degrees, NaN = unobserved), so a
+  /// subscriber can score forecasts and a recording of forecasts can be replayed.
+  std::vector<float> observed;
 };
 
 /// Why a message was rejected; the daemon counts drops per reason.
@@ -101,6 +105,7 @@ struct ForecastView {
   double omega = 0.0;           ///< rad/s
   std::span<const double> style;
   std::string_view status;
+  std::span<const double> observed;  ///< d, degrees (sent as float32)
 };
 /// Encode into `out` (cleared; its capacity is reused, so a warm buffer does not allocate).
 void encode_forecast(const ForecastView& forecast, std::vector<std::uint8_t>& out);
@@ -127,6 +132,7 @@ struct StreamStatus {
 struct DaemonStatus {
   double uptime_s = 0.0;
   std::string model;            ///< path of the model being served
+  std::vector<std::string> channels;  ///< its channel names: the order of `q`, `mean`, `std`
   int threads = 0;              ///< worker threads
   std::uint64_t frames_in = 0;  ///< pose messages received (good and bad)
   std::uint64_t forecasts_out = 0;

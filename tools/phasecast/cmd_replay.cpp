@@ -1,0 +1,180 @@
+// phasecast replay: play AMC trials and recordings into phasecastd as pose streams.
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <memory>
+#include <thread>
+
+#include "commands.h"
+#include "inputs.h"
+#include "phasecast/error.h"
+#include "phasecast/signal.h"
+#include "wire.h"
+
+namespace phasecast::cli {
+
+namespace {
+
+struct ReplayArgs {
+  std::string endpoint = kPoseEndpoint;
+  std::string control = kControlEndpoint;
+  std::string stream = "replay";
+  int streams = 1;
+  double speed = 1.0;
+  bool max_rate = false;
+  bool loop = false;
+  bool reset = true;
+  double rate_hz = 60.0;
+  double input_rate_hz = 120.0;
+  double wait_s = 5.0;
+  std::optional<std::string> from_stream;
+  std::optional<std::filesystem::path> asf;
+  std::vector<std::filesystem::path> files;
+};
+
+/// One file's frames, times relative to its first frame.
+struct Take {
+  std::string name;
+  std::vector<std::string> channels;  // empty: q is in the model's order
+  std::vector<double> t_s;
+  std::vector<std::vector<double>> q;
+};
+
+Take from_amc(const std::filesystem::path& path, const ReplayArgs& a) {
+  const MotionClip clip = load_trials({path}, a.asf, a.input_rate_hz).front();
+  const Eigen::MatrixXd frames = resample(clip.joints, clip.rate_hz, a.rate_hz);  // T x D
+  Take take{clip.name, clip.joint_channels, {}, {}};
+  for (Eigen::Index i = 0; i < frames.rows(); ++i) {
+    take.t_s.push_back(static_cast<double>(i) / a.rate_hz);
+    std::vector<double>& q = take.q.emplace_back(static_cast<std::size_t>(frames.cols()));
+    for (Eigen::Index d = 0; d < frames.cols(); ++d) q[static_cast<std::size_t>(d)] = frames(i, d);
+  }
+  return take;
+}
+
+Take from_recording(const std::filesystem::path& path, const ReplayArgs& a) {
+  Recording rec = read_recording(path);
+  if (rec.streams.empty()) throw Error(fmt::format("{}: the recording holds no frames", path.string()));
+  auto it = rec.streams.begin();
+  if (a.from_stream) {
+    it = rec.streams.find(*a.from_stream);
+    if (it == rec.streams.end())
+      throw Error(fmt::format("{}: no stream '{}' in the recording", path.string(), *a.from_stream));
+  } else if (rec.streams.size() > 1) {
+    spdlog::warn("{}: {} streams recorded; replaying '{}' (choose with --from-stream)", path.string(),
+                 rec.streams.size(), it->first);
+  }
+  Take take{path.stem().string() + ":" + it->first, rec.channels, {}, {}};
+  const double t0 = it->second.front().t;
+  for (auto& f : it->second) {
+    take.t_s.push_back(f.t - t0);
+    take.q.push_back(std::move(f.q));
+  }
+  return take;
+}
+
+void run_replay(const ReplayArgs& a) {
+  std::vector<Take> takes;
+  for (const auto& f : a.files) takes.push_back(is_recording(f) ? from_recording(f, a) : from_amc(f, a));
+  std::size_t total = 0;
+  for (const auto& t : takes) total += t.t_s.size();
+  std::vector<std::string> ids;
+  for (int i = 0; i < a.streams; ++i) ids.push_back(a.streams == 1 ? a.stream : fmt::format("{}-{}", a.stream, i));
+  for (const auto& id : ids)
+    if (!proto::valid_stream_id(id)) throw Error(fmt::format("stream id '{}' must match [A-Za-z0-9_.-]{{1,64}}", id));
+
+  install_stop_handler();
+  zmq::context_t ctx(1);
+  if (a.reset) {
+    // A fresh start on the daemon's side, so seq and t may begin again at 0.
+    int done = 0;
+    for (const auto& id : ids) {
+      const auto r = control_request(ctx, a.control, {"reset", id, std::nullopt}, std::chrono::milliseconds(2000));
+      if (!r) {
+        spdlog::warn("no reply from the control endpoint {}: streams not reset (frames whose seq and t do not "
+                     "increase past what the daemon saw last will be dropped)",
+                     a.control);
+        break;
+      }
+      ++done;
+    }
+    if (done) spdlog::info("reset {} stream(s) on the daemon", done);
+  }
+  zmq::socket_t pub = connect_pose_publisher(ctx, a.endpoint, std::chrono::milliseconds(static_cast<int>(a.wait_s * 1000)));
+  spdlog::info("replaying {} file(s), {} frames ({:.1f} s at {} Hz) on {} stream(s) '{}'{}, {}", takes.size(), total,
+               total / a.rate_hz, a.rate_hz, ids.size(), ids.front(), ids.size() > 1 ? "..." : "",
+               a.max_rate ? "as fast as possible" : fmt::format("at {}x speed", a.speed));
+
+  using Clock = std::chrono::steady_clock;
+  const auto start = Clock::now();
+  auto next_progress = start + std::chrono::seconds(2);
+  std::uint64_t seq = 0, sent = 0;
+  double t_offset = 0.0;  // source time of the current take's first frame
+  const double dt = 1.0 / a.rate_hz;
+  for (int pass = 0; !g_stop && (pass == 0 || a.loop); ++pass) {
+    for (const Take& take : takes) {
+      spdlog::info("replay: {} ({} frames) from t = {:.3f} s", take.name, take.t_s.size(), t_offset);
+      proto::PoseFrame f;
+      if (!take.channels.empty()) f.channels = take.channels;
+      for (std::size_t i = 0; i < take.t_s.size() && !g_stop; ++i) {
+        f.t = t_offset + take.t_s[i];
+        f.seq = seq++;
+        f.q = take.q[i];
+        if (!a.max_rate) std::this_thread::sleep_until(start + std::chrono::duration_cast<Clock::duration>(
+                                                                   std::chrono::duration<double>(f.t / a.speed)));
+        for (const auto& id : ids) {
+          f.stream = id;
+          send_message(pub, proto::pose_topic(id), proto::encode_pose(f));
+          ++sent;
+        }
+        if (Clock::now() >= next_progress) {
+          spdlog::info("replay: {} frames sent ({} per stream), t = {:.2f} s", sent, seq, f.t);
+          next_progress += std::chrono::seconds(2);
+        }
+      }
+      t_offset += (take.t_s.empty() ? 0.0 : take.t_s.back()) + dt;  // the next take starts one frame later
+    }
+  }
+  const double wall = std::chrono::duration<double>(Clock::now() - start).count();
+  spdlog::info("replay: {} {} frames on {} stream(s) in {:.2f} s ({:.0f} frames/s)", g_stop ? "interrupted after" : "sent",
+               sent, ids.size(), wall, sent / std::max(wall, 1e-9));
+}
+
+}  // namespace
+
+void add_replay(CLI::App& app) {
+  auto a = std::make_shared<ReplayArgs>();
+  CLI::App* cmd = app.add_subcommand("replay", "Play AMC trials or recordings (from 'listen --record' or 'synth') into "
+                                               "phasecastd as pose streams, paced by frame time.");
+  cmd->footer(
+      "Files play back to back as one stream: seq counts on, and each file starts one frame\n"
+      "after the previous one ends. AMC files are resampled to --rate (the model's rate) and\n"
+      "sent with their channel names, which the daemon matches to the model's. The streams are\n"
+      "reset on the daemon first (control endpoint), so a replay may be repeated.\n"
+      "Example: phasecast replay --stream walker 08_09.amc 35_18.amc");
+  cmd->add_option("--endpoint", a->endpoint, "the daemon's pose endpoint")->capture_default_str();
+  cmd->add_option("--control", a->control, "the daemon's control endpoint (for the reset)")->capture_default_str();
+  cmd->add_option("--stream", a->stream, "stream id (with --streams N: ID-0 .. ID-(N-1))")->capture_default_str();
+  cmd->add_option("--streams", a->streams, "streams sending the same frames at once")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100000));
+  auto* speed = cmd->add_option("--speed", a->speed, "playback speed, 1 = real time")
+                    ->capture_default_str()
+                    ->check(CLI::PositiveNumber);
+  cmd->add_flag("--max-rate", a->max_rate, "send as fast as possible (no pacing)")->excludes(speed);
+  cmd->add_flag("--loop", a->loop, "play the files again and again until interrupted");
+  cmd->add_flag("!--no-reset", a->reset, "do not reset the streams on the daemon first");
+  cmd->add_option("--rate", a->rate_hz, "frame rate sent, Hz (the model's rate)")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--input-rate", a->input_rate_hz, "capture rate of the AMC files, Hz")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--asf", a->asf, "skeleton for every AMC file (default <subject>.asf beside each)")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--from-stream", a->from_stream, "which stream of a recording to play (default: the first)");
+  cmd->add_option("--wait", a->wait_s, "seconds to wait for the daemon to subscribe")->capture_default_str();
+  cmd->add_option("files", a->files, "AMC files and recordings")->required()->check(CLI::ExistingFile);
+  cmd->callback([a] { run_replay(*a); });
+}
+
+}  // namespace phasecast::cli

@@ -1,0 +1,203 @@
+#include "wire.h"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <csignal>
+#include <msgpack.hpp>
+
+#include "phasecast/error.h"
+#include "phasecast/training.h"
+
+namespace phasecast::cli {
+
+std::atomic<bool> g_stop{false};
+
+namespace {
+constexpr const char* kMagic = "phasecast-recording";
+constexpr int kFormat = 1;
+extern "C" void on_stop_signal(int) { g_stop = true; }
+}  // namespace
+
+void install_stop_handler() {
+  std::signal(SIGINT, on_stop_signal);
+  std::signal(SIGTERM, on_stop_signal);
+}
+
+zmq::socket_t connect_pose_publisher(zmq::context_t& ctx, const std::string& endpoint,
+                                     std::chrono::milliseconds timeout, int sndhwm) {
+  zmq::socket_t pub(ctx, zmq::socket_type::xpub);
+  pub.set(zmq::sockopt::sndhwm, sndhwm);
+  pub.set(zmq::sockopt::linger, 2000);  // let the last frames leave on exit
+  pub.set(zmq::sockopt::reconnect_ivl, 100);
+  pub.set(zmq::sockopt::reconnect_ivl_max, 2000);
+  pub.connect(endpoint);
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < deadline && !g_stop) {
+    zmq::message_t sub;
+    if (wait_readable(pub, std::chrono::milliseconds(100)) && pub.recv(sub, zmq::recv_flags::dontwait) && sub.size() >= 1 &&
+        static_cast<const char*>(sub.data())[0] == 1)
+      return pub;
+  }
+  throw Error(fmt::format("no phasecastd subscribed at {} within {:.1f} s (is it running? start it with "
+                          "'phasecastd', or point --endpoint at it)",
+                          endpoint, timeout.count() / 1000.0));
+}
+
+zmq::socket_t connect_subscriber(zmq::context_t& ctx, const std::string& endpoint,
+                                 const std::vector<std::string>& prefixes) {
+  zmq::socket_t sub(ctx, zmq::socket_type::sub);
+  sub.set(zmq::sockopt::rcvhwm, 100000);
+  sub.set(zmq::sockopt::linger, 0);
+  sub.set(zmq::sockopt::reconnect_ivl, 100);
+  sub.set(zmq::sockopt::reconnect_ivl_max, 2000);
+  for (const auto& p : prefixes) sub.set(zmq::sockopt::subscribe, p);
+  sub.connect(endpoint);
+  return sub;
+}
+
+std::optional<proto::ControlReply> control_request(zmq::context_t& ctx, const std::string& endpoint,
+                                                   const proto::ControlRequest& request,
+                                                   std::chrono::milliseconds timeout) {
+  zmq::socket_t req(ctx, zmq::socket_type::req);
+  req.set(zmq::sockopt::linger, 0);
+  req.connect(endpoint);
+  const auto bytes = proto::encode_control(request);
+  req.send(zmq::buffer(bytes), zmq::send_flags::none);
+  zmq::message_t reply;
+  if (!wait_readable(req, timeout) || !req.recv(reply, zmq::recv_flags::dontwait)) return std::nullopt;
+  auto decoded = proto::decode_control_reply({static_cast<const std::uint8_t*>(reply.data()), reply.size()});
+  if (auto* rej = std::get_if<proto::Rejection>(&decoded))
+    throw Error(fmt::format("bad control reply from {}: {}", endpoint, rej->detail));
+  return std::get<proto::ControlReply>(decoded);
+}
+
+bool wait_readable(zmq::socket_t& socket, std::chrono::milliseconds timeout) {
+  std::vector<zmq::pollitem_t> items = {{static_cast<void*>(socket), 0, ZMQ_POLLIN, 0}};
+  try {
+    zmq::poll(items, timeout);
+  } catch (const zmq::error_t& e) {
+    if (e.num() == EINTR) return false;
+    throw;
+  }
+  return (items[0].revents & ZMQ_POLLIN) != 0;
+}
+
+void send_message(zmq::socket_t& socket, std::string_view topic, std::span<const std::uint8_t> payload) {
+  socket.send(zmq::buffer(topic), zmq::send_flags::sndmore);
+  socket.send(zmq::const_buffer(payload.data(), payload.size()), zmq::send_flags::none);
+}
+
+RecordingWriter::RecordingWriter(const std::filesystem::path& path, const std::vector<std::string>& channels)
+    : path_(path), out_(path, std::ios::binary | std::ios::trunc) {
+  if (!out_) throw Error(fmt::format("{}: cannot create the recording", path.string()));
+  msgpack::sbuffer buf;
+  msgpack::packer<msgpack::sbuffer> pk(buf);
+  pk.pack_map(4);
+  pk.pack(std::string_view("magic")), pk.pack(std::string_view(kMagic));
+  pk.pack(std::string_view("format")), pk.pack(kFormat);
+  pk.pack(std::string_view("channels")), pk.pack(channels);
+  pk.pack(std::string_view("producer")), pk.pack(std::string("phasecast ") + version());
+  out_.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+}
+
+void RecordingWriter::write(std::string_view kind, double wall_s, std::string_view topic,
+                            std::span<const std::uint8_t> payload) {
+  msgpack::sbuffer buf;
+  msgpack::packer<msgpack::sbuffer> pk(buf);
+  pk.pack_array(4);
+  pk.pack(kind);
+  pk.pack_double(wall_s);
+  pk.pack(topic);
+  pk.pack_bin(static_cast<uint32_t>(payload.size()));
+  pk.pack_bin_body(reinterpret_cast<const char*>(payload.data()), static_cast<uint32_t>(payload.size()));
+  out_.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+  out_.flush();  // a recording stays readable up to the last message if we are killed
+  if (!out_) throw Error(fmt::format("{}: write failed (disk full?)", path_.string()));
+  ++records_;
+}
+
+bool is_recording(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  char head[64] = {};
+  in.read(head, sizeof head);
+  return std::string_view(head, static_cast<std::size_t>(in.gcount())).find(kMagic) != std::string_view::npos;
+}
+
+Recording read_recording(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(fmt::format("{}: cannot open the recording", path.string()));
+  msgpack::unpacker unpacker;
+  Recording rec;
+  std::uint64_t index = 0;  // 0 = the header, then records 1, 2, ...
+  auto fail = [&](const std::string& why) {
+    throw Error(fmt::format("{}: record {}: {}", path.string(), index, why));
+  };
+  auto handle = [&](const msgpack::object& o) {
+    if (index == 0) {
+      if (o.type != msgpack::type::MAP) fail("not a phasecast recording (no header map)");
+      bool magic = false;
+      for (uint32_t i = 0; i < o.via.map.size; ++i) {
+        const auto& kv = o.via.map.ptr[i];
+        if (kv.key.type != msgpack::type::STR) continue;
+        const std::string_view key(kv.key.via.str.ptr, kv.key.via.str.size);
+        if (key == "magic")
+          magic = kv.val.type == msgpack::type::STR && kv.val.as<std::string>() == kMagic;
+        else if (key == "format" && (kv.val.type != msgpack::type::POSITIVE_INTEGER || kv.val.via.u64 != kFormat))
+          fail(fmt::format("recording format {} is not supported (this build reads {})",
+                           kv.val.type == msgpack::type::POSITIVE_INTEGER ? kv.val.via.u64 : 0, kFormat));
+        else if (key == "channels")
+          rec.channels = kv.val.as<std::vector<std::string>>();
+      }
+      if (!magic) fail("not a phasecast recording (wrong magic)");
+      return;
+    }
+    if (o.type != msgpack::type::ARRAY || o.via.array.size != 4 || o.via.array.ptr[0].type != msgpack::type::STR ||
+        o.via.array.ptr[2].type != msgpack::type::STR || o.via.array.ptr[3].type != msgpack::type::BIN)
+      fail("expected [kind, wall_s, topic, payload]");
+    const std::string kind = o.via.array.ptr[0].as<std::string>();
+    const std::string topic = o.via.array.ptr[2].as<std::string>();
+    const auto& bin = o.via.array.ptr[3].via.bin;
+    const std::span<const std::uint8_t> payload(reinterpret_cast<const std::uint8_t*>(bin.ptr), bin.size);
+    if (kind == "pose") {
+      auto d = proto::decode_pose(topic, payload);
+      if (auto* rej = std::get_if<proto::Rejection>(&d)) fail("bad pose frame: " + rej->detail);
+      auto& f = std::get<proto::PoseFrame>(d);
+      if (f.channels && rec.channels.empty()) rec.channels = *f.channels;
+      rec.streams[f.stream].push_back({f.seq, f.t, std::move(f.q)});
+      ++rec.poses;
+    } else if (kind == "forecast") {
+      auto d = proto::decode_forecast(topic, payload);
+      if (auto* rej = std::get_if<proto::Rejection>(&d)) fail("bad forecast: " + rej->detail);
+      const auto& m = std::get<proto::ForecastMessage>(d);
+      if (m.observed.empty()) fail("forecast without the observed frame 'q' (recorded from an older daemon?)");
+      rec.streams[m.stream].push_back({m.seq, m.t, std::vector<double>(m.observed.begin(), m.observed.end())});
+      ++rec.forecasts;
+    }  // other kinds (e.g. status) are skipped: newer writers may add them
+  };
+  try {
+    for (;;) {
+      unpacker.reserve_buffer(1 << 16);
+      in.read(unpacker.buffer(), static_cast<std::streamsize>(unpacker.buffer_capacity()));
+      const auto got = static_cast<std::size_t>(in.gcount());
+      unpacker.buffer_consumed(got);
+      msgpack::object_handle oh;
+      while (unpacker.next(oh)) {
+        handle(oh.get());
+        ++index;
+      }
+      if (got == 0) break;
+    }
+  } catch (const Error&) {
+    throw;
+  } catch (const std::exception& e) {
+    fail(std::string("not msgpack: ") + e.what());
+  }
+  if (index == 0) fail("empty file");
+  if (unpacker.nonparsed_size() > 0)
+    spdlog::warn("{}: the last record is cut short ({} bytes); read the {} whole records before it", path.string(),
+                 unpacker.nonparsed_size(), index - 1);
+  return rec;
+}
+
+}  // namespace phasecast::cli
