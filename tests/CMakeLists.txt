@@ -25,6 +25,12 @@ add_executable(phasecast_proto_tests unit/test_proto.cpp)
 target_link_libraries(phasecast_proto_tests PRIVATE phasecast_proto msgpackc-cxx GTest::gtest_main phasecast_warnings)
 gtest_discover_tests(phasecast_proto_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
+# The daemon's stream logic and configuration (no sockets).
+add_executable(phasecast_daemon_tests daemon/test_streams.cpp)
+target_link_libraries(phasecast_daemon_tests PRIVATE phasecastd_core msgpackc-cxx GTest::gtest_main phasecast_warnings)
+target_compile_definitions(phasecast_daemon_tests PRIVATE PHASECAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(phasecast_daemon_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+
 # Run-time properties (allocation counting replaces operator new: its own binary).
 find_package(Threads REQUIRED)
 add_executable(phasecast_runtime_tests unit/test_estimator_runtime.cpp)

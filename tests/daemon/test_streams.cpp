@@ -1,0 +1,274 @@
+// The daemon's per-stream logic and configuration, without sockets.
+#include <gtest/gtest.h>
+#include <msgpack.hpp>
+
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <numbers>
+
+#include "config.h"
+#include "phasecast/error.h"
+#include "streams.h"
+
+namespace phasecast::daemon {
+namespace {
+
+const std::filesystem::path kModel = std::filesystem::path(PHASECAST_SOURCE_DIR) / "config" / "default.pcm";
+
+std::shared_ptr<const ServingModel> serving() {
+  static const auto m = ServingModel::load(kModel, DaemonConfig{});
+  return m;
+}
+
+/// A walk drawn from the model itself: frame i of a 1 s cycle, in model order.
+proto::PoseFrame walk_frame(const std::string& stream, std::uint64_t i, double phase0 = 0.0) {
+  const Model& m = *serving()->model;
+  proto::PoseFrame f;
+  f.stream = stream;
+  f.seq = i;
+  f.t = static_cast<double>(i) / m.rate_hz;
+  const Eigen::VectorXd y = m.mean(std::fmod(phase0 + 2 * std::numbers::pi * f.t, 2 * std::numbers::pi), m.mean_style);
+  f.q.assign(y.data(), y.data() + y.size());
+  return f;
+}
+
+struct Result {
+  Outcome outcome;
+  std::string topic;
+  std::vector<std::uint8_t> payload;
+};
+
+Result feed(StreamTable& table, std::string_view topic, const std::vector<std::uint8_t>& payload, std::size_t parts = 2) {
+  Result r;
+  r.outcome = table.handle(topic, payload, parts, Clock::now(), r.topic, r.payload);
+  return r;
+}
+
+Result feed(StreamTable& table, const proto::PoseFrame& f) { return feed(table, proto::pose_topic(f.stream), proto::encode_pose(f)); }
+
+proto::ForecastMessage forecast_of(const Result& r) {
+  auto d = proto::decode_forecast(r.topic, r.payload);
+  EXPECT_TRUE(std::holds_alternative<proto::ForecastMessage>(d));
+  return std::get<proto::ForecastMessage>(d);
+}
+
+TEST(DaemonStreams, EveryAcceptedFrameGivesAForecastOfTheConfiguredShape) {
+  StreamTable table(serving(), DaemonConfig{});
+  for (std::uint64_t i = 0; i < 90; ++i) {
+    const Result r = feed(table, walk_frame("w", i));
+    ASSERT_TRUE(r.outcome.published) << r.outcome.detail;
+    const auto m = forecast_of(r);
+    EXPECT_EQ(r.topic, "forecast/w");
+    EXPECT_EQ(m.seq, i);
+    EXPECT_EQ(m.n, 30);
+    EXPECT_EQ(m.d, 56);
+    EXPECT_NEAR(m.dt, 1.0 / 60.0, 1e-12);
+    EXPECT_EQ(m.observed.size(), 56u);
+    EXPECT_GE(m.phase, 0.0);
+    EXPECT_LT(m.phase, 2 * std::numbers::pi);
+    if (i == 89) {
+      EXPECT_EQ(m.status, "tracking");
+      EXPECT_NEAR(m.omega, 2 * std::numbers::pi, 0.6);  // the 1 s cycle of walk_frame
+    }
+  }
+  EXPECT_EQ(table.size(), 1u);
+}
+
+TEST(DaemonStreams, BadMessagesAreDroppedByReasonAndLeaveTheStreamUntouched) {
+  StreamTable clean(serving(), DaemonConfig{});
+  StreamTable dirty(serving(), DaemonConfig{});
+  const auto inf = std::numeric_limits<double>::infinity();
+  std::map<Drop, int> expected;
+  auto bad = [&](Drop reason, const Result& r) {
+    EXPECT_FALSE(r.outcome.published) << to_string(reason);
+    EXPECT_EQ(r.outcome.reason, reason) << to_string(r.outcome.reason) << ": " << r.outcome.detail;
+    ++expected[reason];
+  };
+  for (std::uint64_t i = 0; i < 40; ++i) {
+    const proto::PoseFrame f = walk_frame("w", i);
+    const Result a = feed(clean, f);
+    const Result b = feed(dirty, f);
+    ASSERT_TRUE(a.outcome.published && b.outcome.published);
+    ASSERT_EQ(a.payload, b.payload) << "frame " << i << ": a bad message changed the stream's forecasts";
+    if (i != 20) continue;
+    // Every bad input of PROTOCOL.md, between two good frames.
+    const auto good = proto::encode_pose(f);
+    bad(Drop::kNotMsgpack, feed(dirty, "pose/w", {0xc1, 0x00, 0x01}));
+    bad(Drop::kTruncated, feed(dirty, "pose/w", std::vector<std::uint8_t>(good.begin(), good.end() - 5)));
+    bad(Drop::kNotAMap, feed(dirty, "pose/w", {0x93, 0x01, 0x02, 0x03}));
+    bad(Drop::kWrongFrameCount, feed(dirty, "pose/w", good, 1));
+    bad(Drop::kWrongFrameCount, feed(dirty, "pose/w", good, 3));
+    bad(Drop::kOversized, feed(dirty, "pose/w", std::vector<std::uint8_t>((1 << 20) + 1, 0x00)));
+    bad(Drop::kTopicMismatch, feed(dirty, "pose/other", good));
+    proto::PoseFrame g = walk_frame("w", 21);
+    g.q.pop_back();
+    bad(Drop::kWrongChannelCount, feed(dirty, g));
+    g = walk_frame("w", 21);
+    g.q[3] = inf;
+    bad(Drop::kNonFinite, feed(dirty, g));
+    g = walk_frame("w", 21);
+    g.t = std::numeric_limits<double>::quiet_NaN();
+    bad(Drop::kNonFinite, feed(dirty, g));
+    g = walk_frame("w", 21);
+    g.t = f.t;  // t not increasing
+    bad(Drop::kTimeNotIncreasing, feed(dirty, g));
+    g = walk_frame("w", 20);  // seq repeated
+    g.t += 0.001;
+    bad(Drop::kSeqNotIncreasing, feed(dirty, g));
+    g = walk_frame("w", 21);
+    g.channels = serving()->model->channels;
+    (*g.channels)[5] = "tail.rx";
+    bad(Drop::kChannelMismatch, feed(dirty, g));
+    // Wrong types and versions, built by hand.
+    auto map = [](auto&& fill, int entries) {
+      msgpack::sbuffer buf;
+      msgpack::packer<msgpack::sbuffer> pk(buf);
+      pk.pack_map(static_cast<uint32_t>(entries));
+      fill(pk);
+      return std::vector<std::uint8_t>(reinterpret_cast<const std::uint8_t*>(buf.data()),
+                                       reinterpret_cast<const std::uint8_t*>(buf.data()) + buf.size());
+    };
+    const std::vector<double> q(56, 0.0);
+    bad(Drop::kWrongType, feed(dirty, "pose/w", map([&](auto& pk) {
+          pk.pack("v"), pk.pack(1), pk.pack("stream"), pk.pack("w"), pk.pack("seq"), pk.pack_double(21.5),
+              pk.pack("t"), pk.pack_double(0.5), pk.pack("q"), pk.pack(q);
+        }, 5)));
+    bad(Drop::kWrongType, feed(dirty, "pose/w", map([&](auto& pk) {
+          pk.pack("v"), pk.pack(1), pk.pack("stream"), pk.pack("w"), pk.pack("seq"), pk.pack(-3), pk.pack("t"),
+              pk.pack_double(0.5), pk.pack("q"), pk.pack(q);
+        }, 5)));
+    bad(Drop::kUnknownVersion, feed(dirty, "pose/w", map([&](auto& pk) {
+          pk.pack("v"), pk.pack(2), pk.pack("stream"), pk.pack("w"), pk.pack("seq"), pk.pack(21), pk.pack("t"),
+              pk.pack_double(0.5), pk.pack("q"), pk.pack(q);
+        }, 5)));
+    bad(Drop::kMissingKey, feed(dirty, "pose/w", map([&](auto& pk) {
+          pk.pack("v"), pk.pack(1), pk.pack("stream"), pk.pack("w"), pk.pack("t"), pk.pack_double(0.5), pk.pack("q"),
+              pk.pack(q);
+        }, 4)));
+    bad(Drop::kInvalidStream, feed(dirty, "pose/bad id", map([&](auto& pk) {
+          pk.pack("v"), pk.pack(1), pk.pack("stream"), pk.pack("bad id"), pk.pack("seq"), pk.pack(21), pk.pack("t"),
+              pk.pack_double(0.5), pk.pack("q"), pk.pack(q);
+        }, 5)));
+  }
+  for (const auto& [reason, n] : expected)
+    EXPECT_EQ(dirty.drops()[static_cast<int>(reason)], static_cast<std::uint64_t>(n)) << to_string(reason);
+  EXPECT_EQ(dirty.size(), 1u) << "no bad message may create a stream";
+  proto::DaemonStatus st;
+  dirty.snapshot(Clock::now(), st);
+  ASSERT_EQ(st.streams.size(), 1u);
+  EXPECT_EQ(st.streams[0].frames, 40u);
+  EXPECT_GT(st.streams[0].dropped, 10u);
+  // Two bad messages name no known stream (pose/other, pose/bad id): counted in the totals only.
+  EXPECT_EQ(st.frames_in, 40u + st.streams[0].dropped + 2);
+}
+
+TEST(DaemonStreams, ChannelsAreMatchedByNameInAnyOrder) {
+  StreamTable by_order(serving(), DaemonConfig{});
+  StreamTable by_name(serving(), DaemonConfig{});
+  const auto& names = serving()->model->channels;
+  std::vector<std::size_t> perm(names.size());
+  for (std::size_t i = 0; i < perm.size(); ++i) perm[i] = (i * 17 + 5) % perm.size();  // 17 is prime to 56
+  for (std::uint64_t i = 0; i < 30; ++i) {
+    proto::PoseFrame f = walk_frame("w", i);
+    const Result a = feed(by_order, f);
+    proto::PoseFrame g = f;
+    g.channels.emplace();
+    for (std::size_t k = 0; k < perm.size(); ++k) {
+      g.q[k] = f.q[perm[k]];
+      g.channels->push_back(names[perm[k]]);
+    }
+    const Result b = feed(by_name, g);
+    ASSERT_TRUE(b.outcome.published) << b.outcome.detail;
+    ASSERT_EQ(a.payload, b.payload);
+  }
+  proto::PoseFrame missing = walk_frame("w", 30);
+  missing.channels = names;
+  missing.channels->pop_back();
+  missing.q.pop_back();
+  const Result r = feed(by_name, missing);
+  EXPECT_EQ(r.outcome.reason, Drop::kChannelMismatch);
+  EXPECT_NE(r.outcome.detail.find(names.back()), std::string::npos) << r.outcome.detail;
+}
+
+TEST(DaemonStreams, ResetForgetsSeqAndTimeAndGivesTheSameForecastsAgain) {
+  StreamTable table(serving(), DaemonConfig{});
+  std::vector<std::vector<std::uint8_t>> first;
+  for (std::uint64_t i = 0; i < 20; ++i) first.push_back(feed(table, walk_frame("w", i, 1.0)).payload);
+  // Another stream on the same table must not matter either.
+  for (std::uint64_t i = 0; i < 20; ++i) feed(table, walk_frame("x", i, 2.5));
+  EXPECT_TRUE(table.reset("w"));
+  EXPECT_FALSE(table.reset("never-seen"));
+  for (std::uint64_t i = 0; i < 20; ++i) {
+    const Result r = feed(table, walk_frame("w", i, 1.0));  // seq and t start again at 0
+    ASSERT_TRUE(r.outcome.published) << r.outcome.detail;
+    EXPECT_EQ(r.payload, first[i]) << "frame " << i;
+  }
+}
+
+TEST(DaemonStreams, IdleStreamsExpireAndNewModelsRestartStreams) {
+  DaemonConfig cfg;
+  cfg.idle_timeout_s = 5.0;
+  StreamTable table(serving(), cfg);
+  std::string topic;
+  std::vector<std::uint8_t> out;
+  const auto t0 = Clock::now();
+  table.handle("pose/a", proto::encode_pose(walk_frame("a", 0)), 2, t0, topic, out);
+  table.handle("pose/b", proto::encode_pose(walk_frame("b", 0)), 2, t0 + std::chrono::seconds(4), topic, out);
+  EXPECT_EQ(table.expire(t0 + std::chrono::seconds(6)), 1);
+  EXPECT_EQ(table.size(), 1u);
+  table.set_model(serving());
+  // The stream carries on (seq/t ordering kept) on a fresh estimator.
+  const Outcome again = table.handle("pose/b", proto::encode_pose(walk_frame("b", 0)), 2, t0, topic, out);
+  EXPECT_EQ(again.reason, Drop::kSeqNotIncreasing);
+  const Outcome next = table.handle("pose/b", proto::encode_pose(walk_frame("b", 1)), 2, t0, topic, out);
+  EXPECT_TRUE(next.published);
+  EXPECT_EQ(std::get<proto::ForecastMessage>(proto::decode_forecast(topic, out)).status, "warming");
+}
+
+TEST(DaemonStreams, StreamLimitRefusesNewStreamsOnly) {
+  DaemonConfig cfg;
+  cfg.max_streams = 2;
+  StreamTable table(serving(), cfg);
+  EXPECT_TRUE(feed(table, walk_frame("a", 0)).outcome.published);
+  EXPECT_TRUE(feed(table, walk_frame("b", 0)).outcome.published);
+  EXPECT_EQ(feed(table, walk_frame("c", 0)).outcome.reason, Drop::kTooManyStreams);
+  EXPECT_TRUE(feed(table, walk_frame("a", 1)).outcome.published);
+}
+
+TEST(DaemonConfig, TheShippedFileHoldsTheBuiltInDefaults) {
+  DaemonConfig from_file;
+  load_config_file(std::filesystem::path(PHASECAST_SOURCE_DIR) / "config" / "phasecastd.toml", from_file);
+  DaemonConfig builtin;
+  builtin.model_path = default_model_path();
+  EXPECT_EQ(std::filesystem::weakly_canonical(from_file.model_path), std::filesystem::weakly_canonical(builtin.model_path));
+  from_file.model_path = builtin.model_path;
+  EXPECT_EQ(from_file.to_toml(), builtin.to_toml());
+}
+
+TEST(DaemonConfig, ErrorsNameTheFileLineAndKey) {
+  const auto dir = std::filesystem::temp_directory_path() / ("phasecast-config-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  auto expect_error = [&](const std::string& text, const std::string& needle) {
+    const auto path = dir / "bad.toml";
+    std::ofstream(path) << text;
+    DaemonConfig c;
+    try {
+      load_config_file(path, c);
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  expect_error("[estimator]\nforgetting = 1.5\n", "estimator.forgetting");
+  expect_error("[estimator]\n\nforgeting = 0.9\n", "bad.toml:3: unknown key 'forgeting'");
+  expect_error("[streams]\nmax_streams = \"many\"\n", "bad.toml:2: streams.max_streams must be an integer");
+  expect_error("[nonsense]\n", "unknown section [nonsense]");
+  expect_error("[runtime]\nlog_level = \"loud\"\n", "runtime.log_level");
+  expect_error("[endpoints]\npose = \"tcp://127.0.0.1:5556\"\n", "three different endpoints");
+  expect_error("[forecast\n", "bad.toml:1");
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace phasecast::daemon
