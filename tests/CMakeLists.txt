@@ -31,6 +31,19 @@ target_link_libraries(phasecast_daemon_tests PRIVATE phasecastd_core msgpackc-cx
 target_compile_definitions(phasecast_daemon_tests PRIVATE PHASECAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(phasecast_daemon_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
+# Integration: the real phasecastd and tools as processes on 127.0.0.1 (free ports).
+add_executable(phasecast_integration_tests integration/test_daemon.cpp)
+target_link_libraries(phasecast_integration_tests PRIVATE phasecastd_core phasecast_client msgpackc-cxx
+                      GTest::gtest_main phasecast_warnings)
+target_include_directories(phasecast_integration_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(phasecast_integration_tests PRIVATE
+  PHASECAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  PHASECAST_DEFAULT_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
+  PHASECASTD="$<TARGET_FILE:phasecastd>"
+  PHASECAST_CLI="$<TARGET_FILE:phasecast_cli>")
+add_dependencies(phasecast_integration_tests phasecastd phasecast_cli)
+gtest_discover_tests(phasecast_integration_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS integration TIMEOUT 300)
+
 # Run-time properties (allocation counting replaces operator new: its own binary).
 find_package(Threads REQUIRED)
 add_executable(phasecast_runtime_tests unit/test_estimator_runtime.cpp)

@@ -1,5 +1,12 @@
 # `phasecast`: one CLI with a subcommand per job, thin over lib/ and proto/.
 find_package(cppzmq REQUIRED)
+# The client side of the wire (sockets towards phasecastd, recordings), shared with the
+# integration tests.
+add_library(phasecast_client STATIC phasecast/wire.cpp)
+target_include_directories(phasecast_client PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/phasecast)
+target_link_libraries(phasecast_client PUBLIC phasecast phasecast_proto cppzmq PRIVATE msgpackc-cxx spdlog::spdlog
+                      phasecast_warnings)
+
 add_executable(phasecast_cli
   phasecast/main.cpp
   phasecast/cmd_train.cpp
@@ -9,10 +16,9 @@ add_executable(phasecast_cli
   phasecast/cmd_listen.cpp
   phasecast/cmd_synth.cpp
   phasecast/inputs.cpp
-  phasecast/wire.cpp
 )
 set_target_properties(phasecast_cli PROPERTIES OUTPUT_NAME phasecast)
-target_link_libraries(phasecast_cli PRIVATE phasecast phasecast_proto cppzmq msgpackc-cxx CLI11::CLI11 spdlog::spdlog
+target_link_libraries(phasecast_cli PRIVATE phasecast_client CLI11::CLI11 spdlog::spdlog
                       nlohmann_json::nlohmann_json phasecast_warnings)
 # The plot helper: found beside the sources in a build tree, installed with the binary.
 target_compile_definitions(phasecast_cli PRIVATE

@@ -351,7 +351,7 @@ Decoded<ForecastMessage> decode_forecast(std::string_view topic,
         m.omega = r.number("omega");
         m.style = r.numbers<double>("style");
         m.status = r.str("status");
-        if (r.map.find("q")) m.observed = r.numbers<float>("q");
+        if (r.map.find("q")) m.observed = r.numbers<double>("q");
         if (r.error) return *r.error;
         const auto cells = static_cast<std::size_t>(m.n) * static_cast<std::size_t>(m.d);
         if (m.mean.size() != cells || m.std.size() != cells)
@@ -379,16 +379,13 @@ void encode_forecast(const ForecastView& m, std::vector<std::uint8_t>& out) {
   field(pk, "omega", m.omega);
   field(pk, "style", m.style);
   field(pk, "status", m.status);
-  pk.pack(std::string_view("q"));
-  pk.pack_array(static_cast<uint32_t>(m.observed.size()));
-  for (double x : m.observed) pk.pack_float(static_cast<float>(x));
+  field(pk, "q", m.observed);
 }
 
 std::vector<std::uint8_t> encode_forecast(const ForecastMessage& m) {
   std::vector<std::uint8_t> out;
-  const std::vector<double> observed(m.observed.begin(), m.observed.end());
   encode_forecast(ForecastView{m.stream, m.seq, m.t, m.dt, m.n, m.d, m.mean, m.std, m.phase,
-                               m.omega, m.style, m.status, observed},
+                               m.omega, m.style, m.status, m.observed},
                   out);
   return out;
 }

@@ -261,17 +261,16 @@ TEST(Proto, ForecastViewEncodesLikeTheMessageAndReusesItsBuffer) {
   m.status = "tracking";
   std::vector<std::uint8_t> out(1000, 0xff);
   const auto* data = out.data();
-  m.observed = {1.5f, std::numeric_limits<float>::quiet_NaN()};
-  const std::vector<double> observed = {1.5, std::numeric_limits<double>::quiet_NaN()};
+  m.observed = {1.5, std::numeric_limits<double>::quiet_NaN()};
   encode_forecast(ForecastView{m.stream, m.seq, m.t, m.dt, m.n, m.d, m.mean, m.std, m.phase, m.omega,
-                               m.style, m.status, observed},
+                               m.style, m.status, m.observed},
                   out);
   EXPECT_EQ(out, encode_forecast(m));
   EXPECT_EQ(out.data(), data) << "a warm buffer must not reallocate";
   const auto back = decode_forecast(forecast_topic("s1"), out);
   ASSERT_TRUE(std::holds_alternative<ForecastMessage>(back));
   ASSERT_EQ(std::get<ForecastMessage>(back).observed.size(), 2u);
-  EXPECT_EQ(std::get<ForecastMessage>(back).observed[0], 1.5f);
+  EXPECT_EQ(std::get<ForecastMessage>(back).observed[0], 1.5);
   EXPECT_TRUE(std::isnan(std::get<ForecastMessage>(back).observed[1]));
 }
 

@@ -39,7 +39,7 @@ struct Score {
   struct Past {
     double t_target;                 // when the horizon step falls, seconds
     std::vector<float> at_horizon;   // D, degrees
-    std::vector<float> observed;     // D, the frame it was made from
+    std::vector<double> observed;    // D, the frame it was made from
   };
   std::deque<Past> past;
   double sse_model = 0, sse_zero = 0, values = 0;

@@ -171,7 +171,7 @@ Recording read_recording(const std::filesystem::path& path) {
       if (auto* rej = std::get_if<proto::Rejection>(&d)) fail("bad forecast: " + rej->detail);
       const auto& m = std::get<proto::ForecastMessage>(d);
       if (m.observed.empty()) fail("forecast without the observed frame 'q' (recorded from an older daemon?)");
-      rec.streams[m.stream].push_back({m.seq, m.t, std::vector<double>(m.observed.begin(), m.observed.end())});
+      rec.streams[m.stream].push_back({m.seq, m.t, m.observed});
       ++rec.forecasts;
     }  // other kinds (e.g. status) are skipped: newer writers may add them
   };

@@ -49,7 +49,7 @@ struct ForecastMessage {
   /// Addition to PROTOCOL.md (key `q`): the frame this forecast follows, as the daemon
   /// used it (d values in the model's channel order, degrees, NaN = unobserved), so a
   /// subscriber can score forecasts and a recording of forecasts can be replayed.
-  std::vector<float> observed;
+  std::vector<double> observed;
 };
 
 /// Why a message was rejected; the daemon counts drops per reason.
@@ -105,7 +105,7 @@ struct ForecastView {
   double omega = 0.0;           ///< rad/s
   std::span<const double> style;
   std::string_view status;
-  std::span<const double> observed;  ///< d, degrees (sent as float32)
+  std::span<const double> observed;  ///< d, degrees (float64, so a recording replays exactly)
 };
 /// Encode into `out` (cleared; its capacity is reused, so a warm buffer does not allocate).
 void encode_forecast(const ForecastView& forecast, std::vector<std::uint8_t>& out);

@@ -1,0 +1,288 @@
+// phasecastd as a real process on loopback: the wire contract end to end.
+#include <msgpack.hpp>
+
+#include <limits>
+
+#include "daemon_fixture.h"
+
+namespace phasecast::test {
+namespace {
+
+void send(zmq::socket_t& pub, const proto::PoseFrame& f) {
+  cli::send_message(pub, proto::pose_topic(f.stream), proto::encode_pose(f));
+}
+void send_raw(zmq::socket_t& pub, std::vector<std::vector<std::uint8_t>> parts) {
+  for (std::size_t i = 0; i < parts.size(); ++i)
+    pub.send(zmq::buffer(parts[i]), i + 1 < parts.size() ? zmq::send_flags::sndmore : zmq::send_flags::none);
+}
+std::vector<std::uint8_t> bytes(std::string_view s) { return {s.begin(), s.end()}; }
+
+/// Expected forecasts per stream, from the in-process table fed the same frames.
+using Expected = std::map<std::string, std::vector<std::vector<std::uint8_t>>>;
+void expect(daemon::StreamTable& ref, const proto::PoseFrame& f, Expected& out) {
+  std::string topic;
+  std::vector<std::uint8_t> payload;
+  ASSERT_TRUE(ref.handle(proto::pose_topic(f.stream), proto::encode_pose(f), 2, daemon::Clock::now(), topic, payload)
+                  .published);
+  out[f.stream].push_back(payload);
+}
+void check(const std::vector<Message>& got, const Expected& want) {
+  std::map<std::string, std::vector<std::vector<std::uint8_t>>> by_stream;
+  for (const auto& m : got) by_stream[m.topic.substr(9)].push_back(m.payload);
+  for (const auto& [stream, payloads] : want) {
+    ASSERT_EQ(by_stream[stream].size(), payloads.size()) << "stream " << stream;
+    for (std::size_t i = 0; i < payloads.size(); ++i)
+      ASSERT_EQ(by_stream[stream][i], payloads[i]) << "stream " << stream << ", forecast " << i;
+  }
+}
+
+TEST(Daemon, EveryFrameOfInterleavedStreamsGetsTheForecastTheEngineGives) {
+  TempDir dir;
+  DaemonProcess d(dir);
+  auto sub = d.subscriber();
+  auto pub = d.publisher();
+  auto ref = reference_table();
+  Expected want;
+  std::size_t frames = 0;
+  for (std::uint64_t i = 0; i < 120; ++i) {
+    for (const auto& f : {model_frame("a", i, 0.0), model_frame("b", i, 2.0), model_frame("c.lossy", i, 4.0)}) {
+      if (f.stream == "c.lossy" && i % 7 == 3) continue;  // frames lost upstream: seq and t skip
+      send(pub, f);
+      expect(ref, f, want);
+      ++frames;
+    }
+  }
+  const auto got = DaemonProcess::collect(sub, frames);
+  check(got, want);
+  const auto st = d.status();
+  EXPECT_EQ(st.forecasts_out, frames);
+  EXPECT_EQ(st.streams.size(), 3u);
+  EXPECT_TRUE(st.dropped.empty());
+}
+
+TEST(Daemon, BadInputIsDroppedCountedAndTheGoodStreamIsUnaffected) {
+  TempDir dir;
+  DaemonProcess d(dir);
+  auto sub = d.subscriber();
+  auto pub = d.publisher();
+  auto ref = reference_table();
+  Expected want;
+  std::map<std::string, std::uint64_t> reasons;
+  for (std::uint64_t i = 0; i < 60; ++i) {
+    const auto f = model_frame("good", i);
+    send(pub, f);
+    expect(ref, f, want);
+    if (i != 30) continue;
+    const auto good = proto::encode_pose(model_frame("good", 31));
+    send_raw(pub, {bytes("pose/good"), {0xc1, 0xc1, 0x00}});
+    send_raw(pub, {bytes("pose/good"), std::vector<std::uint8_t>(good.begin(), good.begin() + 20)});
+    send_raw(pub, {bytes("pose/good"), {0x93, 0x01, 0x02, 0x03}});
+    send_raw(pub, {bytes("pose/good")});
+    send_raw(pub, {bytes("pose/good"), good, good});
+    send_raw(pub, {bytes("pose/good"), std::vector<std::uint8_t>(10 << 20, 0x00)});  // 10 MB
+    send_raw(pub, {bytes("pose/other"), good});
+    send_raw(pub, {bytes("nonsense"), good});
+    reasons = {{"not_msgpack", 1}, {"truncated", 1}, {"not_a_map", 1}, {"wrong_frame_count", 2},
+               {"oversized", 1},   {"topic_mismatch", 2}};
+    auto g = model_frame("good", 31);
+    g.q.resize(10);
+    send(pub, g);
+    g = model_frame("good", 31);
+    g.q[0] = std::numeric_limits<double>::infinity();
+    send(pub, g);
+    g = model_frame("good", 31);
+    g.t = std::numeric_limits<double>::quiet_NaN();
+    send(pub, g);
+    g = model_frame("good", 31);
+    g.t = f.t - 1.0;
+    send(pub, g);
+    g = model_frame("good", 30);
+    g.t += 0.5 / 60;
+    send(pub, g);
+    g = model_frame("good", 31);
+    g.channels = std::vector<std::string>(g.q.size(), "rfemur.rx");
+    send(pub, g);
+    reasons.insert({{"wrong_channel_count", 1}, {"non_finite", 2}, {"t_not_increasing", 1},
+                    {"seq_not_increasing", 1}, {"channel_mismatch", 1}});
+    msgpack::sbuffer buf;
+    msgpack::packer<msgpack::sbuffer> pk(buf);
+    pk.pack_map(5);
+    pk.pack("v"), pk.pack(7), pk.pack("stream"), pk.pack("good"), pk.pack("seq"), pk.pack(31), pk.pack("t"),
+        pk.pack_double(200.0), pk.pack("q"), pk.pack(g.q);
+    send_raw(pub, {bytes("pose/good"), std::vector<std::uint8_t>(buf.data(), buf.data() + buf.size())});
+    reasons["unknown_version"] = 1;
+  }
+  const auto got = DaemonProcess::collect(sub, 60);
+  check(got, want);  // every good frame, before and after the bad ones, and the same forecasts
+  EXPECT_TRUE(d.process().running());
+  const auto st = d.status();
+  EXPECT_EQ(st.dropped, reasons);
+  ASSERT_EQ(st.streams.size(), 1u);
+  EXPECT_EQ(st.streams[0].frames, 60u);
+  EXPECT_NE(d.process().log().find("dropped a pose message (oversized)"), std::string::npos);
+}
+
+TEST(Daemon, ControlResetReloadAndSighup) {
+  TempDir dir;
+  DaemonProcess d(dir);
+  auto sub = d.subscriber();
+  auto pub = d.publisher();
+  for (std::uint64_t i = 0; i < 10; ++i) send(pub, model_frame("s", i));
+  ASSERT_EQ(DaemonProcess::collect(sub, 10).size(), 10u);
+
+  auto reset = d.request({"reset", std::string("s"), std::nullopt});
+  ASSERT_TRUE(reset && reset->ok);
+  EXPECT_EQ(reset->existed, true);
+  reset = d.request({"reset", std::string("nobody"), std::nullopt});
+  ASSERT_TRUE(reset && reset->ok);
+  EXPECT_EQ(reset->existed, false);
+  // After a reset the stream may start again at seq 0 and any t.
+  send(pub, model_frame("s", 0));
+  ASSERT_EQ(DaemonProcess::collect(sub, 1).size(), 1u);
+
+  const auto garbage = dir / "garbage.pcm";
+  std::ofstream(garbage) << "this is not a model";
+  auto bad = d.request({"reload", std::nullopt, garbage.string()});
+  ASSERT_TRUE(bad);
+  EXPECT_FALSE(bad->ok);
+  EXPECT_NE(bad->error.find("garbage.pcm"), std::string::npos) << bad->error;
+  send(pub, model_frame("s", 1));  // the old model still serves
+  ASSERT_EQ(DaemonProcess::collect(sub, 1).size(), 1u);
+
+  const auto copy = dir / "copy.pcm";
+  std::filesystem::copy_file(kDefaultModel, copy);
+  auto good = d.request({"reload", std::nullopt, copy.string()});
+  ASSERT_TRUE(good);
+  EXPECT_TRUE(good->ok) << good->error;
+  EXPECT_EQ(d.status().model, copy.string());
+  send(pub, model_frame("s", 2));
+  const auto after = DaemonProcess::collect(sub, 1);
+  ASSERT_EQ(after.size(), 1u);
+  EXPECT_EQ(std::get<proto::ForecastMessage>(proto::decode_forecast(after[0].topic, after[0].payload)).status,
+            "warming");  // every stream restarts on a new model
+
+  // A request that is not msgpack gets a reply that says so (REP must always answer).
+  zmq::socket_t req(d.ctx, zmq::socket_type::req);
+  req.set(zmq::sockopt::linger, 0);
+  req.connect(d.control);
+  req.send(zmq::str_buffer("hello"), zmq::send_flags::none);
+  ASSERT_TRUE(cli::wait_readable(req, 10s));
+  zmq::message_t reply;
+  ASSERT_TRUE(req.recv(reply));
+  const auto r = proto::decode_control_reply({static_cast<const std::uint8_t*>(reply.data()), reply.size()});
+  ASSERT_TRUE(std::holds_alternative<proto::ControlReply>(r));
+  EXPECT_FALSE(std::get<proto::ControlReply>(r).ok);
+
+  std::filesystem::remove(copy);  // SIGHUP re-reads the configured file: now missing, so rejected...
+  d.process().signal(SIGHUP);
+  auto rejections = [&] {
+    const std::string log = d.process().log();
+    int n = 0;
+    for (auto p = log.find("reload rejected"); p != std::string::npos; p = log.find("reload rejected", p + 1)) ++n;
+    return n;
+  };
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  while (std::chrono::steady_clock::now() < deadline && rejections() < 2) std::this_thread::sleep_for(50ms);
+  EXPECT_NE(d.process().log().find("SIGHUP: reloading " + copy.string()), std::string::npos) << d.process().log();
+  EXPECT_EQ(rejections(), 2) << "the garbage file, then the removed one";
+  EXPECT_TRUE(d.process().running());
+  send(pub, model_frame("s", 3));  // ...and the model keeps serving
+  EXPECT_EQ(DaemonProcess::collect(sub, 1).size(), 1u);
+}
+
+TEST(Daemon, SigtermMidStreamFlushesAndExitsZero) {
+  TempDir dir;
+  DaemonProcess d(dir);
+  auto sub = d.subscriber();
+  auto pub = d.publisher();
+  for (std::uint64_t i = 0; i < 300; ++i) send(pub, model_frame("s", i));
+  const auto first = DaemonProcess::collect(sub, 1);
+  ASSERT_EQ(first.size(), 1u);
+  d.process().signal(SIGTERM);
+  const auto rc = d.process().wait_for(30s);
+  ASSERT_TRUE(rc) << "phasecastd did not exit after SIGTERM";
+  EXPECT_EQ(*rc, 0) << d.process().log();
+  EXPECT_NE(d.process().log().find("stopped after"), std::string::npos) << d.process().log();
+}
+
+TEST(Daemon, ALateSubscriberGetsForecastsFromThenOn) {
+  TempDir dir;
+  DaemonProcess d(dir);
+  auto pub = d.publisher();
+  std::atomic<bool> stop{false};
+  std::atomic<std::uint64_t> sent{0};
+  std::thread source([&] {
+    for (std::uint64_t i = 0; i < 2000 && !stop; ++i) {  // 200 Hz, at most 10 s
+      send(pub, model_frame("s", i));
+      sent = i + 1;
+      std::this_thread::sleep_for(5ms);
+    }
+  });
+  std::this_thread::sleep_for(300ms);
+  auto sub = d.subscriber({"forecast/s"});
+  const auto got = DaemonProcess::collect(sub, 100);
+  stop = true;
+  source.join();
+  ASSERT_EQ(got.size(), 100u);
+  std::uint64_t prev = 0;
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    const auto m = std::get<proto::ForecastMessage>(proto::decode_forecast(got[i].topic, got[i].payload));
+    if (i == 0) {
+      EXPECT_GT(m.seq, 0u) << "joined late, so the first forecasts were before it";
+    } else {
+      EXPECT_EQ(m.seq, prev + 1) << "forecasts from then on, none missing";
+    }
+    prev = m.seq;
+  }
+}
+
+TEST(Daemon, StartUpErrorsAreClearAndExitNonZero) {
+  TempDir dir;
+  const auto bad = dir / "bad.toml";
+  std::ofstream(bad) << "[estimator]\nforgetting = 2.0\n";
+  EXPECT_EQ(run({PHASECASTD, "--config", bad.string()}, dir / "bad.log"), 1);
+  std::ifstream in(dir / "bad.log");
+  const std::string log((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(log.find("estimator.forgetting"), std::string::npos) << log;
+
+  DaemonProcess d(dir);  // its ports are taken now
+  EXPECT_EQ(run({PHASECASTD, "--pose-endpoint", d.pose, "--forecast-endpoint", endpoint(free_port()),
+                 "--control-endpoint", endpoint(free_port())},
+                dir / "busy.log"),
+            1);
+  std::ifstream busy(dir / "busy.log");
+  const std::string busy_log((std::istreambuf_iterator<char>(busy)), std::istreambuf_iterator<char>());
+  EXPECT_NE(busy_log.find("cannot bind the pose (SUB) socket to " + d.pose), std::string::npos) << busy_log;
+  EXPECT_EQ(run({PHASECASTD, "--model", (dir / "missing.pcm").string()}, dir / "missing.log"), 1);
+}
+
+TEST(Daemon, StatusTopicCountsPerStreamAndInTotal) {
+  TempDir dir;
+  DaemonProcess d(dir);
+  auto sub = d.subscriber({"status"});
+  auto pub = d.publisher();
+  for (std::uint64_t i = 0; i < 20; ++i) send(pub, model_frame("x", i));
+  send_raw(pub, {bytes("pose/x"), {0xc1}});
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  proto::DaemonStatus st;
+  while (std::chrono::steady_clock::now() < deadline) {
+    auto m = DaemonProcess::receive(sub, 1s);
+    if (!m || m->topic != "status") continue;
+    auto decoded = proto::decode_status(m->payload);
+    ASSERT_TRUE(std::holds_alternative<proto::DaemonStatus>(decoded));
+    st = std::get<proto::DaemonStatus>(decoded);
+    if (st.frames_in == 21) break;
+  }
+  EXPECT_EQ(st.frames_in, 21u);
+  EXPECT_EQ(st.forecasts_out, 20u);
+  EXPECT_EQ(st.dropped["not_msgpack"], 1u);
+  ASSERT_EQ(st.streams.size(), 1u);
+  EXPECT_EQ(st.streams[0].stream, "x");
+  EXPECT_EQ(st.streams[0].frames, 20u);
+  EXPECT_EQ(st.streams[0].dropped, 1u);
+  EXPECT_EQ(st.streams[0].last_seq, 19u);
+  EXPECT_EQ(st.channels.size(), 56u);
+}
+
+}  // namespace
+}  // namespace phasecast::test
