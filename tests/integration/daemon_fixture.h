@@ -78,13 +78,15 @@ class DaemonProcess {
     return Message{parts[0].to_string(), std::vector<std::uint8_t>(p, p + parts[1].size())};
   }
 
-  /// Forecasts (not status) until `want` arrived or nothing came for `quiet`.
+  /// Forecasts (not status) until `want` arrived or no forecast came for `quiet`.
   static std::vector<Message> collect(zmq::socket_t& sub, std::size_t want, std::chrono::milliseconds quiet = 5s) {
     std::vector<Message> out;
-    while (out.size() < want) {
-      auto m = receive(sub, quiet);
-      if (!m) break;
-      if (m->topic != "status") out.push_back(std::move(*m));
+    auto deadline = std::chrono::steady_clock::now() + quiet;
+    while (out.size() < want && std::chrono::steady_clock::now() < deadline) {
+      auto m = receive(sub, std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now()));
+      if (!m || m->topic == "status") continue;
+      out.push_back(std::move(*m));
+      deadline = std::chrono::steady_clock::now() + quiet;
     }
     return out;
   }

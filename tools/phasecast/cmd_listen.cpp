@@ -72,7 +72,10 @@ struct Score {
       }
       past.pop_front();
     }
-    if (m.n > 0 && m.mean.size() == d * static_cast<std::size_t>(m.n) && m.observed.size() == d)
+    // Forecasts made while (re)acquiring lock are shown but not scored, as eval skips a
+    // segment's first 0.2 s: the running error is then the tracking accuracy.
+    if (m.status == "tracking" && m.n > 0 && m.mean.size() == d * static_cast<std::size_t>(m.n) &&
+        m.observed.size() == d)
       past.push_back({m.t + m.n * m.dt,
                       std::vector<float>(m.mean.end() - static_cast<std::ptrdiff_t>(d), m.mean.end()), m.observed});
   }
@@ -200,7 +203,8 @@ void add_listen(CLI::App& app) {
       "One line per forecast: stream, seq, t, status, phase (rad), omega (rad/s), style, and for\n"
       "each --joints channel the observed angle -> the angle predicted at the horizon +- 2 std\n"
       "(degrees), then the horizon error of the forecast that has just come due beside zero\n"
-      "velocity, and their running RMSE. Ctrl-C prints the per-stream summary.\n"
+      "velocity, and their running RMSE (forecasts made while 'warming' are not scored).\n"
+      "Ctrl-C prints the per-stream summary.\n"
       "A --record file can be played back with 'phasecast replay'.");
   cmd->add_option("--endpoint", a->endpoint, "the daemon's forecast endpoint")->capture_default_str();
   cmd->add_option("--control", a->control, "the daemon's control endpoint (for channel names)")->capture_default_str();

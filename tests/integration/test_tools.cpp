@@ -1,0 +1,119 @@
+// The CLI tools against a real phasecastd: synth, replay, listen (and eval beside them).
+#include <nlohmann/json.hpp>
+
+#include "daemon_fixture.h"
+#include "data_support.h"
+
+namespace phasecast::test {
+namespace {
+
+nlohmann::json read_json(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  return nlohmann::json::parse(in);
+}
+
+std::string slurp(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+TEST(Tools, SynthReplayListenAndReplayOfTheRecording) {
+  TempDir dir;
+  DaemonProcess d(dir);
+  const auto rec = dir / "walk-run.rec";
+  ASSERT_EQ(run({PHASECAST_CLI, "synth", "--model", kDefaultModel.string(), "--style", "08_02", "--switch-at", "3",
+                 "--switch-style", "35_20", "--duration", "6", "--noise", "0.5", "--out", rec.string()},
+                dir / "synth.log"),
+            0)
+      << slurp(dir / "synth.log");
+
+  // listen records the live forecasts while replay plays the synthetic stream.
+  const auto recorded = dir / "forecasts.rec";
+  Process listen({PHASECAST_CLI, "listen", "--endpoint", d.forecast, "--control", d.control, "--quiet", "--idle-exit",
+                  "3", "--duration", "120", "--record", recorded.string(), "--summary-json", (dir / "live.json").string()},
+                 dir / "listen.log");
+  std::this_thread::sleep_for(1500ms);  // let its subscription reach the daemon before frames flow
+  ASSERT_EQ(run({PHASECAST_CLI, "replay", "--endpoint", d.pose, "--control", d.control, "--stream", "synth", "--speed",
+                 "8", rec.string()},
+                dir / "replay.log"),
+            0)
+      << slurp(dir / "replay.log");
+  ASSERT_TRUE(listen.wait_for(60s)) << listen.log();
+  const auto live = read_json(dir / "live.json");
+  ASSERT_TRUE(live.contains("synth")) << listen.log();
+  EXPECT_EQ(live["synth"]["forecasts"], 360);
+  EXPECT_EQ(live["synth"]["gaps"], 0);
+  const double model = live["synth"]["rmse_deg"], zero = live["synth"]["rmse_zero_velocity_deg"];
+  EXPECT_LT(model, 0.35 * zero) << "model " << model << " vs zero velocity " << zero;
+
+  // The recording of forecasts plays back as the same frames: the same errors exactly.
+  Process again({PHASECAST_CLI, "listen", "--endpoint", d.forecast, "--control", d.control, "--stream", "again",
+                 "--quiet", "--idle-exit", "3", "--duration", "120", "--summary-json", (dir / "again.json").string()},
+                dir / "again.log");
+  std::this_thread::sleep_for(1500ms);
+  ASSERT_EQ(run({PHASECAST_CLI, "replay", "--endpoint", d.pose, "--control", d.control, "--stream", "again", "--max-rate",
+                 recorded.string()},
+                dir / "replay2.log"),
+            0)
+      << slurp(dir / "replay2.log");
+  ASSERT_TRUE(again.wait_for(60s)) << again.log();
+  const auto replayed = read_json(dir / "again.json");
+  ASSERT_TRUE(replayed.contains("again")) << again.log();
+  EXPECT_EQ(replayed["again"]["forecasts"], 360);
+  EXPECT_DOUBLE_EQ(replayed["again"]["rmse_deg"].get<double>(), model);
+}
+
+TEST(Tools, ReplayWithoutADaemonFailsClearly) {
+  TempDir dir;
+  const auto rec = dir / "s.rec";
+  ASSERT_EQ(run({PHASECAST_CLI, "synth", "--model", kDefaultModel.string(), "--duration", "1", "--out", rec.string()},
+                dir / "synth.log"),
+            0);
+  EXPECT_EQ(run({PHASECAST_CLI, "replay", "--endpoint", endpoint(free_port()), "--control", endpoint(free_port()),
+                 "--wait", "0.5", rec.string()},
+                dir / "replay.log"),
+            1);
+  EXPECT_NE(slurp(dir / "replay.log").find("no phasecastd subscribed"), std::string::npos) << slurp(dir / "replay.log");
+  std::ofstream(dir / "broken.rec") << "phasecast-recording but not really";
+  EXPECT_EQ(run({PHASECAST_CLI, "replay", (dir / "broken.rec").string()}, dir / "broken.log"), 1);
+  EXPECT_NE(slurp(dir / "broken.log").find("broken.rec"), std::string::npos) << slurp(dir / "broken.log");
+}
+
+TEST(ToolsData, AReplayedCmuTrialGetsEveryForecastAndTheErrorsOfEval) {
+  PHASECAST_REQUIRE_DATA();
+  TempDir dir;
+  DaemonProcess d(dir);
+  const auto amc = cmu_dir() / "08" / "08_09.amc";
+  auto sub = d.subscriber({"forecast/cmu"});
+  ASSERT_EQ(run({PHASECAST_CLI, "replay", "--endpoint", d.pose, "--control", d.control, "--stream", "cmu", "--max-rate",
+                 amc.string()},
+                dir / "replay.log"),
+            0)
+      << slurp(dir / "replay.log");
+  const auto got = DaemonProcess::collect(sub, 1000, 5s);
+  std::vector<proto::ForecastMessage> fc;
+  for (const auto& m : got) fc.push_back(std::get<proto::ForecastMessage>(proto::decode_forecast(m.topic, m.payload)));
+  const std::size_t T = fc.size();
+  ASSERT_EQ(T, 147u) << "08_09: 293 frames at 120 Hz are 147 at 60 Hz, each with a forecast";
+  for (std::size_t i = 0; i < T; ++i) ASSERT_EQ(fc[i].seq, i);
+
+  // The 0.5 s error over eval's scored frames (0.2 s in, to the last whole horizon).
+  const int N = fc[0].n, D = fc[0].d;
+  double sse = 0.0, count = 0.0;
+  for (std::size_t i = 12; i + N < T; ++i)
+    for (int c = 0; c < D; ++c) {
+      const double e = fc[i].mean[(N - 1) * D + c] - fc[i + N].observed[c];
+      sse += e * e, count += 1;
+    }
+  const double wire = std::sqrt(sse / count);
+  ASSERT_EQ(run({PHASECAST_CLI, "eval", "--model", kDefaultModel.string(), "--json", (dir / "eval.json").string(),
+                 amc.string()},
+                dir / "eval.log"),
+            0)
+      << slurp(dir / "eval.log");
+  const double offline = read_json(dir / "eval.json")["segments"][0]["rmse_deg"]["0.5"];
+  EXPECT_NEAR(wire, offline, 1e-3) << "over the wire " << wire << " vs phasecast eval " << offline;
+}
+
+}  // namespace
+}  // namespace phasecast::test
