@@ -10,6 +10,18 @@
 namespace phasecast {
 
 namespace {
+/// The p-quantile of |z|, z ~ N(0, 1): sqrt(2) erfinv(p), by bisection.
+double abs_normal_quantile(double p) {
+  double lo = 0.0, hi = 10.0;
+  for (int i = 0; i < 80; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (std::erf(mid / std::sqrt(2.0)) < p ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+}  // namespace
+
+namespace {
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
@@ -93,6 +105,12 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
                       ? std::sqrt(omega_spread_ / static_cast<double>(model_->training.size() - 1))
                       : 0.25 * (model_->omega_max - model_->omega_min);
   omega_spread_ = std::max(omega_spread_, 0.1);
+  // The change thresholds are stated for the median |z|; at another quantile they
+  // scale like that quantile of |N(0, 1)| does.
+  const double scale = abs_normal_quantile(cfg_.change_quantile) / abs_normal_quantile(0.5);
+  change_floor_ = cfg_.change_floor * scale;
+  change_cap_ = cfg_.gate_level * scale;
+  change_start_ = scale;
   const int H = std::max(1, cfg_.history_frames);
   hist_y_.resize(D_, H);
   hist_t_.resize(H);
@@ -140,7 +158,7 @@ void Estimator::reset() {
   rejected_run_ = 0;
   implausible_run_ = 0;
   recent_count_ = 0;
-  long_level_ = 1.0;
+  long_level_ = change_start_;
   hist_count_ = hist_next_ = 0;
   ekf_.reset(omega_mean_, 0.0, Eigen::Matrix2d::Identity());
   restart_statistics();
@@ -272,7 +290,13 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     }
     std::nth_element(sorted_.data(), sorted_.data() + n / 2, sorted_.data() + n);
     fit_rms_ = std::sqrt(ss / n);
-    return sorted_(n / 2);
+    const double median = sorted_(n / 2);
+    // The change statistic: a higher quantile, which sees a change confined to a subset
+    // of the channels (walk -> run moves mostly the legs) yet ignores a few bad ones.
+    const int q = std::clamp(static_cast<int>(cfg_.change_quantile * n), n / 2, n - 1);
+    std::nth_element(sorted_.data() + n / 2, sorted_.data() + q, sorted_.data() + n);
+    change_level_ = sorted_(q);
+    return median;
   };
   double level = linearise();
 
@@ -280,13 +304,13 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
   // Not while warming up: the level is still settling from the initialisation.
   if (cfg_.change_detection && !res.initialised && t_s - t_init_ >= cfg_.warmup_s) {
     const int F = static_cast<int>(recent_levels_.size());
-    recent_levels_(recent_count_ % F) = level;
+    recent_levels_(recent_count_ % F) = change_level_;
     ++recent_count_;
     if (recent_count_ >= F) {
       sorted_.head(F) = recent_levels_;
       std::nth_element(sorted_.data(), sorted_.data() + F / 2, sorted_.data() + F);
       const double short_level = sorted_(F / 2);
-      if (short_level > cfg_.change_floor && short_level > cfg_.change_ratio * long_level_) {
+      if (short_level > change_floor_ && short_level > cfg_.change_ratio * long_level_) {
         if (cfg_.reset_offsets_on_change) {  // it may be a new person: offsets and noise differ
           b_.setZero();
           r_eff_ = model_->r_deg2 * cfg_.r_floor_scale;
@@ -322,7 +346,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
   }
   if (dt > 0.0 && cfg_.long_run_s > 0.0) {
     const double a = std::min(1.0, dt / cfg_.long_run_s);
-    long_level_ += a * (std::min(level, cfg_.gate_level) - long_level_);
+    long_level_ += a * (std::min(change_level_, change_cap_) - long_level_);
   }
   if (cfg_.r_adapt_s > 0.0 && dt > 0.0) {
     // On-line R (ALGORITHM.md 5, calibration): the training R is too small for new

@@ -226,6 +226,47 @@ TEST(DaemonStreams, IdleStreamsExpireAndNewModelsRestartStreams) {
   EXPECT_EQ(std::get<proto::ForecastMessage>(proto::decode_forecast(topic, out)).status, "warming");
 }
 
+TEST(DaemonStreams, AWalkThatTurnsIntoARunIsFollowedWithinHalfASecond) {
+  // The shipped model's own styles, switched abruptly at the same phase: a change that
+  // moves mostly the leg channels (the median residual barely rises).
+  const Model& m = *serving()->model;
+  auto style = [&](const std::string& trial) {
+    for (const auto& s : m.training)
+      if (s.trial == trial) return s;
+    throw Error("no trial " + trial);
+  };
+  const TrainingStyle walk = style("08_02"), run = style("35_20");
+  StreamTable table(serving(), DaemonConfig{});
+  const double rate = m.rate_hz, switch_s = 3.0;
+  std::vector<Eigen::VectorXd> truth;
+  std::vector<proto::ForecastMessage> forecasts;
+  double phi = 0.0;
+  for (std::uint64_t i = 0; i < 6 * 60; ++i) {
+    const double t = static_cast<double>(i) / rate;
+    const TrainingStyle& s = t < switch_s ? walk : run;
+    if (i > 0) phi = std::fmod(phi + 2 * std::numbers::pi / s.period_s / rate, 2 * std::numbers::pi);
+    truth.push_back(m.mean(phi, s.style));
+    proto::PoseFrame f;
+    f.stream = "w";
+    f.seq = i;
+    f.t = t;
+    f.q.assign(truth.back().data(), truth.back().data() + truth.back().size());
+    const Result r = feed(table, f);
+    ASSERT_TRUE(r.outcome.published);
+    forecasts.push_back(forecast_of(r));
+  }
+  auto horizon_rmse = [&](std::size_t i) {
+    const auto& fc = forecasts[i];
+    const std::size_t N = static_cast<std::size_t>(fc.n), D = static_cast<std::size_t>(fc.d);
+    double sse = 0;
+    for (std::size_t c = 0; c < D; ++c) sse += std::pow(fc.mean[(N - 1) * D + c] - truth[i + N][c], 2);
+    return std::sqrt(sse / static_cast<double>(D));
+  };
+  for (std::size_t i = 60; i + 30 < 180; ++i) EXPECT_LT(horizon_rmse(i), 2.0) << "walk, frame " << i;
+  for (std::size_t i = 210; i + 30 < forecasts.size(); ++i) EXPECT_LT(horizon_rmse(i), 2.0) << "run, frame " << i;
+  EXPECT_NEAR(forecasts.back().omega, 2 * std::numbers::pi / run.period_s, 0.3);
+}
+
 TEST(DaemonStreams, StreamLimitRefusesNewStreamsOnly) {
   DaemonConfig cfg;
   cfg.max_streams = 2;

@@ -20,9 +20,9 @@ std::string slurp(const std::filesystem::path& p) {
 TEST(Tools, SynthReplayListenAndReplayOfTheRecording) {
   TempDir dir;
   DaemonProcess d(dir);
-  const auto rec = dir / "walk-run.rec";
-  ASSERT_EQ(run({PHASECAST_CLI, "synth", "--model", kDefaultModel.string(), "--style", "08_02", "--switch-at", "3",
-                 "--switch-style", "35_20", "--duration", "6", "--noise", "0.5", "--out", rec.string()},
+  const auto rec = dir / "walk.rec";
+  ASSERT_EQ(run({PHASECAST_CLI, "synth", "--model", kDefaultModel.string(), "--style", "08_02", "--duration", "6",
+                 "--noise", "0.5", "--drop", "0.05", "--out", rec.string()},
                 dir / "synth.log"),
             0)
       << slurp(dir / "synth.log");
@@ -41,10 +41,13 @@ TEST(Tools, SynthReplayListenAndReplayOfTheRecording) {
   ASSERT_TRUE(listen.wait_for(60s)) << listen.log();
   const auto live = read_json(dir / "live.json");
   ASSERT_TRUE(live.contains("synth")) << listen.log();
-  EXPECT_EQ(live["synth"]["forecasts"], 360);
-  EXPECT_EQ(live["synth"]["gaps"], 0);
+  const int frames = live["synth"]["forecasts"];  // 360 less the ~5 % dropped by synth
+  EXPECT_GT(frames, 300);
+  EXPECT_LT(frames, 360);
+  EXPECT_EQ(live["synth"]["missing_seq"].get<int>(), 360 - frames) << "the seq skipped are the frames synth dropped";
   const double model = live["synth"]["rmse_deg"], zero = live["synth"]["rmse_zero_velocity_deg"];
-  EXPECT_LT(model, 0.35 * zero) << "model " << model << " vs zero velocity " << zero;
+  // A stream drawn from the model itself: far better than zero velocity.
+  EXPECT_LT(model, 0.1 * zero) << "model " << model << " vs zero velocity " << zero;
 
   // The recording of forecasts plays back as the same frames: the same errors exactly.
   Process again({PHASECAST_CLI, "listen", "--endpoint", d.forecast, "--control", d.control, "--stream", "again",
@@ -59,7 +62,7 @@ TEST(Tools, SynthReplayListenAndReplayOfTheRecording) {
   ASSERT_TRUE(again.wait_for(60s)) << again.log();
   const auto replayed = read_json(dir / "again.json");
   ASSERT_TRUE(replayed.contains("again")) << again.log();
-  EXPECT_EQ(replayed["again"]["forecasts"], 360);
+  EXPECT_EQ(replayed["again"]["forecasts"].get<int>(), frames);
   EXPECT_DOUBLE_EQ(replayed["again"]["rmse_deg"].get<double>(), model);
 }
 

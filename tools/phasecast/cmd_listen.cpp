@@ -44,12 +44,12 @@ struct Score {
   std::deque<Past> past;
   double sse_model = 0, sse_zero = 0, values = 0;
   double last_model = NAN, last_zero = NAN;  // RMSE of the latest scored frame
-  std::uint64_t forecasts = 0, scored = 0, gaps = 0;
+  std::uint64_t forecasts = 0, scored = 0, missing = 0;  // missing: seq values skipped
   std::uint64_t last_seq = 0;
   std::string status;
 
   void add(const proto::ForecastMessage& m) {
-    if (forecasts && m.seq != last_seq + 1) ++gaps;
+    if (forecasts && m.seq > last_seq + 1) missing += m.seq - last_seq - 1;
     ++forecasts;
     last_seq = m.seq;
     status = m.status;
@@ -183,11 +183,11 @@ void run_listen(const ListenArgs& a) {
   spdlog::info("listen: {} forecasts from {} stream(s){}", received, scores.size(),
                recorder ? fmt::format(", {} recorded to {}", recorder->records(), a.record->string()) : "");
   for (const auto& [id, s] : scores) {
-    spdlog::info("  {}: {} forecasts ({} seq gaps), horizon RMSE {:.2f} deg vs zero velocity {:.2f} ({:.1f}x) "
+    spdlog::info("  {}: {} forecasts ({} seq values skipped), horizon RMSE {:.2f} deg vs zero velocity {:.2f} ({:.1f}x) "
                  "over {} scored frames, last status {}",
-                 id, s.forecasts, s.gaps, s.rmse_model(), s.rmse_zero(), s.rmse_zero() / s.rmse_model(), s.scored,
+                 id, s.forecasts, s.missing, s.rmse_model(), s.rmse_zero(), s.rmse_zero() / s.rmse_model(), s.scored,
                  s.status);
-    summary[id] = {{"forecasts", s.forecasts}, {"gaps", s.gaps},          {"scored", s.scored},
+    summary[id] = {{"forecasts", s.forecasts}, {"missing_seq", s.missing},          {"scored", s.scored},
                    {"rmse_deg", s.rmse_model()}, {"rmse_zero_velocity_deg", s.rmse_zero()}, {"status", s.status}};
   }
   if (a.summary_json) std::ofstream(*a.summary_json) << summary.dump(2) << '\n';

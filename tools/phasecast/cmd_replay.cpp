@@ -38,15 +38,17 @@ struct Take {
   std::string name;
   std::vector<std::string> channels;  // empty: q is in the model's order
   std::vector<double> t_s;
+  std::vector<std::uint64_t> seq;  // relative to the first frame: a recording's gaps are kept
   std::vector<std::vector<double>> q;
 };
 
 Take from_amc(const std::filesystem::path& path, const ReplayArgs& a) {
   const MotionClip clip = load_trials({path}, a.asf, a.input_rate_hz).front();
   const Eigen::MatrixXd frames = resample(clip.joints, clip.rate_hz, a.rate_hz);  // T x D
-  Take take{clip.name, clip.joint_channels, {}, {}};
+  Take take{clip.name, clip.joint_channels, {}, {}, {}};
   for (Eigen::Index i = 0; i < frames.rows(); ++i) {
     take.t_s.push_back(static_cast<double>(i) / a.rate_hz);
+    take.seq.push_back(static_cast<std::uint64_t>(i));
     std::vector<double>& q = take.q.emplace_back(static_cast<std::size_t>(frames.cols()));
     for (Eigen::Index d = 0; d < frames.cols(); ++d) q[static_cast<std::size_t>(d)] = frames(i, d);
   }
@@ -65,10 +67,12 @@ Take from_recording(const std::filesystem::path& path, const ReplayArgs& a) {
     spdlog::warn("{}: {} streams recorded; replaying '{}' (choose with --from-stream)", path.string(),
                  rec.streams.size(), it->first);
   }
-  Take take{path.stem().string() + ":" + it->first, rec.channels, {}, {}};
+  Take take{path.stem().string() + ":" + it->first, rec.channels, {}, {}, {}};
   const double t0 = it->second.front().t;
+  const std::uint64_t seq0 = it->second.front().seq;
   for (auto& f : it->second) {
     take.t_s.push_back(f.t - t0);
+    take.seq.push_back(f.seq - seq0);
     take.q.push_back(std::move(f.q));
   }
   return take;
@@ -109,7 +113,7 @@ void run_replay(const ReplayArgs& a) {
   using Clock = std::chrono::steady_clock;
   const auto start = Clock::now();
   auto next_progress = start + std::chrono::seconds(2);
-  std::uint64_t seq = 0, sent = 0;
+  std::uint64_t seq_offset = 0, sent = 0, frames_sent = 0;
   double t_offset = 0.0;  // source time of the current take's first frame
   const double dt = 1.0 / a.rate_hz;
   for (int pass = 0; !g_stop && (pass == 0 || a.loop); ++pass) {
@@ -119,7 +123,8 @@ void run_replay(const ReplayArgs& a) {
       if (!take.channels.empty()) f.channels = take.channels;
       for (std::size_t i = 0; i < take.t_s.size() && !g_stop; ++i) {
         f.t = t_offset + take.t_s[i];
-        f.seq = seq++;
+        f.seq = seq_offset + take.seq[i];
+        ++frames_sent;
         f.q = take.q[i];
         if (!a.max_rate) std::this_thread::sleep_until(start + std::chrono::duration_cast<Clock::duration>(
                                                                    std::chrono::duration<double>(f.t / a.speed)));
@@ -129,11 +134,13 @@ void run_replay(const ReplayArgs& a) {
           ++sent;
         }
         if (Clock::now() >= next_progress) {
-          spdlog::info("replay: {} frames sent ({} per stream), t = {:.2f} s", sent, seq, f.t);
+          spdlog::info("replay: {} frames sent ({} per stream), t = {:.2f} s", sent, frames_sent, f.t);
           next_progress += std::chrono::seconds(2);
         }
       }
-      t_offset += (take.t_s.empty() ? 0.0 : take.t_s.back()) + dt;  // the next take starts one frame later
+      if (take.t_s.empty()) continue;
+      t_offset += take.t_s.back() + dt;  // the next take starts one frame later
+      seq_offset += take.seq.back() + 1;
     }
   }
   const double wall = std::chrono::duration<double>(Clock::now() - start).count();

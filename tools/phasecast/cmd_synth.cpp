@@ -67,7 +67,8 @@ void run_synth(const SynthArgs& a) {
     const Eigen::VectorXd& w = after ? style2 : style;
     const double omega = 2.0 * std::numbers::pi / (after ? period2 : period);
     if (i > 0) phi = std::fmod(phi + omega * dt, 2.0 * std::numbers::pi);
-    if (a.drop > 0 && uniform(rng) < a.drop) continue;  // a frame lost upstream: seq skips
+    // A frame lost upstream (seq skips); never the first or last, so the span is as asked.
+    if (a.drop > 0 && i > 0 && i + 1 < frames && uniform(rng) < a.drop) continue;
     const Eigen::VectorXd y = model.mean(phi, w);
     f.seq = i;
     f.t = t;

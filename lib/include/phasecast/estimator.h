@@ -44,6 +44,8 @@ struct EstimatorConfig {
   double change_ratio = 3.0;         ///< short-term level / long-run level that signals a change
   double change_floor = 1.5;         ///< ... and the short-term level must exceed this
   int change_frames = 4;             ///< frames in the short-term level
+  double change_quantile = 0.75;     ///< quantile of |z| over channels the detector watches (floor, ratio
+                                     ///< and cap are stated for the median and scaled to it)
   bool reset_offsets_on_change = true;  ///< forget offsets and adapted R at a change (another person?)
   double long_run_s = 1.0;           ///< time constant of the long-run level, seconds
   bool clamp_omega = true;           ///< keep omega in [0.5 omega_min, 2 omega_max] of training
@@ -160,6 +162,8 @@ class Estimator {
   Eigen::VectorXd recent_levels_;  // ring of the last change_frames levels
   int recent_count_ = 0;
   double long_level_ = 1.0;
+  double change_level_ = 0.0;  // change_quantile of |z| of the last frame
+  double change_floor_ = 0.0, change_cap_ = 0.0, change_start_ = 1.0;  // thresholds at that quantile
   // History for re-initialisation: ring of recent frames.
   Eigen::MatrixXd hist_y_;  // D x H
   Eigen::VectorXd hist_t_;  // H
