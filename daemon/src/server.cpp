@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <csignal>
 #include <cstring>
+#include <fstream>
 #include <future>
 
 #include "phasecast/error.h"
@@ -48,6 +49,14 @@ Meta read_meta(const zmq::message_t& msg) {
 
 std::string worker_endpoint(int i) { return fmt::format("inproc://phasecastd-worker-{}", i); }
 constexpr const char* kOutbox = "inproc://phasecastd-outbox";
+
+/// The process's resident set size (Linux /proc), 0 if unavailable.
+std::uint64_t resident_bytes() {
+  std::ifstream statm("/proc/self/statm");
+  std::uint64_t pages = 0, resident = 0;
+  if (!(statm >> pages >> resident)) return 0;
+  return resident * static_cast<std::uint64_t>(::sysconf(_SC_PAGESIZE));
+}
 
 /// Printable, bounded form of an id taken from the wire, for logs.
 std::string printable(std::string_view s) {
@@ -277,9 +286,18 @@ void Server::worker_loop(Worker& w) {
                                        {static_cast<const std::uint8_t*>(payload.data()), payload.size()}, m.parts,
                                        now, topic_out, payload_out);
       if (o.published) {
+        // Hand the encoded forecast to ZeroMQ without a copy: it frees the buffer once
+        // the last subscriber's copy is on the wire. The next one starts at this size.
+        const std::size_t size = payload_out.size();
+        auto* owned = new std::vector<std::uint8_t>(std::move(payload_out));
+        zmq::message_t body(
+            owned->data(), owned->size(),
+            [](void*, void* hint) { delete static_cast<std::vector<std::uint8_t>*>(hint); }, owned);
+        payload_out = std::vector<std::uint8_t>();
+        payload_out.reserve(size + 256);
         w.outbox.send(meta(Kind::kPublish), zmq::send_flags::sndmore);
         w.outbox.send(zmq::buffer(topic_out), zmq::send_flags::sndmore);
-        w.outbox.send(zmq::buffer(payload_out), zmq::send_flags::none);
+        w.outbox.send(body, zmq::send_flags::none);
       } else {
         w.log.dropped(o, now);
       }
@@ -329,6 +347,7 @@ proto::DaemonStatus Server::gather_status(bool expire) {
   total.uptime_s = std::chrono::duration<double>(Clock::now() - started_).count();
   total.model = config_.model_path.string();
   total.channels = model_->model->channels;
+  total.rss_bytes = resident_bytes();
   total.threads = static_cast<int>(workers_.size());
   for (auto& c : cmds) {
     if (c->done.get_future().wait_for(5s) != std::future_status::ready) {

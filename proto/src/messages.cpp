@@ -1,6 +1,8 @@
 #include "phasecast/proto/messages.h"
 
 #include <cmath>
+#include <cstring>
+#include <type_traits>
 #include <map>
 #include <msgpack.hpp>
 
@@ -8,23 +10,60 @@ namespace phasecast::proto {
 
 namespace {
 
-/// msgpack output straight into a byte vector (whose capacity a caller may reuse).
-struct VectorStream {
-  std::vector<std::uint8_t>* out;
-  void write(const char* p, std::size_t n) {
-    out->insert(out->end(), reinterpret_cast<const std::uint8_t*>(p),
-                reinterpret_cast<const std::uint8_t*>(p) + n);
+/// msgpack output straight into a byte vector, whose capacity is reused: the vector
+/// grows by doubling and is cut to the written size by finish().
+class ByteSink {
+ public:
+  explicit ByteSink(std::vector<std::uint8_t>& out) : out_(out) { out_.resize(out_.capacity()); }
+  void write(const char* p, std::size_t n) { std::memcpy(reserve(n), p, n), size_ += n; }
+  /// Room for n more bytes at the end; the caller writes them and calls advance(n).
+  std::uint8_t* reserve(std::size_t n) {
+    if (size_ + n > out_.size()) out_.resize(std::max(2 * out_.size(), size_ + n + 256));
+    return out_.data() + size_;
   }
+  void advance(std::size_t n) { size_ += n; }
+  void finish() { out_.resize(size_); }
+
+ private:
+  std::vector<std::uint8_t>& out_;
+  std::size_t size_ = 0;
 };
-using Packer = msgpack::packer<VectorStream>;
+
+/// A msgpack packer that also exposes its sink, for the bulk float arrays of a forecast.
+class Packer : public msgpack::packer<ByteSink> {
+ public:
+  explicit Packer(ByteSink& sink) : msgpack::packer<ByteSink>(sink), sink_(sink) {}
+  ByteSink& sink() { return sink_; }
+
+ private:
+  ByteSink& sink_;
+};
+
+/// msgpack float32 / float64 values (0xca / 0xcb, big-endian), many at once.
+template <typename T>
+void pack_floats(Packer& pk, std::span<const T> v) {
+  static_assert(sizeof(T) == 4 || sizeof(T) == 8);
+  using Bits = std::conditional_t<sizeof(T) == 4, std::uint32_t, std::uint64_t>;
+  pk.pack_array(static_cast<uint32_t>(v.size()));
+  constexpr std::size_t kBytes = 1 + sizeof(T);
+  std::uint8_t* p = pk.sink().reserve(kBytes * v.size());
+  for (T x : v) {
+    Bits bits;
+    std::memcpy(&bits, &x, sizeof bits);
+    *p++ = sizeof(T) == 4 ? 0xca : 0xcb;
+    for (int b = static_cast<int>(sizeof(T)) - 1; b >= 0; --b) *p++ = static_cast<std::uint8_t>(bits >> (8 * b));
+  }
+  pk.sink().advance(kBytes * v.size());
+}
 
 /// Runs `fill(packer)` into a fresh vector.
 template <typename Fill>
 std::vector<std::uint8_t> packed(Fill&& fill) {
   std::vector<std::uint8_t> out;
-  VectorStream stream{&out};
-  Packer pk(stream);
+  ByteSink sink(out);
+  Packer pk(sink);
   fill(pk);
+  sink.finish();
   return out;
 }
 
@@ -225,14 +264,8 @@ void pack_value(Packer& pk, const std::vector<std::string>& v) { pk.pack(v); }
 void pack_value(Packer& pk, const std::vector<double>& v);
 void pack_value(Packer& pk, bool v) { pk.pack(v); }
 void pack_value(Packer& pk, std::string_view v) { pk.pack(v); }
-void pack_value(Packer& pk, std::span<const double> v) {
-  pk.pack_array(static_cast<uint32_t>(v.size()));
-  for (double x : v) pk.pack_double(x);
-}
-void pack_value(Packer& pk, std::span<const float> v) {
-  pk.pack_array(static_cast<uint32_t>(v.size()));
-  for (float x : v) pk.pack_float(x);
-}
+void pack_value(Packer& pk, std::span<const double> v) { pack_floats(pk, v); }
+void pack_value(Packer& pk, std::span<const float> v) { pack_floats(pk, v); }
 
 template <typename T>
 void field(Packer& pk, const char* k, const T& value) {
@@ -363,8 +396,8 @@ Decoded<ForecastMessage> decode_forecast(std::string_view topic,
 
 void encode_forecast(const ForecastView& m, std::vector<std::uint8_t>& out) {
   out.clear();
-  VectorStream stream{&out};
-  Packer pk(stream);
+  ByteSink sink(out);
+  Packer pk(sink);
   pk.pack_map(14);
   field(pk, "v", kVersion);
   field(pk, "stream", m.stream);
@@ -380,6 +413,7 @@ void encode_forecast(const ForecastView& m, std::vector<std::uint8_t>& out) {
   field(pk, "style", m.style);
   field(pk, "status", m.status);
   field(pk, "q", m.observed);
+  sink.finish();
 }
 
 std::vector<std::uint8_t> encode_forecast(const ForecastMessage& m) {
@@ -430,9 +464,10 @@ std::vector<std::uint8_t> encode_control(const ControlRequest& c) {
 namespace {
 
 void pack_status(Packer& pk, const DaemonStatus& s) {
-  pk.pack_map(11);
+  pk.pack_map(12);
   field(pk, "v", kVersion);
   field(pk, "uptime_s", s.uptime_s);
+  field(pk, "rss_bytes", s.rss_bytes);
   field(pk, "model", s.model);
   field(pk, "channels", s.channels);
   field(pk, "threads", s.threads);
@@ -467,6 +502,7 @@ Decoded<DaemonStatus> read_status(Reader& r) {
                                          v->via.u64 != static_cast<std::uint64_t>(kVersion)))
     return reject(DecodeError::kUnknownVersion, "status of an unknown protocol version");
   s.uptime_s = r.number("uptime_s");
+  if (r.map.find("rss_bytes")) s.rss_bytes = r.uint("rss_bytes");
   s.model = r.str("model");
   if (const auto* ch = r.map.find("channels"); ch && ch->type == msgpack::type::ARRAY)
     for (uint32_t i = 0; i < ch->via.array.size; ++i)

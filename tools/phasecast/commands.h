@@ -13,5 +13,6 @@ void add_eval(CLI::App& app);
 void add_replay(CLI::App& app);
 void add_listen(CLI::App& app);
 void add_synth(CLI::App& app);
+void add_loadgen(CLI::App& app);
 
 }  // namespace phasecast::cli

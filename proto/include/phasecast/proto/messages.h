@@ -138,6 +138,7 @@ struct DaemonStatus {
   std::uint64_t forecasts_out = 0;
   std::uint64_t streams_created = 0;
   std::uint64_t streams_expired = 0;  ///< dropped after the idle timeout
+  std::uint64_t rss_bytes = 0;        ///< the daemon's resident memory
   std::map<std::string, std::uint64_t> dropped;  ///< reason name -> messages dropped
   std::vector<StreamStatus> streams;
 };

@@ -1,0 +1,336 @@
+// phasecast loadgen: drive phasecastd with many paced streams and measure what comes
+// back (latency frame sent -> forecast received, loss, throughput, memory), beside a
+// bare ZeroMQ echo of the same message sizes.
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <thread>
+
+#include "commands.h"
+#include "phasecast/error.h"
+#include "phasecast/model.h"
+#include "wire.h"
+
+namespace phasecast::cli {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct LoadArgs {
+  std::string endpoint = kPoseEndpoint;
+  std::string forecast = kForecastEndpoint;
+  std::string control = kControlEndpoint;
+  std::filesystem::path model;
+  int streams = 100;
+  double rate_hz = 60.0;
+  double duration_s = 10.0;
+  double warmup_s = 2.0;
+  bool echo = false;      // measure the bare echo too, in the same run
+  bool echo_only = false;
+  std::optional<std::filesystem::path> json;
+};
+
+struct RunResult {
+  std::string target;
+  int streams = 0;
+  double rate_hz = 0, seconds = 0;
+  std::uint64_t sent = 0, received = 0, bad = 0;
+  std::vector<double> latency_ms;  // sorted
+  std::uint64_t daemon_dropped = 0;
+  double rss_per_stream_bytes = NAN;
+  double pct(double p) const {
+    if (latency_ms.empty()) return NAN;
+    return latency_ms[std::min(latency_ms.size() - 1, static_cast<std::size_t>(p * latency_ms.size()))];
+  }
+  std::uint64_t lost() const { return sent > received ? sent - received : 0; }
+};
+
+/// seq of a pose frame or forecast without decoding the whole map: our encoders write
+/// "v", "stream", "seq" first, so the key is found within the first bytes. (The
+/// receiver still decodes 1 in 100 messages fully to check them.)
+std::optional<std::uint64_t> quick_seq(const std::uint8_t* p, std::size_t n) {
+  const std::size_t limit = std::min<std::size_t>(n, 128);
+  for (std::size_t i = 0; i + 5 < limit; ++i) {
+    if (p[i] != 0xa3 || p[i + 1] != 's' || p[i + 2] != 'e' || p[i + 3] != 'q') continue;
+    const std::uint8_t* v = p + i + 4;
+    const std::size_t left = n - (i + 4);
+    auto be = [&](int bytes) -> std::optional<std::uint64_t> {
+      if (left < static_cast<std::size_t>(bytes) + 1) return std::nullopt;
+      std::uint64_t x = 0;
+      for (int b = 1; b <= bytes; ++b) x = (x << 8) | v[b];
+      return x;
+    };
+    if (v[0] <= 0x7f) return v[0];
+    if (v[0] == 0xcc) return be(1);
+    if (v[0] == 0xcd) return be(2);
+    if (v[0] == 0xce) return be(4);
+    if (v[0] == 0xcf) return be(8);
+    return std::nullopt;
+  }
+  return std::nullopt;
+}
+
+std::optional<int> stream_index(std::string_view topic, std::string_view prefix) {
+  if (!topic.starts_with(prefix)) return std::nullopt;
+  int i = 0;
+  for (char c : topic.substr(prefix.size())) {
+    if (c < '0' || c > '9') return std::nullopt;
+    i = i * 10 + (c - '0');
+  }
+  return i;
+}
+
+/// The bare baseline: receive a pose frame, publish a forecast-sized message for it.
+class Echo {
+ public:
+  Echo(zmq::context_t& ctx, int steps, int channels)
+      : sub_(ctx, zmq::socket_type::sub), pub_(ctx, zmq::socket_type::pub), steps_(steps), channels_(channels) {
+    sub_.set(zmq::sockopt::subscribe, "");
+    sub_.set(zmq::sockopt::rcvhwm, 100000);
+    sub_.bind("tcp://127.0.0.1:*");
+    pub_.set(zmq::sockopt::sndhwm, 100000);
+    pub_.bind("tcp://127.0.0.1:*");
+    pose_ = sub_.get(zmq::sockopt::last_endpoint);
+    forecast_ = pub_.get(zmq::sockopt::last_endpoint);
+    thread_ = std::thread([this] { loop(); });
+  }
+  ~Echo() {
+    stop_ = true;
+    thread_.join();
+  }
+  const std::string& pose() const { return pose_; }
+  const std::string& forecast() const { return forecast_; }
+
+ private:
+  void loop() {
+    const std::vector<float> zeros(static_cast<std::size_t>(steps_ * channels_), 0.0f);
+    const std::vector<double> observed(static_cast<std::size_t>(channels_), 0.0), style(4, 0.0);
+    std::vector<std::uint8_t> out;
+    std::string topic;
+    while (!stop_) {
+      if (!wait_readable(sub_, std::chrono::milliseconds(50))) continue;
+      zmq::message_t t, p;
+      while (sub_.recv(t, zmq::recv_flags::dontwait)) {
+        if (!t.more() || !sub_.recv(p)) continue;
+        const std::string_view id = t.to_string_view().substr(5);
+        const auto seq = quick_seq(static_cast<const std::uint8_t*>(p.data()), p.size());
+        encode_forecast(proto::ForecastView{id, seq.value_or(0), 0.0, 1.0 / 60, steps_, channels_, zeros, zeros, 0.0, 0.0,
+                                            style, "tracking", observed},
+                        out);
+        topic.assign("forecast/").append(id);
+        pub_.send(zmq::buffer(topic), zmq::send_flags::sndmore);
+        pub_.send(zmq::buffer(out), zmq::send_flags::none);
+      }
+    }
+  }
+  zmq::socket_t sub_, pub_;
+  int steps_, channels_;
+  std::string pose_, forecast_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+std::optional<proto::DaemonStatus> daemon_status(zmq::context_t& ctx, const std::string& control) {
+  auto r = control_request(ctx, control, {"status", std::nullopt, std::nullopt}, std::chrono::milliseconds(3000));
+  if (!r || !r->status) return std::nullopt;
+  return r->status;
+}
+
+RunResult measure(zmq::context_t& ctx, const std::string& target, const std::string& pose_ep,
+                  const std::string& forecast_ep, const std::optional<std::string>& control, const Model& model,
+                  const LoadArgs& a) {
+  static int run_id = 0;
+  const std::string prefix = fmt::format("lg{}x{}-", ::getpid() % 10000, run_id++);
+  const int N = a.streams;
+  // One 1 s walk cycle of the model, each stream starting at its own phase.
+  const int T = static_cast<int>(std::lround(model.rate_hz));
+  std::vector<std::vector<double>> cycle;
+  for (int i = 0; i < T; ++i) {
+    const Eigen::VectorXd y = model.mean(2 * std::numbers::pi * i / T, model.mean_style);
+    cycle.emplace_back(y.data(), y.data() + y.size());
+  }
+  std::vector<std::string> ids;
+  for (int s = 0; s < N; ++s) ids.push_back(prefix + std::to_string(s));
+
+  std::optional<proto::DaemonStatus> before;
+  if (control) before = daemon_status(ctx, *control);
+  zmq::socket_t sub = connect_subscriber(ctx, forecast_ep, {"forecast/" + prefix});
+  zmq::socket_t pub(ctx, zmq::socket_type::pub);
+  pub.set(zmq::sockopt::sndhwm, 1000000);
+  pub.set(zmq::sockopt::linger, 1000);
+  pub.connect(pose_ep);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // connections up; the warm-up absorbs the rest
+
+  constexpr int kRing = 1024;  // per stream: send times of the last seqs (> 17 s at 60 Hz)
+  std::vector<std::atomic<std::int64_t>> sent_ns(static_cast<std::size_t>(N) * kRing);
+  for (auto& x : sent_ns) x.store(-1, std::memory_order_relaxed);
+  const auto start = Clock::now();
+  const auto ns = [&](Clock::time_point t) { return std::chrono::duration_cast<std::chrono::nanoseconds>(t - start).count(); };
+  const std::int64_t warm_ns = static_cast<std::int64_t>(a.warmup_s * 1e9);
+  const auto total_events = static_cast<std::uint64_t>(std::llround((a.warmup_s + a.duration_s) * a.rate_hz)) * N;
+  std::atomic<bool> sending{true};
+  std::uint64_t sent_scored = 0;
+
+  std::thread sender([&] {
+    proto::PoseFrame f;
+    const double event_s = 1.0 / (a.rate_hz * N);  // streams spread evenly over each frame period
+    for (std::uint64_t e = 0; e < total_events && !g_stop; ++e) {
+      const auto due = start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(e * event_s));
+      if (Clock::now() < due) std::this_thread::sleep_until(due);
+      const int s = static_cast<int>(e % N);
+      const std::uint64_t k = e / N;
+      f.stream = ids[s];
+      f.seq = k;
+      f.t = static_cast<double>(k) / a.rate_hz;
+      f.q = cycle[(k + static_cast<std::uint64_t>(s) * 7) % cycle.size()];
+      const auto payload = proto::encode_pose(f);
+      const std::int64_t now = ns(Clock::now());
+      sent_ns[static_cast<std::size_t>(s) * kRing + k % kRing].store(now, std::memory_order_release);
+      send_message(pub, proto::pose_topic(f.stream), payload);
+      if (now >= warm_ns) ++sent_scored;
+    }
+    sending = false;
+  });
+
+  RunResult r;
+  r.target = target;
+  r.streams = N;
+  r.rate_hz = a.rate_hz;
+  r.latency_ms.reserve(static_cast<std::size_t>(a.duration_s * a.rate_hz * N) + 16);
+  auto drain_until = Clock::time_point::max();
+  const std::string topic_prefix = "forecast/" + prefix;
+  std::uint64_t seen = 0;
+  while (Clock::now() < drain_until) {
+    if (!sending && drain_until == Clock::time_point::max()) drain_until = Clock::now() + std::chrono::seconds(2);
+    if (!wait_readable(sub, std::chrono::milliseconds(50))) continue;
+    zmq::message_t topic, payload;
+    while (sub.recv(topic, zmq::recv_flags::dontwait)) {
+      const std::int64_t now = ns(Clock::now());
+      if (!topic.more() || !sub.recv(payload)) continue;
+      const auto s = stream_index(topic.to_string_view(), topic_prefix);
+      const auto* p = static_cast<const std::uint8_t*>(payload.data());
+      const auto seq = quick_seq(p, payload.size());
+      if (!s || !seq || *s >= N) {
+        ++r.bad;
+        continue;
+      }
+      if (++seen % 100 == 0 &&
+          !std::holds_alternative<proto::ForecastMessage>(proto::decode_forecast(topic.to_string_view(), {p, payload.size()})))
+        ++r.bad;
+      const std::int64_t t0 = sent_ns[static_cast<std::size_t>(*s) * kRing + *seq % kRing].load(std::memory_order_acquire);
+      if (t0 < warm_ns) continue;
+      ++r.received;
+      r.latency_ms.push_back((now - t0) * 1e-6);
+    }
+  }
+  sender.join();
+  r.sent = sent_scored;
+  r.seconds = a.duration_s;
+  std::sort(r.latency_ms.begin(), r.latency_ms.end());
+  if (control) {
+    if (auto after = daemon_status(ctx, *control)) {
+      std::uint64_t d_after = 0, d_before = 0;
+      for (const auto& [k, v] : after->dropped) d_after += v;
+      if (before)
+        for (const auto& [k, v] : before->dropped) d_before += v;
+      r.daemon_dropped = d_after - d_before;
+      if (before && after->rss_bytes && before->rss_bytes)
+        r.rss_per_stream_bytes = (static_cast<double>(after->rss_bytes) - static_cast<double>(before->rss_bytes)) / N;
+    }
+  }
+  return r;
+}
+
+void print(const RunResult& r) {
+  fmt::print("  {:<10} {:>7} {:>6.0f} Hz {:>9} {:>9} {:>6} {:>6} {:>8.3f} {:>8.3f} {:>8.3f} {:>8.3f} {:>8.3f}\n", r.target,
+             r.streams, r.rate_hz, r.sent, r.received, r.lost(), r.daemon_dropped, r.pct(0.5), r.pct(0.9), r.pct(0.99),
+             r.pct(0.999), r.latency_ms.empty() ? NAN : r.latency_ms.back());
+}
+
+nlohmann::ordered_json to_json(const RunResult& r) {
+  return {{"target", r.target},
+          {"streams", r.streams},
+          {"rate_hz", r.rate_hz},
+          {"seconds", r.seconds},
+          {"sent", r.sent},
+          {"received", r.received},
+          {"lost", r.lost()},
+          {"bad", r.bad},
+          {"daemon_dropped", r.daemon_dropped},
+          {"latency_ms", {{"p50", r.pct(0.5)}, {"p90", r.pct(0.9)}, {"p99", r.pct(0.99)}, {"p999", r.pct(0.999)},
+                          {"max", r.latency_ms.empty() ? NAN : r.latency_ms.back()}}},
+          {"rss_per_stream_bytes", std::isfinite(r.rss_per_stream_bytes) ? nlohmann::ordered_json(r.rss_per_stream_bytes)
+                                                                          : nlohmann::ordered_json()}};
+}
+
+void run_loadgen(const LoadArgs& a) {
+  install_stop_handler();
+  const Model model = load_model(a.model);
+  zmq::context_t ctx(1);
+  std::vector<RunResult> results;
+  fmt::print("phasecast loadgen: {} streams at {} Hz for {} s (after {} s warm-up), latency frame sent -> forecast "
+             "received, ms\n",
+             a.streams, a.rate_hz, a.duration_s, a.warmup_s);
+  fmt::print("  {:<10} {:>7} {:>9} {:>9} {:>9} {:>6} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8}\n", "target", "streams", "rate",
+             "sent", "received", "lost", "drops", "p50", "p90", "p99", "p99.9", "max");
+  if (a.echo || a.echo_only) {
+    const int steps = static_cast<int>(std::lround(0.5 * model.rate_hz));
+    Echo echo(ctx, steps, model.channel_count());
+    results.push_back(measure(ctx, "zmq-echo", echo.pose(), echo.forecast(), std::nullopt, model, a));
+    print(results.back());
+  }
+  if (!a.echo_only) {
+    if (!daemon_status(ctx, a.control))
+      throw Error(fmt::format("no phasecastd answers on {} (start it, or use --echo-only)", a.control));
+    results.push_back(measure(ctx, "phasecastd", a.endpoint, a.forecast, a.control, model, a));
+    print(results.back());
+    const RunResult& d = results.back();
+    if (std::isfinite(d.rss_per_stream_bytes))
+      fmt::print("  daemon memory: {:.1f} KiB per stream (resident, after - before)\n", d.rss_per_stream_bytes / 1024);
+    if (results.size() == 2)
+      fmt::print("  p99 ratio phasecastd / bare echo: {:.2f}\n", d.pct(0.99) / results.front().pct(0.99));
+  }
+  if (a.json) {
+    nlohmann::ordered_json j = nlohmann::ordered_json::array();
+    for (const auto& r : results) j.push_back(to_json(r));
+    std::ofstream(*a.json) << j.dump(2) << '\n';
+  }
+  for (const auto& r : results)
+    if (r.bad) throw Error(fmt::format("{}: {} malformed messages received", r.target, r.bad));
+}
+
+}  // namespace
+
+void add_loadgen(CLI::App& app) {
+  auto a = std::make_shared<LoadArgs>();
+  CLI::App* cmd = app.add_subcommand("loadgen", "Load phasecastd with many paced streams and measure latency, loss, "
+                                                "throughput and memory per stream (beside a bare ZeroMQ echo).");
+  cmd->footer(
+      "Streams send a walk drawn from --model, spread evenly over each frame period. Latency\n"
+      "is from just before a frame is sent to the moment its forecast is received, both on\n"
+      "this host's steady clock; frames sent in the warm-up are not scored. --echo first runs\n"
+      "the same load through a bare ZeroMQ SUB -> PUB echo (in this process) that answers each\n"
+      "frame with a message of a forecast's size, the floor any daemon could reach.\n"
+      "Example: phasecast loadgen --model config/default.pcm --streams 100 --echo");
+  cmd->add_option("--model,-m", a->model, "model the frames are drawn from (the daemon's)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--endpoint", a->endpoint, "the daemon's pose endpoint")->capture_default_str();
+  cmd->add_option("--forecast-endpoint", a->forecast, "the daemon's forecast endpoint")->capture_default_str();
+  cmd->add_option("--control", a->control, "the daemon's control endpoint")->capture_default_str();
+  cmd->add_option("--streams", a->streams, "streams")->capture_default_str()->check(CLI::Range(1, 100000));
+  cmd->add_option("--rate", a->rate_hz, "frames per second per stream")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--duration", a->duration_s, "seconds measured")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--warmup", a->warmup_s, "seconds sent before measuring")->capture_default_str();
+  cmd->add_flag("--echo", a->echo, "also measure the bare ZeroMQ echo, first");
+  cmd->add_flag("--echo-only", a->echo_only, "measure only the bare echo (no daemon needed)");
+  cmd->add_option("--json", a->json, "write the results as JSON");
+  cmd->callback([a] { run_loadgen(*a); });
+}
+
+}  // namespace phasecast::cli
