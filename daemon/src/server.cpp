@@ -10,6 +10,7 @@
 #include <cstring>
 #include <fstream>
 #include <future>
+#include <mutex>
 
 #include "phasecast/error.h"
 #include "phasecast/training.h"
@@ -22,10 +23,10 @@ using namespace std::chrono_literals;
 
 // The first frame of every inproc message says what follows.
 enum class Kind : char {
-  kFrame = 'F',    // receiver -> worker: [meta, topic, payload?]; meta.parts = frames received
+  kFrame = 'F',    // receiver -> worker: [meta, then meta.parts x (parts received, topic, payload)]
   kCommand = 'C',  // main -> worker: [meta + pointer to a heap std::shared_ptr<Command>]
   kStop = 'S',     // receiver -> worker: queue drained up to here, finish
-  kPublish = 'P',  // worker/main -> receiver: [meta, topic, payload] for the PUB
+  kPublish = 'P',  // worker/main -> receiver: [meta, then meta.parts x (topic, payload)] for the PUB
   kStopAll = 'X',  // main -> receiver: shut down
   kDone = 'D',     // worker -> receiver: finished, nothing more will come
 };
@@ -80,6 +81,48 @@ void set_heartbeats(zmq::socket_t& s, const DaemonConfig& c) {
   s.set(zmq::sockopt::heartbeat_timeout, c.heartbeat_timeout_ms);
 }
 
+/// Forecast buffers handed to ZeroMQ come back here when it has sent them, so the hot
+/// path reuses warm memory instead of allocating (and page-faulting) 17 KB per frame.
+/// Taken by one worker, returned by ZeroMQ's I/O thread: a short lock, no contention
+/// between workers (one pool each).
+class BufferPool {
+ public:
+  using Buffer = std::vector<std::uint8_t>;
+  std::unique_ptr<Buffer> take() {
+    {
+      std::lock_guard lock(mutex_);
+      if (!free_.empty()) {
+        auto b = std::move(free_.back());
+        free_.pop_back();
+        return b;
+      }
+    }
+    return std::make_unique<Buffer>();
+  }
+  void give_back(Buffer* b) {
+    std::lock_guard lock(mutex_);
+    if (free_.size() < kMaxFree)
+      free_.emplace_back(b);
+    else
+      delete b;
+  }
+  /// ZeroMQ's free function for a message whose hint is {pool, buffer}.
+  static void release(void*, void* hint) {
+    auto* h = static_cast<Hint*>(hint);
+    h->pool->give_back(h->buffer);
+    delete h;
+  }
+  struct Hint {
+    BufferPool* pool;
+    Buffer* buffer;
+  };
+
+ private:
+  static constexpr std::size_t kMaxFree = 4096;
+  std::mutex mutex_;
+  std::vector<std::unique_ptr<Buffer>> free_;
+};
+
 /// At most one log line per reason per window; the rest are counted and reported
 /// with the next line, so a flood of bad frames cannot flood the log.
 class DropLog {
@@ -125,7 +168,7 @@ struct Server::Worker {
   Worker(int i, zmq::context_t& ctx, std::shared_ptr<const ServingModel> model, const DaemonConfig& config)
       : index(i), inbox(ctx, zmq::socket_type::pull), outbox(ctx, zmq::socket_type::push),
         table(std::move(model), config) {
-    inbox.set(zmq::sockopt::rcvhwm, config.worker_queue);
+    inbox.set(zmq::sockopt::rcvhwm, 0);  // bounded in frames by `queued` (the receiver sheds beyond it)
     inbox.set(zmq::sockopt::linger, 0);
     bind_or_throw(inbox, worker_endpoint(i), "worker inbox");
     outbox.set(zmq::sockopt::sndhwm, config.worker_queue);
@@ -136,6 +179,8 @@ struct Server::Worker {
   zmq::socket_t inbox, outbox;
   StreamTable table;
   DropLog log;
+  std::atomic<std::uint64_t> queued{0};  // frames handed to this worker and not yet handled
+  BufferPool buffers;
   std::thread thread;
 };
 
@@ -204,6 +249,17 @@ Server::Server(DaemonConfig config)
 
 Server::~Server() {
   if (!stopped_) shutdown();
+  // Close every socket and terminate the context (which waits out the PUB's linger and
+  // frees what is still queued) while the workers' buffer pools still exist.
+  for (auto& w : workers_) {
+    w->inbox.close();
+    w->outbox.close();
+  }
+  for (auto& s : main_to_worker_) s.close();
+  control_.close();
+  outbox_.close();
+  main_outbox_.close();
+  context_.close();
 }
 
 void Server::receiver_loop() {
@@ -211,10 +267,15 @@ void Server::receiver_loop() {
   std::vector<zmq::socket_t> to_worker;
   for (int i = 0; i < n; ++i) {
     to_worker.emplace_back(context_, zmq::socket_type::push);
-    to_worker.back().set(zmq::sockopt::sndhwm, config_.worker_queue);
+    to_worker.back().set(zmq::sockopt::sndhwm, 0);  // bounded by Worker::queued (frames), not by ZeroMQ
     to_worker.back().set(zmq::sockopt::linger, 0);
     to_worker.back().connect(worker_endpoint(i));
   }
+  // Frames read in one burst go to each worker as one multipart batch, and forecasts
+  // come back the same way: one hand-off (and at most one wake-up) per burst instead of
+  // per frame. A burst is what has already arrived, so batching adds no latency.
+  std::vector<std::vector<zmq::message_t>> batch(static_cast<std::size_t>(n));
+  std::vector<std::uint32_t> batch_frames(static_cast<std::size_t>(n), 0);
   bool reading = true;
   int done = 0;
   const std::hash<std::string_view> hash;
@@ -223,16 +284,18 @@ void Server::receiver_loop() {
     if (reading) items.push_back({static_cast<void*>(pose_), 0, ZMQ_POLLIN, 0});
     zmq::poll(items, -1ms);
     // Forecasts first: they are what somebody is waiting for.
-    for (int burst = 0; burst < 4096 && (items[0].revents & ZMQ_POLLIN); ++burst) {
+    for (int burst = 0; burst < 1024 && (items[0].revents & ZMQ_POLLIN); ++burst) {
       zmq::message_t head;
       if (!outbox_.recv(head, zmq::recv_flags::dontwait)) break;
       const Meta m = read_meta(head);
-      if (m.kind == Kind::kPublish) {
-        zmq::message_t topic, payload;
-        (void)outbox_.recv(topic);
-        (void)outbox_.recv(payload);
-        forecast_.send(topic, zmq::send_flags::sndmore | zmq::send_flags::dontwait);
-        forecast_.send(payload, zmq::send_flags::dontwait);
+      if (m.kind == Kind::kPublish) {  // m.parts (topic, payload) pairs
+        for (std::uint32_t i = 0; i < m.parts; ++i) {
+          zmq::message_t topic, payload;
+          (void)outbox_.recv(topic);
+          (void)outbox_.recv(payload);
+          forecast_.send(topic, zmq::send_flags::sndmore | zmq::send_flags::dontwait);
+          forecast_.send(payload, zmq::send_flags::dontwait);
+        }
       } else if (m.kind == Kind::kStopAll && reading) {
         reading = false;  // nothing more comes in; every queued frame is still handled
         pose_.close();
@@ -242,7 +305,7 @@ void Server::receiver_loop() {
       }
     }
     if (!reading || items.size() < 2 || !(items[1].revents & ZMQ_POLLIN)) continue;
-    for (int burst = 0; burst < 4096; ++burst) {
+    for (int burst = 0; burst < 1024; ++burst) {
       zmq::message_t topic;
       if (!pose_.recv(topic, zmq::recv_flags::dontwait)) break;
       std::uint32_t parts = 1;
@@ -256,15 +319,28 @@ void Server::receiver_loop() {
       }
       std::string_view id = topic.to_string_view();
       if (id.starts_with("pose/")) id.remove_prefix(5);
-      zmq::socket_t& dest = to_worker[hash(id) % static_cast<std::size_t>(n)];
-      // Never wait for a worker: a full queue sheds this frame (counted) instead of
+      const auto w = hash(id) % static_cast<std::size_t>(n);
+      batch[w].emplace_back(&parts, sizeof parts);
+      batch[w].push_back(std::move(topic));
+      batch[w].push_back(std::move(payload));
+      ++batch_frames[w];
+    }
+    for (std::size_t w = 0; w < batch.size(); ++w) {
+      if (batch[w].empty()) continue;
+      // Never wait for a worker: a full queue sheds this batch (counted) instead of
       // stalling every stream behind it.
-      if (!dest.send(meta(Kind::kFrame, parts), zmq::send_flags::sndmore | zmq::send_flags::dontwait)) {
-        overloaded_.fetch_add(1, std::memory_order_relaxed);
-        continue;
+      Worker& worker = *workers_[w];
+      if (worker.queued.load(std::memory_order_relaxed) + batch_frames[w] >
+          static_cast<std::uint64_t>(config_.worker_queue)) {
+        overloaded_.fetch_add(batch_frames[w], std::memory_order_relaxed);
+      } else {
+        worker.queued.fetch_add(batch_frames[w], std::memory_order_relaxed);
+        to_worker[w].send(meta(Kind::kFrame, batch_frames[w]), zmq::send_flags::sndmore);
+        for (std::size_t i = 0; i < batch[w].size(); ++i)
+          to_worker[w].send(batch[w][i], i + 1 < batch[w].size() ? zmq::send_flags::sndmore : zmq::send_flags::none);
       }
-      dest.send(topic, parts >= 2 ? zmq::send_flags::sndmore : zmq::send_flags::none);
-      if (parts >= 2) dest.send(payload, zmq::send_flags::none);
+      batch[w].clear();
+      batch_frames[w] = 0;
     }
   }
   forecast_.close();  // waits up to linger_ms for queued forecasts to leave
@@ -273,33 +349,41 @@ void Server::receiver_loop() {
 void Server::worker_loop(Worker& w) {
   std::string topic_out;
   std::vector<std::uint8_t> payload_out;
+  std::vector<zmq::message_t> published;  // (topic, payload) pairs of one batch
   for (;;) {
     zmq::message_t head;
     if (!w.inbox.recv(head)) continue;
     const Meta m = read_meta(head);
-    if (m.kind == Kind::kFrame) {
-      zmq::message_t topic, payload;
-      (void)w.inbox.recv(topic);
-      if (m.parts >= 2) (void)w.inbox.recv(payload);
+    if (m.kind == Kind::kFrame) {  // m.parts frames of [parts received, topic, payload]
       const auto now = Clock::now();
-      const Outcome o = w.table.handle(topic.to_string_view(),
-                                       {static_cast<const std::uint8_t*>(payload.data()), payload.size()}, m.parts,
-                                       now, topic_out, payload_out);
-      if (o.published) {
-        // Hand the encoded forecast to ZeroMQ without a copy: it frees the buffer once
-        // the last subscriber's copy is on the wire. The next one starts at this size.
-        const std::size_t size = payload_out.size();
+      for (std::uint32_t i = 0; i < m.parts; ++i) {
+        zmq::message_t count, topic, payload;
+        (void)w.inbox.recv(count);
+        (void)w.inbox.recv(topic);
+        (void)w.inbox.recv(payload);
+        std::uint32_t parts = 0;
+        if (count.size() == sizeof parts) std::memcpy(&parts, count.data(), sizeof parts);
+        const Outcome o = w.table.handle(topic.to_string_view(),
+                                         {static_cast<const std::uint8_t*>(payload.data()), payload.size()}, parts, now,
+                                         topic_out, payload_out);
+        if (!o.published) {
+          w.log.dropped(o, now);
+          continue;
+        }
+        // Hand the encoded forecast to ZeroMQ without a copy; it returns the buffer to
+        // the pool once the last subscriber's copy is on the wire.
         auto* owned = new std::vector<std::uint8_t>(std::move(payload_out));
-        zmq::message_t body(
-            owned->data(), owned->size(),
-            [](void*, void* hint) { delete static_cast<std::vector<std::uint8_t>*>(hint); }, owned);
-        payload_out = std::vector<std::uint8_t>();
-        payload_out.reserve(size + 256);
-        w.outbox.send(meta(Kind::kPublish), zmq::send_flags::sndmore);
-        w.outbox.send(zmq::buffer(topic_out), zmq::send_flags::sndmore);
-        w.outbox.send(body, zmq::send_flags::none);
-      } else {
-        w.log.dropped(o, now);
+        published.emplace_back(topic_out.data(), topic_out.size());
+        published.emplace_back(owned->data(), owned->size(), &BufferPool::release,
+                               new BufferPool::Hint{&w.buffers, owned});
+        payload_out = std::move(*w.buffers.take());
+      }
+      w.queued.fetch_sub(m.parts, std::memory_order_relaxed);
+      if (!published.empty()) {
+        w.outbox.send(meta(Kind::kPublish, static_cast<std::uint32_t>(published.size() / 2)), zmq::send_flags::sndmore);
+        for (std::size_t i = 0; i < published.size(); ++i)
+          w.outbox.send(published[i], i + 1 < published.size() ? zmq::send_flags::sndmore : zmq::send_flags::none);
+        published.clear();
       }
     } else if (m.kind == Kind::kCommand) {
       std::unique_ptr<std::shared_ptr<Command>> own(static_cast<std::shared_ptr<Command>*>(m.command));
@@ -373,7 +457,7 @@ proto::DaemonStatus Server::gather_status(bool expire) {
 
 void Server::publish_status(const proto::DaemonStatus& status) {
   const auto payload = proto::encode_status(status);
-  main_outbox_.send(meta(Kind::kPublish), zmq::send_flags::sndmore);
+  main_outbox_.send(meta(Kind::kPublish, 1), zmq::send_flags::sndmore);
   main_outbox_.send(zmq::buffer(proto::kStatusTopic), zmq::send_flags::sndmore);
   main_outbox_.send(zmq::buffer(payload), zmq::send_flags::none);
 }

@@ -10,11 +10,12 @@ namespace phasecast::proto {
 
 namespace {
 
-/// msgpack output straight into a byte vector, whose capacity is reused: the vector
-/// grows by doubling and is cut to the written size by finish().
+/// msgpack output straight into a byte vector, overwriting it from the start: it grows
+/// by doubling and is cut to the written size by finish(). A buffer that held a message
+/// of the same size before is neither reallocated nor cleared (no memset of 17 KB).
 class ByteSink {
  public:
-  explicit ByteSink(std::vector<std::uint8_t>& out) : out_(out) { out_.resize(out_.capacity()); }
+  explicit ByteSink(std::vector<std::uint8_t>& out) : out_(out) {}
   void write(const char* p, std::size_t n) { std::memcpy(reserve(n), p, n), size_ += n; }
   /// Room for n more bytes at the end; the caller writes them and calls advance(n).
   std::uint8_t* reserve(std::size_t n) {
@@ -50,8 +51,15 @@ void pack_floats(Packer& pk, std::span<const T> v) {
   for (T x : v) {
     Bits bits;
     std::memcpy(&bits, &x, sizeof bits);
-    *p++ = sizeof(T) == 4 ? 0xca : 0xcb;
-    for (int b = static_cast<int>(sizeof(T)) - 1; b >= 0; --b) *p++ = static_cast<std::uint8_t>(bits >> (8 * b));
+    if constexpr (sizeof(T) == 4) {
+      bits = __builtin_bswap32(bits);
+      *p = 0xca;
+    } else {
+      bits = __builtin_bswap64(bits);
+      *p = 0xcb;
+    }
+    std::memcpy(p + 1, &bits, sizeof bits);
+    p += kBytes;
   }
   pk.sink().advance(kBytes * v.size());
 }
@@ -395,7 +403,6 @@ Decoded<ForecastMessage> decode_forecast(std::string_view topic,
 }
 
 void encode_forecast(const ForecastView& m, std::vector<std::uint8_t>& out) {
-  out.clear();
   ByteSink sink(out);
   Packer pk(sink);
   pk.pack_map(14);

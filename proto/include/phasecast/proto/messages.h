@@ -107,7 +107,8 @@ struct ForecastView {
   std::string_view status;
   std::span<const double> observed;  ///< d, degrees (float64, so a recording replays exactly)
 };
-/// Encode into `out` (cleared; its capacity is reused, so a warm buffer does not allocate).
+/// Encode into `out` (overwritten; a buffer that held a forecast of this size is reused
+/// as it is: no allocation, no clearing).
 void encode_forecast(const ForecastView& forecast, std::vector<std::uint8_t>& out);
 
 /// Topic of the daemon's once-a-second status message on the forecast socket.
