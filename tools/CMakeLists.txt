@@ -16,6 +16,7 @@ add_executable(phasecast_cli
   phasecast/cmd_listen.cpp
   phasecast/cmd_synth.cpp
   phasecast/cmd_loadgen.cpp
+  phasecast/cmd_ctl.cpp
   phasecast/inputs.cpp
 )
 set_target_properties(phasecast_cli PROPERTIES OUTPUT_NAME phasecast)

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # phasecast set-up on Debian 12: install what is missing, build, and run a job.
 #
-#   tools/setup.sh demo   install + Release build + train and evaluate end to end
+#   tools/setup.sh demo   install + Release build + phasecastd with a replayed stream and live forecasts,
+#                         then the paper's evaluation (when the CMU data is present)
 #   tools/setup.sh test   install + Debug (ASan/UBSan, -Werror) build + the whole test suite
 #   tools/setup.sh deps   only install the missing Debian packages
 #
@@ -58,22 +59,46 @@ case "$cmd" in
     dir=${BUILD_DIR:-build/release}
     configure_build "$dir" -DCMAKE_BUILD_TYPE=Release -DPHASECAST_BUILD_TESTS=OFF
     cli=$dir/tools/phasecast
+    daemon=$dir/daemon/phasecastd
     echo
-    echo "== phasecast inspect config/default.pcm (the shipped default model) =="
-    "$cli" inspect config/default.pcm
+    echo "== phasecastd: serving the shipped default model (config/default.pcm) on 127.0.0.1:5555-5557 =="
+    "$daemon" --log-level info &
+    daemon_pid=$!
+    trap 'kill $daemon_pid 2>/dev/null || true' EXIT
+    for _ in $(seq 50); do  # until its control socket answers (bounded: 5 s)
+      "$cli" ctl status --timeout 0.2 >/dev/null 2>&1 && break
+      sleep 0.1
+    done
     if have_data; then
       cmu=$PHASECAST_DATA/cmu
+      stream=("$cmu/08/08_09.amc" "$cmu/35/35_18.amc")
+      echo "== replaying CMU 08_09 (walk) then 35_18 (run, another person) as stream 'walker', in real time =="
+    else
+      echo "setup: no CMU data at $PHASECAST_DATA/cmu: a synthetic walk that turns into a run instead"
+      "$cli" synth --model config/default.pcm --style 08_02 --switch-at 3 --switch-style 35_20 \
+        --duration 6 --out "$dir/walk-run.rec"
+      stream=("$dir/walk-run.rec")
+    fi
+    echo "== phasecast listen: every 6th forecast; knee/hip now -> predicted 0.5 s ahead, and the error of the"
+    echo "   forecast that has just come due beside zero velocity (running RMSE in brackets) =="
+    "$cli" listen --every 6 --joints rfemur.rx,rtibia.rx --idle-exit 1.5 --duration 60 &
+    listen_pid=$!
+    sleep 1
+    "$cli" replay --stream walker "${stream[@]}"
+    wait $listen_pid || true
+    echo
+    echo "== stopping phasecastd (SIGTERM: flush, close, exit 0) =="
+    kill -TERM $daemon_pid
+    wait $daemon_pid && echo "setup: phasecastd exited cleanly"
+    trap - EXIT
+    if have_data; then
       echo
-      echo "== phasecast train: the paper's on-line training split (walks 08_02..08_08, runs 35_20..35_22; J = 4) =="
+      echo "== phasecast eval: the paper's on-line protocol (train 08_02..08_08 + 35_20..22, J = 4; test 08_09 -> 35_18 -> 08_10) =="
       "$cli" train --styles 4 --out "$dir/online.pcm" \
-        "$cmu"/08/08_0{2,3,4,6,8}.amc "$cmu"/35/35_2{0,1,2}.amc
-      echo
-      echo "== phasecast eval: 08_09 -> 35_18 -> 08_10 played back to back, 0.5 s forecasts every frame =="
+        "$cmu"/08/08_0{2,3,4,6,8}.amc "$cmu"/35/35_2{0,1,2}.amc 2>/dev/null
       "$cli" eval --model "$dir/online.pcm" --json "$dir/eval.json" --plot "$dir/eval.png" \
         "$cmu"/08/08_09.amc "$cmu"/35/35_18.amc "$cmu"/08/08_10.amc
-      echo "setup: results in $dir/eval.json, plot in $dir/eval.png"
-    else
-      echo "setup: no CMU data at $PHASECAST_DATA/cmu; skipping training and evaluation"
+      echo "setup: results in $dir/eval.json, plots in $dir/eval.png and $dir/eval-joints.png"
     fi
     ;;
   test)

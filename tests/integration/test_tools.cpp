@@ -82,6 +82,28 @@ TEST(Tools, ReplayWithoutADaemonFailsClearly) {
   EXPECT_NE(slurp(dir / "broken.log").find("broken.rec"), std::string::npos) << slurp(dir / "broken.log");
 }
 
+TEST(Tools, ThePythonExampleClientPrintsTheKneeForecast) {
+  TempDir dir;
+  DaemonProcess d(dir);
+  const auto script = std::filesystem::path(PHASECAST_SOURCE_DIR) / "proto" / "examples" / "forecast_client.py";
+  Process py({"/usr/bin/python3", script.string(), "--forecast", d.forecast, "--control", d.control, "--count", "5", "py"},
+             dir / "py.log");
+  auto pub = d.publisher();
+  // Keep a stream going until the client has its five forecasts (it joins when it joins).
+  for (std::uint64_t i = 0; i < 2000 && py.running(); ++i) {
+    cli::send_message(pub, "pose/py", proto::encode_pose(model_frame("py", i)));
+    std::this_thread::sleep_for(10ms);
+  }
+  const auto rc = py.wait_for(10s);
+  ASSERT_TRUE(rc) << py.log();
+  EXPECT_EQ(*rc, 0) << py.log();
+  const std::string out = py.log();
+  int lines = 0;
+  for (auto p = out.find("rtibia.rx now"); p != std::string::npos; p = out.find("rtibia.rx now", p + 1)) ++lines;
+  EXPECT_EQ(lines, 5) << out;
+  EXPECT_NE(out.find("in 0.50 s"), std::string::npos) << out;
+}
+
 TEST(ToolsData, AReplayedCmuTrialGetsEveryForecastAndTheErrorsOfEval) {
   PHASECAST_REQUIRE_DATA();
   TempDir dir;

@@ -14,5 +14,6 @@ void add_replay(CLI::App& app);
 void add_listen(CLI::App& app);
 void add_synth(CLI::App& app);
 void add_loadgen(CLI::App& app);
+void add_ctl(CLI::App& app);
 
 }  // namespace phasecast::cli

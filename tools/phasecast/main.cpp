@@ -31,6 +31,7 @@ int main(int argc, char** argv) {
   phasecast::cli::add_listen(app);
   phasecast::cli::add_synth(app);
   phasecast::cli::add_loadgen(app);
+  phasecast::cli::add_ctl(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
