@@ -1,5 +1,11 @@
-# phasecast: multi-stage Debian 12 image. Untested here (no Docker engine on our
-# build machines); it uses the same packages and commands as tools/setup.sh.
+# phasecast: multi-stage Debian 12 image running phasecastd on the shipped model.
+# Untested here (no Docker engine on our build machines); it uses the same packages and
+# commands as tools/setup.sh, which CI runs.
+#
+#   docker build -t phasecast .
+#   docker run --rm -p 5555-5557:5555-5557 phasecast            # phasecastd, all interfaces
+#   docker run --rm phasecast --help                             # its flags
+#   docker run --rm --entrypoint phasecast phasecast inspect /opt/phasecast/share/phasecast/default.pcm
 FROM debian:12 AS build
 RUN apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
       build-essential cmake ninja-build pkg-config \
@@ -13,16 +19,19 @@ RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DPHASECAST_BUILD_T
     && cmake --build /build && cmake --install /build
 
 FROM debian:12
+# Runtime libraries only (Eigen, msgpack, CLI11, nlohmann-json, LBFGSpp are header-only).
 RUN apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
-      libzmq5 libspdlog1.10 libfmt9 zlib1g \
+      libzmq5 libspdlog1.10 libfmt9 libtomlplusplus3 zlib1g \
     && rm -rf /var/lib/apt/lists/* \
     && useradd --system --no-create-home --shell /usr/sbin/nologin phasecast
+# Binaries in /opt/phasecast/bin; default.pcm and phasecastd.toml in share/phasecast
+# (installed by daemon/CMakeLists.txt, where phasecastd looks for its default model).
 COPY --from=build /opt/phasecast /opt/phasecast
-COPY config/ /opt/phasecast/share/phasecast/
 ENV PATH=/opt/phasecast/bin:$PATH
 USER phasecast
-# Pose frames in (SUB), forecasts out (PUB), control (REP): see PROTOCOL.md.
+# Pose frames in (SUB), forecasts out (PUB), control (REP): see proto/README.md.
 EXPOSE 5555 5556 5557
-# The streaming daemon arrives with issue 4; until then the image runs the CLI.
-ENTRYPOINT ["phasecast"]
-CMD ["inspect", "/opt/phasecast/share/phasecast/default.pcm"]
+ENTRYPOINT ["phasecastd"]
+# Inside a container 127.0.0.1 is unreachable from outside: bind all interfaces here.
+CMD ["--pose-endpoint", "tcp://0.0.0.0:5555", "--forecast-endpoint", "tcp://0.0.0.0:5556", \
+     "--control-endpoint", "tcp://0.0.0.0:5557"]

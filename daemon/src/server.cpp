@@ -9,6 +9,7 @@
 #include <csignal>
 #include <cstring>
 #include <fstream>
+#include <functional>
 #include <future>
 #include <mutex>
 
@@ -155,7 +156,7 @@ class DropLog {
 }  // namespace
 
 struct Server::Command {
-  enum class Op { kReset, kSetModel, kSnapshot } op;
+  Op op;
   std::string stream;                          // kReset
   std::shared_ptr<const ServingModel> model;   // kSetModel
   bool expire = false;                         // kSnapshot: drop idle streams first
@@ -389,13 +390,13 @@ void Server::worker_loop(Worker& w) {
       std::unique_ptr<std::shared_ptr<Command>> own(static_cast<std::shared_ptr<Command>*>(m.command));
       Command& c = **own;
       switch (c.op) {
-        case Command::Op::kReset:
+        case Op::kReset:
           c.existed = w.table.reset(c.stream);
           break;
-        case Command::Op::kSetModel:
+        case Op::kSetModel:
           w.table.set_model(c.model);
           break;
-        case Command::Op::kSnapshot: {
+        case Op::kSnapshot: {
           const auto now = Clock::now();
           if (c.expire)
             if (int n = w.table.expire(now))
@@ -418,15 +419,20 @@ void Server::run_command(const std::shared_ptr<Command>& cmd, int worker) {
   main_to_worker_[worker].send(meta(Kind::kCommand, 0, holder), zmq::send_flags::none);
 }
 
-proto::DaemonStatus Server::gather_status(bool expire) {
+std::vector<std::shared_ptr<Server::Command>> Server::broadcast(Op op, const std::function<void(Command&)>& fill) {
   std::vector<std::shared_ptr<Command>> cmds;
   for (int i = 0; i < static_cast<int>(workers_.size()); ++i) {
     auto c = std::make_shared<Command>();
-    c->op = Command::Op::kSnapshot;
-    c->expire = expire;
+    c->op = op;
+    fill(*c);
     run_command(c, i);
     cmds.push_back(c);
   }
+  return cmds;
+}
+
+proto::DaemonStatus Server::gather_status(bool expire) {
+  const auto cmds = broadcast(Op::kSnapshot, [&](Command& c) { c.expire = expire; });
   proto::DaemonStatus total;
   total.uptime_s = std::chrono::duration<double>(Clock::now() - started_).count();
   total.model = config_.model_path.string();
@@ -486,15 +492,7 @@ proto::ControlReply Server::reload(const std::filesystem::path& path) {
     spdlog::error("reload rejected, still serving {}: {}", model_->path.string(), e.what());
     return proto::ControlReply{false, e.what(), std::nullopt, std::nullopt, std::nullopt};
   }
-  std::vector<std::shared_ptr<Command>> cmds;
-  for (int i = 0; i < static_cast<int>(workers_.size()); ++i) {
-    auto c = std::make_shared<Command>();
-    c->op = Command::Op::kSetModel;
-    c->model = fresh;
-    run_command(c, i);
-    cmds.push_back(c);
-  }
-  for (auto& c : cmds) c->done.get_future().wait();
+  for (auto& c : broadcast(Op::kSetModel, [&](Command& c) { c.model = fresh; })) c->done.get_future().wait();
   model_ = fresh;
   config_.model_path = path;
   const Model& m = *fresh->model;
@@ -518,7 +516,7 @@ proto::ControlReply Server::handle_control(std::span<const std::uint8_t> request
   }
   if (req.cmd == "reset") {
     auto c = std::make_shared<Command>();
-    c->op = Command::Op::kReset;
+    c->op = Op::kReset;
     c->stream = *req.stream;
     run_command(c, static_cast<int>(std::hash<std::string_view>{}(c->stream) % workers_.size()));
     c->done.get_future().wait();

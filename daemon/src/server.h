@@ -12,6 +12,7 @@
 #pragma once
 
 #include <atomic>
+#include <functional>
 #include <memory>
 #include <thread>
 #include <vector>
@@ -37,6 +38,7 @@ class Server {
 
  private:
   struct Worker;
+  enum class Op { kReset, kSetModel, kSnapshot };  // what a Command asks a worker to do
   struct Command;
   void receiver_loop();
   void worker_loop(Worker& w);
@@ -45,8 +47,10 @@ class Server {
   proto::DaemonStatus gather_status(bool expire);
   void publish_status(const proto::DaemonStatus& status);
   void log_stats(const proto::DaemonStatus& status, double interval_s);
-  /// Run a command on every worker (or one) and wait for it.
+  /// Send a command to one worker (it sets cmd->done when it has run it).
   void run_command(const std::shared_ptr<Command>& cmd, int worker);
+  /// The same command (filled in by `fill`) to every worker.
+  std::vector<std::shared_ptr<Command>> broadcast(Op op, const std::function<void(Command&)>& fill);
   void shutdown();
 
   DaemonConfig config_;

@@ -67,12 +67,7 @@ class DaemonProcess {
 
   static std::optional<Message> receive(zmq::socket_t& sub, std::chrono::milliseconds timeout) {
     if (!cli::wait_readable(sub, timeout)) return std::nullopt;
-    std::vector<zmq::message_t> parts;
-    zmq::message_t part;
-    do {
-      if (!sub.recv(part, zmq::recv_flags::dontwait)) break;
-      parts.push_back(std::move(part));
-    } while (parts.back().more());
+    const std::vector<zmq::message_t> parts = cli::receive_multipart(sub);
     if (parts.size() != 2) return std::nullopt;
     const auto* p = static_cast<const std::uint8_t*>(parts[1].data());
     return Message{parts[0].to_string(), std::vector<std::uint8_t>(p, p + parts[1].size())};

@@ -53,6 +53,7 @@ struct Score {
     ++forecasts;
     last_seq = m.seq;
     status = m.status;
+    last_model = last_zero = NAN;  // until a forecast comes due on this frame
     const auto d = static_cast<std::size_t>(m.d);
     // Score the forecast whose horizon lands on this frame.
     while (!past.empty() && past.front().t_target < m.t - 0.5 * m.dt) past.pop_front();
@@ -132,12 +133,7 @@ void run_listen(const ListenArgs& a) {
     if (a.duration_s > 0 && now - start > std::chrono::duration<double>(a.duration_s)) break;
     if (a.idle_exit_s > 0 && received > 0 && now - last_message > std::chrono::duration<double>(a.idle_exit_s)) break;
     if (!wait_readable(sub, std::chrono::milliseconds(100))) continue;
-    std::vector<zmq::message_t> parts;
-    zmq::message_t part;
-    do {
-      if (!sub.recv(part, zmq::recv_flags::dontwait)) break;
-      parts.push_back(std::move(part));
-    } while (parts.back().more());
+    const std::vector<zmq::message_t> parts = receive_multipart(sub);
     if (parts.size() != 2) continue;
     last_message = Clock::now();
     const std::string_view topic = parts[0].to_string_view();
@@ -169,7 +165,7 @@ void run_listen(const ListenArgs& a) {
           if (c < m.d)
             line += fmt::format(" | {} {:6.1f} -> {:6.1f} +- {:4.1f}", label,
                                 m.observed.empty() ? NAN : m.observed[c], m.mean[last + c], 2 * m.std[last + c]);
-        if (s.scored)
+        if (std::isfinite(s.last_model))
           line += fmt::format(" | {:.1f} s error {:.1f} (zero-velocity {:.1f}), running {:.2f} ({:.2f})", m.n * m.dt,
                               s.last_model, s.last_zero, s.rmse_model(), s.rmse_zero());
         fmt::print("{}\n", line);

@@ -83,6 +83,19 @@ bool wait_readable(zmq::socket_t& socket, std::chrono::milliseconds timeout) {
   return (items[0].revents & ZMQ_POLLIN) != 0;
 }
 
+std::vector<zmq::message_t> receive_multipart(zmq::socket_t& socket) {
+  std::vector<zmq::message_t> parts;
+  zmq::message_t part;
+  if (!socket.recv(part, zmq::recv_flags::dontwait)) return parts;
+  parts.push_back(std::move(part));
+  while (parts.back().more()) {
+    zmq::message_t next;
+    if (!socket.recv(next)) break;
+    parts.push_back(std::move(next));
+  }
+  return parts;
+}
+
 void send_message(zmq::socket_t& socket, std::string_view topic, std::span<const std::uint8_t> payload) {
   socket.send(zmq::buffer(topic), zmq::send_flags::sndmore);
   socket.send(zmq::const_buffer(payload.data(), payload.size()), zmq::send_flags::none);

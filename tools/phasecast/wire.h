@@ -44,6 +44,9 @@ std::optional<proto::ControlReply> control_request(zmq::context_t& ctx, const st
 /// signal (then g_stop tells which).
 bool wait_readable(zmq::socket_t& socket, std::chrono::milliseconds timeout);
 
+/// Every frame of the next message, if one is waiting (empty otherwise).
+std::vector<zmq::message_t> receive_multipart(zmq::socket_t& socket);
+
 /// Send a two-frame message (topic, payload).
 void send_message(zmq::socket_t& socket, std::string_view topic, std::span<const std::uint8_t> payload);
 
