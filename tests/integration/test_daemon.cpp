@@ -36,13 +36,19 @@ void check(const std::vector<Message>& got, const Expected& want) {
   }
 }
 
-TEST(Daemon, EveryFrameOfInterleavedStreamsGetsTheForecastTheEngineGives) {
+/// A daemon with a joined subscriber and publisher, and the in-process reference.
+struct Wired {
   TempDir dir;
-  DaemonProcess d(dir);
-  auto sub = d.subscriber();
-  auto pub = d.publisher();
-  auto ref = reference_table();
+  DaemonProcess d{dir};
+  zmq::socket_t sub = d.subscriber();
+  zmq::socket_t pub = d.publisher();
+  daemon::StreamTable ref = reference_table();
   Expected want;
+};
+
+TEST(Daemon, EveryFrameOfInterleavedStreamsGetsTheForecastTheEngineGives) {
+  Wired w;
+  auto& [dir, d, sub, pub, ref, want] = w;
   std::size_t frames = 0;
   for (std::uint64_t i = 0; i < 120; ++i) {
     for (const auto& f : {model_frame("a", i, 0.0), model_frame("b", i, 2.0), model_frame("c.lossy", i, 4.0)}) {
@@ -61,12 +67,8 @@ TEST(Daemon, EveryFrameOfInterleavedStreamsGetsTheForecastTheEngineGives) {
 }
 
 TEST(Daemon, BadInputIsDroppedCountedAndTheGoodStreamIsUnaffected) {
-  TempDir dir;
-  DaemonProcess d(dir);
-  auto sub = d.subscriber();
-  auto pub = d.publisher();
-  auto ref = reference_table();
-  Expected want;
+  Wired w;
+  auto& [dir, d, sub, pub, ref, want] = w;
   std::map<std::string, std::uint64_t> reasons;
   for (std::uint64_t i = 0; i < 60; ++i) {
     const auto f = model_frame("good", i);

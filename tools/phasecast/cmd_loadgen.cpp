@@ -44,6 +44,8 @@ struct RunResult {
   std::uint64_t sent = 0, received = 0, bad = 0;
   std::vector<double> latency_ms;  // sorted
   std::uint64_t daemon_dropped = 0;
+  std::uint64_t daemon_published = 0;  // forecasts the daemon handed to its PUB (warm-up included)
+  std::uint64_t total_sent = 0;        // frames sent, warm-up included
   double rss_per_stream_bytes = NAN;
   double pct(double p) const {
     if (latency_ms.empty()) return NAN;
@@ -176,7 +178,7 @@ RunResult measure(zmq::context_t& ctx, const std::string& target, const std::str
   const std::int64_t warm_ns = static_cast<std::int64_t>(a.warmup_s * 1e9);
   const auto total_events = static_cast<std::uint64_t>(std::llround((a.warmup_s + a.duration_s) * a.rate_hz)) * N;
   std::atomic<bool> sending{true};
-  std::uint64_t sent_scored = 0;
+  std::uint64_t sent_scored = 0, sent_total = 0;
 
   std::thread sender([&] {
     proto::PoseFrame f;
@@ -195,6 +197,7 @@ RunResult measure(zmq::context_t& ctx, const std::string& target, const std::str
       sent_ns[static_cast<std::size_t>(s) * kRing + k % kRing].store(now, std::memory_order_release);
       send_message(pub, proto::pose_topic(f.stream), payload);
       if (now >= warm_ns) ++sent_scored;
+      ++sent_total;
     }
     sending = false;
   });
@@ -232,6 +235,7 @@ RunResult measure(zmq::context_t& ctx, const std::string& target, const std::str
   }
   sender.join();
   r.sent = sent_scored;
+  r.total_sent = sent_total;
   r.seconds = a.duration_s;
   std::sort(r.latency_ms.begin(), r.latency_ms.end());
   if (control) {
@@ -241,6 +245,7 @@ RunResult measure(zmq::context_t& ctx, const std::string& target, const std::str
       if (before)
         for (const auto& [k, v] : before->dropped) d_before += v;
       r.daemon_dropped = d_after - d_before;
+      r.daemon_published = after->forecasts_out - (before ? before->forecasts_out : 0);
       if (before && after->rss_bytes && before->rss_bytes)
         r.rss_per_stream_bytes = (static_cast<double>(after->rss_bytes) - static_cast<double>(before->rss_bytes)) / N;
     }
@@ -264,6 +269,8 @@ nlohmann::ordered_json to_json(const RunResult& r) {
           {"lost", r.lost()},
           {"bad", r.bad},
           {"daemon_dropped", r.daemon_dropped},
+          {"daemon_published", r.daemon_published},
+          {"sent_including_warmup", r.total_sent},
           {"latency_ms", {{"p50", r.pct(0.5)}, {"p90", r.pct(0.9)}, {"p99", r.pct(0.99)}, {"p999", r.pct(0.999)},
                           {"max", r.latency_ms.empty() ? NAN : r.latency_ms.back()}}},
           {"rss_per_stream_bytes", std::isfinite(r.rss_per_stream_bytes) ? nlohmann::ordered_json(r.rss_per_stream_bytes)
@@ -292,6 +299,8 @@ void run_loadgen(const LoadArgs& a) {
     results.push_back(measure(ctx, "phasecastd", a.endpoint, a.forecast, a.control, model, a));
     print(results.back());
     const RunResult& d = results.back();
+    fmt::print("  daemon: {} of the {} frames sent (warm-up included) handled and published as forecasts, {} dropped\n",
+               d.daemon_published, d.total_sent, d.daemon_dropped);
     if (std::isfinite(d.rss_per_stream_bytes))
       fmt::print("  daemon memory: {:.1f} KiB per stream (resident, after - before)\n", d.rss_per_stream_bytes / 1024);
     if (results.size() == 2)
