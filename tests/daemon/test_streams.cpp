@@ -6,6 +6,7 @@
 #include <fstream>
 #include <limits>
 #include <numbers>
+#include <random>
 
 #include "config.h"
 #include "phasecast/error.h"
@@ -161,6 +162,46 @@ TEST(DaemonStreams, BadMessagesAreDroppedByReasonAndLeaveTheStreamUntouched) {
   EXPECT_GT(st.streams[0].dropped, 10u);
   // Two bad messages name no known stream (pose/other, pose/bad id): counted in the totals only.
   EXPECT_EQ(st.frames_in, 40u + st.streams[0].dropped + 2);
+}
+
+TEST(DaemonStreams, RandomlyCorruptedMessagesNeverCrashOrTouchAnotherStream) {
+  StreamTable clean(serving(), DaemonConfig{});
+  StreamTable dirty(serving(), DaemonConfig{});
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> byte(0, 255);
+  std::uint64_t published = 0;
+  for (std::uint64_t i = 0; i < 60; ++i) {
+    const proto::PoseFrame f = walk_frame("w", i);
+    const Result a = feed(clean, f);
+    // Between two good frames of "w", 20 corrupted frames of stream "x": bytes flipped,
+    // inserted, cut; whatever they decode to, "w" must not notice.
+    proto::PoseFrame g = walk_frame("x", i, 1.0);
+    if (i % 3 == 0) g.channels = serving()->model->channels;
+    const auto good = proto::encode_pose(g);
+    for (int k = 0; k < 20; ++k) {
+      std::vector<std::uint8_t> bad = good;
+      const int edits = 1 + k % 4;
+      for (int e = 0; e < edits; ++e) {
+        const std::size_t at = static_cast<std::size_t>(rng() % bad.size());
+        switch (rng() % 3) {
+          case 0: bad[at] = static_cast<std::uint8_t>(byte(rng)); break;
+          case 1: bad.insert(bad.begin() + static_cast<std::ptrdiff_t>(at), static_cast<std::uint8_t>(byte(rng))); break;
+          default: bad.resize(std::max<std::size_t>(1, at)); break;
+        }
+      }
+      published += feed(dirty, "pose/x", bad).outcome.published ? 1 : 0;
+    }
+    const Result b = feed(dirty, f);
+    ASSERT_TRUE(b.outcome.published);
+    ASSERT_EQ(a.payload, b.payload) << "frame " << i;
+  }
+  proto::DaemonStatus st;
+  dirty.snapshot(Clock::now(), st);
+  EXPECT_EQ(st.frames_in, 60u * 21u);
+  EXPECT_EQ(st.forecasts_out, 60u + published);
+  std::uint64_t dropped = 0;
+  for (const auto& [reason, n] : st.dropped) dropped += n;
+  EXPECT_EQ(dropped, 60u * 20u - published) << "every message is either published or dropped with a reason";
 }
 
 TEST(DaemonStreams, ChannelsAreMatchedByNameInAnyOrder) {
