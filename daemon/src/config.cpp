@@ -1,12 +1,12 @@
 #include "config.h"
 
 #include <fmt/format.h>
+#include <toml++/toml.h>
 
 #include <functional>
 #include <map>
 #include <set>
 #include <sstream>
-#include <toml++/toml.h>
 
 #include "phasecast/error.h"
 
@@ -15,30 +15,33 @@ namespace phasecast::daemon {
 namespace {
 
 // One settable key: reads its node into the config or returns what was wrong.
-using Setter = std::function<std::string(const toml::node&, DaemonConfig&, const std::filesystem::path& dir)>;
+using Setter =
+    std::function<std::string(const toml::node&, DaemonConfig&, const std::filesystem::path& dir)>;
 
 template <typename T>
 Setter number(T DaemonConfig::*field) {
-  return [field](const toml::node& n, DaemonConfig& c, const std::filesystem::path&) -> std::string {
-    if constexpr (std::is_floating_point_v<T>) {
-      if (!n.is_number()) return "must be a number";
-      c.*field = static_cast<T>(*n.value<double>());
-    } else {
-      if (!n.is_integer()) return "must be an integer";
-      const std::int64_t v = *n.value<std::int64_t>();
-      if (v < 0) return "must not be negative";
-      c.*field = static_cast<T>(v);
-    }
-    return {};
-  };
+  return
+      [field](const toml::node& n, DaemonConfig& c, const std::filesystem::path&) -> std::string {
+        if constexpr (std::is_floating_point_v<T>) {
+          if (!n.is_number()) return "must be a number";
+          c.*field = static_cast<T>(*n.value<double>());
+        } else {
+          if (!n.is_integer()) return "must be an integer";
+          const std::int64_t v = *n.value<std::int64_t>();
+          if (v < 0) return "must not be negative";
+          c.*field = static_cast<T>(v);
+        }
+        return {};
+      };
 }
 
 Setter text(std::string DaemonConfig::*field) {
-  return [field](const toml::node& n, DaemonConfig& c, const std::filesystem::path&) -> std::string {
-    if (!n.is_string()) return "must be a string";
-    c.*field = *n.value<std::string>();
-    return {};
-  };
+  return
+      [field](const toml::node& n, DaemonConfig& c, const std::filesystem::path&) -> std::string {
+        if (!n.is_string()) return "must be a string";
+        c.*field = *n.value<std::string>();
+        return {};
+      };
 }
 
 const std::map<std::string, std::map<std::string, Setter>>& schema() {
@@ -52,7 +55,8 @@ const std::map<std::string, std::map<std::string, Setter>>& schema() {
          [](const toml::node& n, DaemonConfig& c, const std::filesystem::path& dir) -> std::string {
            if (!n.is_string()) return "must be a string";
            const std::filesystem::path p = *n.value<std::string>();
-           c.model_path = p.is_relative() ? std::filesystem::absolute(dir / p).lexically_normal() : p;
+           c.model_path =
+               p.is_relative() ? std::filesystem::absolute(dir / p).lexically_normal() : p;
            return {};
          }},
         {"preset", text(&DaemonConfig::preset)}}},
@@ -100,8 +104,10 @@ void DaemonConfig::validate() const {
   if (pose_endpoint == forecast_endpoint || pose_endpoint == control_endpoint ||
       forecast_endpoint == control_endpoint)
     fail("endpoints", "must be three different endpoints");
-  if (preset != "default" && preset != "paper") fail("model.preset", "must be 'default' or 'paper'");
-  if (!(horizon_s > 0.0 && horizon_s <= 10.0)) fail("forecast.horizon_s", "must be in (0, 10] seconds");
+  if (preset != "default" && preset != "paper")
+    fail("model.preset", "must be 'default' or 'paper'");
+  if (!(horizon_s > 0.0 && horizon_s <= 10.0))
+    fail("forecast.horizon_s", "must be in (0, 10] seconds");
   if (!(forgetting > 0.0 && forgetting <= 1.0)) fail("estimator.forgetting", "must be in (0, 1]");
   if (!(gate_level > 0.0)) fail("estimator.gate_level", "must be positive");
   if (!(max_gap_s > 0.0)) fail("estimator.max_gap_s", "must be positive");
@@ -110,18 +116,22 @@ void DaemonConfig::validate() const {
   if (max_payload_bytes < 64) fail("streams.max_payload_bytes", "must be at least 64");
   if (max_payload_bytes > hard_max_message_bytes)
     fail("streams.max_payload_bytes", "must not exceed zmq.hard_max_message_bytes");
-  if (threads < 0 || threads > 256) fail("runtime.threads", "must be in [0, 256] (0 = the number of cores)");
+  if (threads < 0 || threads > 256)
+    fail("runtime.threads", "must be in [0, 256] (0 = the number of cores)");
   if (!(status_interval_s > 0.0)) fail("runtime.status_interval_s", "must be positive");
   if (!(stats_log_interval_s >= 0.0)) fail("runtime.stats_log_interval_s", "must not be negative");
-  static const std::set<std::string> levels = {"trace", "debug", "info", "warn", "error", "critical", "off"};
-  if (!levels.count(log_level))
-    fail("runtime.log_level", "must be one of " + spdlog_levels());
-  if (rcvhwm < 1 || sndhwm < 1 || worker_queue < 1) fail("zmq", "high-water marks and worker_queue must be at least 1");
+  static const std::set<std::string> levels = {"trace", "debug",    "info", "warn",
+                                               "error", "critical", "off"};
+  if (!levels.count(log_level)) fail("runtime.log_level", "must be one of " + spdlog_levels());
+  if (rcvhwm < 1 || sndhwm < 1 || worker_queue < 1)
+    fail("zmq", "high-water marks and worker_queue must be at least 1");
   if (heartbeat_ivl_ms > 0 && heartbeat_timeout_ms <= heartbeat_ivl_ms)
     fail("zmq.heartbeat_timeout_ms", "must exceed heartbeat_ivl_ms");
 }
 
-std::string DaemonConfig::spdlog_levels() { return "trace, debug, info, warn, error, critical, off"; }
+std::string DaemonConfig::spdlog_levels() {
+  return "trace, debug, info, warn, error, critical, off";
+}
 
 std::string DaemonConfig::to_toml() const {
   std::ostringstream o;
@@ -129,15 +139,18 @@ std::string DaemonConfig::to_toml() const {
     << fmt::format("pose = \"{}\"\nforecast = \"{}\"\ncontrol = \"{}\"\n", pose_endpoint,
                    forecast_endpoint, control_endpoint)
     << "\n[model]\n"
-    << fmt::format("path = \"{}\"\npreset = \"{}\"\n", model_path.string(), preset) << "\n[forecast]\n"
+    << fmt::format("path = \"{}\"\npreset = \"{}\"\n", model_path.string(), preset)
+    << "\n[forecast]\n"
     << fmt::format("horizon_s = {}\n", horizon_s) << "\n[estimator]\n"
-    << fmt::format("forgetting = {}\ngate_level = {}\nmax_gap_s = {}\n", forgetting, gate_level, max_gap_s)
+    << fmt::format("forgetting = {}\ngate_level = {}\nmax_gap_s = {}\n", forgetting, gate_level,
+                   max_gap_s)
     << "\n[streams]\n"
-    << fmt::format("idle_timeout_s = {}\nmax_streams = {}\nmax_payload_bytes = {}\n", idle_timeout_s,
-                   max_streams, max_payload_bytes)
+    << fmt::format("idle_timeout_s = {}\nmax_streams = {}\nmax_payload_bytes = {}\n",
+                   idle_timeout_s, max_streams, max_payload_bytes)
     << "\n[runtime]\n"
-    << fmt::format("threads = {}\nstatus_interval_s = {}\nstats_log_interval_s = {}\nlog_level = \"{}\"\n",
-                   threads, status_interval_s, stats_log_interval_s, log_level)
+    << fmt::format(
+           "threads = {}\nstatus_interval_s = {}\nstats_log_interval_s = {}\nlog_level = \"{}\"\n",
+           threads, status_interval_s, stats_log_interval_s, log_level)
     << "\n[zmq]\n"
     << fmt::format(
            "rcvhwm = {}\nsndhwm = {}\nworker_queue = {}\nlinger_ms = {}\nheartbeat_ivl_ms = {}\n"
@@ -148,7 +161,8 @@ std::string DaemonConfig::to_toml() const {
 }
 
 void load_config_file(const std::filesystem::path& path, DaemonConfig& config) {
-  if (!std::filesystem::exists(path)) throw Error(fmt::format("{}: configuration file not found", path.string()));
+  if (!std::filesystem::exists(path))
+    throw Error(fmt::format("{}: configuration file not found", path.string()));
   toml::table root;
   try {
     root = toml::parse_file(path.string());
@@ -161,11 +175,13 @@ void load_config_file(const std::filesystem::path& path, DaemonConfig& config) {
     if (sec == schema().end())
       throw Error(fmt::format("{}: unknown section [{}]", where(path, node), section.str()));
     const toml::table* tbl = node.as_table();
-    if (!tbl) throw Error(fmt::format("{}: '{}' must be a [section]", where(path, node), section.str()));
+    if (!tbl)
+      throw Error(fmt::format("{}: '{}' must be a [section]", where(path, node), section.str()));
     for (const auto& [key, value] : *tbl) {
       const auto set = sec->second.find(std::string(key.str()));
       if (set == sec->second.end())
-        throw Error(fmt::format("{}: unknown key '{}' in [{}]", where(path, value), key.str(), section.str()));
+        throw Error(fmt::format("{}: unknown key '{}' in [{}]", where(path, value), key.str(),
+                                section.str()));
       if (std::string why = set->second(value, config, dir); !why.empty())
         throw Error(fmt::format("{}: {}.{} {}", where(path, value), section.str(), key.str(), why));
     }
@@ -180,8 +196,9 @@ void load_config_file(const std::filesystem::path& path, DaemonConfig& config) {
 std::filesystem::path default_model_path() {
   for (const char* candidate : {PHASECAST_SOURCE_MODEL, PHASECAST_INSTALLED_MODEL})
     if (std::filesystem::exists(candidate)) return candidate;
-  throw Error(fmt::format("no model given and the shipped default is in neither {} nor {}; pass --model",
-                          PHASECAST_SOURCE_MODEL, PHASECAST_INSTALLED_MODEL));
+  throw Error(
+      fmt::format("no model given and the shipped default is in neither {} nor {}; pass --model",
+                  PHASECAST_SOURCE_MODEL, PHASECAST_INSTALLED_MODEL));
 }
 
 }  // namespace phasecast::daemon

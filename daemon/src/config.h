@@ -17,28 +17,29 @@ struct DaemonConfig {
   std::filesystem::path model_path;  ///< empty: the shipped default (see default_model_path)
   std::string preset = "default";    ///< estimator preset: default or paper
   // [forecast]
-  double horizon_s = 0.5;            ///< forecast horizon; steps = round(horizon * model rate)
+  double horizon_s = 0.5;  ///< forecast horizon; steps = round(horizon * model rate)
   // [estimator] (overrides of the preset)
-  double forgetting = 0.99;          ///< lambda of the on-line EM, (0, 1]
-  double gate_level = 8.0;           ///< frame gate, median |normalised residual|
-  double max_gap_s = 0.5;            ///< a longer gap between frames re-initialises the stream
+  double forgetting = 0.99;  ///< lambda of the on-line EM, (0, 1]
+  double gate_level = 8.0;   ///< frame gate, median |normalised residual|
+  double max_gap_s = 0.5;    ///< a longer gap between frames re-initialises the stream
   // [streams]
-  double idle_timeout_s = 30.0;      ///< wall seconds without a frame before a stream is dropped
-  int max_streams = 10000;           ///< new streams beyond this are refused (memory bound)
+  double idle_timeout_s = 30.0;  ///< wall seconds without a frame before a stream is dropped
+  int max_streams = 10000;       ///< new streams beyond this are refused (memory bound)
   std::size_t max_payload_bytes = 1 << 20;  ///< larger pose payloads are dropped (sender kept)
   // [runtime]
-  int threads = 0;                   ///< worker threads; 0 = the number of cores
-  double status_interval_s = 1.0;    ///< `status` topic period
-  double stats_log_interval_s = 10.0;///< period of the stats log line (0: never)
+  int threads = 0;                     ///< worker threads; 0 = the number of cores
+  double status_interval_s = 1.0;      ///< `status` topic period
+  double stats_log_interval_s = 10.0;  ///< period of the stats log line (0: never)
   std::string log_level = "info";
   // [zmq] (see daemon/README.md for why each is set)
-  int rcvhwm = 100000;               ///< pose SUB receive high-water mark, messages
-  int sndhwm = 10000;                ///< forecast PUB send high-water mark per subscriber, messages
-  int worker_queue = 20000;          ///< frames queued per worker before the daemon sheds load
-  int linger_ms = 500;               ///< on shutdown, how long queued forecasts may take to leave
-  int heartbeat_ivl_ms = 2000;       ///< ZMTP heartbeats: a dead peer is noticed...
-  int heartbeat_timeout_ms = 6000;   ///< ...after this long without traffic
-  std::size_t hard_max_message_bytes = 64u << 20;  ///< ZMQ_MAXMSGSIZE: beyond this ZeroMQ drops the connection
+  int rcvhwm = 100000;              ///< pose SUB receive high-water mark, messages
+  int sndhwm = 10000;               ///< forecast PUB send high-water mark per subscriber, messages
+  int worker_queue = 20000;         ///< frames queued per worker before the daemon sheds load
+  int linger_ms = 500;              ///< on shutdown, how long queued forecasts may take to leave
+  int heartbeat_ivl_ms = 2000;      ///< ZMTP heartbeats: a dead peer is noticed...
+  int heartbeat_timeout_ms = 6000;  ///< ...after this long without traffic
+  std::size_t hard_max_message_bytes =
+      64u << 20;  ///< ZMQ_MAXMSGSIZE: beyond this ZeroMQ drops the connection
 
   /// Throws Error naming the setting if a value is out of range.
   void validate() const;

@@ -23,7 +23,8 @@ int block_signals() {
   sigaddset(&set, SIGINT);
   sigaddset(&set, SIGTERM);
   sigaddset(&set, SIGHUP);
-  if (pthread_sigmask(SIG_BLOCK, &set, nullptr) != 0) throw phasecast::Error("cannot block signals");
+  if (pthread_sigmask(SIG_BLOCK, &set, nullptr) != 0)
+    throw phasecast::Error("cannot block signals");
   const int fd = signalfd(-1, &set, SFD_CLOEXEC);
   if (fd < 0) throw phasecast::Error("cannot create a signalfd");
   return fd;
@@ -37,7 +38,8 @@ int main(int argc, char** argv) {
   spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");
 
   CLI::App app{
-      "phasecastd: forecasts human periodic motion (walking, running) 0.5 s ahead for many streams.\n"
+      "phasecastd: forecasts human periodic motion (walking, running) 0.5 s ahead for many "
+      "streams.\n"
       "Subscribes to pose frames (topic pose/<stream>), publishes one forecast per accepted frame\n"
       "(forecast/<stream>) and a status message once a second (status); control over REQ/REP\n"
       "(status, reset, reload). Wire contract: proto/README.md. With no arguments it serves the\n"
@@ -53,25 +55,40 @@ int main(int argc, char** argv) {
   std::optional<int> threads, max_streams;
   std::optional<std::size_t> max_payload;
   bool print_config = false;
-  app.add_option("-c,--config", config_file, "TOML configuration file (config/phasecastd.toml documents every key)")
+  app.add_option("-c,--config", config_file,
+                 "TOML configuration file (config/phasecastd.toml documents every key)")
       ->check(CLI::ExistingFile);
-  app.add_option("-m,--model", model, "model file to serve [model.path; default: the shipped config/default.pcm]");
-  app.add_option("--pose-endpoint", pose, "SUB endpoint for pose frames [endpoints.pose = " + defaults.pose_endpoint + "]");
+  app.add_option("-m,--model", model,
+                 "model file to serve [model.path; default: the shipped config/default.pcm]");
+  app.add_option("--pose-endpoint", pose,
+                 "SUB endpoint for pose frames [endpoints.pose = " + defaults.pose_endpoint + "]");
   app.add_option("--forecast-endpoint", forecast,
-                 "PUB endpoint for forecasts and status [endpoints.forecast = " + defaults.forecast_endpoint + "]");
-  app.add_option("--control-endpoint", control,
-                 "REP endpoint for control [endpoints.control = " + defaults.control_endpoint + "]");
+                 "PUB endpoint for forecasts and status [endpoints.forecast = " +
+                     defaults.forecast_endpoint + "]");
+  app.add_option(
+      "--control-endpoint", control,
+      "REP endpoint for control [endpoints.control = " + defaults.control_endpoint + "]");
   app.add_option("--preset", preset, "estimator preset: default or paper [model.preset]");
   app.add_option("--horizon", horizon, "forecast horizon, seconds [forecast.horizon_s = 0.5]");
-  app.add_option("--lambda", lambda, "forgetting factor of the on-line EM, (0, 1] [estimator.forgetting = 0.99]");
-  app.add_option("--gate", gate, "frame gate, median |normalised residual| [estimator.gate_level = 8]");
-  app.add_option("--max-gap", gap, "gap between frames that re-initialises a stream, s [estimator.max_gap_s = 0.5]");
-  app.add_option("--idle-timeout", idle, "drop a stream after this many seconds without frames [streams.idle_timeout_s = 30]");
-  app.add_option("--max-streams", max_streams, "refuse new streams beyond this [streams.max_streams = 10000]");
-  app.add_option("--max-payload", max_payload, "largest pose payload accepted, bytes [streams.max_payload_bytes = 1048576]");
-  app.add_option("-j,--threads", threads, "worker threads, 0 = the number of cores [runtime.threads = 0]");
-  app.add_option("--log-level", log_level, "trace, debug, info, warn, error, critical or off [runtime.log_level = info]");
-  app.add_flag("--print-config", print_config, "print the effective configuration as TOML and exit");
+  app.add_option("--lambda", lambda,
+                 "forgetting factor of the on-line EM, (0, 1] [estimator.forgetting = 0.99]");
+  app.add_option("--gate", gate,
+                 "frame gate, median |normalised residual| [estimator.gate_level = 8]");
+  app.add_option("--max-gap", gap,
+                 "gap between frames that re-initialises a stream, s [estimator.max_gap_s = 0.5]");
+  app.add_option(
+      "--idle-timeout", idle,
+      "drop a stream after this many seconds without frames [streams.idle_timeout_s = 30]");
+  app.add_option("--max-streams", max_streams,
+                 "refuse new streams beyond this [streams.max_streams = 10000]");
+  app.add_option("--max-payload", max_payload,
+                 "largest pose payload accepted, bytes [streams.max_payload_bytes = 1048576]");
+  app.add_option("-j,--threads", threads,
+                 "worker threads, 0 = the number of cores [runtime.threads = 0]");
+  app.add_option("--log-level", log_level,
+                 "trace, debug, info, warn, error, critical or off [runtime.log_level = info]");
+  app.add_flag("--print-config", print_config,
+               "print the effective configuration as TOML and exit");
 
   try {
     app.parse(argc, argv);

@@ -27,7 +27,8 @@ enum class Kind : char {
   kFrame = 'F',    // receiver -> worker: [meta, then meta.parts x (parts received, topic, payload)]
   kCommand = 'C',  // main -> worker: [meta + pointer to a heap std::shared_ptr<Command>]
   kStop = 'S',     // receiver -> worker: queue drained up to here, finish
-  kPublish = 'P',  // worker/main -> receiver: [meta, then meta.parts x (topic, payload)] for the PUB
+  kPublish =
+      'P',  // worker/main -> receiver: [meta, then meta.parts x (topic, payload)] for the PUB
   kStopAll = 'X',  // main -> receiver: shut down
   kDone = 'D',     // worker -> receiver: finished, nothing more will come
 };
@@ -135,11 +136,12 @@ class DropLog {
       return;
     }
     const std::string more =
-        s.suppressed ? fmt::format(" ({} more '{}' drops in the last {:.0f} s not logged)", s.suppressed,
-                                   to_string(o.reason), std::chrono::duration<double>(now - s.since).count())
-                     : "";
-    spdlog::warn("stream '{}': dropped a pose message ({}): {}{}", printable(o.stream), to_string(o.reason),
-                 o.detail, more);
+        s.suppressed
+            ? fmt::format(" ({} more '{}' drops in the last {:.0f} s not logged)", s.suppressed,
+                          to_string(o.reason), std::chrono::duration<double>(now - s.since).count())
+            : "";
+    spdlog::warn("stream '{}': dropped a pose message ({}): {}{}", printable(o.stream),
+                 to_string(o.reason), o.detail, more);
     s = Slot{true, now, 0};
   }
 
@@ -157,19 +159,23 @@ class DropLog {
 
 struct Server::Command {
   Op op;
-  std::string stream;                          // kReset
-  std::shared_ptr<const ServingModel> model;   // kSetModel
-  bool expire = false;                         // kSnapshot: drop idle streams first
-  bool existed = false;                        // kReset result
-  proto::DaemonStatus status;                  // kSnapshot result
+  std::string stream;                         // kReset
+  std::shared_ptr<const ServingModel> model;  // kSetModel
+  bool expire = false;                        // kSnapshot: drop idle streams first
+  bool existed = false;                       // kReset result
+  proto::DaemonStatus status;                 // kSnapshot result
   std::promise<void> done;
 };
 
 struct Server::Worker {
-  Worker(int i, zmq::context_t& ctx, std::shared_ptr<const ServingModel> model, const DaemonConfig& config)
-      : index(i), inbox(ctx, zmq::socket_type::pull), outbox(ctx, zmq::socket_type::push),
+  Worker(int i, zmq::context_t& ctx, std::shared_ptr<const ServingModel> model,
+         const DaemonConfig& config)
+      : index(i),
+        inbox(ctx, zmq::socket_type::pull),
+        outbox(ctx, zmq::socket_type::push),
         table(std::move(model), config) {
-    inbox.set(zmq::sockopt::rcvhwm, 0);  // bounded in frames by `queued` (the receiver sheds beyond it)
+    inbox.set(zmq::sockopt::rcvhwm,
+              0);  // bounded in frames by `queued` (the receiver sheds beyond it)
     inbox.set(zmq::sockopt::linger, 0);
     bind_or_throw(inbox, worker_endpoint(i), "worker inbox");
     outbox.set(zmq::sockopt::sndhwm, config.worker_queue);
@@ -197,8 +203,9 @@ Server::Server(DaemonConfig config)
   config_.validate();
   if (config_.model_path.empty()) config_.model_path = default_model_path();
   model_ = ServingModel::load(config_.model_path, config_);
-  const int threads = config_.threads > 0 ? config_.threads
-                                          : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  const int threads = config_.threads > 0
+                          ? config_.threads
+                          : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
 
   // Pose frames in: every topic (a wrong one is counted, not silently filtered), a
   // deep queue so a burst is absorbed, and ZeroMQ's own cap far above the payload
@@ -234,18 +241,21 @@ Server::Server(DaemonConfig config)
   receiver_ = std::thread([this] { receiver_loop(); });
 
   const Model& m = *model_->model;
-  spdlog::info("phasecastd {} serving {} (crc32 {:08x}: D = {}, J = {}, C = {}, {} Hz, trained by {})",
-               phasecast::version(), config_.model_path.string(), m.crc32, m.channel_count(), m.style_count(),
-               m.phases, m.rate_hz, m.producer);
-  spdlog::info("forecasts: {} steps of {:.4f} s ({} s), preset {}, lambda {}, gate {}, gap limit {} s",
-               model_->steps, model_->dt_s, config_.horizon_s, config_.preset, config_.forgetting,
-               config_.gate_level, config_.max_gap_s);
-  spdlog::info("pose in {} (SUB), forecasts out {} (PUB), control {} (REP); {} worker threads", config_.pose_endpoint,
-               config_.forecast_endpoint, config_.control_endpoint, threads);
-  spdlog::info("limits: payload {} bytes, {} streams, idle timeout {} s, pose queue {}, worker queue {}, "
-               "subscriber queue {}",
-               config_.max_payload_bytes, config_.max_streams, config_.idle_timeout_s, config_.rcvhwm,
-               config_.worker_queue, config_.sndhwm);
+  spdlog::info(
+      "phasecastd {} serving {} (crc32 {:08x}: D = {}, J = {}, C = {}, {} Hz, trained by {})",
+      phasecast::version(), config_.model_path.string(), m.crc32, m.channel_count(),
+      m.style_count(), m.phases, m.rate_hz, m.producer);
+  spdlog::info(
+      "forecasts: {} steps of {:.4f} s ({} s), preset {}, lambda {}, gate {}, gap limit {} s",
+      model_->steps, model_->dt_s, config_.horizon_s, config_.preset, config_.forgetting,
+      config_.gate_level, config_.max_gap_s);
+  spdlog::info("pose in {} (SUB), forecasts out {} (PUB), control {} (REP); {} worker threads",
+               config_.pose_endpoint, config_.forecast_endpoint, config_.control_endpoint, threads);
+  spdlog::info(
+      "limits: payload {} bytes, {} streams, idle timeout {} s, pose queue {}, worker queue {}, "
+      "subscriber queue {}",
+      config_.max_payload_bytes, config_.max_streams, config_.idle_timeout_s, config_.rcvhwm,
+      config_.worker_queue, config_.sndhwm);
 }
 
 Server::~Server() {
@@ -268,7 +278,8 @@ void Server::receiver_loop() {
   std::vector<zmq::socket_t> to_worker;
   for (int i = 0; i < n; ++i) {
     to_worker.emplace_back(context_, zmq::socket_type::push);
-    to_worker.back().set(zmq::sockopt::sndhwm, 0);  // bounded by Worker::queued (frames), not by ZeroMQ
+    to_worker.back().set(zmq::sockopt::sndhwm,
+                         0);  // bounded by Worker::queued (frames), not by ZeroMQ
     to_worker.back().set(zmq::sockopt::linger, 0);
     to_worker.back().connect(worker_endpoint(i));
   }
@@ -338,7 +349,8 @@ void Server::receiver_loop() {
         worker.queued.fetch_add(batch_frames[w], std::memory_order_relaxed);
         to_worker[w].send(meta(Kind::kFrame, batch_frames[w]), zmq::send_flags::sndmore);
         for (std::size_t i = 0; i < batch[w].size(); ++i)
-          to_worker[w].send(batch[w][i], i + 1 < batch[w].size() ? zmq::send_flags::sndmore : zmq::send_flags::none);
+          to_worker[w].send(batch[w][i], i + 1 < batch[w].size() ? zmq::send_flags::sndmore
+                                                                 : zmq::send_flags::none);
       }
       batch[w].clear();
       batch_frames[w] = 0;
@@ -364,9 +376,10 @@ void Server::worker_loop(Worker& w) {
         (void)w.inbox.recv(payload);
         std::uint32_t parts = 0;
         if (count.size() == sizeof parts) std::memcpy(&parts, count.data(), sizeof parts);
-        const Outcome o = w.table.handle(topic.to_string_view(),
-                                         {static_cast<const std::uint8_t*>(payload.data()), payload.size()}, parts, now,
-                                         topic_out, payload_out);
+        const Outcome o =
+            w.table.handle(topic.to_string_view(),
+                           {static_cast<const std::uint8_t*>(payload.data()), payload.size()},
+                           parts, now, topic_out, payload_out);
         if (!o.published) {
           w.log.dropped(o, now);
           continue;
@@ -381,13 +394,16 @@ void Server::worker_loop(Worker& w) {
       }
       w.queued.fetch_sub(m.parts, std::memory_order_relaxed);
       if (!published.empty()) {
-        w.outbox.send(meta(Kind::kPublish, static_cast<std::uint32_t>(published.size() / 2)), zmq::send_flags::sndmore);
+        w.outbox.send(meta(Kind::kPublish, static_cast<std::uint32_t>(published.size() / 2)),
+                      zmq::send_flags::sndmore);
         for (std::size_t i = 0; i < published.size(); ++i)
-          w.outbox.send(published[i], i + 1 < published.size() ? zmq::send_flags::sndmore : zmq::send_flags::none);
+          w.outbox.send(published[i], i + 1 < published.size() ? zmq::send_flags::sndmore
+                                                               : zmq::send_flags::none);
         published.clear();
       }
     } else if (m.kind == Kind::kCommand) {
-      std::unique_ptr<std::shared_ptr<Command>> own(static_cast<std::shared_ptr<Command>*>(m.command));
+      std::unique_ptr<std::shared_ptr<Command>> own(
+          static_cast<std::shared_ptr<Command>*>(m.command));
       Command& c = **own;
       switch (c.op) {
         case Op::kReset:
@@ -419,7 +435,8 @@ void Server::run_command(const std::shared_ptr<Command>& cmd, int worker) {
   main_to_worker_[worker].send(meta(Kind::kCommand, 0, holder), zmq::send_flags::none);
 }
 
-std::vector<std::shared_ptr<Server::Command>> Server::broadcast(Op op, const std::function<void(Command&)>& fill) {
+std::vector<std::shared_ptr<Server::Command>> Server::broadcast(
+    Op op, const std::function<void(Command&)>& fill) {
   std::vector<std::shared_ptr<Command>> cmds;
   for (int i = 0; i < static_cast<int>(workers_.size()); ++i) {
     auto c = std::make_shared<Command>();
@@ -475,11 +492,14 @@ void Server::log_stats(const proto::DaemonStatus& s, double interval_s) {
   for (const auto& [r, n] : last.dropped) dropped_before += n;
   std::string reasons;
   for (const auto& [r, n] : s.dropped) reasons += fmt::format(" {}={}", r, n);
-  spdlog::info("stats: {} streams, {:.0f} frames/s in, {:.0f} forecasts/s out, {} dropped in the last {:.0f} s; "
-               "totals: {} in, {} out, {} dropped{}{}",
-               s.streams.size(), (s.frames_in - last.frames_in) / interval_s,
-               (s.forecasts_out - last.forecasts_out) / interval_s, dropped - dropped_before, interval_s, s.frames_in,
-               s.forecasts_out, dropped, reasons.empty() ? "" : " (", reasons.empty() ? "" : reasons.substr(1) + ")");
+  spdlog::info(
+      "stats: {} streams, {:.0f} frames/s in, {:.0f} forecasts/s out, {} dropped in the last "
+      "{:.0f} s; "
+      "totals: {} in, {} out, {} dropped{}{}",
+      s.streams.size(), (s.frames_in - last.frames_in) / interval_s,
+      (s.forecasts_out - last.forecasts_out) / interval_s, dropped - dropped_before, interval_s,
+      s.frames_in, s.forecasts_out, dropped, reasons.empty() ? "" : " (",
+      reasons.empty() ? "" : reasons.substr(1) + ")");
   last = s;
   last.streams.clear();
 }
@@ -492,12 +512,14 @@ proto::ControlReply Server::reload(const std::filesystem::path& path) {
     spdlog::error("reload rejected, still serving {}: {}", model_->path.string(), e.what());
     return proto::ControlReply{false, e.what(), std::nullopt, std::nullopt, std::nullopt};
   }
-  for (auto& c : broadcast(Op::kSetModel, [&](Command& c) { c.model = fresh; })) c->done.get_future().wait();
+  for (auto& c : broadcast(Op::kSetModel, [&](Command& c) { c.model = fresh; }))
+    c->done.get_future().wait();
   model_ = fresh;
   config_.model_path = path;
   const Model& m = *fresh->model;
-  spdlog::info("reloaded: now serving {} (crc32 {:08x}: D = {}, J = {}); every stream restarts on it",
-               path.string(), m.crc32, m.channel_count(), m.style_count());
+  spdlog::info(
+      "reloaded: now serving {} (crc32 {:08x}: D = {}, J = {}); every stream restarts on it",
+      path.string(), m.crc32, m.channel_count(), m.style_count());
   return proto::ControlReply{true, {}, std::nullopt, std::nullopt, path.string()};
 }
 
@@ -505,7 +527,8 @@ proto::ControlReply Server::handle_control(std::span<const std::uint8_t> request
   auto decoded = proto::decode_control(request);
   if (auto* rej = std::get_if<proto::Rejection>(&decoded)) {
     spdlog::warn("control: bad request ({}): {}", proto::to_string(rej->reason), rej->detail);
-    return proto::ControlReply{false, fmt::format("{}: {}", proto::to_string(rej->reason), rej->detail),
+    return proto::ControlReply{false,
+                               fmt::format("{}: {}", proto::to_string(rej->reason), rej->detail),
                                std::nullopt, std::nullopt, std::nullopt};
   }
   const proto::ControlRequest& req = std::get<proto::ControlRequest>(decoded);
@@ -520,7 +543,8 @@ proto::ControlReply Server::handle_control(std::span<const std::uint8_t> request
     c->stream = *req.stream;
     run_command(c, static_cast<int>(std::hash<std::string_view>{}(c->stream) % workers_.size()));
     c->done.get_future().wait();
-    spdlog::info("control: reset stream '{}'{}", c->stream, c->existed ? "" : " (it did not exist)");
+    spdlog::info("control: reset stream '{}'{}", c->stream,
+                 c->existed ? "" : " (it did not exist)");
     proto::ControlReply r;
     r.existed = c->existed;
     return r;
@@ -552,7 +576,8 @@ int Server::run(int signal_fd) {
           spdlog::info("SIGHUP: reloading {}", config_.model_path.string());
           reload(config_.model_path);
         } else {
-          spdlog::info("{}: shutting down (flushing queued frames)", strsignal(static_cast<int>(info.ssi_signo)));
+          spdlog::info("{}: shutting down (flushing queued frames)",
+                       strsignal(static_cast<int>(info.ssi_signo)));
           shutdown();
           // The workers have finished: their tables may be read from here.
           proto::DaemonStatus total;
@@ -560,8 +585,8 @@ int Server::run(int signal_fd) {
           std::uint64_t dropped = overloaded_.load();
           for (const auto& [r, n] : total.dropped) dropped += n;
           spdlog::info("stopped after {:.1f} s: {} pose messages in, {} forecasts out, {} dropped",
-                       std::chrono::duration<double>(Clock::now() - started_).count(), total.frames_in + overloaded_.load(),
-                       total.forecasts_out, dropped);
+                       std::chrono::duration<double>(Clock::now() - started_).count(),
+                       total.frames_in + overloaded_.load(), total.forecasts_out, dropped);
           return 0;
         }
       }
@@ -576,7 +601,8 @@ int Server::run(int signal_fd) {
       proto::ControlReply reply =
           parts.size() == 1
               ? handle_control({static_cast<const std::uint8_t*>(parts[0].data()), parts[0].size()})
-              : proto::ControlReply{false, "a control request is one ZeroMQ frame holding a msgpack map",
+              : proto::ControlReply{false,
+                                    "a control request is one ZeroMQ frame holding a msgpack map",
                                     std::nullopt, std::nullopt, std::nullopt};
       control_.send(zmq::buffer(proto::encode_control_reply(reply)), zmq::send_flags::none);
     }

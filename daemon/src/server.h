@@ -59,7 +59,8 @@ class Server {
   zmq::socket_t pose_, forecast_, control_;  // the three public sockets
   zmq::socket_t outbox_;                     // PULL: forecasts and markers for the PUB (receiver)
   zmq::socket_t main_outbox_;                // PUSH into outbox_ (main thread: status, stop)
-  std::vector<zmq::socket_t> main_to_worker_;// PUSH into each worker's inbox (main thread: commands)
+  std::vector<zmq::socket_t>
+      main_to_worker_;  // PUSH into each worker's inbox (main thread: commands)
   std::vector<std::unique_ptr<Worker>> workers_;
   std::thread receiver_;
   std::atomic<std::uint64_t> overloaded_{0};

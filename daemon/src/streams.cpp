@@ -8,7 +8,8 @@
 
 namespace phasecast::daemon {
 
-static_assert(static_cast<int>(Drop::kWrongChannelCount) == static_cast<int>(proto::DecodeError::kBadValue) + 1,
+static_assert(static_cast<int>(Drop::kWrongChannelCount) ==
+                  static_cast<int>(proto::DecodeError::kBadValue) + 1,
               "Drop continues proto::DecodeError");
 
 Drop drop_of(proto::DecodeError e) { return static_cast<Drop>(static_cast<int>(e)); }
@@ -51,17 +52,20 @@ std::shared_ptr<const ServingModel> ServingModel::load(const std::filesystem::pa
   if (m->steps < 1)
     throw Error(fmt::format("{}: a horizon of {} s is less than one frame at {} Hz", path.string(),
                             config.horizon_s, m->model->rate_hz));
-  for (int d = 0; d < m->model->channel_count(); ++d) m->channel_index.emplace(m->model->channels[d], d);
+  for (int d = 0; d < m->model->channel_count(); ++d)
+    m->channel_index.emplace(m->model->channels[d], d);
   return m;
 }
 
 struct StreamTable::Stream {
   Stream(const ServingModel& m, std::string stream_id)
-      : id(std::move(stream_id)), estimator(m.model, m.table, m.estimator), q(m.model->channel_count()) {}
+      : id(std::move(stream_id)),
+        estimator(m.model, m.table, m.estimator),
+        q(m.model->channel_count()) {}
 
   std::string id;
   Estimator estimator;
-  Eigen::VectorXd q;           // D, model order, degrees
+  Eigen::VectorXd q;  // D, model order, degrees
   Forecast forecast;
   bool has_last = false;
   std::uint64_t last_seq = 0;
@@ -70,7 +74,7 @@ struct StreamTable::Stream {
   Clock::time_point last_seen;
   std::vector<std::string> channel_names;  // the last `channels` list seen, and its mapping:
   std::vector<int> channel_map;            // incoming position -> model channel
-  std::string error;                        // last per-stream error, for status
+  std::string error;                       // last per-stream error, for status
 };
 
 StreamTable::StreamTable(std::shared_ptr<const ServingModel> model, const DaemonConfig& config)
@@ -137,18 +141,21 @@ bool StreamTable::map_channels(Stream& s, const proto::PoseFrame& f, std::string
   return true;
 }
 
-Outcome StreamTable::handle(std::string_view topic, std::span<const std::uint8_t> payload, std::size_t parts,
-                            Clock::time_point now, std::string& topic_out,
+Outcome StreamTable::handle(std::string_view topic, std::span<const std::uint8_t> payload,
+                            std::size_t parts, Clock::time_point now, std::string& topic_out,
                             std::vector<std::uint8_t>& payload_out) {
   ++frames_in_;
-  const std::string_view topic_id = topic.starts_with("pose/") ? topic.substr(5) : std::string_view{};
+  const std::string_view topic_id =
+      topic.starts_with("pose/") ? topic.substr(5) : std::string_view{};
   Stream* s = find(topic_id);  // for per-stream counting of bad messages; never created by one
   if (parts != 2)
-    return drop(Drop::kWrongFrameCount, fmt::format("message of {} ZeroMQ frames (expected topic, payload)", parts),
+    return drop(Drop::kWrongFrameCount,
+                fmt::format("message of {} ZeroMQ frames (expected topic, payload)", parts),
                 topic_id, s);
   if (payload.size() > config_.max_payload_bytes)
     return drop(Drop::kOversized,
-                fmt::format("payload of {} bytes exceeds the limit of {}", payload.size(), config_.max_payload_bytes),
+                fmt::format("payload of {} bytes exceeds the limit of {}", payload.size(),
+                            config_.max_payload_bytes),
                 topic_id, s);
   auto decoded = proto::decode_pose(topic, payload, config_.max_payload_bytes);
   if (auto* rej = std::get_if<proto::Rejection>(&decoded))
@@ -158,7 +165,8 @@ Outcome StreamTable::handle(std::string_view topic, std::span<const std::uint8_t
   const bool created_now = !s;
   if (created_now) {
     if (streams_.size() >= static_cast<std::size_t>(config_.max_streams))
-      return drop(Drop::kTooManyStreams, fmt::format("{} streams already (streams.max_streams)", streams_.size()),
+      return drop(Drop::kTooManyStreams,
+                  fmt::format("{} streams already (streams.max_streams)", streams_.size()),
                   f.stream, nullptr);
     auto fresh = std::make_unique<Stream>(*model_, f.stream);
     s = fresh.get();
@@ -178,10 +186,12 @@ Outcome StreamTable::handle(std::string_view topic, std::span<const std::uint8_t
   if (s->has_last && f.seq <= s->last_seq)
     return reject_new(Drop::kSeqNotIncreasing, fmt::format("seq {} after {}", f.seq, s->last_seq));
   if (s->has_last && !(f.t > s->last_t))
-    return reject_new(Drop::kTimeNotIncreasing, fmt::format("t {:.6f} s after {:.6f} s", f.t, s->last_t));
+    return reject_new(Drop::kTimeNotIncreasing,
+                      fmt::format("t {:.6f} s after {:.6f} s", f.t, s->last_t));
   std::string why;
   if (!map_channels(*s, f, why))
-    return reject_new(f.channels ? Drop::kChannelMismatch : Drop::kWrongChannelCount, std::move(why));
+    return reject_new(f.channels ? Drop::kChannelMismatch : Drop::kWrongChannelCount,
+                      std::move(why));
 
   try {
     s->estimator.update(f.t, s->q);
@@ -203,12 +213,13 @@ Outcome StreamTable::handle(std::string_view topic, std::span<const std::uint8_t
   const auto cells = static_cast<std::size_t>(fc.mean.size());
   const Eigen::VectorXd& w = s->estimator.style();
   proto::encode_forecast(
-      proto::ForecastView{s->id, f.seq, f.t, fc.dt_s, static_cast<int>(fc.mean.cols()),
-                          static_cast<int>(fc.mean.rows()), std::span<const float>(fc.mean.data(), cells),
-                          std::span<const float>(fc.std.data(), cells), s->estimator.phase(),
-                          s->estimator.omega(), std::span<const double>(w.data(), static_cast<std::size_t>(w.size())),
-                          to_string(s->estimator.status()),
-                          std::span<const double>(s->q.data(), static_cast<std::size_t>(s->q.size()))},
+      proto::ForecastView{
+          s->id, f.seq, f.t, fc.dt_s, static_cast<int>(fc.mean.cols()),
+          static_cast<int>(fc.mean.rows()), std::span<const float>(fc.mean.data(), cells),
+          std::span<const float>(fc.std.data(), cells), s->estimator.phase(), s->estimator.omega(),
+          std::span<const double>(w.data(), static_cast<std::size_t>(w.size())),
+          to_string(s->estimator.status()),
+          std::span<const double>(s->q.data(), static_cast<std::size_t>(s->q.size()))},
       payload_out);
   topic_out.assign("forecast/").append(s->id);
   ++s->forecasts;

@@ -28,16 +28,26 @@ using Clock = std::chrono::steady_clock;
 /// need a stream's history or the model. Names are stable (status counters, logs).
 enum class Drop : int {
   // proto::DecodeError, same order and names.
-  kOversized, kWrongFrameCount, kNotMsgpack, kTruncated, kNotAMap, kMissingKey, kWrongType,
-  kUnknownVersion, kInvalidStream, kTopicMismatch, kNonFinite, kBadValue,
+  kOversized,
+  kWrongFrameCount,
+  kNotMsgpack,
+  kTruncated,
+  kNotAMap,
+  kMissingKey,
+  kWrongType,
+  kUnknownVersion,
+  kInvalidStream,
+  kTopicMismatch,
+  kNonFinite,
+  kBadValue,
   // Checks against the stream and the model.
   kWrongChannelCount,  ///< q has not the model's D values (and no `channels`)
-  kChannelMismatch,         ///< `channels` names a channel the model lacks, or omits one it has
+  kChannelMismatch,    ///< `channels` names a channel the model lacks, or omits one it has
   kSeqNotIncreasing,
   kTimeNotIncreasing,
-  kTooManyStreams,          ///< a new stream beyond streams.max_streams
-  kOverloaded,              ///< a worker's queue was full (counted by the receiver)
-  kInternal,                ///< the estimator threw: a bug; the stream is reset
+  kTooManyStreams,  ///< a new stream beyond streams.max_streams
+  kOverloaded,      ///< a worker's queue was full (counted by the receiver)
+  kInternal,        ///< the estimator threw: a bug; the stream is reset
   kCount
 };
 inline constexpr int kDropReasons = static_cast<int>(Drop::kCount);
@@ -52,8 +62,8 @@ struct ServingModel {
   std::shared_ptr<const Model> model;
   std::shared_ptr<const BasisTable> table;
   EstimatorConfig estimator;
-  int steps = 0;      ///< forecast steps: horizon * rate
-  double dt_s = 0.0;  ///< seconds per step: 1 / rate
+  int steps = 0;                                       ///< forecast steps: horizon * rate
+  double dt_s = 0.0;                                   ///< seconds per step: 1 / rate
   std::unordered_map<std::string, int> channel_index;  ///< name -> model channel
 
   /// Load and check a model file; throws Error (the file named) on any problem.
@@ -65,8 +75,8 @@ struct ServingModel {
 struct Outcome {
   bool published = false;  ///< a forecast was encoded into the output buffer
   Drop reason = Drop::kCount;
-  std::string detail;      ///< for the log, when dropped
-  std::string stream;      ///< stream id when known (from the topic), for logs
+  std::string detail;  ///< for the log, when dropped
+  std::string stream;  ///< stream id when known (from the topic), for logs
 };
 
 class StreamTable {
@@ -78,7 +88,8 @@ class StreamTable {
   /// Handle one pose message of `parts` ZeroMQ frames (topic, payload). On success the
   /// encoded forecast is in `payload_out` and its topic in `topic_out`.
   Outcome handle(std::string_view topic, std::span<const std::uint8_t> payload, std::size_t parts,
-                 Clock::time_point now, std::string& topic_out, std::vector<std::uint8_t>& payload_out);
+                 Clock::time_point now, std::string& topic_out,
+                 std::vector<std::uint8_t>& payload_out);
 
   /// Count a drop decided before handle() (e.g. kOverloaded by the receiver).
   void count_drop(Drop reason, std::string_view topic);

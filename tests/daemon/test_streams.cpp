@@ -1,10 +1,10 @@
 // The daemon's per-stream logic and configuration, without sockets.
 #include <gtest/gtest.h>
-#include <msgpack.hpp>
 
 #include <cmath>
 #include <fstream>
 #include <limits>
+#include <msgpack.hpp>
 #include <numbers>
 #include <random>
 
@@ -15,7 +15,8 @@
 namespace phasecast::daemon {
 namespace {
 
-const std::filesystem::path kModel = std::filesystem::path(PHASECAST_SOURCE_DIR) / "config" / "default.pcm";
+const std::filesystem::path kModel =
+    std::filesystem::path(PHASECAST_SOURCE_DIR) / "config" / "default.pcm";
 
 std::shared_ptr<const ServingModel> serving() {
   static const auto m = ServingModel::load(kModel, DaemonConfig{});
@@ -29,7 +30,8 @@ proto::PoseFrame walk_frame(const std::string& stream, std::uint64_t i, double p
   f.stream = stream;
   f.seq = i;
   f.t = static_cast<double>(i) / m.rate_hz;
-  const Eigen::VectorXd y = m.mean(std::fmod(phase0 + 2 * std::numbers::pi * f.t, 2 * std::numbers::pi), m.mean_style);
+  const Eigen::VectorXd y =
+      m.mean(std::fmod(phase0 + 2 * std::numbers::pi * f.t, 2 * std::numbers::pi), m.mean_style);
   f.q.assign(y.data(), y.data() + y.size());
   return f;
 }
@@ -40,13 +42,16 @@ struct Result {
   std::vector<std::uint8_t> payload;
 };
 
-Result feed(StreamTable& table, std::string_view topic, const std::vector<std::uint8_t>& payload, std::size_t parts = 2) {
+Result feed(StreamTable& table, std::string_view topic, const std::vector<std::uint8_t>& payload,
+            std::size_t parts = 2) {
   Result r;
   r.outcome = table.handle(topic, payload, parts, Clock::now(), r.topic, r.payload);
   return r;
 }
 
-Result feed(StreamTable& table, const proto::PoseFrame& f) { return feed(table, proto::pose_topic(f.stream), proto::encode_pose(f)); }
+Result feed(StreamTable& table, const proto::PoseFrame& f) {
+  return feed(table, proto::pose_topic(f.stream), proto::encode_pose(f));
+}
 
 proto::ForecastMessage forecast_of(const Result& r) {
   auto d = proto::decode_forecast(r.topic, r.payload);
@@ -91,12 +96,14 @@ TEST(DaemonStreams, BadMessagesAreDroppedByReasonAndLeaveTheStreamUntouched) {
     const Result a = feed(clean, f);
     const Result b = feed(dirty, f);
     ASSERT_TRUE(a.outcome.published && b.outcome.published);
-    ASSERT_EQ(a.payload, b.payload) << "frame " << i << ": a bad message changed the stream's forecasts";
+    ASSERT_EQ(a.payload, b.payload)
+        << "frame " << i << ": a bad message changed the stream's forecasts";
     if (i != 20) continue;
     // Every bad input of PROTOCOL.md, between two good frames.
     const auto good = proto::encode_pose(f);
     bad(Drop::kNotMsgpack, feed(dirty, "pose/w", {0xc1, 0x00, 0x01}));
-    bad(Drop::kTruncated, feed(dirty, "pose/w", std::vector<std::uint8_t>(good.begin(), good.end() - 5)));
+    bad(Drop::kTruncated,
+        feed(dirty, "pose/w", std::vector<std::uint8_t>(good.begin(), good.end() - 5)));
     bad(Drop::kNotAMap, feed(dirty, "pose/w", {0x93, 0x01, 0x02, 0x03}));
     bad(Drop::kWrongFrameCount, feed(dirty, "pose/w", good, 1));
     bad(Drop::kWrongFrameCount, feed(dirty, "pose/w", good, 3));
@@ -127,33 +134,56 @@ TEST(DaemonStreams, BadMessagesAreDroppedByReasonAndLeaveTheStreamUntouched) {
       msgpack::packer<msgpack::sbuffer> pk(buf);
       pk.pack_map(static_cast<uint32_t>(entries));
       fill(pk);
-      return std::vector<std::uint8_t>(reinterpret_cast<const std::uint8_t*>(buf.data()),
-                                       reinterpret_cast<const std::uint8_t*>(buf.data()) + buf.size());
+      return std::vector<std::uint8_t>(
+          reinterpret_cast<const std::uint8_t*>(buf.data()),
+          reinterpret_cast<const std::uint8_t*>(buf.data()) + buf.size());
     };
     const std::vector<double> q(56, 0.0);
-    bad(Drop::kWrongType, feed(dirty, "pose/w", map([&](auto& pk) {
-          pk.pack("v"), pk.pack(1), pk.pack("stream"), pk.pack("w"), pk.pack("seq"), pk.pack_double(21.5),
-              pk.pack("t"), pk.pack_double(0.5), pk.pack("q"), pk.pack(q);
-        }, 5)));
-    bad(Drop::kWrongType, feed(dirty, "pose/w", map([&](auto& pk) {
-          pk.pack("v"), pk.pack(1), pk.pack("stream"), pk.pack("w"), pk.pack("seq"), pk.pack(-3), pk.pack("t"),
-              pk.pack_double(0.5), pk.pack("q"), pk.pack(q);
-        }, 5)));
-    bad(Drop::kUnknownVersion, feed(dirty, "pose/w", map([&](auto& pk) {
-          pk.pack("v"), pk.pack(2), pk.pack("stream"), pk.pack("w"), pk.pack("seq"), pk.pack(21), pk.pack("t"),
-              pk.pack_double(0.5), pk.pack("q"), pk.pack(q);
-        }, 5)));
-    bad(Drop::kMissingKey, feed(dirty, "pose/w", map([&](auto& pk) {
-          pk.pack("v"), pk.pack(1), pk.pack("stream"), pk.pack("w"), pk.pack("t"), pk.pack_double(0.5), pk.pack("q"),
-              pk.pack(q);
-        }, 4)));
-    bad(Drop::kInvalidStream, feed(dirty, "pose/bad id", map([&](auto& pk) {
-          pk.pack("v"), pk.pack(1), pk.pack("stream"), pk.pack("bad id"), pk.pack("seq"), pk.pack(21), pk.pack("t"),
-              pk.pack_double(0.5), pk.pack("q"), pk.pack(q);
-        }, 5)));
+    bad(Drop::kWrongType, feed(dirty, "pose/w",
+                               map(
+                                   [&](auto& pk) {
+                                     pk.pack("v"), pk.pack(1), pk.pack("stream"), pk.pack("w"),
+                                         pk.pack("seq"), pk.pack_double(21.5), pk.pack("t"),
+                                         pk.pack_double(0.5), pk.pack("q"), pk.pack(q);
+                                   },
+                                   5)));
+    bad(Drop::kWrongType, feed(dirty, "pose/w",
+                               map(
+                                   [&](auto& pk) {
+                                     pk.pack("v"), pk.pack(1), pk.pack("stream"), pk.pack("w"),
+                                         pk.pack("seq"), pk.pack(-3), pk.pack("t"),
+                                         pk.pack_double(0.5), pk.pack("q"), pk.pack(q);
+                                   },
+                                   5)));
+    bad(Drop::kUnknownVersion, feed(dirty, "pose/w",
+                                    map(
+                                        [&](auto& pk) {
+                                          pk.pack("v"), pk.pack(2), pk.pack("stream"), pk.pack("w"),
+                                              pk.pack("seq"), pk.pack(21), pk.pack("t"),
+                                              pk.pack_double(0.5), pk.pack("q"), pk.pack(q);
+                                        },
+                                        5)));
+    bad(Drop::kMissingKey, feed(dirty, "pose/w",
+                                map(
+                                    [&](auto& pk) {
+                                      pk.pack("v"), pk.pack(1), pk.pack("stream"), pk.pack("w"),
+                                          pk.pack("t"), pk.pack_double(0.5), pk.pack("q"),
+                                          pk.pack(q);
+                                    },
+                                    4)));
+    bad(Drop::kInvalidStream, feed(dirty, "pose/bad id",
+                                   map(
+                                       [&](auto& pk) {
+                                         pk.pack("v"), pk.pack(1), pk.pack("stream"),
+                                             pk.pack("bad id"), pk.pack("seq"), pk.pack(21),
+                                             pk.pack("t"), pk.pack_double(0.5), pk.pack("q"),
+                                             pk.pack(q);
+                                       },
+                                       5)));
   }
   for (const auto& [reason, n] : expected)
-    EXPECT_EQ(dirty.drops()[static_cast<int>(reason)], static_cast<std::uint64_t>(n)) << to_string(reason);
+    EXPECT_EQ(dirty.drops()[static_cast<int>(reason)], static_cast<std::uint64_t>(n))
+        << to_string(reason);
   EXPECT_EQ(dirty.size(), 1u) << "no bad message may create a stream";
   proto::DaemonStatus st;
   dirty.snapshot(Clock::now(), st);
@@ -184,9 +214,16 @@ TEST(DaemonStreams, RandomlyCorruptedMessagesNeverCrashOrTouchAnotherStream) {
       for (int e = 0; e < edits; ++e) {
         const std::size_t at = static_cast<std::size_t>(rng() % bad.size());
         switch (rng() % 3) {
-          case 0: bad[at] = static_cast<std::uint8_t>(byte(rng)); break;
-          case 1: bad.insert(bad.begin() + static_cast<std::ptrdiff_t>(at), static_cast<std::uint8_t>(byte(rng))); break;
-          default: bad.resize(std::max<std::size_t>(1, at)); break;
+          case 0:
+            bad[at] = static_cast<std::uint8_t>(byte(rng));
+            break;
+          case 1:
+            bad.insert(bad.begin() + static_cast<std::ptrdiff_t>(at),
+                       static_cast<std::uint8_t>(byte(rng)));
+            break;
+          default:
+            bad.resize(std::max<std::size_t>(1, at));
+            break;
         }
       }
       published += feed(dirty, "pose/x", bad).outcome.published ? 1 : 0;
@@ -201,7 +238,8 @@ TEST(DaemonStreams, RandomlyCorruptedMessagesNeverCrashOrTouchAnotherStream) {
   EXPECT_EQ(st.forecasts_out, 60u + published);
   std::uint64_t dropped = 0;
   for (const auto& [reason, n] : st.dropped) dropped += n;
-  EXPECT_EQ(dropped, 60u * 20u - published) << "every message is either published or dropped with a reason";
+  EXPECT_EQ(dropped, 60u * 20u - published)
+      << "every message is either published or dropped with a reason";
 }
 
 TEST(DaemonStreams, ChannelsAreMatchedByNameInAnyOrder) {
@@ -209,7 +247,8 @@ TEST(DaemonStreams, ChannelsAreMatchedByNameInAnyOrder) {
   StreamTable by_name(serving(), DaemonConfig{});
   const auto& names = serving()->model->channels;
   std::vector<std::size_t> perm(names.size());
-  for (std::size_t i = 0; i < perm.size(); ++i) perm[i] = (i * 17 + 5) % perm.size();  // 17 is prime to 56
+  for (std::size_t i = 0; i < perm.size(); ++i)
+    perm[i] = (i * 17 + 5) % perm.size();  // 17 is prime to 56
   for (std::uint64_t i = 0; i < 30; ++i) {
     proto::PoseFrame f = walk_frame("w", i);
     const Result a = feed(by_order, f);
@@ -235,7 +274,8 @@ TEST(DaemonStreams, ChannelsAreMatchedByNameInAnyOrder) {
 TEST(DaemonStreams, ResetForgetsSeqAndTimeAndGivesTheSameForecastsAgain) {
   StreamTable table(serving(), DaemonConfig{});
   std::vector<std::vector<std::uint8_t>> first;
-  for (std::uint64_t i = 0; i < 20; ++i) first.push_back(feed(table, walk_frame("w", i, 1.0)).payload);
+  for (std::uint64_t i = 0; i < 20; ++i)
+    first.push_back(feed(table, walk_frame("w", i, 1.0)).payload);
   // Another stream on the same table must not matter either.
   for (std::uint64_t i = 0; i < 20; ++i) feed(table, walk_frame("x", i, 2.5));
   EXPECT_TRUE(table.reset("w"));
@@ -255,14 +295,17 @@ TEST(DaemonStreams, IdleStreamsExpireAndNewModelsRestartStreams) {
   std::vector<std::uint8_t> out;
   const auto t0 = Clock::now();
   table.handle("pose/a", proto::encode_pose(walk_frame("a", 0)), 2, t0, topic, out);
-  table.handle("pose/b", proto::encode_pose(walk_frame("b", 0)), 2, t0 + std::chrono::seconds(4), topic, out);
+  table.handle("pose/b", proto::encode_pose(walk_frame("b", 0)), 2, t0 + std::chrono::seconds(4),
+               topic, out);
   EXPECT_EQ(table.expire(t0 + std::chrono::seconds(6)), 1);
   EXPECT_EQ(table.size(), 1u);
   table.set_model(serving());
   // The stream carries on (seq/t ordering kept) on a fresh estimator.
-  const Outcome again = table.handle("pose/b", proto::encode_pose(walk_frame("b", 0)), 2, t0, topic, out);
+  const Outcome again =
+      table.handle("pose/b", proto::encode_pose(walk_frame("b", 0)), 2, t0, topic, out);
   EXPECT_EQ(again.reason, Drop::kSeqNotIncreasing);
-  const Outcome next = table.handle("pose/b", proto::encode_pose(walk_frame("b", 1)), 2, t0, topic, out);
+  const Outcome next =
+      table.handle("pose/b", proto::encode_pose(walk_frame("b", 1)), 2, t0, topic, out);
   EXPECT_TRUE(next.published);
   EXPECT_EQ(std::get<proto::ForecastMessage>(proto::decode_forecast(topic, out)).status, "warming");
 }
@@ -285,7 +328,8 @@ TEST(DaemonStreams, AWalkThatTurnsIntoARunIsFollowedWithinHalfASecond) {
   for (std::uint64_t i = 0; i < 6 * 60; ++i) {
     const double t = static_cast<double>(i) / rate;
     const TrainingStyle& s = t < switch_s ? walk : run;
-    if (i > 0) phi = std::fmod(phi + 2 * std::numbers::pi / s.period_s / rate, 2 * std::numbers::pi);
+    if (i > 0)
+      phi = std::fmod(phi + 2 * std::numbers::pi / s.period_s / rate, 2 * std::numbers::pi);
     truth.push_back(m.mean(phi, s.style));
     proto::PoseFrame f;
     f.stream = "w";
@@ -300,11 +344,14 @@ TEST(DaemonStreams, AWalkThatTurnsIntoARunIsFollowedWithinHalfASecond) {
     const auto& fc = forecasts[i];
     const std::size_t N = static_cast<std::size_t>(fc.n), D = static_cast<std::size_t>(fc.d);
     double sse = 0;
-    for (std::size_t c = 0; c < D; ++c) sse += std::pow(fc.mean[(N - 1) * D + c] - truth[i + N][c], 2);
+    for (std::size_t c = 0; c < D; ++c)
+      sse += std::pow(fc.mean[(N - 1) * D + c] - truth[i + N][c], 2);
     return std::sqrt(sse / static_cast<double>(D));
   };
-  for (std::size_t i = 60; i + 30 < 180; ++i) EXPECT_LT(horizon_rmse(i), 2.0) << "walk, frame " << i;
-  for (std::size_t i = 210; i + 30 < forecasts.size(); ++i) EXPECT_LT(horizon_rmse(i), 2.0) << "run, frame " << i;
+  for (std::size_t i = 60; i + 30 < 180; ++i)
+    EXPECT_LT(horizon_rmse(i), 2.0) << "walk, frame " << i;
+  for (std::size_t i = 210; i + 30 < forecasts.size(); ++i)
+    EXPECT_LT(horizon_rmse(i), 2.0) << "run, frame " << i;
   EXPECT_NEAR(forecasts.back().omega, 2 * std::numbers::pi / run.period_s, 0.3);
 }
 
@@ -320,16 +367,19 @@ TEST(DaemonStreams, StreamLimitRefusesNewStreamsOnly) {
 
 TEST(DaemonConfig, TheShippedFileHoldsTheBuiltInDefaults) {
   DaemonConfig from_file;
-  load_config_file(std::filesystem::path(PHASECAST_SOURCE_DIR) / "config" / "phasecastd.toml", from_file);
+  load_config_file(std::filesystem::path(PHASECAST_SOURCE_DIR) / "config" / "phasecastd.toml",
+                   from_file);
   DaemonConfig builtin;
   builtin.model_path = default_model_path();
-  EXPECT_EQ(std::filesystem::weakly_canonical(from_file.model_path), std::filesystem::weakly_canonical(builtin.model_path));
+  EXPECT_EQ(std::filesystem::weakly_canonical(from_file.model_path),
+            std::filesystem::weakly_canonical(builtin.model_path));
   from_file.model_path = builtin.model_path;
   EXPECT_EQ(from_file.to_toml(), builtin.to_toml());
 }
 
 TEST(DaemonConfig, ErrorsNameTheFileLineAndKey) {
-  const auto dir = std::filesystem::temp_directory_path() / ("phasecast-config-" + std::to_string(::getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("phasecast-config-" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   auto expect_error = [&](const std::string& text, const std::string& needle) {
     const auto path = dir / "bad.toml";
@@ -344,7 +394,8 @@ TEST(DaemonConfig, ErrorsNameTheFileLineAndKey) {
   };
   expect_error("[estimator]\nforgetting = 1.5\n", "estimator.forgetting");
   expect_error("[estimator]\n\nforgeting = 0.9\n", "bad.toml:3: unknown key 'forgeting'");
-  expect_error("[streams]\nmax_streams = \"many\"\n", "bad.toml:2: streams.max_streams must be an integer");
+  expect_error("[streams]\nmax_streams = \"many\"\n",
+               "bad.toml:2: streams.max_streams must be an integer");
   expect_error("[nonsense]\n", "unknown section [nonsense]");
   expect_error("[runtime]\nlog_level = \"loud\"\n", "runtime.log_level");
   expect_error("[endpoints]\npose = \"tcp://127.0.0.1:5556\"\n", "three different endpoints");

@@ -18,7 +18,8 @@ namespace phasecast::test {
 
 using namespace std::chrono_literals;
 
-inline const std::filesystem::path kDefaultModel = std::filesystem::path(PHASECAST_SOURCE_DIR) / "config" / "default.pcm";
+inline const std::filesystem::path kDefaultModel =
+    std::filesystem::path(PHASECAST_SOURCE_DIR) / "config" / "default.pcm";
 
 struct Message {
   std::string topic;
@@ -30,11 +31,22 @@ class DaemonProcess {
   /// Start phasecastd (status every 0.2 s so tests need not wait long) and wait until
   /// its control socket answers.
   explicit DaemonProcess(const TempDir& dir, std::vector<std::string> extra = {})
-      : pose(endpoint(free_port())), forecast(endpoint(free_port())), control(endpoint(free_port())) {
+      : pose(endpoint(free_port())),
+        forecast(endpoint(free_port())),
+        control(endpoint(free_port())) {
     config_ = dir / "phasecastd.toml";
     std::ofstream(config_) << "[runtime]\nstatus_interval_s = 0.2\nstats_log_interval_s = 1.0\n";
-    std::vector<std::string> argv = {PHASECASTD,          "--config", config_.string(), "--pose-endpoint", pose,
-                                     "--forecast-endpoint", forecast, "--control-endpoint", control, "--threads", "2"};
+    std::vector<std::string> argv = {PHASECASTD,
+                                     "--config",
+                                     config_.string(),
+                                     "--pose-endpoint",
+                                     pose,
+                                     "--forecast-endpoint",
+                                     forecast,
+                                     "--control-endpoint",
+                                     control,
+                                     "--threads",
+                                     "2"};
     argv.insert(argv.end(), extra.begin(), extra.end());
     process_ = std::make_unique<Process>(argv, dir / "phasecastd.log");
     const auto deadline = std::chrono::steady_clock::now() + 60s;
@@ -43,7 +55,8 @@ class DaemonProcess {
     throw std::runtime_error("phasecastd did not come up: " + process_->log());
   }
 
-  std::optional<proto::ControlReply> request(const proto::ControlRequest& r, std::chrono::milliseconds timeout = 10s) {
+  std::optional<proto::ControlReply> request(const proto::ControlRequest& r,
+                                             std::chrono::milliseconds timeout = 10s) {
     return cli::control_request(ctx, control, r, timeout);
   }
   proto::DaemonStatus status() {
@@ -74,11 +87,13 @@ class DaemonProcess {
   }
 
   /// Forecasts (not status) until `want` arrived or no forecast came for `quiet`.
-  static std::vector<Message> collect(zmq::socket_t& sub, std::size_t want, std::chrono::milliseconds quiet = 5s) {
+  static std::vector<Message> collect(zmq::socket_t& sub, std::size_t want,
+                                      std::chrono::milliseconds quiet = 5s) {
     std::vector<Message> out;
     auto deadline = std::chrono::steady_clock::now() + quiet;
     while (out.size() < want && std::chrono::steady_clock::now() < deadline) {
-      auto m = receive(sub, std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now()));
+      auto m = receive(sub, std::chrono::duration_cast<std::chrono::milliseconds>(
+                                deadline - std::chrono::steady_clock::now()));
       if (!m || m->topic == "status") continue;
       out.push_back(std::move(*m));
       deadline = std::chrono::steady_clock::now() + quiet;
@@ -97,17 +112,20 @@ class DaemonProcess {
 
 /// The daemon's own stream logic in-process, as the reference a wire test compares to.
 inline daemon::StreamTable reference_table() {
-  return daemon::StreamTable(daemon::ServingModel::load(kDefaultModel, daemon::DaemonConfig{}), daemon::DaemonConfig{});
+  return daemon::StreamTable(daemon::ServingModel::load(kDefaultModel, daemon::DaemonConfig{}),
+                             daemon::DaemonConfig{});
 }
 
 /// Frame i of a walk drawn from the default model (period 1 s, phase offset phase0).
-inline proto::PoseFrame model_frame(const std::string& stream, std::uint64_t i, double phase0 = 0.0) {
+inline proto::PoseFrame model_frame(const std::string& stream, std::uint64_t i,
+                                    double phase0 = 0.0) {
   static const Model m = load_model(kDefaultModel);
   proto::PoseFrame f;
   f.stream = stream;
   f.seq = i;
   f.t = 100.0 + static_cast<double>(i) / m.rate_hz;
-  const Eigen::VectorXd y = m.mean(std::fmod(phase0 + 2 * std::numbers::pi * f.t, 2 * std::numbers::pi), m.mean_style);
+  const Eigen::VectorXd y =
+      m.mean(std::fmod(phase0 + 2 * std::numbers::pi * f.t, 2 * std::numbers::pi), m.mean_style);
   f.q.assign(y.data(), y.data() + y.size());
   return f;
 }

@@ -1,7 +1,6 @@
 // phasecastd as a real process on loopback: the wire contract end to end.
-#include <msgpack.hpp>
-
 #include <limits>
+#include <msgpack.hpp>
 
 #include "daemon_fixture.h"
 
@@ -13,7 +12,8 @@ void send(zmq::socket_t& pub, const proto::PoseFrame& f) {
 }
 void send_raw(zmq::socket_t& pub, std::vector<std::vector<std::uint8_t>> parts) {
   for (std::size_t i = 0; i < parts.size(); ++i)
-    pub.send(zmq::buffer(parts[i]), i + 1 < parts.size() ? zmq::send_flags::sndmore : zmq::send_flags::none);
+    pub.send(zmq::buffer(parts[i]),
+             i + 1 < parts.size() ? zmq::send_flags::sndmore : zmq::send_flags::none);
 }
 std::vector<std::uint8_t> bytes(std::string_view s) { return {s.begin(), s.end()}; }
 
@@ -22,7 +22,8 @@ using Expected = std::map<std::string, std::vector<std::vector<std::uint8_t>>>;
 void expect(daemon::StreamTable& ref, const proto::PoseFrame& f, Expected& out) {
   std::string topic;
   std::vector<std::uint8_t> payload;
-  ASSERT_TRUE(ref.handle(proto::pose_topic(f.stream), proto::encode_pose(f), 2, daemon::Clock::now(), topic, payload)
+  ASSERT_TRUE(ref.handle(proto::pose_topic(f.stream), proto::encode_pose(f), 2,
+                         daemon::Clock::now(), topic, payload)
                   .published);
   out[f.stream].push_back(payload);
 }
@@ -51,7 +52,8 @@ TEST(Daemon, EveryFrameOfInterleavedStreamsGetsTheForecastTheEngineGives) {
   auto& [dir, d, sub, pub, ref, want] = w;
   std::size_t frames = 0;
   for (std::uint64_t i = 0; i < 120; ++i) {
-    for (const auto& f : {model_frame("a", i, 0.0), model_frame("b", i, 2.0), model_frame("c.lossy", i, 4.0)}) {
+    for (const auto& f :
+         {model_frame("a", i, 0.0), model_frame("b", i, 2.0), model_frame("c.lossy", i, 4.0)}) {
       if (f.stream == "c.lossy" && i % 7 == 3) continue;  // frames lost upstream: seq and t skip
       send(pub, f);
       expect(ref, f, want);
@@ -84,8 +86,8 @@ TEST(Daemon, BadInputIsDroppedCountedAndTheGoodStreamIsUnaffected) {
     send_raw(pub, {bytes("pose/good"), std::vector<std::uint8_t>(10 << 20, 0x00)});  // 10 MB
     send_raw(pub, {bytes("pose/other"), good});
     send_raw(pub, {bytes("nonsense"), good});
-    reasons = {{"not_msgpack", 1}, {"truncated", 1}, {"not_a_map", 1}, {"wrong_frame_count", 2},
-               {"oversized", 1},   {"topic_mismatch", 2}};
+    reasons = {{"not_msgpack", 1},       {"truncated", 1}, {"not_a_map", 1},
+               {"wrong_frame_count", 2}, {"oversized", 1}, {"topic_mismatch", 2}};
     auto g = model_frame("good", 31);
     g.q.resize(10);
     send(pub, g);
@@ -104,14 +106,18 @@ TEST(Daemon, BadInputIsDroppedCountedAndTheGoodStreamIsUnaffected) {
     g = model_frame("good", 31);
     g.channels = std::vector<std::string>(g.q.size(), "rfemur.rx");
     send(pub, g);
-    reasons.insert({{"wrong_channel_count", 1}, {"non_finite", 2}, {"t_not_increasing", 1},
-                    {"seq_not_increasing", 1}, {"channel_mismatch", 1}});
+    reasons.insert({{"wrong_channel_count", 1},
+                    {"non_finite", 2},
+                    {"t_not_increasing", 1},
+                    {"seq_not_increasing", 1},
+                    {"channel_mismatch", 1}});
     msgpack::sbuffer buf;
     msgpack::packer<msgpack::sbuffer> pk(buf);
     pk.pack_map(5);
-    pk.pack("v"), pk.pack(7), pk.pack("stream"), pk.pack("good"), pk.pack("seq"), pk.pack(31), pk.pack("t"),
-        pk.pack_double(200.0), pk.pack("q"), pk.pack(g.q);
-    send_raw(pub, {bytes("pose/good"), std::vector<std::uint8_t>(buf.data(), buf.data() + buf.size())});
+    pk.pack("v"), pk.pack(7), pk.pack("stream"), pk.pack("good"), pk.pack("seq"), pk.pack(31),
+        pk.pack("t"), pk.pack_double(200.0), pk.pack("q"), pk.pack(g.q);
+    send_raw(pub,
+             {bytes("pose/good"), std::vector<std::uint8_t>(buf.data(), buf.data() + buf.size())});
     reasons["unknown_version"] = 1;
   }
   const auto got = DaemonProcess::collect(sub, 60);
@@ -160,8 +166,10 @@ TEST(Daemon, ControlResetReloadAndSighup) {
   send(pub, model_frame("s", 2));
   const auto after = DaemonProcess::collect(sub, 1);
   ASSERT_EQ(after.size(), 1u);
-  EXPECT_EQ(std::get<proto::ForecastMessage>(proto::decode_forecast(after[0].topic, after[0].payload)).status,
-            "warming");  // every stream restarts on a new model
+  EXPECT_EQ(
+      std::get<proto::ForecastMessage>(proto::decode_forecast(after[0].topic, after[0].payload))
+          .status,
+      "warming");  // every stream restarts on a new model
 
   // A request that is not msgpack gets a reply that says so (REP must always answer).
   zmq::socket_t req(d.ctx, zmq::socket_type::req);
@@ -171,21 +179,27 @@ TEST(Daemon, ControlResetReloadAndSighup) {
   ASSERT_TRUE(cli::wait_readable(req, 10s));
   zmq::message_t reply;
   ASSERT_TRUE(req.recv(reply));
-  const auto r = proto::decode_control_reply({static_cast<const std::uint8_t*>(reply.data()), reply.size()});
+  const auto r =
+      proto::decode_control_reply({static_cast<const std::uint8_t*>(reply.data()), reply.size()});
   ASSERT_TRUE(std::holds_alternative<proto::ControlReply>(r));
   EXPECT_FALSE(std::get<proto::ControlReply>(r).ok);
 
-  std::filesystem::remove(copy);  // SIGHUP re-reads the configured file: now missing, so rejected...
+  std::filesystem::remove(
+      copy);  // SIGHUP re-reads the configured file: now missing, so rejected...
   d.process().signal(SIGHUP);
   auto rejections = [&] {
     const std::string log = d.process().log();
     int n = 0;
-    for (auto p = log.find("reload rejected"); p != std::string::npos; p = log.find("reload rejected", p + 1)) ++n;
+    for (auto p = log.find("reload rejected"); p != std::string::npos;
+         p = log.find("reload rejected", p + 1))
+      ++n;
     return n;
   };
   const auto deadline = std::chrono::steady_clock::now() + 20s;
-  while (std::chrono::steady_clock::now() < deadline && rejections() < 2) std::this_thread::sleep_for(50ms);
-  EXPECT_NE(d.process().log().find("SIGHUP: reloading " + copy.string()), std::string::npos) << d.process().log();
+  while (std::chrono::steady_clock::now() < deadline && rejections() < 2)
+    std::this_thread::sleep_for(50ms);
+  EXPECT_NE(d.process().log().find("SIGHUP: reloading " + copy.string()), std::string::npos)
+      << d.process().log();
   EXPECT_EQ(rejections(), 2) << "the garbage file, then the removed one";
   EXPECT_TRUE(d.process().running());
   send(pub, model_frame("s", 3));  // ...and the model keeps serving
@@ -228,7 +242,8 @@ TEST(Daemon, ALateSubscriberGetsForecastsFromThenOn) {
   ASSERT_EQ(got.size(), 100u);
   std::uint64_t prev = 0;
   for (std::size_t i = 0; i < got.size(); ++i) {
-    const auto m = std::get<proto::ForecastMessage>(proto::decode_forecast(got[i].topic, got[i].payload));
+    const auto m =
+        std::get<proto::ForecastMessage>(proto::decode_forecast(got[i].topic, got[i].payload));
     if (i == 0) {
       EXPECT_GT(m.seq, 0u) << "joined late, so the first forecasts were before it";
     } else {
@@ -248,13 +263,15 @@ TEST(Daemon, StartUpErrorsAreClearAndExitNonZero) {
   EXPECT_NE(log.find("estimator.forgetting"), std::string::npos) << log;
 
   DaemonProcess d(dir);  // its ports are taken now
-  EXPECT_EQ(run({PHASECASTD, "--pose-endpoint", d.pose, "--forecast-endpoint", endpoint(free_port()),
-                 "--control-endpoint", endpoint(free_port())},
+  EXPECT_EQ(run({PHASECASTD, "--pose-endpoint", d.pose, "--forecast-endpoint",
+                 endpoint(free_port()), "--control-endpoint", endpoint(free_port())},
                 dir / "busy.log"),
             1);
   std::ifstream busy(dir / "busy.log");
-  const std::string busy_log((std::istreambuf_iterator<char>(busy)), std::istreambuf_iterator<char>());
-  EXPECT_NE(busy_log.find("cannot bind the pose (SUB) socket to " + d.pose), std::string::npos) << busy_log;
+  const std::string busy_log((std::istreambuf_iterator<char>(busy)),
+                             std::istreambuf_iterator<char>());
+  EXPECT_NE(busy_log.find("cannot bind the pose (SUB) socket to " + d.pose), std::string::npos)
+      << busy_log;
   EXPECT_EQ(run({PHASECASTD, "--model", (dir / "missing.pcm").string()}, dir / "missing.log"), 1);
 }
 

@@ -21,20 +21,21 @@ TEST(Tools, SynthReplayListenAndReplayOfTheRecording) {
   TempDir dir;
   DaemonProcess d(dir);
   const auto rec = dir / "walk.rec";
-  ASSERT_EQ(run({PHASECAST_CLI, "synth", "--model", kDefaultModel.string(), "--style", "08_02", "--duration", "6",
-                 "--noise", "0.5", "--drop", "0.05", "--out", rec.string()},
+  ASSERT_EQ(run({PHASECAST_CLI, "synth", "--model", kDefaultModel.string(), "--style", "08_02",
+                 "--duration", "6", "--noise", "0.5", "--drop", "0.05", "--out", rec.string()},
                 dir / "synth.log"),
             0)
       << slurp(dir / "synth.log");
 
   // listen records the live forecasts while replay plays the synthetic stream.
   const auto recorded = dir / "forecasts.rec";
-  Process listen({PHASECAST_CLI, "listen", "--endpoint", d.forecast, "--control", d.control, "--quiet", "--idle-exit",
-                  "3", "--duration", "120", "--record", recorded.string(), "--summary-json", (dir / "live.json").string()},
+  Process listen({PHASECAST_CLI, "listen", "--endpoint", d.forecast, "--control", d.control,
+                  "--quiet", "--idle-exit", "3", "--duration", "120", "--record", recorded.string(),
+                  "--summary-json", (dir / "live.json").string()},
                  dir / "listen.log");
   std::this_thread::sleep_for(1500ms);  // let its subscription reach the daemon before frames flow
-  ASSERT_EQ(run({PHASECAST_CLI, "replay", "--endpoint", d.pose, "--control", d.control, "--stream", "synth", "--speed",
-                 "8", rec.string()},
+  ASSERT_EQ(run({PHASECAST_CLI, "replay", "--endpoint", d.pose, "--control", d.control, "--stream",
+                 "synth", "--speed", "8", rec.string()},
                 dir / "replay.log"),
             0)
       << slurp(dir / "replay.log");
@@ -44,18 +45,20 @@ TEST(Tools, SynthReplayListenAndReplayOfTheRecording) {
   const int frames = live["synth"]["forecasts"];  // 360 less the ~5 % dropped by synth
   EXPECT_GT(frames, 300);
   EXPECT_LT(frames, 360);
-  EXPECT_EQ(live["synth"]["missing_seq"].get<int>(), 360 - frames) << "the seq skipped are the frames synth dropped";
+  EXPECT_EQ(live["synth"]["missing_seq"].get<int>(), 360 - frames)
+      << "the seq skipped are the frames synth dropped";
   const double model = live["synth"]["rmse_deg"], zero = live["synth"]["rmse_zero_velocity_deg"];
   // A stream drawn from the model itself: far better than zero velocity.
   EXPECT_LT(model, 0.1 * zero) << "model " << model << " vs zero velocity " << zero;
 
   // The recording of forecasts plays back as the same frames: the same errors exactly.
-  Process again({PHASECAST_CLI, "listen", "--endpoint", d.forecast, "--control", d.control, "--stream", "again",
-                 "--quiet", "--idle-exit", "3", "--duration", "120", "--summary-json", (dir / "again.json").string()},
+  Process again({PHASECAST_CLI, "listen", "--endpoint", d.forecast, "--control", d.control,
+                 "--stream", "again", "--quiet", "--idle-exit", "3", "--duration", "120",
+                 "--summary-json", (dir / "again.json").string()},
                 dir / "again.log");
   std::this_thread::sleep_for(1500ms);
-  ASSERT_EQ(run({PHASECAST_CLI, "replay", "--endpoint", d.pose, "--control", d.control, "--stream", "again", "--max-rate",
-                 recorded.string()},
+  ASSERT_EQ(run({PHASECAST_CLI, "replay", "--endpoint", d.pose, "--control", d.control, "--stream",
+                 "again", "--max-rate", recorded.string()},
                 dir / "replay2.log"),
             0)
       << slurp(dir / "replay2.log");
@@ -69,24 +72,29 @@ TEST(Tools, SynthReplayListenAndReplayOfTheRecording) {
 TEST(Tools, ReplayWithoutADaemonFailsClearly) {
   TempDir dir;
   const auto rec = dir / "s.rec";
-  ASSERT_EQ(run({PHASECAST_CLI, "synth", "--model", kDefaultModel.string(), "--duration", "1", "--out", rec.string()},
+  ASSERT_EQ(run({PHASECAST_CLI, "synth", "--model", kDefaultModel.string(), "--duration", "1",
+                 "--out", rec.string()},
                 dir / "synth.log"),
             0);
-  EXPECT_EQ(run({PHASECAST_CLI, "replay", "--endpoint", endpoint(free_port()), "--control", endpoint(free_port()),
-                 "--wait", "0.5", rec.string()},
+  EXPECT_EQ(run({PHASECAST_CLI, "replay", "--endpoint", endpoint(free_port()), "--control",
+                 endpoint(free_port()), "--wait", "0.5", rec.string()},
                 dir / "replay.log"),
             1);
-  EXPECT_NE(slurp(dir / "replay.log").find("no phasecastd subscribed"), std::string::npos) << slurp(dir / "replay.log");
+  EXPECT_NE(slurp(dir / "replay.log").find("no phasecastd subscribed"), std::string::npos)
+      << slurp(dir / "replay.log");
   std::ofstream(dir / "broken.rec") << "phasecast-recording but not really";
   EXPECT_EQ(run({PHASECAST_CLI, "replay", (dir / "broken.rec").string()}, dir / "broken.log"), 1);
-  EXPECT_NE(slurp(dir / "broken.log").find("broken.rec"), std::string::npos) << slurp(dir / "broken.log");
+  EXPECT_NE(slurp(dir / "broken.log").find("broken.rec"), std::string::npos)
+      << slurp(dir / "broken.log");
 }
 
 TEST(Tools, ThePythonExampleClientPrintsTheKneeForecast) {
   TempDir dir;
   DaemonProcess d(dir);
-  const auto script = std::filesystem::path(PHASECAST_SOURCE_DIR) / "proto" / "examples" / "forecast_client.py";
-  Process py({"/usr/bin/python3", script.string(), "--forecast", d.forecast, "--control", d.control, "--count", "5", "py"},
+  const auto script =
+      std::filesystem::path(PHASECAST_SOURCE_DIR) / "proto" / "examples" / "forecast_client.py";
+  Process py({"/usr/bin/python3", script.string(), "--forecast", d.forecast, "--control", d.control,
+              "--count", "5", "py"},
              dir / "py.log");
   auto pub = d.publisher();
   // Keep a stream going until the client has its five forecasts (it joins when it joins).
@@ -99,7 +107,9 @@ TEST(Tools, ThePythonExampleClientPrintsTheKneeForecast) {
   EXPECT_EQ(*rc, 0) << py.log();
   const std::string out = py.log();
   int lines = 0;
-  for (auto p = out.find("rtibia.rx now"); p != std::string::npos; p = out.find("rtibia.rx now", p + 1)) ++lines;
+  for (auto p = out.find("rtibia.rx now"); p != std::string::npos;
+       p = out.find("rtibia.rx now", p + 1))
+    ++lines;
   EXPECT_EQ(lines, 5) << out;
   EXPECT_NE(out.find("in 0.50 s"), std::string::npos) << out;
 }
@@ -110,14 +120,15 @@ TEST(ToolsData, AReplayedCmuTrialGetsEveryForecastAndTheErrorsOfEval) {
   DaemonProcess d(dir);
   const auto amc = cmu_dir() / "08" / "08_09.amc";
   auto sub = d.subscriber({"forecast/cmu"});
-  ASSERT_EQ(run({PHASECAST_CLI, "replay", "--endpoint", d.pose, "--control", d.control, "--stream", "cmu", "--max-rate",
-                 amc.string()},
+  ASSERT_EQ(run({PHASECAST_CLI, "replay", "--endpoint", d.pose, "--control", d.control, "--stream",
+                 "cmu", "--max-rate", amc.string()},
                 dir / "replay.log"),
             0)
       << slurp(dir / "replay.log");
   const auto got = DaemonProcess::collect(sub, 1000, 5s);
   std::vector<proto::ForecastMessage> fc;
-  for (const auto& m : got) fc.push_back(std::get<proto::ForecastMessage>(proto::decode_forecast(m.topic, m.payload)));
+  for (const auto& m : got)
+    fc.push_back(std::get<proto::ForecastMessage>(proto::decode_forecast(m.topic, m.payload)));
   const std::size_t T = fc.size();
   ASSERT_EQ(T, 147u) << "08_09: 293 frames at 120 Hz are 147 at 60 Hz, each with a forecast";
   for (std::size_t i = 0; i < T; ++i) ASSERT_EQ(fc[i].seq, i);
@@ -131,8 +142,8 @@ TEST(ToolsData, AReplayedCmuTrialGetsEveryForecastAndTheErrorsOfEval) {
       sse += e * e, count += 1;
     }
   const double wire = std::sqrt(sse / count);
-  ASSERT_EQ(run({PHASECAST_CLI, "eval", "--model", kDefaultModel.string(), "--json", (dir / "eval.json").string(),
-                 amc.string()},
+  ASSERT_EQ(run({PHASECAST_CLI, "eval", "--model", kDefaultModel.string(), "--json",
+                 (dir / "eval.json").string(), amc.string()},
                 dir / "eval.log"),
             0)
       << slurp(dir / "eval.log");

@@ -22,17 +22,22 @@ struct CtlArgs {
 void print_status(const proto::DaemonStatus& s) {
   std::uint64_t dropped = 0;
   for (const auto& [r, n] : s.dropped) dropped += n;
-  fmt::print("phasecastd up {:.1f} s, model {} ({} channels), {} worker threads, {:.1f} MiB resident\n", s.uptime_s,
-             s.model, s.channels.size(), s.threads, s.rss_bytes / 1048576.0);
-  fmt::print("pose messages in {}, forecasts out {}, dropped {}", s.frames_in, s.forecasts_out, dropped);
+  fmt::print(
+      "phasecastd up {:.1f} s, model {} ({} channels), {} worker threads, {:.1f} MiB resident\n",
+      s.uptime_s, s.model, s.channels.size(), s.threads, s.rss_bytes / 1048576.0);
+  fmt::print("pose messages in {}, forecasts out {}, dropped {}", s.frames_in, s.forecasts_out,
+             dropped);
   for (const auto& [r, n] : s.dropped) fmt::print(" {}={}", r, n);
-  fmt::print("\nstreams: {} active, {} created, {} expired\n", s.streams.size(), s.streams_created, s.streams_expired);
+  fmt::print("\nstreams: {} active, {} created, {} expired\n", s.streams.size(), s.streams_created,
+             s.streams_expired);
   if (s.streams.empty()) return;
-  fmt::print("  {:<24} {:>9} {:>9} {:>7} {:>9} {:>10} {:>8} {:<8} {:>6} {:>6}  {}\n", "stream", "frames", "forecasts",
-             "dropped", "last_seq", "last_t_s", "idle_s", "status", "phase", "omega", "last error");
+  fmt::print("  {:<24} {:>9} {:>9} {:>7} {:>9} {:>10} {:>8} {:<8} {:>6} {:>6}  {}\n", "stream",
+             "frames", "forecasts", "dropped", "last_seq", "last_t_s", "idle_s", "status", "phase",
+             "omega", "last error");
   for (const auto& st : s.streams)
-    fmt::print("  {:<24} {:>9} {:>9} {:>7} {:>9} {:>10.3f} {:>8.1f} {:<8} {:>6.2f} {:>6.2f}  {}\n", st.stream, st.frames,
-               st.forecasts, st.dropped, st.last_seq, st.last_t, st.idle_s, st.status, st.phase, st.omega, st.error);
+    fmt::print("  {:<24} {:>9} {:>9} {:>7} {:>9} {:>10.3f} {:>8.1f} {:<8} {:>6.2f} {:>6.2f}  {}\n",
+               st.stream, st.frames, st.forecasts, st.dropped, st.last_seq, st.last_t, st.idle_s,
+               st.status, st.phase, st.omega, st.error);
 }
 
 void run_ctl(const CtlArgs& a) {
@@ -42,13 +47,19 @@ void run_ctl(const CtlArgs& a) {
     if (!a.arg) throw Error("ctl reset needs a stream id");
     req.stream = a.arg;
   } else if (a.cmd == "reload" && a.arg) {
-    req.model = std::filesystem::absolute(*a.arg).string();  // the daemon may run elsewhere in the tree
+    req.model =
+        std::filesystem::absolute(*a.arg).string();  // the daemon may run elsewhere in the tree
   }
-  const auto reply = control_request(ctx, a.control, req, std::chrono::milliseconds(static_cast<int>(a.timeout_s * 1000)));
-  if (!reply) throw Error(fmt::format("no reply from phasecastd at {} within {} s (is it running?)", a.control, a.timeout_s));
+  const auto reply = control_request(
+      ctx, a.control, req, std::chrono::milliseconds(static_cast<int>(a.timeout_s * 1000)));
+  if (!reply)
+    throw Error(fmt::format("no reply from phasecastd at {} within {} s (is it running?)",
+                            a.control, a.timeout_s));
   if (!reply->ok) throw Error(fmt::format("phasecastd refused '{}': {}", a.cmd, reply->error));
   if (a.cmd == "status" && reply->status) print_status(*reply->status);
-  if (a.cmd == "reset") fmt::print("reset '{}'{}\n", *a.arg, reply->existed.value_or(false) ? "" : " (it did not exist)");
+  if (a.cmd == "reset")
+    fmt::print("reset '{}'{}\n", *a.arg,
+               reply->existed.value_or(false) ? "" : " (it did not exist)");
   if (a.cmd == "reload") fmt::print("now serving {}\n", reply->model.value_or("?"));
 }
 
@@ -56,14 +67,21 @@ void run_ctl(const CtlArgs& a) {
 
 void add_ctl(CLI::App& app) {
   auto a = std::make_shared<CtlArgs>();
-  CLI::App* cmd = app.add_subcommand("ctl", "Talk to phasecastd's control socket: status (counters per stream and per "
-                                            "drop reason), reset STREAM, reload [MODEL].");
-  cmd->footer("Exit status 0 on success, 1 if the daemon does not answer or refuses.\n"
-              "Examples: phasecast ctl status | phasecast ctl reset walker | phasecast ctl reload new.pcm");
-  cmd->add_option("command", a->cmd, "status, reset or reload")->required()->check(CLI::IsMember({"status", "reset", "reload"}));
-  cmd->add_option("argument", a->arg, "reset: the stream id; reload: a model file (default: the daemon's own)");
+  CLI::App* cmd =
+      app.add_subcommand("ctl",
+                         "Talk to phasecastd's control socket: status (counters per stream and per "
+                         "drop reason), reset STREAM, reload [MODEL].");
+  cmd->footer(
+      "Exit status 0 on success, 1 if the daemon does not answer or refuses.\n"
+      "Examples: phasecast ctl status | phasecast ctl reset walker | phasecast ctl reload new.pcm");
+  cmd->add_option("command", a->cmd, "status, reset or reload")
+      ->required()
+      ->check(CLI::IsMember({"status", "reset", "reload"}));
+  cmd->add_option("argument", a->arg,
+                  "reset: the stream id; reload: a model file (default: the daemon's own)");
   cmd->add_option("--control", a->control, "the daemon's control endpoint")->capture_default_str();
-  cmd->add_option("--timeout", a->timeout_s, "seconds to wait for the reply")->capture_default_str();
+  cmd->add_option("--timeout", a->timeout_s, "seconds to wait for the reply")
+      ->capture_default_str();
   cmd->callback([a] { run_ctl(*a); });
 }
 

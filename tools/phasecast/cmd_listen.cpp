@@ -37,13 +37,13 @@ struct ListenArgs {
 /// arrives at that time, beside zero velocity (the frame the forecast was made from).
 struct Score {
   struct Past {
-    double t_target;                 // when the horizon step falls, seconds
-    std::vector<float> at_horizon;   // D, degrees
-    std::vector<double> observed;    // D, the frame it was made from
+    double t_target;                // when the horizon step falls, seconds
+    std::vector<float> at_horizon;  // D, degrees
+    std::vector<double> observed;   // D, the frame it was made from
   };
   std::deque<Past> past;
   double sse_model = 0, sse_zero = 0, values = 0;
-  double last_model = NAN, last_zero = NAN;  // RMSE of the latest scored frame
+  double last_model = NAN, last_zero = NAN;              // RMSE of the latest scored frame
   std::uint64_t forecasts = 0, scored = 0, missing = 0;  // missing: seq values skipped
   std::uint64_t last_seq = 0;
   std::string status;
@@ -57,7 +57,8 @@ struct Score {
     const auto d = static_cast<std::size_t>(m.d);
     // Score the forecast whose horizon lands on this frame.
     while (!past.empty() && past.front().t_target < m.t - 0.5 * m.dt) past.pop_front();
-    if (!past.empty() && std::abs(past.front().t_target - m.t) <= 0.5 * m.dt && m.observed.size() == d) {
+    if (!past.empty() && std::abs(past.front().t_target - m.t) <= 0.5 * m.dt &&
+        m.observed.size() == d) {
       const Past& p = past.front();
       double sm = 0, sz = 0, n = 0;
       for (std::size_t c = 0; c < d; ++c) {
@@ -77,8 +78,10 @@ struct Score {
     // segment's first 0.2 s: the running error is then the tracking accuracy.
     if (m.status == "tracking" && m.n > 0 && m.mean.size() == d * static_cast<std::size_t>(m.n) &&
         m.observed.size() == d)
-      past.push_back({m.t + m.n * m.dt,
-                      std::vector<float>(m.mean.end() - static_cast<std::ptrdiff_t>(d), m.mean.end()), m.observed});
+      past.push_back(
+          {m.t + m.n * m.dt,
+           std::vector<float>(m.mean.end() - static_cast<std::ptrdiff_t>(d), m.mean.end()),
+           m.observed});
   }
   double rmse_model() const { return values ? std::sqrt(sse_model / values) : NAN; }
   double rmse_zero() const { return values ? std::sqrt(sse_zero / values) : NAN; }
@@ -90,8 +93,9 @@ std::vector<std::string> channel_names(zmq::context_t& ctx, const ListenArgs& a)
                                      std::chrono::milliseconds(1500));
       r && r->status && !r->status->channels.empty())
     return r->status->channels;
-  spdlog::warn("no channel names (control endpoint {} did not answer and no --model): joints shown by index",
-               a.control);
+  spdlog::warn(
+      "no channel names (control endpoint {} did not answer and no --model): joints shown by index",
+      a.control);
   return {};
 }
 
@@ -115,7 +119,8 @@ void run_listen(const ListenArgs& a) {
   zmq::socket_t sub = connect_subscriber(ctx, a.endpoint, prefixes);
   std::unique_ptr<RecordingWriter> recorder;
   if (a.record) recorder = std::make_unique<RecordingWriter>(*a.record, names);
-  spdlog::info("listening on {} for {}{}", a.endpoint, a.streams.empty() ? "every stream" : fmt::format("{}", fmt::join(a.streams, ", ")),
+  spdlog::info("listening on {} for {}{}", a.endpoint,
+               a.streams.empty() ? "every stream" : fmt::format("{}", fmt::join(a.streams, ", ")),
                a.record ? fmt::format(", recording to {}", a.record->string()) : "");
   if (a.format == "csv" && !a.quiet) {
     fmt::print("stream,seq,t,status,phase,omega");
@@ -131,13 +136,16 @@ void run_listen(const ListenArgs& a) {
   while (!g_stop) {
     const auto now = Clock::now();
     if (a.duration_s > 0 && now - start > std::chrono::duration<double>(a.duration_s)) break;
-    if (a.idle_exit_s > 0 && received > 0 && now - last_message > std::chrono::duration<double>(a.idle_exit_s)) break;
+    if (a.idle_exit_s > 0 && received > 0 &&
+        now - last_message > std::chrono::duration<double>(a.idle_exit_s))
+      break;
     if (!wait_readable(sub, std::chrono::milliseconds(100))) continue;
     const std::vector<zmq::message_t> parts = receive_multipart(sub);
     if (parts.size() != 2) continue;
     last_message = Clock::now();
     const std::string_view topic = parts[0].to_string_view();
-    const std::span<const std::uint8_t> payload(static_cast<const std::uint8_t*>(parts[1].data()), parts[1].size());
+    const std::span<const std::uint8_t> payload(static_cast<const std::uint8_t*>(parts[1].data()),
+                                                parts[1].size());
     auto decoded = proto::decode_forecast(topic, payload);
     if (auto* rej = std::get_if<proto::Rejection>(&decoded)) {
       spdlog::warn("ignoring a bad forecast on '{}': {}", topic.substr(0, 80), rej->detail);
@@ -145,29 +153,34 @@ void run_listen(const ListenArgs& a) {
     }
     const auto& m = std::get<proto::ForecastMessage>(decoded);
     if (recorder)
-      recorder->write("forecast", std::chrono::duration<double>(last_message - start).count(), topic, payload);
+      recorder->write("forecast", std::chrono::duration<double>(last_message - start).count(),
+                      topic, payload);
     Score& s = scores[m.stream];
     s.add(m);
     ++received;
     if (!a.quiet && (s.forecasts - 1) % static_cast<std::uint64_t>(a.every) == 0) {
       const auto last = static_cast<std::size_t>(m.n - 1) * static_cast<std::size_t>(m.d);
       if (a.format == "csv") {
-        fmt::print("{},{},{:.6f},{},{:.4f},{:.4f}", m.stream, m.seq, m.t, m.status, m.phase, m.omega);
+        fmt::print("{},{},{:.6f},{},{:.4f},{:.4f}", m.stream, m.seq, m.t, m.status, m.phase,
+                   m.omega);
         for (const auto& [label, c] : joints)
           if (c < m.d)
-            fmt::print(",{:.3f},{:.3f},{:.3f}", m.observed.empty() ? NAN : m.observed[c], m.mean[last + c],
-                       m.std[last + c]);
+            fmt::print(",{:.3f},{:.3f},{:.3f}", m.observed.empty() ? NAN : m.observed[c],
+                       m.mean[last + c], m.std[last + c]);
         fmt::print(",{:.3f},{:.3f}\n", s.last_model, s.last_zero);
       } else {
-        std::string line = fmt::format("{} seq {} t {:.3f} {:<8} phase {:.2f} omega {:.2f} style [{:.0f}]", m.stream,
-                                       m.seq, m.t, m.status, m.phase, m.omega, fmt::join(m.style, " "));
+        std::string line =
+            fmt::format("{} seq {} t {:.3f} {:<8} phase {:.2f} omega {:.2f} style [{:.0f}]",
+                        m.stream, m.seq, m.t, m.status, m.phase, m.omega, fmt::join(m.style, " "));
         for (const auto& [label, c] : joints)
           if (c < m.d)
             line += fmt::format(" | {} {:6.1f} -> {:6.1f} +- {:4.1f}", label,
-                                m.observed.empty() ? NAN : m.observed[c], m.mean[last + c], 2 * m.std[last + c]);
+                                m.observed.empty() ? NAN : m.observed[c], m.mean[last + c],
+                                2 * m.std[last + c]);
         if (std::isfinite(s.last_model))
-          line += fmt::format(" | {:.1f} s error {:.1f} (zero-velocity {:.1f}), running {:.2f} ({:.2f})", m.n * m.dt,
-                              s.last_model, s.last_zero, s.rmse_model(), s.rmse_zero());
+          line += fmt::format(
+              " | {:.1f} s error {:.1f} (zero-velocity {:.1f}), running {:.2f} ({:.2f})",
+              m.n * m.dt, s.last_model, s.last_zero, s.rmse_model(), s.rmse_zero());
         fmt::print("{}\n", line);
       }
       std::fflush(stdout);
@@ -176,15 +189,22 @@ void run_listen(const ListenArgs& a) {
   }
 
   nlohmann::ordered_json summary;
-  spdlog::info("listen: {} forecasts from {} stream(s){}", received, scores.size(),
-               recorder ? fmt::format(", {} recorded to {}", recorder->records(), a.record->string()) : "");
+  spdlog::info(
+      "listen: {} forecasts from {} stream(s){}", received, scores.size(),
+      recorder ? fmt::format(", {} recorded to {}", recorder->records(), a.record->string()) : "");
   for (const auto& [id, s] : scores) {
-    spdlog::info("  {}: {} forecasts ({} seq values skipped), horizon RMSE {:.2f} deg vs zero velocity {:.2f} ({:.1f}x) "
-                 "over {} scored frames, last status {}",
-                 id, s.forecasts, s.missing, s.rmse_model(), s.rmse_zero(), s.rmse_zero() / s.rmse_model(), s.scored,
-                 s.status);
-    summary[id] = {{"forecasts", s.forecasts}, {"missing_seq", s.missing},          {"scored", s.scored},
-                   {"rmse_deg", s.rmse_model()}, {"rmse_zero_velocity_deg", s.rmse_zero()}, {"status", s.status}};
+    spdlog::info(
+        "  {}: {} forecasts ({} seq values skipped), horizon RMSE {:.2f} deg vs zero velocity "
+        "{:.2f} ({:.1f}x) "
+        "over {} scored frames, last status {}",
+        id, s.forecasts, s.missing, s.rmse_model(), s.rmse_zero(), s.rmse_zero() / s.rmse_model(),
+        s.scored, s.status);
+    summary[id] = {{"forecasts", s.forecasts},
+                   {"missing_seq", s.missing},
+                   {"scored", s.scored},
+                   {"rmse_deg", s.rmse_model()},
+                   {"rmse_zero_velocity_deg", s.rmse_zero()},
+                   {"status", s.status}};
   }
   if (a.summary_json) std::ofstream(*a.summary_json) << summary.dump(2) << '\n';
 }
@@ -193,8 +213,10 @@ void run_listen(const ListenArgs& a) {
 
 void add_listen(CLI::App& app) {
   auto a = std::make_shared<ListenArgs>();
-  CLI::App* cmd = app.add_subcommand("listen", "Print phasecastd's forecasts live, score each against the frame that "
-                                               "arrives at its horizon, and optionally record them.");
+  CLI::App* cmd =
+      app.add_subcommand("listen",
+                         "Print phasecastd's forecasts live, score each against the frame that "
+                         "arrives at its horizon, and optionally record them.");
   cmd->footer(
       "One line per forecast: stream, seq, t, status, phase (rad), omega (rad/s), style, and for\n"
       "each --joints channel the observed angle -> the angle predicted at the horizon +- 2 std\n"
@@ -202,18 +224,26 @@ void add_listen(CLI::App& app) {
       "velocity, and their running RMSE (forecasts made while 'warming' are not scored).\n"
       "Ctrl-C prints the per-stream summary.\n"
       "A --record file can be played back with 'phasecast replay'.");
-  cmd->add_option("--endpoint", a->endpoint, "the daemon's forecast endpoint")->capture_default_str();
-  cmd->add_option("--control", a->control, "the daemon's control endpoint (for channel names)")->capture_default_str();
+  cmd->add_option("--endpoint", a->endpoint, "the daemon's forecast endpoint")
+      ->capture_default_str();
+  cmd->add_option("--control", a->control, "the daemon's control endpoint (for channel names)")
+      ->capture_default_str();
   cmd->add_option("--stream", a->streams, "only these streams (repeatable; default: all)");
   cmd->add_option("--record", a->record, "record every forecast to this file (replayable)");
-  cmd->add_option("--format", a->format, "text or csv")->capture_default_str()->check(CLI::IsMember({"text", "csv"}));
+  cmd->add_option("--format", a->format, "text or csv")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"text", "csv"}));
   cmd->add_option("--joints", a->joints, "channels to show")->delimiter(',')->capture_default_str();
-  cmd->add_option("--model", a->model, "take channel names from this model file instead of the daemon")
+  cmd->add_option("--model", a->model,
+                  "take channel names from this model file instead of the daemon")
       ->check(CLI::ExistingFile);
-  cmd->add_option("--every", a->every, "print every Nth forecast of each stream")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--every", a->every, "print every Nth forecast of each stream")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--count", a->count, "stop after this many forecasts");
   cmd->add_option("--duration", a->duration_s, "stop after this many seconds");
-  cmd->add_option("--idle-exit", a->idle_exit_s, "stop once no forecast came for this many seconds (after the first)");
+  cmd->add_option("--idle-exit", a->idle_exit_s,
+                  "stop once no forecast came for this many seconds (after the first)");
   cmd->add_flag("--quiet", a->quiet, "no per-forecast lines, only the summary");
   cmd->add_option("--summary-json", a->summary_json, "write the per-stream summary as JSON");
   cmd->callback([a] { run_listen(*a); });

@@ -32,7 +32,7 @@ struct LoadArgs {
   double rate_hz = 60.0;
   double duration_s = 10.0;
   double warmup_s = 2.0;
-  bool echo = false;      // measure the bare echo too, in the same run
+  bool echo = false;  // measure the bare echo too, in the same run
   bool echo_only = false;
   std::optional<std::filesystem::path> json;
 };
@@ -49,7 +49,8 @@ struct RunResult {
   double rss_per_stream_bytes = NAN;
   double pct(double p) const {
     if (latency_ms.empty()) return NAN;
-    return latency_ms[std::min(latency_ms.size() - 1, static_cast<std::size_t>(p * latency_ms.size()))];
+    return latency_ms[std::min(latency_ms.size() - 1,
+                               static_cast<std::size_t>(p * latency_ms.size()))];
   }
   std::uint64_t lost() const { return sent > received ? sent - received : 0; }
 };
@@ -93,7 +94,10 @@ std::optional<int> stream_index(std::string_view topic, std::string_view prefix)
 class Echo {
  public:
   Echo(zmq::context_t& ctx, int steps, int channels)
-      : sub_(ctx, zmq::socket_type::sub), pub_(ctx, zmq::socket_type::pub), steps_(steps), channels_(channels) {
+      : sub_(ctx, zmq::socket_type::sub),
+        pub_(ctx, zmq::socket_type::pub),
+        steps_(steps),
+        channels_(channels) {
     sub_.set(zmq::sockopt::subscribe, "");
     sub_.set(zmq::sockopt::rcvhwm, 100000);
     sub_.bind("tcp://127.0.0.1:*");
@@ -123,8 +127,8 @@ class Echo {
         if (!t.more() || !sub_.recv(p)) continue;
         const std::string_view id = t.to_string_view().substr(5);
         const auto seq = quick_seq(static_cast<const std::uint8_t*>(p.data()), p.size());
-        encode_forecast(proto::ForecastView{id, seq.value_or(0), 0.0, 1.0 / 60, steps_, channels_, zeros, zeros, 0.0, 0.0,
-                                            style, "tracking", observed},
+        encode_forecast(proto::ForecastView{id, seq.value_or(0), 0.0, 1.0 / 60, steps_, channels_,
+                                            zeros, zeros, 0.0, 0.0, style, "tracking", observed},
                         out);
         topic.assign("forecast/").append(id);
         pub_.send(zmq::buffer(topic), zmq::send_flags::sndmore);
@@ -140,14 +144,15 @@ class Echo {
 };
 
 std::optional<proto::DaemonStatus> daemon_status(zmq::context_t& ctx, const std::string& control) {
-  auto r = control_request(ctx, control, {"status", std::nullopt, std::nullopt}, std::chrono::milliseconds(3000));
+  auto r = control_request(ctx, control, {"status", std::nullopt, std::nullopt},
+                           std::chrono::milliseconds(3000));
   if (!r || !r->status) return std::nullopt;
   return r->status;
 }
 
 RunResult measure(zmq::context_t& ctx, const std::string& target, const std::string& pose_ep,
-                  const std::string& forecast_ep, const std::optional<std::string>& control, const Model& model,
-                  const LoadArgs& a) {
+                  const std::string& forecast_ep, const std::optional<std::string>& control,
+                  const Model& model, const LoadArgs& a) {
   static int run_id = 0;
   const std::string prefix = fmt::format("lg{}x{}-", ::getpid() % 10000, run_id++);
   const int N = a.streams;
@@ -168,15 +173,19 @@ RunResult measure(zmq::context_t& ctx, const std::string& target, const std::str
   pub.set(zmq::sockopt::sndhwm, 1000000);
   pub.set(zmq::sockopt::linger, 1000);
   pub.connect(pose_ep);
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // connections up; the warm-up absorbs the rest
+  std::this_thread::sleep_for(
+      std::chrono::milliseconds(300));  // connections up; the warm-up absorbs the rest
 
   constexpr int kRing = 1024;  // per stream: send times of the last seqs (> 17 s at 60 Hz)
   std::vector<std::atomic<std::int64_t>> sent_ns(static_cast<std::size_t>(N) * kRing);
   for (auto& x : sent_ns) x.store(-1, std::memory_order_relaxed);
   const auto start = Clock::now();
-  const auto ns = [&](Clock::time_point t) { return std::chrono::duration_cast<std::chrono::nanoseconds>(t - start).count(); };
+  const auto ns = [&](Clock::time_point t) {
+    return std::chrono::duration_cast<std::chrono::nanoseconds>(t - start).count();
+  };
   const std::int64_t warm_ns = static_cast<std::int64_t>(a.warmup_s * 1e9);
-  const auto total_events = static_cast<std::uint64_t>(std::llround((a.warmup_s + a.duration_s) * a.rate_hz)) * N;
+  const auto total_events =
+      static_cast<std::uint64_t>(std::llround((a.warmup_s + a.duration_s) * a.rate_hz)) * N;
   std::atomic<bool> sending{true};
   std::uint64_t sent_scored = 0, sent_total = 0;
 
@@ -184,7 +193,8 @@ RunResult measure(zmq::context_t& ctx, const std::string& target, const std::str
     proto::PoseFrame f;
     const double event_s = 1.0 / (a.rate_hz * N);  // streams spread evenly over each frame period
     for (std::uint64_t e = 0; e < total_events && !g_stop; ++e) {
-      const auto due = start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(e * event_s));
+      const auto due = start + std::chrono::duration_cast<Clock::duration>(
+                                   std::chrono::duration<double>(e * event_s));
       if (Clock::now() < due) std::this_thread::sleep_until(due);
       const int s = static_cast<int>(e % N);
       const std::uint64_t k = e / N;
@@ -194,7 +204,8 @@ RunResult measure(zmq::context_t& ctx, const std::string& target, const std::str
       f.q = cycle[(k + static_cast<std::uint64_t>(s) * 7) % cycle.size()];
       const auto payload = proto::encode_pose(f);
       const std::int64_t now = ns(Clock::now());
-      sent_ns[static_cast<std::size_t>(s) * kRing + k % kRing].store(now, std::memory_order_release);
+      sent_ns[static_cast<std::size_t>(s) * kRing + k % kRing].store(now,
+                                                                     std::memory_order_release);
       send_message(pub, proto::pose_topic(f.stream), payload);
       if (now >= warm_ns) ++sent_scored;
       ++sent_total;
@@ -211,7 +222,8 @@ RunResult measure(zmq::context_t& ctx, const std::string& target, const std::str
   const std::string topic_prefix = "forecast/" + prefix;
   std::uint64_t seen = 0;
   while (Clock::now() < drain_until) {
-    if (!sending && drain_until == Clock::time_point::max()) drain_until = Clock::now() + std::chrono::seconds(2);
+    if (!sending && drain_until == Clock::time_point::max())
+      drain_until = Clock::now() + std::chrono::seconds(2);
     if (!wait_readable(sub, std::chrono::milliseconds(50))) continue;
     zmq::message_t topic, payload;
     while (sub.recv(topic, zmq::recv_flags::dontwait)) {
@@ -225,9 +237,11 @@ RunResult measure(zmq::context_t& ctx, const std::string& target, const std::str
         continue;
       }
       if (++seen % 100 == 0 &&
-          !std::holds_alternative<proto::ForecastMessage>(proto::decode_forecast(topic.to_string_view(), {p, payload.size()})))
+          !std::holds_alternative<proto::ForecastMessage>(
+              proto::decode_forecast(topic.to_string_view(), {p, payload.size()})))
         ++r.bad;
-      const std::int64_t t0 = sent_ns[static_cast<std::size_t>(*s) * kRing + *seq % kRing].load(std::memory_order_acquire);
+      const std::int64_t t0 = sent_ns[static_cast<std::size_t>(*s) * kRing + *seq % kRing].load(
+          std::memory_order_acquire);
       if (t0 < warm_ns) continue;
       ++r.received;
       r.latency_ms.push_back((now - t0) * 1e-6);
@@ -247,16 +261,19 @@ RunResult measure(zmq::context_t& ctx, const std::string& target, const std::str
       r.daemon_dropped = d_after - d_before;
       r.daemon_published = after->forecasts_out - (before ? before->forecasts_out : 0);
       if (before && after->rss_bytes && before->rss_bytes)
-        r.rss_per_stream_bytes = (static_cast<double>(after->rss_bytes) - static_cast<double>(before->rss_bytes)) / N;
+        r.rss_per_stream_bytes =
+            (static_cast<double>(after->rss_bytes) - static_cast<double>(before->rss_bytes)) / N;
     }
   }
   return r;
 }
 
 void print(const RunResult& r) {
-  fmt::print("  {:<10} {:>7} {:>6.0f} Hz {:>9} {:>9} {:>6} {:>6} {:>8.3f} {:>8.3f} {:>8.3f} {:>8.3f} {:>8.3f}\n", r.target,
-             r.streams, r.rate_hz, r.sent, r.received, r.lost(), r.daemon_dropped, r.pct(0.5), r.pct(0.9), r.pct(0.99),
-             r.pct(0.999), r.latency_ms.empty() ? NAN : r.latency_ms.back());
+  fmt::print(
+      "  {:<10} {:>7} {:>6.0f} Hz {:>9} {:>9} {:>6} {:>6} {:>8.3f} {:>8.3f} {:>8.3f} {:>8.3f} "
+      "{:>8.3f}\n",
+      r.target, r.streams, r.rate_hz, r.sent, r.received, r.lost(), r.daemon_dropped, r.pct(0.5),
+      r.pct(0.9), r.pct(0.99), r.pct(0.999), r.latency_ms.empty() ? NAN : r.latency_ms.back());
 }
 
 nlohmann::ordered_json to_json(const RunResult& r) {
@@ -271,10 +288,15 @@ nlohmann::ordered_json to_json(const RunResult& r) {
           {"daemon_dropped", r.daemon_dropped},
           {"daemon_published", r.daemon_published},
           {"sent_including_warmup", r.total_sent},
-          {"latency_ms", {{"p50", r.pct(0.5)}, {"p90", r.pct(0.9)}, {"p99", r.pct(0.99)}, {"p999", r.pct(0.999)},
-                          {"max", r.latency_ms.empty() ? NAN : r.latency_ms.back()}}},
-          {"rss_per_stream_bytes", std::isfinite(r.rss_per_stream_bytes) ? nlohmann::ordered_json(r.rss_per_stream_bytes)
-                                                                          : nlohmann::ordered_json()}};
+          {"latency_ms",
+           {{"p50", r.pct(0.5)},
+            {"p90", r.pct(0.9)},
+            {"p99", r.pct(0.99)},
+            {"p999", r.pct(0.999)},
+            {"max", r.latency_ms.empty() ? NAN : r.latency_ms.back()}}},
+          {"rss_per_stream_bytes", std::isfinite(r.rss_per_stream_bytes)
+                                       ? nlohmann::ordered_json(r.rss_per_stream_bytes)
+                                       : nlohmann::ordered_json()}};
 }
 
 void run_loadgen(const LoadArgs& a) {
@@ -282,29 +304,38 @@ void run_loadgen(const LoadArgs& a) {
   const Model model = load_model(a.model);
   zmq::context_t ctx(1);
   std::vector<RunResult> results;
-  fmt::print("phasecast loadgen: {} streams at {} Hz for {} s (after {} s warm-up), latency frame sent -> forecast "
-             "received, ms\n",
-             a.streams, a.rate_hz, a.duration_s, a.warmup_s);
-  fmt::print("  {:<10} {:>7} {:>9} {:>9} {:>9} {:>6} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8}\n", "target", "streams", "rate",
-             "sent", "received", "lost", "drops", "p50", "p90", "p99", "p99.9", "max");
+  fmt::print(
+      "phasecast loadgen: {} streams at {} Hz for {} s (after {} s warm-up), latency frame sent -> "
+      "forecast "
+      "received, ms\n",
+      a.streams, a.rate_hz, a.duration_s, a.warmup_s);
+  fmt::print("  {:<10} {:>7} {:>9} {:>9} {:>9} {:>6} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8}\n",
+             "target", "streams", "rate", "sent", "received", "lost", "drops", "p50", "p90", "p99",
+             "p99.9", "max");
   if (a.echo || a.echo_only) {
     const int steps = static_cast<int>(std::lround(0.5 * model.rate_hz));
     Echo echo(ctx, steps, model.channel_count());
-    results.push_back(measure(ctx, "zmq-echo", echo.pose(), echo.forecast(), std::nullopt, model, a));
+    results.push_back(
+        measure(ctx, "zmq-echo", echo.pose(), echo.forecast(), std::nullopt, model, a));
     print(results.back());
   }
   if (!a.echo_only) {
     if (!daemon_status(ctx, a.control))
-      throw Error(fmt::format("no phasecastd answers on {} (start it, or use --echo-only)", a.control));
+      throw Error(
+          fmt::format("no phasecastd answers on {} (start it, or use --echo-only)", a.control));
     results.push_back(measure(ctx, "phasecastd", a.endpoint, a.forecast, a.control, model, a));
     print(results.back());
     const RunResult& d = results.back();
-    fmt::print("  daemon: {} of the {} frames sent (warm-up included) handled and published as forecasts, {} dropped\n",
-               d.daemon_published, d.total_sent, d.daemon_dropped);
+    fmt::print(
+        "  daemon: {} of the {} frames sent (warm-up included) handled and published as forecasts, "
+        "{} dropped\n",
+        d.daemon_published, d.total_sent, d.daemon_dropped);
     if (std::isfinite(d.rss_per_stream_bytes))
-      fmt::print("  daemon memory: {:.1f} KiB per stream (resident, after - before)\n", d.rss_per_stream_bytes / 1024);
+      fmt::print("  daemon memory: {:.1f} KiB per stream (resident, after - before)\n",
+                 d.rss_per_stream_bytes / 1024);
     if (results.size() == 2)
-      fmt::print("  p99 ratio phasecastd / bare echo: {:.2f}\n", d.pct(0.99) / results.front().pct(0.99));
+      fmt::print("  p99 ratio phasecastd / bare echo: {:.2f}\n",
+                 d.pct(0.99) / results.front().pct(0.99));
   }
   if (a.json) {
     nlohmann::ordered_json j = nlohmann::ordered_json::array();
@@ -319,8 +350,10 @@ void run_loadgen(const LoadArgs& a) {
 
 void add_loadgen(CLI::App& app) {
   auto a = std::make_shared<LoadArgs>();
-  CLI::App* cmd = app.add_subcommand("loadgen", "Load phasecastd with many paced streams and measure latency, loss, "
-                                                "throughput and memory per stream (beside a bare ZeroMQ echo).");
+  CLI::App* cmd =
+      app.add_subcommand("loadgen",
+                         "Load phasecastd with many paced streams and measure latency, loss, "
+                         "throughput and memory per stream (beside a bare ZeroMQ echo).");
   cmd->footer(
       "Streams send a walk drawn from --model, spread evenly over each frame period. Latency\n"
       "is from just before a frame is sent to the moment its forecast is received, both on\n"
@@ -328,13 +361,22 @@ void add_loadgen(CLI::App& app) {
       "the same load through a bare ZeroMQ SUB -> PUB echo (in this process) that answers each\n"
       "frame with a message of a forecast's size, the floor any daemon could reach.\n"
       "Example: phasecast loadgen --model config/default.pcm --streams 100 --echo");
-  cmd->add_option("--model,-m", a->model, "model the frames are drawn from (the daemon's)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--model,-m", a->model, "model the frames are drawn from (the daemon's)")
+      ->required()
+      ->check(CLI::ExistingFile);
   cmd->add_option("--endpoint", a->endpoint, "the daemon's pose endpoint")->capture_default_str();
-  cmd->add_option("--forecast-endpoint", a->forecast, "the daemon's forecast endpoint")->capture_default_str();
+  cmd->add_option("--forecast-endpoint", a->forecast, "the daemon's forecast endpoint")
+      ->capture_default_str();
   cmd->add_option("--control", a->control, "the daemon's control endpoint")->capture_default_str();
-  cmd->add_option("--streams", a->streams, "streams")->capture_default_str()->check(CLI::Range(1, 100000));
-  cmd->add_option("--rate", a->rate_hz, "frames per second per stream")->capture_default_str()->check(CLI::PositiveNumber);
-  cmd->add_option("--duration", a->duration_s, "seconds measured")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--streams", a->streams, "streams")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100000));
+  cmd->add_option("--rate", a->rate_hz, "frames per second per stream")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--duration", a->duration_s, "seconds measured")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--warmup", a->warmup_s, "seconds sent before measuring")->capture_default_str();
   cmd->add_flag("--echo", a->echo, "also measure the bare ZeroMQ echo, first");
   cmd->add_flag("--echo-only", a->echo_only, "measure only the bare echo (no daemon needed)");

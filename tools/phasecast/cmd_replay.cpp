@@ -57,15 +57,17 @@ Take from_amc(const std::filesystem::path& path, const ReplayArgs& a) {
 
 Take from_recording(const std::filesystem::path& path, const ReplayArgs& a) {
   Recording rec = read_recording(path);
-  if (rec.streams.empty()) throw Error(fmt::format("{}: the recording holds no frames", path.string()));
+  if (rec.streams.empty())
+    throw Error(fmt::format("{}: the recording holds no frames", path.string()));
   auto it = rec.streams.begin();
   if (a.from_stream) {
     it = rec.streams.find(*a.from_stream);
     if (it == rec.streams.end())
-      throw Error(fmt::format("{}: no stream '{}' in the recording", path.string(), *a.from_stream));
+      throw Error(
+          fmt::format("{}: no stream '{}' in the recording", path.string(), *a.from_stream));
   } else if (rec.streams.size() > 1) {
-    spdlog::warn("{}: {} streams recorded; replaying '{}' (choose with --from-stream)", path.string(),
-                 rec.streams.size(), it->first);
+    spdlog::warn("{}: {} streams recorded; replaying '{}' (choose with --from-stream)",
+                 path.string(), rec.streams.size(), it->first);
   }
   Take take{path.stem().string() + ":" + it->first, rec.channels, {}, {}, {}};
   const double t0 = it->second.front().t;
@@ -80,13 +82,16 @@ Take from_recording(const std::filesystem::path& path, const ReplayArgs& a) {
 
 void run_replay(const ReplayArgs& a) {
   std::vector<Take> takes;
-  for (const auto& f : a.files) takes.push_back(is_recording(f) ? from_recording(f, a) : from_amc(f, a));
+  for (const auto& f : a.files)
+    takes.push_back(is_recording(f) ? from_recording(f, a) : from_amc(f, a));
   std::size_t total = 0;
   for (const auto& t : takes) total += t.t_s.size();
   std::vector<std::string> ids;
-  for (int i = 0; i < a.streams; ++i) ids.push_back(a.streams == 1 ? a.stream : fmt::format("{}-{}", a.stream, i));
+  for (int i = 0; i < a.streams; ++i)
+    ids.push_back(a.streams == 1 ? a.stream : fmt::format("{}-{}", a.stream, i));
   for (const auto& id : ids)
-    if (!proto::valid_stream_id(id)) throw Error(fmt::format("stream id '{}' must match [A-Za-z0-9_.-]{{1,64}}", id));
+    if (!proto::valid_stream_id(id))
+      throw Error(fmt::format("stream id '{}' must match [A-Za-z0-9_.-]{{1,64}}", id));
 
   install_stop_handler();
   zmq::context_t ctx(1);
@@ -94,20 +99,25 @@ void run_replay(const ReplayArgs& a) {
     // A fresh start on the daemon's side, so seq and t may begin again at 0.
     int done = 0;
     for (const auto& id : ids) {
-      const auto r = control_request(ctx, a.control, {"reset", id, std::nullopt}, std::chrono::milliseconds(2000));
+      const auto r = control_request(ctx, a.control, {"reset", id, std::nullopt},
+                                     std::chrono::milliseconds(2000));
       if (!r) {
-        spdlog::warn("no reply from the control endpoint {}: streams not reset (frames whose seq and t do not "
-                     "increase past what the daemon saw last will be dropped)",
-                     a.control);
+        spdlog::warn(
+            "no reply from the control endpoint {}: streams not reset (frames whose seq and t do "
+            "not "
+            "increase past what the daemon saw last will be dropped)",
+            a.control);
         break;
       }
       ++done;
     }
     if (done) spdlog::info("reset {} stream(s) on the daemon", done);
   }
-  zmq::socket_t pub = connect_pose_publisher(ctx, a.endpoint, std::chrono::milliseconds(static_cast<int>(a.wait_s * 1000)));
-  spdlog::info("replaying {} file(s), {} frames ({:.1f} s at {} Hz) on {} stream(s) '{}'{}, {}", takes.size(), total,
-               total / a.rate_hz, a.rate_hz, ids.size(), ids.front(), ids.size() > 1 ? "..." : "",
+  zmq::socket_t pub = connect_pose_publisher(
+      ctx, a.endpoint, std::chrono::milliseconds(static_cast<int>(a.wait_s * 1000)));
+  spdlog::info("replaying {} file(s), {} frames ({:.1f} s at {} Hz) on {} stream(s) '{}'{}, {}",
+               takes.size(), total, total / a.rate_hz, a.rate_hz, ids.size(), ids.front(),
+               ids.size() > 1 ? "..." : "",
                a.max_rate ? "as fast as possible" : fmt::format("at {}x speed", a.speed));
 
   using Clock = std::chrono::steady_clock;
@@ -118,7 +128,8 @@ void run_replay(const ReplayArgs& a) {
   const double dt = 1.0 / a.rate_hz;
   for (int pass = 0; !g_stop && (pass == 0 || a.loop); ++pass) {
     for (const Take& take : takes) {
-      spdlog::info("replay: {} ({} frames) from t = {:.3f} s", take.name, take.t_s.size(), t_offset);
+      spdlog::info("replay: {} ({} frames) from t = {:.3f} s", take.name, take.t_s.size(),
+                   t_offset);
       proto::PoseFrame f;
       if (!take.channels.empty()) f.channels = take.channels;
       for (std::size_t i = 0; i < take.t_s.size() && !g_stop; ++i) {
@@ -126,15 +137,17 @@ void run_replay(const ReplayArgs& a) {
         f.seq = seq_offset + take.seq[i];
         ++frames_sent;
         f.q = take.q[i];
-        if (!a.max_rate) std::this_thread::sleep_until(start + std::chrono::duration_cast<Clock::duration>(
-                                                                   std::chrono::duration<double>(f.t / a.speed)));
+        if (!a.max_rate)
+          std::this_thread::sleep_until(start + std::chrono::duration_cast<Clock::duration>(
+                                                    std::chrono::duration<double>(f.t / a.speed)));
         for (const auto& id : ids) {
           f.stream = id;
           send_message(pub, proto::pose_topic(id), proto::encode_pose(f));
           ++sent;
         }
         if (Clock::now() >= next_progress) {
-          spdlog::info("replay: {} frames sent ({} per stream), t = {:.2f} s", sent, frames_sent, f.t);
+          spdlog::info("replay: {} frames sent ({} per stream), t = {:.2f} s", sent, frames_sent,
+                       f.t);
           next_progress += std::chrono::seconds(2);
         }
       }
@@ -144,16 +157,19 @@ void run_replay(const ReplayArgs& a) {
     }
   }
   const double wall = std::chrono::duration<double>(Clock::now() - start).count();
-  spdlog::info("replay: {} {} frames on {} stream(s) in {:.2f} s ({:.0f} frames/s)", g_stop ? "interrupted after" : "sent",
-               sent, ids.size(), wall, sent / std::max(wall, 1e-9));
+  spdlog::info("replay: {} {} frames on {} stream(s) in {:.2f} s ({:.0f} frames/s)",
+               g_stop ? "interrupted after" : "sent", sent, ids.size(), wall,
+               sent / std::max(wall, 1e-9));
 }
 
 }  // namespace
 
 void add_replay(CLI::App& app) {
   auto a = std::make_shared<ReplayArgs>();
-  CLI::App* cmd = app.add_subcommand("replay", "Play AMC trials or recordings (from 'listen --record' or 'synth') into "
-                                               "phasecastd as pose streams, paced by frame time.");
+  CLI::App* cmd =
+      app.add_subcommand("replay",
+                         "Play AMC trials or recordings (from 'listen --record' or 'synth') into "
+                         "phasecastd as pose streams, paced by frame time.");
   cmd->footer(
       "Files play back to back as one stream: seq counts on, and each file starts one frame\n"
       "after the previous one ends. AMC files are resampled to --rate (the model's rate) and\n"
@@ -161,8 +177,10 @@ void add_replay(CLI::App& app) {
       "reset on the daemon first (control endpoint), so a replay may be repeated.\n"
       "Example: phasecast replay --stream walker 08_09.amc 35_18.amc");
   cmd->add_option("--endpoint", a->endpoint, "the daemon's pose endpoint")->capture_default_str();
-  cmd->add_option("--control", a->control, "the daemon's control endpoint (for the reset)")->capture_default_str();
-  cmd->add_option("--stream", a->stream, "stream id (with --streams N: ID-0 .. ID-(N-1))")->capture_default_str();
+  cmd->add_option("--control", a->control, "the daemon's control endpoint (for the reset)")
+      ->capture_default_str();
+  cmd->add_option("--stream", a->stream, "stream id (with --streams N: ID-0 .. ID-(N-1))")
+      ->capture_default_str();
   cmd->add_option("--streams", a->streams, "streams sending the same frames at once")
       ->capture_default_str()
       ->check(CLI::Range(1, 100000));
@@ -172,15 +190,22 @@ void add_replay(CLI::App& app) {
   cmd->add_flag("--max-rate", a->max_rate, "send as fast as possible (no pacing)")->excludes(speed);
   cmd->add_flag("--loop", a->loop, "play the files again and again until interrupted");
   cmd->add_flag("!--no-reset", a->reset, "do not reset the streams on the daemon first");
-  cmd->add_option("--rate", a->rate_hz, "frame rate sent, Hz (the model's rate)")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--rate", a->rate_hz, "frame rate sent, Hz (the model's rate)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--input-rate", a->input_rate_hz, "capture rate of the AMC files, Hz")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
-  cmd->add_option("--asf", a->asf, "skeleton for every AMC file (default <subject>.asf beside each)")
+  cmd->add_option("--asf", a->asf,
+                  "skeleton for every AMC file (default <subject>.asf beside each)")
       ->check(CLI::ExistingFile);
-  cmd->add_option("--from-stream", a->from_stream, "which stream of a recording to play (default: the first)");
-  cmd->add_option("--wait", a->wait_s, "seconds to wait for the daemon to subscribe")->capture_default_str();
-  cmd->add_option("files", a->files, "AMC files and recordings")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--from-stream", a->from_stream,
+                  "which stream of a recording to play (default: the first)");
+  cmd->add_option("--wait", a->wait_s, "seconds to wait for the daemon to subscribe")
+      ->capture_default_str();
+  cmd->add_option("files", a->files, "AMC files and recordings")
+      ->required()
+      ->check(CLI::ExistingFile);
   cmd->callback([a] { run_replay(*a); });
 }
 

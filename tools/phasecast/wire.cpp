@@ -35,13 +35,15 @@ zmq::socket_t connect_pose_publisher(zmq::context_t& ctx, const std::string& end
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   while (std::chrono::steady_clock::now() < deadline && !g_stop) {
     zmq::message_t sub;
-    if (wait_readable(pub, std::chrono::milliseconds(100)) && pub.recv(sub, zmq::recv_flags::dontwait) && sub.size() >= 1 &&
+    if (wait_readable(pub, std::chrono::milliseconds(100)) &&
+        pub.recv(sub, zmq::recv_flags::dontwait) && sub.size() >= 1 &&
         static_cast<const char*>(sub.data())[0] == 1)
       return pub;
   }
-  throw Error(fmt::format("no phasecastd subscribed at {} within {:.1f} s (is it running? start it with "
-                          "'phasecastd', or point --endpoint at it)",
-                          endpoint, timeout.count() / 1000.0));
+  throw Error(
+      fmt::format("no phasecastd subscribed at {} within {:.1f} s (is it running? start it with "
+                  "'phasecastd', or point --endpoint at it)",
+                  endpoint, timeout.count() / 1000.0));
 }
 
 zmq::socket_t connect_subscriber(zmq::context_t& ctx, const std::string& endpoint,
@@ -65,8 +67,10 @@ std::optional<proto::ControlReply> control_request(zmq::context_t& ctx, const st
   const auto bytes = proto::encode_control(request);
   req.send(zmq::buffer(bytes), zmq::send_flags::none);
   zmq::message_t reply;
-  if (!wait_readable(req, timeout) || !req.recv(reply, zmq::recv_flags::dontwait)) return std::nullopt;
-  auto decoded = proto::decode_control_reply({static_cast<const std::uint8_t*>(reply.data()), reply.size()});
+  if (!wait_readable(req, timeout) || !req.recv(reply, zmq::recv_flags::dontwait))
+    return std::nullopt;
+  auto decoded =
+      proto::decode_control_reply({static_cast<const std::uint8_t*>(reply.data()), reply.size()});
   if (auto* rej = std::get_if<proto::Rejection>(&decoded))
     throw Error(fmt::format("bad control reply from {}: {}", endpoint, rej->detail));
   return std::get<proto::ControlReply>(decoded);
@@ -96,12 +100,14 @@ std::vector<zmq::message_t> receive_multipart(zmq::socket_t& socket) {
   return parts;
 }
 
-void send_message(zmq::socket_t& socket, std::string_view topic, std::span<const std::uint8_t> payload) {
+void send_message(zmq::socket_t& socket, std::string_view topic,
+                  std::span<const std::uint8_t> payload) {
   socket.send(zmq::buffer(topic), zmq::send_flags::sndmore);
   socket.send(zmq::const_buffer(payload.data(), payload.size()), zmq::send_flags::none);
 }
 
-RecordingWriter::RecordingWriter(const std::filesystem::path& path, const std::vector<std::string>& channels)
+RecordingWriter::RecordingWriter(const std::filesystem::path& path,
+                                 const std::vector<std::string>& channels)
     : path_(path), out_(path, std::ios::binary | std::ios::trunc) {
   if (!out_) throw Error(fmt::format("{}: cannot create the recording", path.string()));
   msgpack::sbuffer buf;
@@ -123,7 +129,8 @@ void RecordingWriter::write(std::string_view kind, double wall_s, std::string_vi
   pk.pack_double(wall_s);
   pk.pack(topic);
   pk.pack_bin(static_cast<uint32_t>(payload.size()));
-  pk.pack_bin_body(reinterpret_cast<const char*>(payload.data()), static_cast<uint32_t>(payload.size()));
+  pk.pack_bin_body(reinterpret_cast<const char*>(payload.data()),
+                   static_cast<uint32_t>(payload.size()));
   out_.write(buf.data(), static_cast<std::streamsize>(buf.size()));
   out_.flush();  // a recording stays readable up to the last message if we are killed
   if (!out_) throw Error(fmt::format("{}: write failed (disk full?)", path_.string()));
@@ -134,7 +141,8 @@ bool is_recording(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
   char head[64] = {};
   in.read(head, sizeof head);
-  return std::string_view(head, static_cast<std::size_t>(in.gcount())).find(kMagic) != std::string_view::npos;
+  return std::string_view(head, static_cast<std::size_t>(in.gcount())).find(kMagic) !=
+         std::string_view::npos;
 }
 
 Recording read_recording(const std::filesystem::path& path) {
@@ -156,22 +164,27 @@ Recording read_recording(const std::filesystem::path& path) {
         const std::string_view key(kv.key.via.str.ptr, kv.key.via.str.size);
         if (key == "magic")
           magic = kv.val.type == msgpack::type::STR && kv.val.as<std::string>() == kMagic;
-        else if (key == "format" && (kv.val.type != msgpack::type::POSITIVE_INTEGER || kv.val.via.u64 != kFormat))
+        else if (key == "format" &&
+                 (kv.val.type != msgpack::type::POSITIVE_INTEGER || kv.val.via.u64 != kFormat))
           fail(fmt::format("recording format {} is not supported (this build reads {})",
-                           kv.val.type == msgpack::type::POSITIVE_INTEGER ? kv.val.via.u64 : 0, kFormat));
+                           kv.val.type == msgpack::type::POSITIVE_INTEGER ? kv.val.via.u64 : 0,
+                           kFormat));
         else if (key == "channels")
           rec.channels = kv.val.as<std::vector<std::string>>();
       }
       if (!magic) fail("not a phasecast recording (wrong magic)");
       return;
     }
-    if (o.type != msgpack::type::ARRAY || o.via.array.size != 4 || o.via.array.ptr[0].type != msgpack::type::STR ||
-        o.via.array.ptr[2].type != msgpack::type::STR || o.via.array.ptr[3].type != msgpack::type::BIN)
+    if (o.type != msgpack::type::ARRAY || o.via.array.size != 4 ||
+        o.via.array.ptr[0].type != msgpack::type::STR ||
+        o.via.array.ptr[2].type != msgpack::type::STR ||
+        o.via.array.ptr[3].type != msgpack::type::BIN)
       fail("expected [kind, wall_s, topic, payload]");
     const std::string kind = o.via.array.ptr[0].as<std::string>();
     const std::string topic = o.via.array.ptr[2].as<std::string>();
     const auto& bin = o.via.array.ptr[3].via.bin;
-    const std::span<const std::uint8_t> payload(reinterpret_cast<const std::uint8_t*>(bin.ptr), bin.size);
+    const std::span<const std::uint8_t> payload(reinterpret_cast<const std::uint8_t*>(bin.ptr),
+                                                bin.size);
     if (kind == "pose") {
       auto d = proto::decode_pose(topic, payload);
       if (auto* rej = std::get_if<proto::Rejection>(&d)) fail("bad pose frame: " + rej->detail);
@@ -183,7 +196,8 @@ Recording read_recording(const std::filesystem::path& path) {
       auto d = proto::decode_forecast(topic, payload);
       if (auto* rej = std::get_if<proto::Rejection>(&d)) fail("bad forecast: " + rej->detail);
       const auto& m = std::get<proto::ForecastMessage>(d);
-      if (m.observed.empty()) fail("forecast without the observed frame 'q' (recorded from an older daemon?)");
+      if (m.observed.empty())
+        fail("forecast without the observed frame 'q' (recorded from an older daemon?)");
       rec.streams[m.stream].push_back({m.seq, m.t, m.observed});
       ++rec.forecasts;
     }  // other kinds (e.g. status) are skipped: newer writers may add them
@@ -208,8 +222,8 @@ Recording read_recording(const std::filesystem::path& path) {
   }
   if (index == 0) fail("empty file");
   if (unpacker.nonparsed_size() > 0)
-    spdlog::warn("{}: the last record is cut short ({} bytes); read the {} whole records before it", path.string(),
-                 unpacker.nonparsed_size(), index - 1);
+    spdlog::warn("{}: the last record is cut short ({} bytes); read the {} whole records before it",
+                 path.string(), unpacker.nonparsed_size(), index - 1);
   return rec;
 }
 

@@ -48,7 +48,8 @@ bool wait_readable(zmq::socket_t& socket, std::chrono::milliseconds timeout);
 std::vector<zmq::message_t> receive_multipart(zmq::socket_t& socket);
 
 /// Send a two-frame message (topic, payload).
-void send_message(zmq::socket_t& socket, std::string_view topic, std::span<const std::uint8_t> payload);
+void send_message(zmq::socket_t& socket, std::string_view topic,
+                  std::span<const std::uint8_t> payload);
 
 /// Set by SIGINT/SIGTERM once install_stop_handler() ran; long-running commands poll it.
 extern std::atomic<bool> g_stop;
@@ -65,7 +66,8 @@ void install_stop_handler();
 class RecordingWriter {
  public:
   RecordingWriter(const std::filesystem::path& path, const std::vector<std::string>& channels);
-  void write(std::string_view kind, double wall_s, std::string_view topic, std::span<const std::uint8_t> payload);
+  void write(std::string_view kind, double wall_s, std::string_view topic,
+             std::span<const std::uint8_t> payload);
   std::uint64_t records() const { return records_; }
 
  private:
@@ -77,8 +79,8 @@ class RecordingWriter {
 /// The pose frames of a recording, per stream, in recorded order.
 struct RecordedFrame {
   std::uint64_t seq = 0;
-  double t = 0.0;          ///< seconds, source clock
-  std::vector<double> q;   ///< degrees, in `channels` order (NaN = unobserved)
+  double t = 0.0;         ///< seconds, source clock
+  std::vector<double> q;  ///< degrees, in `channels` order (NaN = unobserved)
 };
 struct Recording {
   std::vector<std::string> channels;  ///< may be empty (then q is in the model's order)
