@@ -96,12 +96,6 @@ Outcome StreamTable::drop(Drop reason, std::string detail, std::string_view stre
   return Outcome{false, reason, std::move(detail), std::string(stream)};
 }
 
-void StreamTable::count_drop(Drop reason, std::string_view topic) {
-  ++frames_in_;
-  std::string_view id = topic.starts_with("pose/") ? topic.substr(5) : std::string_view{};
-  drop(reason, "", id, find(id));
-}
-
 bool StreamTable::map_channels(Stream& s, const proto::PoseFrame& f, std::string& why) {
   const int D = model_->model->channel_count();
   if (!f.channels) {

@@ -91,9 +91,6 @@ class StreamTable {
                  Clock::time_point now, std::string& topic_out,
                  std::vector<std::uint8_t>& payload_out);
 
-  /// Count a drop decided before handle() (e.g. kOverloaded by the receiver).
-  void count_drop(Drop reason, std::string_view topic);
-
   /// Forget a stream entirely (PROTOCOL.md `reset`); false if it did not exist.
   bool reset(const std::string& stream);
   /// Serve a new model: every stream restarts its estimator on it at its next frame
