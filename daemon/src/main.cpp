@@ -1,4 +1,5 @@
 // phasecastd: serves 0.5 s forecasts of human periodic motion over ZeroMQ.
+#include <fmt/format.h>
 #include <signal.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
@@ -6,7 +7,11 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <functional>
 #include <iostream>
+#include <memory>
+#include <optional>
+#include <vector>
 
 #include "config.h"
 #include "phasecast/error.h"
@@ -49,44 +54,49 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", std::string("phasecastd ") + phasecast::version());
   app.get_formatter()->column_width(34);
 
-  DaemonConfig defaults;
-  std::string config_file, model, pose, forecast, control, preset, log_level;
-  std::optional<double> horizon, lambda, gate, gap, idle;
-  std::optional<int> threads, max_streams;
-  std::optional<std::size_t> max_payload;
+  // Each flag overrides one config field; its help names the file key and shows the
+  // built-in default, read from DaemonConfig itself so the two cannot drift apart.
+  const DaemonConfig defaults;
+  std::vector<std::function<void(DaemonConfig&)>> overrides;
+  auto flag = [&]<typename T>(const char* name, T DaemonConfig::*field, const std::string& help,
+                              const char* key) {
+    auto value = std::make_shared<std::optional<T>>();
+    app.add_option(name, *value, fmt::format("{} [{} = {}]", help, key, defaults.*field));
+    overrides.push_back([value, field](DaemonConfig& c) {
+      if (*value) c.*field = **value;
+    });
+  };
+  std::string config_file, model;
   bool print_config = false;
   app.add_option("-c,--config", config_file,
                  "TOML configuration file (config/phasecastd.toml documents every key)")
       ->check(CLI::ExistingFile);
   app.add_option("-m,--model", model,
                  "model file to serve [model.path; default: the shipped config/default.pcm]");
-  app.add_option("--pose-endpoint", pose,
-                 "SUB endpoint for pose frames [endpoints.pose = " + defaults.pose_endpoint + "]");
-  app.add_option("--forecast-endpoint", forecast,
-                 "PUB endpoint for forecasts and status [endpoints.forecast = " +
-                     defaults.forecast_endpoint + "]");
-  app.add_option(
-      "--control-endpoint", control,
-      "REP endpoint for control [endpoints.control = " + defaults.control_endpoint + "]");
-  app.add_option("--preset", preset, "estimator preset: default or paper [model.preset]");
-  app.add_option("--horizon", horizon, "forecast horizon, seconds [forecast.horizon_s = 0.5]");
-  app.add_option("--lambda", lambda,
-                 "forgetting factor of the on-line EM, (0, 1] [estimator.forgetting = 0.99]");
-  app.add_option("--gate", gate,
-                 "frame gate, median |normalised residual| [estimator.gate_level = 8]");
-  app.add_option("--max-gap", gap,
-                 "gap between frames that re-initialises a stream, s [estimator.max_gap_s = 0.5]");
-  app.add_option(
-      "--idle-timeout", idle,
-      "drop a stream after this many seconds without frames [streams.idle_timeout_s = 30]");
-  app.add_option("--max-streams", max_streams,
-                 "refuse new streams beyond this [streams.max_streams = 10000]");
-  app.add_option("--max-payload", max_payload,
-                 "largest pose payload accepted, bytes [streams.max_payload_bytes = 1048576]");
-  app.add_option("-j,--threads", threads,
-                 "worker threads, 0 = the number of cores [runtime.threads = 0]");
-  app.add_option("--log-level", log_level,
-                 "trace, debug, info, warn, error, critical or off [runtime.log_level = info]");
+  flag("--pose-endpoint", &DaemonConfig::pose_endpoint, "SUB endpoint for pose frames",
+       "endpoints.pose");
+  flag("--forecast-endpoint", &DaemonConfig::forecast_endpoint,
+       "PUB endpoint for forecasts and status", "endpoints.forecast");
+  flag("--control-endpoint", &DaemonConfig::control_endpoint, "REP endpoint for control",
+       "endpoints.control");
+  flag("--preset", &DaemonConfig::preset, "estimator preset: default or paper", "model.preset");
+  flag("--horizon", &DaemonConfig::horizon_s, "forecast horizon, seconds", "forecast.horizon_s");
+  flag("--lambda", &DaemonConfig::forgetting, "forgetting factor of the on-line EM, (0, 1]",
+       "estimator.forgetting");
+  flag("--gate", &DaemonConfig::gate_level, "frame gate, median |normalised residual|",
+       "estimator.gate_level");
+  flag("--max-gap", &DaemonConfig::max_gap_s, "gap between frames that re-initialises a stream, s",
+       "estimator.max_gap_s");
+  flag("--idle-timeout", &DaemonConfig::idle_timeout_s,
+       "drop a stream after this many seconds without frames", "streams.idle_timeout_s");
+  flag("--max-streams", &DaemonConfig::max_streams, "refuse new streams beyond this",
+       "streams.max_streams");
+  flag("--max-payload", &DaemonConfig::max_payload_bytes, "largest pose payload accepted, bytes",
+       "streams.max_payload_bytes");
+  flag("-j,--threads", &DaemonConfig::threads, "worker threads, 0 = the number of cores",
+       "runtime.threads");
+  flag("--log-level", &DaemonConfig::log_level, "trace, debug, info, warn, error, critical or off",
+       "runtime.log_level");
   app.add_flag("--print-config", print_config,
                "print the effective configuration as TOML and exit");
 
@@ -95,19 +105,7 @@ int main(int argc, char** argv) {
     DaemonConfig config;
     if (!config_file.empty()) phasecast::daemon::load_config_file(config_file, config);
     if (!model.empty()) config.model_path = model;
-    if (!pose.empty()) config.pose_endpoint = pose;
-    if (!forecast.empty()) config.forecast_endpoint = forecast;
-    if (!control.empty()) config.control_endpoint = control;
-    if (!preset.empty()) config.preset = preset;
-    if (!log_level.empty()) config.log_level = log_level;
-    if (horizon) config.horizon_s = *horizon;
-    if (lambda) config.forgetting = *lambda;
-    if (gate) config.gate_level = *gate;
-    if (gap) config.max_gap_s = *gap;
-    if (idle) config.idle_timeout_s = *idle;
-    if (max_streams) config.max_streams = *max_streams;
-    if (max_payload) config.max_payload_bytes = *max_payload;
-    if (threads) config.threads = *threads;
+    for (const auto& apply : overrides) apply(config);
     if (config.model_path.empty()) config.model_path = phasecast::daemon::default_model_path();
     config.validate();
     if (print_config) {

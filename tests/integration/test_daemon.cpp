@@ -131,10 +131,8 @@ TEST(Daemon, BadInputIsDroppedCountedAndTheGoodStreamIsUnaffected) {
 }
 
 TEST(Daemon, ControlResetReloadAndSighup) {
-  TempDir dir;
-  DaemonProcess d(dir);
-  auto sub = d.subscriber();
-  auto pub = d.publisher();
+  Wired w;
+  auto& [dir, d, sub, pub, ref, want] = w;
   for (std::uint64_t i = 0; i < 10; ++i) send(pub, model_frame("s", i));
   ASSERT_EQ(DaemonProcess::collect(sub, 10).size(), 10u);
 
@@ -207,10 +205,8 @@ TEST(Daemon, ControlResetReloadAndSighup) {
 }
 
 TEST(Daemon, SigtermMidStreamFlushesAndExitsZero) {
-  TempDir dir;
-  DaemonProcess d(dir);
-  auto sub = d.subscriber();
-  auto pub = d.publisher();
+  Wired w;
+  auto& [dir, d, sub, pub, ref, want] = w;
   for (std::uint64_t i = 0; i < 300; ++i) send(pub, model_frame("s", i));
   const auto first = DaemonProcess::collect(sub, 1);
   ASSERT_EQ(first.size(), 1u);
