@@ -35,6 +35,15 @@ Setter number(T DaemonConfig::*field) {
       };
 }
 
+Setter optional_number(std::optional<double> DaemonConfig::*field) {
+  return
+      [field](const toml::node& n, DaemonConfig& c, const std::filesystem::path&) -> std::string {
+        if (!n.is_number()) return "must be a number";
+        c.*field = *n.value<double>();
+        return {};
+      };
+}
+
 Setter text(std::string DaemonConfig::*field) {
   return
       [field](const toml::node& n, DaemonConfig& c, const std::filesystem::path&) -> std::string {
@@ -62,9 +71,9 @@ const std::map<std::string, std::map<std::string, Setter>>& schema() {
         {"preset", text(&DaemonConfig::preset)}}},
       {"forecast", {{"horizon_s", number(&DaemonConfig::horizon_s)}}},
       {"estimator",
-       {{"forgetting", number(&DaemonConfig::forgetting)},
-        {"gate_level", number(&DaemonConfig::gate_level)},
-        {"max_gap_s", number(&DaemonConfig::max_gap_s)}}},
+       {{"forgetting", optional_number(&DaemonConfig::forgetting)},
+        {"gate_level", optional_number(&DaemonConfig::gate_level)},
+        {"max_gap_s", optional_number(&DaemonConfig::max_gap_s)}}},
       {"streams",
        {{"idle_timeout_s", number(&DaemonConfig::idle_timeout_s)},
         {"max_streams", number(&DaemonConfig::max_streams)},
@@ -108,9 +117,10 @@ void DaemonConfig::validate() const {
     fail("model.preset", "must be 'default' or 'paper'");
   if (!(horizon_s > 0.0 && horizon_s <= 10.0))
     fail("forecast.horizon_s", "must be in (0, 10] seconds");
-  if (!(forgetting > 0.0 && forgetting <= 1.0)) fail("estimator.forgetting", "must be in (0, 1]");
-  if (!(gate_level > 0.0)) fail("estimator.gate_level", "must be positive");
-  if (!(max_gap_s > 0.0)) fail("estimator.max_gap_s", "must be positive");
+  if (forgetting && !(*forgetting > 0.0 && *forgetting <= 1.0))
+    fail("estimator.forgetting", "must be in (0, 1]");
+  if (gate_level && !(*gate_level > 0.0)) fail("estimator.gate_level", "must be positive");
+  if (max_gap_s && !(*max_gap_s > 0.0)) fail("estimator.max_gap_s", "must be positive");
   if (!(idle_timeout_s > 0.0)) fail("streams.idle_timeout_s", "must be positive");
   if (max_streams < 1) fail("streams.max_streams", "must be at least 1");
   if (max_payload_bytes < 64) fail("streams.max_payload_bytes", "must be at least 64");
@@ -129,6 +139,14 @@ void DaemonConfig::validate() const {
     fail("zmq.heartbeat_timeout_ms", "must exceed heartbeat_ivl_ms");
 }
 
+EstimatorConfig DaemonConfig::estimator() const {
+  EstimatorConfig e = EstimatorConfig::preset(parse_preset(preset));
+  if (forgetting) e.forgetting = *forgetting;
+  if (gate_level) e.gate_level = *gate_level;
+  if (max_gap_s) e.max_gap_s = *max_gap_s;
+  return e;
+}
+
 std::string DaemonConfig::spdlog_levels() {
   return "trace, debug, info, warn, error, critical, off";
 }
@@ -142,8 +160,19 @@ std::string DaemonConfig::to_toml() const {
     << fmt::format("path = \"{}\"\npreset = \"{}\"\n", model_path.string(), preset)
     << "\n[forecast]\n"
     << fmt::format("horizon_s = {}\n", horizon_s) << "\n[estimator]\n"
-    << fmt::format("forgetting = {}\ngate_level = {}\nmax_gap_s = {}\n", forgetting, gate_level,
-                   max_gap_s)
+    <<
+      [&] {
+        // Unset keys are the preset's: shown commented out, with the preset's value.
+        const EstimatorConfig preset_values =
+            EstimatorConfig::preset(preset == "paper" ? Preset::kPaper : Preset::kProduct);
+        auto key = [](const char* name, const std::optional<double>& v, double from_preset) {
+          return v ? fmt::format("{} = {}\n", name, *v)
+                   : fmt::format("# {} = {}  (the preset's)\n", name, from_preset);
+        };
+        return key("forgetting", forgetting, preset_values.forgetting) +
+               key("gate_level", gate_level, preset_values.gate_level) +
+               key("max_gap_s", max_gap_s, preset_values.max_gap_s);
+      }()
     << "\n[streams]\n"
     << fmt::format("idle_timeout_s = {}\nmax_streams = {}\nmax_payload_bytes = {}\n",
                    idle_timeout_s, max_streams, max_payload_bytes)

@@ -4,7 +4,10 @@
 #pragma once
 
 #include <filesystem>
+#include <optional>
 #include <string>
+
+#include "phasecast/estimator.h"
 
 namespace phasecast::daemon {
 
@@ -18,10 +21,10 @@ struct DaemonConfig {
   std::string preset = "default";    ///< estimator preset: default or paper
   // [forecast]
   double horizon_s = 0.5;  ///< forecast horizon; steps = round(horizon * model rate)
-  // [estimator] (overrides of the preset)
-  double forgetting = 0.99;  ///< lambda of the on-line EM, (0, 1]
-  double gate_level = 8.0;   ///< frame gate, median |normalised residual|
-  double max_gap_s = 0.5;    ///< a longer gap between frames re-initialises the stream
+  // [estimator] overrides of the preset; unset: the preset's own value
+  std::optional<double> forgetting;  ///< lambda of the on-line EM, (0, 1]
+  std::optional<double> gate_level;  ///< frame gate, median |normalised residual|
+  std::optional<double> max_gap_s;   ///< a longer gap between frames re-initialises the stream
   // [streams]
   double idle_timeout_s = 30.0;  ///< wall seconds without a frame before a stream is dropped
   int max_streams = 10000;       ///< new streams beyond this are refused (memory bound)
@@ -43,6 +46,8 @@ struct DaemonConfig {
 
   /// Throws Error naming the setting if a value is out of range.
   void validate() const;
+  /// The estimator settings: the preset's, with the [estimator] overrides applied.
+  EstimatorConfig estimator() const;
   /// The effective configuration as TOML (for --print-config and the start-up log).
   std::string to_toml() const;
   /// The accepted log levels, for messages and --help.

@@ -66,6 +66,21 @@ int main(int argc, char** argv) {
       if (*value) c.*field = **value;
     });
   };
+  // An estimator override: unset means the preset's value, shown for both presets.
+  auto estimator_flag = [&](const char* name, std::optional<double> DaemonConfig::*field,
+                            double phasecast::EstimatorConfig::*engine, const std::string& help,
+                            const char* key) {
+    auto value = std::make_shared<std::optional<double>>();
+    using phasecast::EstimatorConfig;
+    using phasecast::Preset;
+    app.add_option(name, *value,
+                   fmt::format("{} [{}; default preset {}, paper {}]", help, key,
+                               EstimatorConfig::preset(Preset::kProduct).*engine,
+                               EstimatorConfig::preset(Preset::kPaper).*engine));
+    overrides.push_back([value, field](DaemonConfig& c) {
+      if (*value) c.*field = *value;
+    });
+  };
   std::string config_file, model;
   bool print_config = false;
   app.add_option("-c,--config", config_file,
@@ -81,12 +96,12 @@ int main(int argc, char** argv) {
        "endpoints.control");
   flag("--preset", &DaemonConfig::preset, "estimator preset: default or paper", "model.preset");
   flag("--horizon", &DaemonConfig::horizon_s, "forecast horizon, seconds", "forecast.horizon_s");
-  flag("--lambda", &DaemonConfig::forgetting, "forgetting factor of the on-line EM, (0, 1]",
-       "estimator.forgetting");
-  flag("--gate", &DaemonConfig::gate_level, "frame gate, median |normalised residual|",
-       "estimator.gate_level");
-  flag("--max-gap", &DaemonConfig::max_gap_s, "gap between frames that re-initialises a stream, s",
-       "estimator.max_gap_s");
+  estimator_flag("--lambda", &DaemonConfig::forgetting, &phasecast::EstimatorConfig::forgetting,
+                 "forgetting factor of the on-line EM, (0, 1]", "estimator.forgetting");
+  estimator_flag("--gate", &DaemonConfig::gate_level, &phasecast::EstimatorConfig::gate_level,
+                 "frame gate, median |normalised residual|", "estimator.gate_level");
+  estimator_flag("--max-gap", &DaemonConfig::max_gap_s, &phasecast::EstimatorConfig::max_gap_s,
+                 "gap between frames that re-initialises a stream, s", "estimator.max_gap_s");
   flag("--idle-timeout", &DaemonConfig::idle_timeout_s,
        "drop a stream after this many seconds without frames", "streams.idle_timeout_s");
   flag("--max-streams", &DaemonConfig::max_streams, "refuse new streams beyond this",

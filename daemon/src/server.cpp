@@ -247,8 +247,8 @@ Server::Server(DaemonConfig config)
       m.style_count(), m.phases, m.rate_hz, m.producer);
   spdlog::info(
       "forecasts: {} steps of {:.4f} s ({} s), preset {}, lambda {}, gate {}, gap limit {} s",
-      model_->steps, model_->dt_s, config_.horizon_s, config_.preset, config_.forgetting,
-      config_.gate_level, config_.max_gap_s);
+      model_->steps, model_->dt_s, config_.horizon_s, config_.preset, model_->estimator.forgetting,
+      model_->estimator.gate_level, model_->estimator.max_gap_s);
   spdlog::info("pose in {} (SUB), forecasts out {} (PUB), control {} (REP); {} worker threads",
                config_.pose_endpoint, config_.forecast_endpoint, config_.control_endpoint, threads);
   spdlog::info(

@@ -43,10 +43,7 @@ std::shared_ptr<const ServingModel> ServingModel::load(const std::filesystem::pa
   m->path = path;
   m->model = std::make_shared<const Model>(load_model(path));
   m->table = std::make_shared<const BasisTable>(*m->model);
-  m->estimator = EstimatorConfig::preset(parse_preset(config.preset));
-  m->estimator.forgetting = config.forgetting;
-  m->estimator.gate_level = config.gate_level;
-  m->estimator.max_gap_s = config.max_gap_s;
+  m->estimator = config.estimator();
   m->dt_s = 1.0 / m->model->rate_hz;
   m->steps = static_cast<int>(std::lround(config.horizon_s * m->model->rate_hz));
   if (m->steps < 1)

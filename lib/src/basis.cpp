@@ -3,6 +3,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "kernel.h"
 #include "phasecast/error.h"
 #include "phasecast/filter.h"
 
@@ -39,23 +40,83 @@ void BasisTable::basis(double phi, Eigen::Ref<Eigen::MatrixXd> M, Eigen::MatrixX
   if (dM) *dM = (V1 - V0).cast<double>() / step_;
 }
 
+namespace {
+/// m = sum_j (a0_j v0_j + a1_j v1_j), dm = sum_j s_j (v1_j - v0_j) over D channels, where
+/// v0_j, v1_j are column j of the two nodes' D x J blocks. J known at compile time lets
+/// the channel loop run once with the style sum unrolled inside (one store per output
+/// instead of J read-modify-write passes).
+template <int J, typename T>
+PHASECAST_HOT_KERNEL void combine(const float* __restrict v0, const float* __restrict v1, Eigen::Index D, const T* a0,
+                                  const T* a1, const T* s, T* __restrict m, T* __restrict dm) {
+  for (Eigen::Index d = 0; d < D; ++d) {
+    T mv = T(0), dv = T(0);
+    for (int j = 0; j < J; ++j) {
+      const T x0 = v0[j * D + d], x1 = v1[j * D + d];
+      mv += a0[j] * x0 + a1[j] * x1;
+      dv += s[j] * (x1 - x0);
+    }
+    m[d] = mv;
+    dm[d] = dv;
+  }
+}
+
+}  // namespace
+
 template <typename T>
-void BasisTable::mean(double phi, const Eigen::Ref<const Eigen::VectorXd>& style, T* __restrict m,
-                      T* __restrict dm, double* latent) const {
+void BasisTable::mean(double phi, const Eigen::Ref<const Eigen::VectorXd>& style, T* __restrict m, T* __restrict dm,
+                      double* latent) const {
   // The hot path of every update and forecast step: one pass over the two nodes'
   // D x J blocks, accumulating the value and the phase derivative together.
   const Cell c = locate(phi);
   const Eigen::Index D = values_.rows();
-  for (Eigen::Index d = 0; d < D; ++d) m[d] = dm[d] = T(0);
-  for (int j = 0; j < styles_; ++j) {
-    const double w = style(j);
-    const T a0 = static_cast<T>((1.0 - c.t) * w), a1 = static_cast<T>(c.t * w), s = static_cast<T>(w / step_);
-    const float* __restrict v0 = values_.data() + (c.left + j) * D;
-    const float* __restrict v1 = values_.data() + (c.right + j) * D;
-    for (Eigen::Index d = 0; d < D; ++d) {
-      const T x0 = v0[d], x1 = v1[d];
-      m[d] += a0 * x0 + a1 * x1;
-      dm[d] += s * (x1 - x0);
+  constexpr int kMaxUnrolled = 8;
+  T a0[kMaxUnrolled], a1[kMaxUnrolled], s[kMaxUnrolled];
+  const float* v0 = values_.data() + c.left * D;
+  const float* v1 = values_.data() + c.right * D;
+  if (styles_ <= kMaxUnrolled) {
+    for (int j = 0; j < styles_; ++j) {
+      const double w = style(j);
+      a0[j] = static_cast<T>((1.0 - c.t) * w);
+      a1[j] = static_cast<T>(c.t * w);
+      s[j] = static_cast<T>(w / step_);
+    }
+  }
+  switch (styles_) {
+    case 1:
+      combine<1>(v0, v1, D, a0, a1, s, m, dm);
+      break;
+    case 2:
+      combine<2>(v0, v1, D, a0, a1, s, m, dm);
+      break;
+    case 3:
+      combine<3>(v0, v1, D, a0, a1, s, m, dm);
+      break;
+    case 4:
+      combine<4>(v0, v1, D, a0, a1, s, m, dm);
+      break;
+    case 5:
+      combine<5>(v0, v1, D, a0, a1, s, m, dm);
+      break;
+    case 6:
+      combine<6>(v0, v1, D, a0, a1, s, m, dm);
+      break;
+    case 7:
+      combine<7>(v0, v1, D, a0, a1, s, m, dm);
+      break;
+    case 8:
+      combine<8>(v0, v1, D, a0, a1, s, m, dm);
+      break;
+    default: {  // rare (J > 8): coefficients on the heap would allocate; compute them per style
+      for (Eigen::Index d = 0; d < D; ++d) m[d] = dm[d] = T(0);
+      for (int j = 0; j < styles_; ++j) {
+        const double w = style(j);
+        const T b0 = static_cast<T>((1.0 - c.t) * w), b1 = static_cast<T>(c.t * w), sj = static_cast<T>(w / step_);
+        for (Eigen::Index d = 0; d < D; ++d) {
+          const T x0 = v0[j * D + d], x1 = v1[j * D + d];
+          m[d] += b0 * x0 + b1 * x1;
+          dm[d] += sj * (x1 - x0);
+        }
+      }
     }
   }
   if (latent) *latent = latent_at(c, style);

@@ -5,6 +5,7 @@
 #include <limits>
 #include <numbers>
 
+#include "kernel.h"
 #include "phasecast/error.h"
 
 namespace phasecast {
@@ -61,6 +62,7 @@ Preset parse_preset(const std::string& name) {
 EstimatorConfig EstimatorConfig::preset(Preset p) {
   EstimatorConfig c;
   if (p == Preset::kPaper) {
+    c.forgetting = 0.99;  // the paper's
     c.style_prior_at_mean = false;
     c.offsets = false;
     c.robust = false;
@@ -70,15 +72,19 @@ EstimatorConfig EstimatorConfig::preset(Preset p) {
     c.q_scale = 1.0;
     c.r_adapt_s = 0.0;
     c.residual_ar = false;
+    c.cycle_memory = false;
   }
   return c;
 }
 
 const char* to_string(TrackStatus s) {
   switch (s) {
-    case TrackStatus::kWarming: return "warming";
-    case TrackStatus::kTracking: return "tracking";
-    case TrackStatus::kLost: return "lost";
+    case TrackStatus::kWarming:
+      return "warming";
+    case TrackStatus::kTracking:
+      return "tracking";
+    case TrackStatus::kLost:
+      return "lost";
   }
   return "lost";
 }
@@ -89,9 +95,14 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   if (!model_ || !table_) throw Error("Estimator: model and basis table are required");
   D_ = model_->channel_count();
   J_ = model_->style_count();
-  if (table_->channels() != D_ || table_->styles() != J_) throw Error("Estimator: basis table does not match the model");
+  if (table_->channels() != D_ || table_->styles() != J_)
+    throw Error("Estimator: basis table does not match the model");
   if (!(cfg_.forgetting > 0.0 && cfg_.forgetting <= 1.0))
     throw Error("Estimator: forgetting factor must be in (0, 1], got " + std::to_string(cfg_.forgetting));
+  if (cfg_.cycle_memory && !(cfg_.cycle_memory_s > 0.0 && cfg_.cycle_prior_frames > 0.0 && cfg_.cycle_bins >= 4))
+    throw Error(
+        "Estimator: the cycle memory needs cycle_memory_s > 0, cycle_prior_frames > 0 and "
+        "cycle_bins >= 4");
   q_ = {model_->q_omega * cfg_.q_scale, model_->q_phase * cfg_.q_scale};
   omega_lo_ = cfg_.clamp_omega ? 0.5 * model_->omega_min : -kInf;
   omega_hi_ = cfg_.clamp_omega ? 2.0 * model_->omega_max : kInf;
@@ -138,6 +149,15 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   b_sum_.resize(D_);
   b_count_.resize(D_);
   snap_run_ = Eigen::VectorXi::Zero(D_);
+  const int B = std::max(4, cfg_.cycle_bins);
+  cyc_sum_.resize(D_, B);
+  cyc_count_.resize(D_, B);
+  cyc_mean_.resize(D_, B);
+  cyc_gain_.resize(D_, B);
+  cyc_time_.resize(B);
+  cyc_f_.resize(D_);
+  cyc_y_.resize(D_);
+  cyc_seen_.resize(D_);
   reset();
 }
 
@@ -160,6 +180,7 @@ void Estimator::reset() {
   recent_count_ = 0;
   long_level_ = change_start_;
   hist_count_ = hist_next_ = 0;
+  clear_cycle_memory();
   ekf_.reset(omega_mean_, 0.0, Eigen::Matrix2d::Identity());
   restart_statistics();
 }
@@ -200,8 +221,8 @@ void Estimator::initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& 
   const int S = frames >= 3 ? std::max(1, cfg_.init_speeds) : 1;
   double best = kInf, best_phi = 0.0, best_omega = omega_mean_;
   for (int si = 0; si < S; ++si) {
-    const double omega = S == 1 ? omega_mean_
-                                : model_->omega_min + (model_->omega_max - model_->omega_min) * si / (S - 1);
+    const double omega =
+        S == 1 ? omega_mean_ : model_->omega_min + (model_->omega_max - model_->omega_min) * si / (S - 1);
     for (int pi = 0; pi < P; ++pi) {
       const double phi = kTwoPi * pi / P;
       double cost = 0.0;
@@ -227,16 +248,19 @@ void Estimator::initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& 
   initialised_ = true;
   t_init_ = t_s;
   resid_count_ = 0;  // residuals from before are not this track's
+  clear_cycle_memory();
   recent_count_ = 0;
   rejected_run_ = 0;
 }
 
 UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y) {
   if (y.size() != D_)
-    throw Error("Estimator::update: frame has " + std::to_string(y.size()) + " channels, the model " + std::to_string(D_));
+    throw Error("Estimator::update: frame has " + std::to_string(y.size()) + " channels, the model " +
+                std::to_string(D_));
   if (!std::isfinite(t_s)) throw Error("Estimator::update: time is not finite");
   if (initialised_ && !(t_s > t_))
-    throw Error("Estimator::update: time must increase (" + std::to_string(t_s) + " s after " + std::to_string(t_) + " s)");
+    throw Error("Estimator::update: time must increase (" + std::to_string(t_s) + " s after " + std::to_string(t_) +
+                " s)");
   UpdateResult res;
   for (int d = 0; d < D_; ++d) res.observed += std::isfinite(y(d)) ? 1 : 0;
 
@@ -360,7 +384,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     }
   }
   if (cfg_.adapt) m_step(y);
-  if (cfg_.residual_ar) update_residual(y, dt);
+  if (cfg_.residual_ar || cfg_.cycle_memory) update_residual(y, dt);
   return res;
 }
 
@@ -371,6 +395,16 @@ void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& y, doub
   const int H = static_cast<int>(resid_hist_.cols());
   auto e = resid_hist_.col(resid_next_);
   for (int d = 0; d < D_; ++d) e(d) = std::isfinite(y(d)) ? static_cast<float>(y(d) - mw_(d) - b_(d)) : 0.0f;
+  if (cfg_.cycle_memory) {
+    // The carry works on what the memory-pulled pose did not predict, read before this
+    // frame goes in (else a young bin would explain the frame by itself).
+    const CycleCell cell = cycle_cell(ekf_.phase());
+    for (int d = 0; d < D_; ++d) cyc_f_(d) = cell.pull(d, static_cast<float>(mw_(d) + b_(d)));
+    update_cycle_memory(ekf_.phase(), y);
+    for (int d = 0; d < D_; ++d)
+      if (std::isfinite(y(d))) e(d) = static_cast<float>(y(d)) - cyc_f_(d);
+  }
+  if (!cfg_.residual_ar) return;
   resid_norm2_(resid_next_) = e.cast<double>().squaredNorm();
   const double keep = cfg_.residual_memory_s > 0.0 ? std::exp(-dt / cfg_.residual_memory_s) : 1.0;
   for (int k = 1; k <= static_cast<int>(beta_.size()) && k < resid_count_ + 1; ++k) {
@@ -381,6 +415,67 @@ void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& y, doub
   }
   resid_next_ = (resid_next_ + 1) % H;
   resid_count_ = std::min(resid_count_ + 1, H);
+}
+
+void Estimator::clear_cycle_memory() {
+  cyc_sum_.setZero();
+  cyc_count_.setZero();
+  cyc_mean_.setZero();
+  cyc_gain_.setZero();
+  cyc_time_.setConstant(t_);
+}
+
+void Estimator::clear_cycle_memory(int channel) {
+  cyc_sum_.row(channel).setZero();
+  cyc_count_.row(channel).setZero();
+  cyc_mean_.row(channel).setZero();
+  cyc_gain_.row(channel).setZero();
+}
+
+namespace {
+/// Bin i and weight t of phase phi on a circle of B bins: phi sits between bins i and
+/// (i + 1) mod B, at fraction t from i.
+std::pair<int, float> bin_of(double phi, int B) {
+  double x = phi / kTwoPi;
+  x = (x - std::floor(x)) * B;
+  const int i = std::min(static_cast<int>(x), B - 1);
+  return {i, static_cast<float>(x - i)};
+}
+}  // namespace
+
+void Estimator::update_cycle_memory(double phi, const Eigen::Ref<const Eigen::VectorXd>& y) {
+  // The two bins around phi take the frame with the linear-interpolation weights.
+  // Sums and counts are per channel, so an often-missing channel is not pulled to 0;
+  // both decay with the time since the bin's last visit (lazily: only visited bins).
+  for (int d = 0; d < D_; ++d) {
+    const bool seen = std::isfinite(y(d));
+    cyc_seen_(d) = seen ? 1.0f : 0.0f;
+    cyc_y_(d) = seen ? static_cast<float>(y(d)) : 0.0f;
+  }
+  const int B = static_cast<int>(cyc_time_.size());
+  const auto [i, frac] = bin_of(phi, B);
+  const int bins[2] = {i, (i + 1) % B};
+  const float weights[2] = {1.0f - frac, frac};
+  const auto prior = static_cast<float>(cfg_.cycle_prior_frames);
+  for (int k = 0; k < 2; ++k) {
+    const int b = bins[k];
+    const auto decay = static_cast<float>(std::exp(-(t_ - cyc_time_(b)) / cfg_.cycle_memory_s));
+    cyc_time_(b) = t_;
+    auto sum = cyc_sum_.col(b).array();
+    auto count = cyc_count_.col(b).array();
+    sum = decay * sum + weights[k] * cyc_y_.array();
+    count = decay * count + weights[k] * cyc_seen_.array();
+    // Trust in the bin's mean grows with its frames: g = N / (N + prior).
+    cyc_gain_.col(b).array() = count / (count + prior);
+    cyc_mean_.col(b).array() = sum / (count + prior);  // g times the bin's mean
+  }
+}
+
+Estimator::CycleCell Estimator::cycle_cell(double phi) const {
+  const int B = static_cast<int>(cyc_time_.size());
+  const auto [i, frac] = bin_of(phi, B);
+  return {cyc_mean_.col(i).data(), cyc_mean_.col((i + 1) % B).data(), cyc_gain_.col(i).data(),
+          cyc_gain_.col((i + 1) % B).data(), frac};
 }
 
 const float* Estimator::latest_residual() const {
@@ -414,6 +509,7 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y) {
       if (snap_run_(d) >= cfg_.snap_frames) {
         b_sum_(d) = e * b_count_(d);
         snap_run_(d) = 0;
+        clear_cycle_memory(d);  // the channel jumped: what it did before is no guide
       }
       b_(d) = b_sum_(d) / b_count_(d);
     }
@@ -436,6 +532,27 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y) {
   solve_.diagonal().array() += gamma;
   wsol_ = g_ + gamma * target;
   if (cholesky_solve(solve_, wsol_)) w_ = wsol_;
+}
+
+/// One forecast step in one pass over the channels: mu (the style mean M w on entry)
+/// gets the offset b, the cycle memory's pull and the carried residual beta e;
+/// sd = sqrt(R + latent + dmu^2 P_phiphi).
+PHASECAST_HOT_KERNEL void Estimator::forecast_step(int D, const float* __restrict b, const CycleCell& cell, float beta,
+                                                   const float* __restrict res, const float* __restrict r, float latent,
+                                                   const float* __restrict dmu, float p_phi, float* __restrict mu,
+                                                   float* __restrict sd) {
+  const float* __restrict gm0 = cell.gm0;  // restrict copies: the loop vectorises
+  const float* __restrict gm1 = cell.gm1;
+  const float* __restrict g0 = cell.g0;
+  const float* __restrict g1 = cell.g1;
+  const float f = cell.frac;
+  for (int d = 0; d < D; ++d) {
+    const float p = mu[d] + b[d];
+    const float gm = gm0[d] + f * (gm1[d] - gm0[d]);
+    const float g = g0[d] + f * (g1[d] - g0[d]);
+    mu[d] = p + (gm - g * p) + beta * res[d];  // CycleCell::pull, inlined for the vectoriser
+    sd[d] = std::sqrt(r[d] + latent + dmu[d] * dmu[d] * p_phi);
+  }
 }
 
 void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
@@ -466,10 +583,8 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
     const auto p_phi = static_cast<float>(p_pp);
     float* sd = out.std.col(k).data();
     const float beta = k < beta_.size() ? static_cast<float>(beta_(k)) : 0.0f;  // step k + 1
-    for (int d = 0; d < D_; ++d) {
-      mean[d] += b_f_(d) + beta * resid_f_(d);
-      sd[d] = std::sqrt(r_eff_f_(d) + latent + dmu_f_(d) * dmu_f_(d) * p_phi);
-    }
+    forecast_step(D_, b_f_.data(), cycle_cell(phi), beta, resid_f_.data(), r_eff_f_.data(), latent, dmu_f_.data(),
+                  p_phi, mean, sd);
   }
 }
 

@@ -36,7 +36,9 @@ void ErrorTable::add(const ErrorTable& o) {
 }
 
 double ErrorTable::rmse_all(int step) const { return std::sqrt(sse_all(step - 1) / (count(step - 1) * channels_all)); }
-double ErrorTable::rmse_body(int step) const { return std::sqrt(sse_body(step - 1) / (count(step - 1) * channels_body)); }
+double ErrorTable::rmse_body(int step) const {
+  return std::sqrt(sse_body(step - 1) / (count(step - 1) * channels_body));
+}
 double ErrorTable::mean_rmse_all() const { return std::sqrt(sse_all.sum() / (count.sum() * channels_all)); }
 double ErrorTable::mean_rmse_body() const { return std::sqrt(sse_body.sum() / (count.sum() * channels_body)); }
 
@@ -133,6 +135,7 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
   EstimatorConfig fixed = config;
   fixed.adapt = false;  // the "average model": style fixed at the training mean, no M-step
   fixed.offsets = false;
+  fixed.cycle_memory = false;  // learns the person too
   Estimator average(model, table, fixed);
 
   EvalResult result;
@@ -171,12 +174,13 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
           seg.covered += std::abs(fc.mean(d, k - 1) - Y(t + k, d)) <= 2.0 * fc.std(d, k - 1) ? 1 : 0;
           seg.counted += 1;
         }
-      const double e_zero = scorer.add(seg.baselines["zero_velocity"], Y, t, N, [&](int, Eigen::Index d) { return Y(t, d); });
+      const double e_zero =
+          scorer.add(seg.baselines["zero_velocity"], Y, t, N, [&](int, Eigen::Index d) { return Y(t, d); });
       const bool has_prev = t > s0;  // velocity from within the segment only
-      scorer.add(seg.baselines["constant_velocity"], Y, t, N, [&](int k, Eigen::Index d) {
-        return Y(t, d) + (has_prev ? k * (Y(t, d) - Y(t - 1, d)) : 0.0);
-      });
-      const double e_avg = scorer.add(seg.baselines["average_model"], Y, t, N, [&](int k, Eigen::Index d) { return fa.mean(d, k - 1); });
+      scorer.add(seg.baselines["constant_velocity"], Y, t, N,
+                 [&](int k, Eigen::Index d) { return Y(t, d) + (has_prev ? k * (Y(t, d) - Y(t - 1, d)) : 0.0); });
+      const double e_avg =
+          scorer.add(seg.baselines["average_model"], Y, t, N, [&](int k, Eigen::Index d) { return fa.mean(d, k - 1); });
       if (opt.keep_series) {
         seg.t_s.push_back(time);
         seg.horizon_rmse.push_back(e_model);
@@ -235,7 +239,8 @@ EvalResult evaluate_offline(const std::shared_ptr<const Model>& model, const std
     scorer.add(seg.baselines["zero_velocity"], s.frames, t, N, [&](int, Eigen::Index d) { return s.frames(t, d); });
     scorer.add(seg.baselines["constant_velocity"], s.frames, t, N,
                [&](int k, Eigen::Index d) { return s.frames(t, d) + k * (s.frames(t, d) - s.frames(t - 1, d)); });
-    scorer.add(seg.baselines["average_model"], s.frames, t, N, [&](int k, Eigen::Index d) { return fa.mean(d, k - 1); });
+    scorer.add(seg.baselines["average_model"], s.frames, t, N,
+               [&](int k, Eigen::Index d) { return fa.mean(d, k - 1); });
     for (int k = 1; k <= N; ++k)
       for (Eigen::Index d = 0; d < D; ++d) {
         seg.covered += std::abs(fc.mean(d, k - 1) - s.frames(t + k, d)) <= 2.0 * fc.std(d, k - 1) ? 1 : 0;

@@ -24,8 +24,9 @@ std::shared_ptr<const Model> model_for(int J, int C) {
       Eigen::VectorXd w = Eigen::VectorXd::Zero(4);
       w(0) = 1.0;
       w(1 + s % 3) = 0.3 + 0.1 * s;
-      clips.push_back(test::make_clip(std::string(1, 's').append(std::to_string(s)), w, 0.7 + 0.1 * s, 0.4 * s, 3.0,
-                                      56, 120.0, 0.3, static_cast<unsigned>(s + 1)));
+      clips.push_back(test::make_clip(std::string(1, 's').append(std::to_string(s)), w,
+                                      0.7 + 0.1 * s, 0.4 * s, 3.0, 56, 120.0, 0.3,
+                                      static_cast<unsigned>(s + 1)));
     }
     TrainOptions o;
     o.styles = J;
@@ -53,16 +54,23 @@ void BM_UpdateAndForecast(benchmark::State& state) {
   Forecast f;
   long k = 0;
   for (int warm = 0; warm < 120; ++warm, ++k) est.update(k / 60.0, y.col(k % 600));
+  long restarts = 0;  // a re-initialisation costs about 1 ms: the figure is per frame only if none
   for (auto _ : state) {
-    est.update(k / 60.0, y.col(k % 600));
+    restarts += est.update(k / 60.0, y.col(k % 600)).initialised ? 1 : 0;
     est.forecast(steps, 1.0 / 60.0, f);
     benchmark::DoNotOptimize(f.mean.data());
     ++k;
   }
+  state.counters["restarts"] = static_cast<double>(restarts);
   state.SetItemsProcessed(state.iterations());
-  state.SetLabel("J=" + std::to_string(J) + " C=" + std::to_string(C) + " D=56 steps=" + std::to_string(steps));
+  state.SetLabel("J=" + std::to_string(J) + " C=" + std::to_string(C) +
+                 " D=56 steps=" + std::to_string(steps));
 }
-BENCHMARK(BM_UpdateAndForecast)->Args({4, 64, 30})->Args({2, 64, 30})->Args({4, 128, 30})->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_UpdateAndForecast)
+    ->Args({4, 64, 30})
+    ->Args({2, 64, 30})
+    ->Args({4, 128, 30})
+    ->Unit(benchmark::kMicrosecond);
 
 void BM_UpdateOnly(benchmark::State& state) {
   const auto model = model_for(4, 64);

@@ -1,6 +1,5 @@
 // Data tests on the real CMU trials in PHASECAST_DATA/cmu (skipped when absent).
 #include <gtest/gtest.h>
-
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -8,13 +7,12 @@
 #include <cstdio>
 #include <map>
 #include <memory>
-
 #include <nlohmann/json.hpp>
 
 #include "data_support.h"
+#include "phasecast/evaluation.h"
 #include "phasecast/mocap.h"
 #include "phasecast/model.h"
-#include "phasecast/evaluation.h"
 #include "phasecast/signal.h"
 #include "phasecast/training.h"
 
@@ -46,8 +44,10 @@ std::vector<MotionClip> load(const std::vector<std::string>& names) {
   return clips;
 }
 
-const std::vector<std::string> kOfflineTrain = {"08_02", "08_03", "08_04", "08_06", "08_08", "08_09"};
-const std::vector<std::string> kOnlineTrain = {"08_02", "08_03", "08_04", "08_06", "08_08", "35_20", "35_21", "35_22"};
+const std::vector<std::string> kOfflineTrain = {"08_02", "08_03", "08_04",
+                                                "08_06", "08_08", "08_09"};
+const std::vector<std::string> kOnlineTrain = {"08_02", "08_03", "08_04", "08_06",
+                                               "08_08", "35_20", "35_21", "35_22"};
 
 TEST(CmuData, EveryManifestFileParsesWithTheExpectedShape) {
   PHASECAST_REQUIRE_DATA();
@@ -121,17 +121,21 @@ TEST(CmuData, KickAndCartwheelAreExcludedWalksAndRunsKept) {
   const auto rows = test::manifest();
   for (const auto& t : r.trials) {
     const bool periodic_label = t.name != "10_01" && t.name != "49_06";
-    EXPECT_EQ(t.used, periodic_label) << t.name << ": " << t.excluded_because << " score " << t.period_score;
+    EXPECT_EQ(t.used, periodic_label)
+        << t.name << ": " << t.excluded_because << " score " << t.period_score;
   }
 }
 
 // The shipped default model is what its documented command produces from this data.
 TEST(CmuData, ShippedDefaultModelIsReproducedByItsCommand) {
   PHASECAST_REQUIRE_DATA();
-  const std::filesystem::path shipped = std::filesystem::path(PHASECAST_SOURCE_DIR) / "config/default.pcm";
+  const std::filesystem::path shipped =
+      std::filesystem::path(PHASECAST_SOURCE_DIR) / "config/default.pcm";
   ASSERT_TRUE(std::filesystem::exists(shipped)) << shipped;
-  const auto out = std::filesystem::temp_directory_path() / ("phasecast_default_" + std::to_string(::getpid()) + ".pcm");
-  const std::string cmd = std::string(PHASECAST_CLI) + " --log-level warn train --styles 4 --list-base " +
+  const auto out = std::filesystem::temp_directory_path() /
+                   ("phasecast_default_" + std::to_string(::getpid()) + ".pcm");
+  const std::string cmd = std::string(PHASECAST_CLI) +
+                          " --log-level warn train --styles 4 --list-base " +
                           test::cmu_dir().string() + " --list " + PHASECAST_SOURCE_DIR +
                           "/config/default-model.list --out " + out.string() + " > /dev/null";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
@@ -141,25 +145,31 @@ TEST(CmuData, ShippedDefaultModelIsReproducedByItsCommand) {
   EXPECT_EQ(fresh.channels, committed.channels);
   // Bit-identical on the machine that made it; allow for another compiler's rounding.
   for (double phi : {0.0, 1.0, 2.0, 4.0, 6.0})
-    EXPECT_LT((fresh.mean(phi, fresh.mean_style) - committed.mean(phi, committed.mean_style)).cwiseAbs().maxCoeff(), 1e-6);
+    EXPECT_LT((fresh.mean(phi, fresh.mean_style) - committed.mean(phi, committed.mean_style))
+                  .cwiseAbs()
+                  .maxCoeff(),
+              1e-6);
 }
 
 TEST(CmuData, TrainCliReportsBadInputWithFileAndLine) {
   PHASECAST_REQUIRE_DATA();
-  const auto dir = std::filesystem::temp_directory_path() / ("phasecast_bad_" + std::to_string(::getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("phasecast_bad_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   std::filesystem::copy_file(test::cmu_dir() / "08/08.asf", dir / "08.asf");
   {
     std::ifstream in(trial_path("08_01"));
     std::ofstream out(dir / "08_01.amc");
     std::string line;
-    for (int n = 1; std::getline(in, line); ++n) out << (n == 40 ? "rtibia 59.3 oops" : line) << '\n';
+    for (int n = 1; std::getline(in, line); ++n)
+      out << (n == 40 ? "rtibia 59.3 oops" : line) << '\n';
   }
-  const auto [status, output] = run(std::string(PHASECAST_CLI) + " train --out " + (dir / "m.pcm").string() + " " +
-                                    (dir / "08_01.amc").string());
+  const auto [status, output] = run(std::string(PHASECAST_CLI) + " train --out " +
+                                    (dir / "m.pcm").string() + " " + (dir / "08_01.amc").string());
   std::filesystem::remove_all(dir);
   EXPECT_NE(status, 0);
-  EXPECT_NE(output.find("08_01.amc:40: bone 'rtibia': expected 1 values, got 2"), std::string::npos) << output;
+  EXPECT_NE(output.find("08_01.amc:40: bone 'rtibia': expected 1 values, got 2"), std::string::npos)
+      << output;
 }
 
 // ------------------------------------------------------------------ forecasting accuracy
@@ -179,7 +189,8 @@ std::shared_ptr<const Model> trained(const std::vector<std::string>& names, int 
 
 std::vector<Segment> segments(const Model& m, const std::vector<std::string>& names) {
   std::vector<Segment> out;
-  for (const auto& c : load(names)) out.push_back({c.name, resample(joints_in_layout(c, m.channels), c.rate_hz, m.rate_hz)});
+  for (const auto& c : load(names))
+    out.push_back({c.name, resample(joints_in_layout(c, m.channels), c.rate_hz, m.rate_hz)});
   return out;
 }
 
@@ -191,8 +202,8 @@ TEST(CmuForecast, PaperOnlineProtocolBeatsZeroVelocityAndRecoversAfterEachSwitch
   const EstimatorConfig cfg = EstimatorConfig::preset(Preset::kProduct);
   const EvalResult r = evaluate_online(model, segments(*model, kOnlineTest), cfg);
   const auto& all = r.overall;
-  EXPECT_LT(all.model.rmse_all(30), 5.0) << "pooled 0.5 s RMSE (README: 4.55)";
-  EXPECT_LT(all.model.rmse_all(6), 4.0) << "pooled 0.1 s RMSE (README: 3.72)";
+  EXPECT_LT(all.model.rmse_all(30), 5.0) << "pooled 0.5 s RMSE (README: 4.31)";
+  EXPECT_LT(all.model.rmse_all(6), 4.0) << "pooled 0.1 s RMSE (README: 3.64)";
   EXPECT_GT(all.coverage_2std, 0.90);
   EXPECT_LT(all.coverage_2std, 0.98);
   for (const auto& s : r.segments) {
@@ -202,15 +213,16 @@ TEST(CmuForecast, PaperOnlineProtocolBeatsZeroVelocityAndRecoversAfterEachSwitch
   // After each switch, within 10 % of the same trial played alone.
   for (size_t i = 1; i < r.segments.size(); ++i) {
     const EvalResult alone = evaluate_online(model, segments(*model, {kOnlineTest[i]}), cfg);
-    EXPECT_LT(r.segments[i].model.rmse_all(30), 1.1 * alone.segments[0].model.rmse_all(30)) << kOnlineTest[i];
+    EXPECT_LT(r.segments[i].model.rmse_all(30), 1.1 * alone.segments[0].model.rmse_all(30))
+        << kOnlineTest[i];
   }
 }
 
 TEST(CmuForecast, PaperOfflineProtocolPredictsOpenLoopWithin3Point5Degrees) {
   PHASECAST_REQUIRE_DATA();
   const auto model = trained(kOfflineTrain, 2);
-  const EvalResult r =
-      evaluate_offline(model, segments(*model, {"08_01", "08_10"}), EstimatorConfig::preset(Preset::kProduct), 1.67);
+  const EvalResult r = evaluate_offline(model, segments(*model, {"08_01", "08_10"}),
+                                        EstimatorConfig::preset(Preset::kProduct), 1.67);
   ASSERT_EQ(r.segments.size(), 2u);
   for (const auto& s : r.segments) {
     EXPECT_LT(s.model.mean_rmse_body(), 3.5) << s.name << " (README: 3.32, 3.13)";
@@ -223,8 +235,10 @@ TEST(CmuForecast, PaperOfflineProtocolPredictsOpenLoopWithin3Point5Degrees) {
 TEST(CmuForecast, PaperPresetRunsThroughTheSameEvaluation) {
   PHASECAST_REQUIRE_DATA();
   const auto model = trained(kOnlineTrain, 4);
-  const EvalResult paper = evaluate_online(model, segments(*model, kOnlineTest), EstimatorConfig::preset(Preset::kPaper));
-  const EvalResult product = evaluate_online(model, segments(*model, kOnlineTest), EstimatorConfig::preset(Preset::kProduct));
+  const EvalResult paper = evaluate_online(model, segments(*model, kOnlineTest),
+                                           EstimatorConfig::preset(Preset::kPaper));
+  const EvalResult product = evaluate_online(model, segments(*model, kOnlineTest),
+                                             EstimatorConfig::preset(Preset::kProduct));
   // ALGORITHM.md 5: the paper as written does not beat zero velocity here; ours does.
   EXPECT_GT(paper.overall.model.rmse_all(30), 1.5 * product.overall.model.rmse_all(30));
 }
@@ -233,16 +247,24 @@ TEST(CmuForecast, UnseenPeopleAreForecastWellBelowZeroVelocity) {
   PHASECAST_REQUIRE_DATA();
   std::vector<std::string> train, held_out;
   for (const auto& row : test::manifest()) {
-    if (!row.file.ends_with(".amc") || (row.label != "walk" && row.label != "slow walk" && row.label != "run")) continue;
+    if (!row.file.ends_with(".amc") ||
+        (row.label != "walk" && row.label != "slow walk" && row.label != "run"))
+      continue;
     const std::string name = row.file.substr(0, row.file.size() - 4);
-    (row.subject == "02" || row.subject == "12" || row.subject == "38" ? held_out : train).push_back(name);
+    (row.subject == "02" || row.subject == "12" || row.subject == "38" ? held_out : train)
+        .push_back(name);
   }
   const auto model = trained(train, 4);
+  double ratio_sum = 0.0;
   for (const auto& name : held_out) {
-    const EvalResult r = evaluate_online(model, segments(*model, {name}), EstimatorConfig::preset(Preset::kProduct));
-    const double ratio = r.overall.baselines.at("zero_velocity").rmse_all(30) / r.overall.model.rmse_all(30);
-    EXPECT_GT(ratio, 1.8) << name << " (README: 2.0-3.05; target 2.5)";
+    const EvalResult r =
+        evaluate_online(model, segments(*model, {name}), EstimatorConfig::preset(Preset::kProduct));
+    const double ratio =
+        r.overall.baselines.at("zero_velocity").rmse_all(30) / r.overall.model.rmse_all(30);
+    EXPECT_GT(ratio, 2.0) << name << " (README: 2.22-3.82; target 2.5)";
+    ratio_sum += ratio;
   }
+  EXPECT_GT(ratio_sum / static_cast<double>(held_out.size()), 2.6) << "mean ratio (README: 2.91)";
 }
 
 // Needs no data: the shipped model is in the repository.
@@ -269,7 +291,8 @@ TEST(Cli, InspectJsonHoldsTheWholeShippedModel) {
 }
 
 TEST(Cli, CorruptModelFileIsAClearErrorNotACrash) {
-  const auto path = std::filesystem::temp_directory_path() / ("phasecast_corrupt_" + std::to_string(::getpid()) + ".pcm");
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("phasecast_corrupt_" + std::to_string(::getpid()) + ".pcm");
   {
     std::ifstream in(std::string(PHASECAST_SOURCE_DIR) + "/config/default.pcm", std::ios::binary);
     std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());

@@ -48,7 +48,9 @@ TEST_F(EstimatorTest, RecoversPhaseSpeedAndStyleOfAGeneratedStream) {
   Forecast f;
   est.forecast(30, dt, f);
   double se = 0;
-  for (int k = 1; k <= 30; ++k) se += (f.mean.col(k - 1).cast<double>() - model->mean(gen.phase(t + k * dt), gen.style)).squaredNorm();
+  for (int k = 1; k <= 30; ++k)
+    se += (f.mean.col(k - 1).cast<double>() - model->mean(gen.phase(t + k * dt), gen.style))
+              .squaredNorm();
   EXPECT_LT(std::sqrt(se / (30.0 * model->channel_count())), 1.0) << "0.5 s forecast RMSE, degrees";
   EXPECT_LT((est.style() - gen.style).norm() / gen.style.norm(), 0.15);
 }
@@ -75,12 +77,64 @@ TEST_F(EstimatorTest, TracksWithHalfTheChannelsMissingAndFramesDropped) {
   for (int k = 0; k < 200; ++k) {
     t += (k % 3 == 2 ? 2 : 1) * dt + jitter(rng);  // every third frame lost, timing jitter
     Eigen::VectorXd y = gen.frame(t);
-    for (Eigen::Index d = (k % 2); d < y.size(); d += 2) y(d) = std::numeric_limits<double>::quiet_NaN();
+    for (Eigen::Index d = (k % 2); d < y.size(); d += 2)
+      y(d) = std::numeric_limits<double>::quiet_NaN();
     const UpdateResult r = est.update(t, y);
     EXPECT_EQ(r.observed, model->channel_count() / 2);
   }
   EXPECT_LT(phase_error(est.phase(), gen.phase(t)), 0.06);
   EXPECT_NEAR(est.omega(), gen.omega, 0.05 * gen.omega);
+}
+
+TEST_F(EstimatorTest, CycleMemoryLearnsAPersonalShapeNoStyleCanMake) {
+  // A person whose every cycle carries a 3rd-harmonic wobble (4 deg) that the two
+  // synthetic styles cannot express; channel 3 is seen only every third frame.
+  Generator gen{model, model->training[2].style, kTwoPi / 1.0, 0.4, 0.3};
+  auto wobble = [&](double t) {
+    Eigen::VectorXd p(model->channel_count());
+    for (Eigen::Index d = 0; d < p.size(); ++d) p(d) = 4.0 * std::sin(3.0 * gen.phase(t) + 0.7 * d);
+    return p;
+  };
+  auto forecast_rmse = [&](bool memory, double* channel3_rmse) {
+    EstimatorConfig c;
+    c.cycle_memory = memory;
+    c.residual_ar = false;  // the memory alone
+    Estimator est = make(c);
+    gen.rng.seed(9);
+    Forecast f;
+    double se = 0, se3 = 0;
+    int forecasts = 0;
+    for (int k = 0; k < 360; ++k) {  // 6 s; forecasts of the last second scored
+      const double t = k * dt;
+      Eigen::VectorXd y = gen.frame(t) + wobble(t);
+      if (k % 3 != 0) y(3) = std::numeric_limits<double>::quiet_NaN();
+      est.update(t, y);
+      if (k < 300 || k % 5 != 0) continue;
+      est.forecast(30, dt, f);
+      ++forecasts;
+      for (int s = 1; s <= 30; ++s) {
+        const Eigen::VectorXd truth =
+            model->mean(gen.phase(t + s * dt), gen.style) + wobble(t + s * dt);
+        const Eigen::VectorXd err = f.mean.col(s - 1).cast<double>() - truth;
+        se += err.squaredNorm();
+        se3 += err(3) * err(3);
+      }
+    }
+    *channel3_rmse = std::sqrt(se3 / (30.0 * forecasts));
+    return std::sqrt(se / (30.0 * forecasts * model->channel_count()));
+  };
+  double ch3_with = 0, ch3_without = 0;
+  const double with = forecast_rmse(true, &ch3_with);
+  const double without = forecast_rmse(false, &ch3_without);
+  // What is left is mostly phase: the wobble shakes the filter's phase by +-0.03 rad
+  // within each cycle, which no output-side term can undo over a 0.5 s horizon.
+  EXPECT_LT(with, 0.75 * without) << "forecast RMSE over 0.5 s with the memory " << with
+                                  << " deg, without " << without;
+  EXPECT_LT(with, 2.5);
+  // Its bins fill three times slower, so they pull less (g = N / (N + prior)).
+  EXPECT_LT(ch3_with, 0.85 * ch3_without)
+      << "a sparsely observed channel is learned too, not pulled to 0: " << ch3_with
+      << " deg with the memory, " << ch3_without << " without";
 }
 
 TEST_F(EstimatorTest, GateRejectsACorruptFrameWithoutMovingThePhase) {
@@ -104,7 +158,8 @@ TEST_F(EstimatorTest, AnAllMissingFrameOnlyPropagates) {
   Estimator est = make();
   for (int k = 0; k < 60; ++k) est.update(k * dt, gen.frame(k * dt));
   const double phi = est.phase(), omega = est.omega();
-  const UpdateResult r = est.update(60 * dt, Eigen::VectorXd::Constant(model->channel_count(), NAN));
+  const UpdateResult r =
+      est.update(60 * dt, Eigen::VectorXd::Constant(model->channel_count(), NAN));
   EXPECT_EQ(r.observed, 0);
   EXPECT_FALSE(r.accepted);
   EXPECT_NEAR(est.phase(), wrap_phase(phi + omega * dt), 1e-12);
@@ -119,6 +174,14 @@ TEST_F(EstimatorTest, BadCallsThrowAndLeaveTheStateAlone) {
   EXPECT_THROW(est.update(31 * dt, Eigen::VectorXd::Zero(3)), Error);
   EXPECT_THROW(est.update(NAN, gen.frame(0)), Error);
   EXPECT_EQ(est.phase(), phi);
+  for (auto broken : {+[](EstimatorConfig& c) { c.forgetting = 0.0; },
+                      +[](EstimatorConfig& c) { c.cycle_memory_s = 0.0; },
+                      +[](EstimatorConfig& c) { c.cycle_prior_frames = 0.0; },
+                      +[](EstimatorConfig& c) { c.cycle_bins = 2; }}) {
+    EstimatorConfig c;
+    broken(c);
+    EXPECT_THROW(make(c), Error) << "a configuration that would divide by zero is refused";
+  }
   EXPECT_EQ(est.frames(), 30u);
 }
 

@@ -29,39 +29,43 @@ enum class Preset { kPaper, kProduct };
 Preset parse_preset(const std::string& name);
 
 struct EstimatorConfig {
-  bool adapt = true;                 ///< run the M-step (false: the "average model" baseline)
-  double forgetting = 0.99;          ///< lambda of the on-line EM (eq. 14-16); 1 = no forgetting
-  double style_prior_frames = 0.01;  ///< ridge on the style, in frames' worth of the current frame
-  bool style_prior_at_mean = true;   ///< shrink w towards the training mean (else towards 0)
-  bool offsets = true;               ///< adapt a per-channel offset b: y = M(phi) w + b
-  double offset_prior_frames = 30.0; ///< ridge of b towards 0: pseudo-frames of 0 at the start, forgotten like data
-  double snap_deg = 90.0;            ///< a channel off by more than this for snap_frames frames...
-  int snap_frames = 3;               ///< ...takes the whole difference into its offset at once
-  bool robust = true;                ///< Cauchy weights on normalised per-channel residuals
-  double robust_scale = 3.0;         ///< Cauchy scale, in standard deviations
-  double gate_level = 8.0;           ///< reject a frame whose median |normalised residual| exceeds this
-  bool change_detection = true;      ///< re-initialise on a sudden rise of the innovation level
-  double change_ratio = 3.0;         ///< short-term level / long-run level that signals a change
-  double change_floor = 1.5;         ///< ... and the short-term level must exceed this
-  int change_frames = 4;             ///< frames in the short-term level
-  double change_quantile = 0.75;     ///< quantile of |z| over channels the detector watches (floor, ratio
-                                     ///< and cap are stated for the median and scaled to it)
+  bool adapt = true;         ///< run the M-step (false: the "average model" baseline)
+  double forgetting = 0.95;  ///< lambda of the on-line EM (eq. 14-16); 1 = no forgetting (README: chosen by eval)
+  double style_prior_frames = 0.01;     ///< ridge on the style, in frames' worth of the current frame
+  bool style_prior_at_mean = true;      ///< shrink w towards the training mean (else towards 0)
+  bool offsets = true;                  ///< adapt a per-channel offset b: y = M(phi) w + b
+  double offset_prior_frames = 30.0;    ///< ridge of b towards 0: pseudo-frames of 0 at the start, forgotten like data
+  double snap_deg = 90.0;               ///< a channel off by more than this for snap_frames frames...
+  int snap_frames = 3;                  ///< ...takes the whole difference into its offset at once
+  bool robust = true;                   ///< Cauchy weights on normalised per-channel residuals
+  double robust_scale = 3.0;            ///< Cauchy scale, in standard deviations
+  double gate_level = 8.0;              ///< reject a frame whose median |normalised residual| exceeds this
+  bool change_detection = true;         ///< re-initialise on a sudden rise of the innovation level
+  double change_ratio = 3.0;            ///< short-term level / long-run level that signals a change
+  double change_floor = 1.5;            ///< ... and the short-term level must exceed this
+  int change_frames = 4;                ///< frames in the short-term level
+  double change_quantile = 0.75;        ///< quantile of |z| over channels the detector watches (floor,
+                                        ///< ratio and cap are stated for the median and scaled to it)
   bool reset_offsets_on_change = true;  ///< forget offsets and adapted R at a change (another person?)
-  double long_run_s = 1.0;           ///< time constant of the long-run level, seconds
-  bool clamp_omega = true;           ///< keep omega in [0.5 omega_min, 2 omega_max] of training
-  double q_scale = 0.1;              ///< multiplies the model's Q (ALGORITHM.md 5: smaller Q forecasts better)
-  double r_floor_scale = 1.0;        ///< multiplies the model's R as the floor of the adapted R
-  double r_adapt_s = 2.0;            ///< time constant of the on-line R estimate, seconds (0: off)
-  bool residual_ar = true;           ///< carry the last residual into the forecast, by regression per lag
-  int residual_lags = 30;            ///< lags (frames) whose residual regression is learned
-  double residual_memory_s = 2.0;    ///< time constant of the regression statistics, seconds
-  double max_gap_s = 0.5;            ///< a gap between frames longer than this re-initialises
-  double warmup_s = 0.2;             ///< status is `warming` for this long after (re)initialisation
-  double init_omega_sd = 0.0;        ///< prior sd of omega at (re)initialisation, rad/s (0: training spread)
-  int init_phases = 128;             ///< phase grid of the initialisation
-  int init_speeds = 7;               ///< omega grid of the re-initialisation on recent frames
-  int history_frames = 12;           ///< recent frames kept for re-acquiring lock
-  bool relock = true;                ///< re-acquire when omega leaves [0.75 min, 1.33 max] of training
+  double long_run_s = 1.0;              ///< time constant of the long-run level, seconds
+  bool clamp_omega = true;              ///< keep omega in [0.5 omega_min, 2 omega_max] of training
+  double q_scale = 0.1;                 ///< multiplies the model's Q (ALGORITHM.md 5: smaller Q forecasts better)
+  double r_floor_scale = 1.0;           ///< multiplies the model's R as the floor of the adapted R
+  double r_adapt_s = 2.0;               ///< time constant of the on-line R estimate, seconds (0: off)
+  bool cycle_memory = true;             ///< learn the person's own mean pose per phase, move forecasts towards it
+  int cycle_bins = 32;                  ///< phase bins of that memory (linear interpolation between them)
+  double cycle_memory_s = 3.0;          ///< its time constant, seconds (a few cycles of the same person)
+  double cycle_prior_frames = 2.0;  ///< a bin with N frames moves the forecast N / (N + this) of the way to its mean
+  bool residual_ar = true;          ///< carry the last residual into the forecast, by regression per lag
+  int residual_lags = 30;           ///< lags (frames) whose residual regression is learned
+  double residual_memory_s = 2.0;   ///< time constant of the regression statistics, seconds
+  double max_gap_s = 0.5;           ///< a gap between frames longer than this re-initialises
+  double warmup_s = 0.2;            ///< status is `warming` for this long after (re)initialisation
+  double init_omega_sd = 0.0;       ///< prior sd of omega at (re)initialisation, rad/s (0: training spread)
+  int init_phases = 128;            ///< phase grid of the initialisation
+  int init_speeds = 7;              ///< omega grid of the re-initialisation on recent frames
+  int history_frames = 12;          ///< recent frames kept for re-acquiring lock
+  bool relock = true;               ///< re-acquire when omega leaves [0.75 min, 1.33 max] of training
 
   static EstimatorConfig preset(Preset p);
 };
@@ -106,11 +110,11 @@ class Estimator {
 
   bool initialised() const { return initialised_; }
   double time() const { return t_; }
-  double phase() const { return ekf_.phase(); }    ///< rad, [0, 2 pi)
-  double omega() const { return ekf_.omega(); }    ///< rad/s
+  double phase() const { return ekf_.phase(); }  ///< rad, [0, 2 pi)
+  double omega() const { return ekf_.omega(); }  ///< rad/s
   const Eigen::Matrix2d& covariance() const { return ekf_.covariance(); }
-  const Eigen::VectorXd& style() const { return w_; }    ///< J
-  const Eigen::VectorXd& offset() const { return b_; }   ///< D, degrees
+  const Eigen::VectorXd& style() const { return w_; }   ///< J
+  const Eigen::VectorXd& offset() const { return b_; }  ///< D, degrees
   TrackStatus status() const;
   double fit_rms_deg() const { return fit_rms_; }  ///< RMS innovation of the last frame, degrees
   std::uint64_t frames() const { return frames_; }
@@ -124,6 +128,26 @@ class Estimator {
   void m_step(const Eigen::Ref<const Eigen::VectorXd>& y);
   void update_residual(const Eigen::Ref<const Eigen::VectorXd>& y, double dt);
   const float* latest_residual() const;  // nullptr if none
+  void clear_cycle_memory();
+  void clear_cycle_memory(int channel);
+  /// Add the frame y (D, degrees; channels not finite are skipped) at phase phi.
+  void update_cycle_memory(double phi, const Eigen::Ref<const Eigen::VectorXd>& y);
+  // The cycle memory around one phase: the two bins and the position between them.
+  struct CycleCell {
+    const float *gm0, *gm1;  //< g T of the two bins (D each, degrees)
+    const float *g0, *g1;    //< g of the two bins (D each)
+    float frac;              //< position from bin 0 to bin 1, [0, 1)
+    // Pose p of channel d (the model's, degrees) pulled towards the remembered one: p + g (T - p).
+    float pull(int d, float p) const {
+      const float gm = gm0[d] + frac * (gm1[d] - gm0[d]);
+      const float g = g0[d] + frac * (g1[d] - g0[d]);
+      return p + (gm - g * p);
+    }
+  };
+  CycleCell cycle_cell(double phi) const;
+  /// One forecast step over the D channels (the hot loop; see estimator.cpp).
+  static void forecast_step(int D, const float* b, const CycleCell& cell, float beta, const float* res, const float* r,
+                            float latent, const float* dmu, float p_phi, float* mu, float* sd);
 
   std::shared_ptr<const Model> model_;
   std::shared_ptr<const BasisTable> table_;
@@ -139,43 +163,61 @@ class Estimator {
   PhaseEkf ekf_;
   Eigen::VectorXd w_, b_, r_eff_;  // style J; offset D; adapted R (deg^2) D
   double fit_rms_ = 0.0;
-  double last_level_ = 0.0;  // median |normalised residual| of the last frame
-  int rejected_run_ = 0;     // consecutive gated frames
-  int implausible_run_ = 0;  // consecutive frames with omega outside the training range
+  double last_level_ = 0.0;    // median |normalised residual| of the last frame
+  int rejected_run_ = 0;       // consecutive gated frames
+  int implausible_run_ = 0;    // consecutive frames with omega outside the training range
   double omega_mean_ = 0.0;    // mean training omega, rad/s: the initial speed
   double omega_spread_ = 0.0;  // its standard deviation over the training trials, rad/s
   // On-line EM statistics as discounted sums (eq. 25-28, see m_step).
-  Eigen::MatrixXd G_;       // J x J: sum lambda^(t-s) M^T L M
-  Eigen::VectorXd g_;       // J:     sum lambda^(t-s) M^T L (y - b)
+  Eigen::MatrixXd G_;  // J x J: sum lambda^(t-s) M^T L M
+  Eigen::VectorXd g_;  // J:     sum lambda^(t-s) M^T L (y - b)
   Eigen::VectorXd zero_style_;
-  Eigen::VectorXd b_sum_;   // D: forgetting sum of y_d - M_d w (plus the prior's zeros)
-  Eigen::VectorXd b_count_; // D: forgetting count of frames (plus the prior's pseudo-frames)
-  Eigen::VectorXi snap_run_;// D:     consecutive frames a channel was off by more than snap_deg
+  Eigen::VectorXd b_sum_;     // D: forgetting sum of y_d - M_d w (plus the prior's zeros)
+  Eigen::VectorXd b_count_;   // D: forgetting count of frames (plus the prior's pseudo-frames)
+  Eigen::VectorXi snap_run_;  // D:     consecutive frames a channel was off by more than snap_deg
   // Residual carry (beyond the paper): the model's error at the current phase persists
   // for a while, so step k of the forecast adds beta_k e_t, with beta_k the regression of
   // e_{t+k} on e_t pooled over channels, learned on-line from the stream's own residuals.
-  Eigen::MatrixXf resid_hist_;     // D x (L + 1): ring of recent residuals, degrees (0 = unobserved)
-  Eigen::VectorXd resid_norm2_;    // L + 1: |e|^2 of each ring column
+  Eigen::MatrixXf resid_hist_;                  // D x (L + 1): ring of recent residuals, degrees (0 = unobserved)
+  Eigen::VectorXd resid_norm2_;                 // L + 1: |e|^2 of each ring column
   Eigen::VectorXd resid_xy_, resid_xx_, beta_;  // L each
   int resid_count_ = 0, resid_next_ = 0;
+  // Cycle memory (beyond the paper): a new person's shape differs from every style
+  // combination in ways that repeat every cycle. Remember the person's own mean pose
+  // T(phi) per phase bin (discounted sums, decayed lazily per bin) and move the forecast
+  // from the model towards it as the bin fills: mean + g (T - mean), g = N / (N + prior).
+  // It is kept in pose space, not as a residual, so it does not go stale while the style
+  // and offsets move; it only reads the filter's phase, never feeds back into it, so it
+  // cannot trade off against the phase or the style (a per-stream shape term inside the
+  // filter did, and lost). The residual carry works on what it leaves. Cleared at every
+  // (re)initialisation.
+  Eigen::MatrixXf cyc_sum_;           // D x B: discounted sum of frames per bin, degrees
+  Eigen::MatrixXf cyc_count_;         // D x B: discounted weight per bin, frames
+  Eigen::MatrixXf cyc_mean_;          // D x B: g T = sum / (count + prior), degrees
+  Eigen::MatrixXf cyc_gain_;          // D x B: g = count / (count + prior)
+  Eigen::VectorXd cyc_time_;          // B: time of the bin's last visit, s
+  Eigen::VectorXf cyc_y_, cyc_seen_;  // D: the frame (0 where missing) and its mask, work space
+  mutable Eigen::VectorXf cyc_f_;     // D: work space
   // Change detection.
   Eigen::VectorXd recent_levels_;  // ring of the last change_frames levels
   int recent_count_ = 0;
   double long_level_ = 1.0;
   double change_level_ = 0.0;  // change_quantile of |z| of the last frame
-  double change_floor_ = 0.0, change_cap_ = 0.0, change_start_ = 1.0;  // thresholds at that quantile
+  double change_floor_ = 0.0, change_cap_ = 0.0,
+         change_start_ = 1.0;  // thresholds at that quantile
   // History for re-initialisation: ring of recent frames.
   Eigen::MatrixXd hist_y_;  // D x H
   Eigen::VectorXd hist_t_;  // H
   int hist_count_ = 0, hist_next_ = 0;
   // Work space (no per-frame allocation).
-  mutable Eigen::MatrixXd M_;                  // D x J
+  mutable Eigen::MatrixXd M_;  // D x J
   mutable Eigen::VectorXd mu_, dmu_, r_, rinv_, weight_, z_, sorted_;
-  mutable Eigen::VectorXf dmu_f_, b_f_, r_eff_f_, resid_f_;  // forecast work space (single precision)
-  mutable Eigen::MatrixXd solve_;              // J x J
-  mutable Eigen::VectorXd mw_, e_;             // D: M w; weighted y - b
-  mutable Eigen::MatrixXd lm_;                 // D x J: L M
-  mutable Eigen::VectorXd wsol_;               // J
+  mutable Eigen::VectorXf dmu_f_, b_f_, r_eff_f_,
+      resid_f_;                     // forecast work space (single precision)
+  mutable Eigen::MatrixXd solve_;   // J x J
+  mutable Eigen::VectorXd mw_, e_;  // D: M w; weighted y - b
+  mutable Eigen::MatrixXd lm_;      // D x J: L M
+  mutable Eigen::VectorXd wsol_;    // J
 };
 
 }  // namespace phasecast
