@@ -1,7 +1,10 @@
 #include "phasecast/basis.h"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <numbers>
+#include <utility>
 
 #include "kernel.h"
 #include "phasecast/error.h"
@@ -41,15 +44,17 @@ void BasisTable::basis(double phi, Eigen::Ref<Eigen::MatrixXd> M, Eigen::MatrixX
 }
 
 namespace {
-/// m = sum_j (a0_j v0_j + a1_j v1_j), dm = sum_j s_j (v1_j - v0_j) over D channels, where
-/// v0_j, v1_j are column j of the two nodes' D x J blocks. J known at compile time lets
-/// the channel loop run once with the style sum unrolled inside (one store per output
-/// instead of J read-modify-write passes).
-template <int J, typename T>
+constexpr int kUnrolled = 8;  // styles combined per pass over the channels
+
+/// m (+)= sum_j (a0_j v0_j + a1_j v1_j), dm (+)= sum_j s_j (v1_j - v0_j) over D
+/// channels, v0_j and v1_j column j of the two nodes' D x J blocks. With J known at
+/// compile time the channel loop runs once with the style sum unrolled inside (one
+/// store per output instead of J read-modify-write passes).
+template <int J, bool kAccumulate, typename T>
 PHASECAST_HOT_KERNEL void combine(const float* __restrict v0, const float* __restrict v1, Eigen::Index D, const T* a0,
                                   const T* a1, const T* s, T* __restrict m, T* __restrict dm) {
   for (Eigen::Index d = 0; d < D; ++d) {
-    T mv = T(0), dv = T(0);
+    T mv = kAccumulate ? m[d] : T(0), dv = kAccumulate ? dm[d] : T(0);
     for (int j = 0; j < J; ++j) {
       const T x0 = v0[j * D + d], x1 = v1[j * D + d];
       mv += a0[j] * x0 + a1[j] * x1;
@@ -60,64 +65,37 @@ PHASECAST_HOT_KERNEL void combine(const float* __restrict v0, const float* __res
   }
 }
 
+template <typename T>
+using Combine = void (*)(const float*, const float*, Eigen::Index, const T*, const T*, const T*, T*, T*);
+
+/// combine<n, kAccumulate> for n = 1..kUnrolled, indexed by n - 1.
+template <bool kAccumulate, typename T, int... I>
+constexpr std::array<Combine<T>, sizeof...(I)> combine_table(std::integer_sequence<int, I...>) {
+  return {&combine<I + 1, kAccumulate, T>...};
+}
 }  // namespace
 
 template <typename T>
 void BasisTable::mean(double phi, const Eigen::Ref<const Eigen::VectorXd>& style, T* __restrict m, T* __restrict dm,
                       double* latent) const {
   // The hot path of every update and forecast step: one pass over the two nodes'
-  // D x J blocks, accumulating the value and the phase derivative together.
+  // D x J blocks per kUnrolled styles, accumulating the value and the phase derivative.
+  static constexpr auto kStore = combine_table<false, T>(std::make_integer_sequence<int, kUnrolled>());
+  static constexpr auto kAdd = combine_table<true, T>(std::make_integer_sequence<int, kUnrolled>());
   const Cell c = locate(phi);
   const Eigen::Index D = values_.rows();
-  constexpr int kMaxUnrolled = 8;
-  T a0[kMaxUnrolled], a1[kMaxUnrolled], s[kMaxUnrolled];
-  const float* v0 = values_.data() + c.left * D;
-  const float* v1 = values_.data() + c.right * D;
-  if (styles_ <= kMaxUnrolled) {
-    for (int j = 0; j < styles_; ++j) {
-      const double w = style(j);
+  for (int first = 0; first < styles_; first += kUnrolled) {
+    const int n = std::min(kUnrolled, styles_ - first);
+    T a0[kUnrolled], a1[kUnrolled], s[kUnrolled];
+    for (int j = 0; j < n; ++j) {
+      const double w = style(first + j);
       a0[j] = static_cast<T>((1.0 - c.t) * w);
       a1[j] = static_cast<T>(c.t * w);
       s[j] = static_cast<T>(w / step_);
     }
-  }
-  switch (styles_) {
-    case 1:
-      combine<1>(v0, v1, D, a0, a1, s, m, dm);
-      break;
-    case 2:
-      combine<2>(v0, v1, D, a0, a1, s, m, dm);
-      break;
-    case 3:
-      combine<3>(v0, v1, D, a0, a1, s, m, dm);
-      break;
-    case 4:
-      combine<4>(v0, v1, D, a0, a1, s, m, dm);
-      break;
-    case 5:
-      combine<5>(v0, v1, D, a0, a1, s, m, dm);
-      break;
-    case 6:
-      combine<6>(v0, v1, D, a0, a1, s, m, dm);
-      break;
-    case 7:
-      combine<7>(v0, v1, D, a0, a1, s, m, dm);
-      break;
-    case 8:
-      combine<8>(v0, v1, D, a0, a1, s, m, dm);
-      break;
-    default: {  // rare (J > 8): coefficients on the heap would allocate; compute them per style
-      for (Eigen::Index d = 0; d < D; ++d) m[d] = dm[d] = T(0);
-      for (int j = 0; j < styles_; ++j) {
-        const double w = style(j);
-        const T b0 = static_cast<T>((1.0 - c.t) * w), b1 = static_cast<T>(c.t * w), sj = static_cast<T>(w / step_);
-        for (Eigen::Index d = 0; d < D; ++d) {
-          const T x0 = v0[j * D + d], x1 = v1[j * D + d];
-          m[d] += b0 * x0 + b1 * x1;
-          dm[d] += sj * (x1 - x0);
-        }
-      }
-    }
+    const float* v0 = values_.data() + (c.left + first) * D;
+    const float* v1 = values_.data() + (c.right + first) * D;
+    (first == 0 ? kStore : kAdd)[static_cast<size_t>(n - 1)](v0, v1, D, a0, a1, s, m, dm);
   }
   if (latent) *latent = latent_at(c, style);
 }

@@ -150,8 +150,6 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   b_count_.resize(D_);
   snap_run_ = Eigen::VectorXi::Zero(D_);
   const int B = std::max(4, cfg_.cycle_bins);
-  cyc_sum_.resize(D_, B);
-  cyc_count_.resize(D_, B);
   cyc_mean_.resize(D_, B);
   cyc_gain_.resize(D_, B);
   cyc_time_.resize(B);
@@ -418,16 +416,12 @@ void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& y, doub
 }
 
 void Estimator::clear_cycle_memory() {
-  cyc_sum_.setZero();
-  cyc_count_.setZero();
   cyc_mean_.setZero();
   cyc_gain_.setZero();
   cyc_time_.setConstant(t_);
 }
 
 void Estimator::clear_cycle_memory(int channel) {
-  cyc_sum_.row(channel).setZero();
-  cyc_count_.row(channel).setZero();
   cyc_mean_.row(channel).setZero();
   cyc_gain_.row(channel).setZero();
 }
@@ -461,13 +455,16 @@ void Estimator::update_cycle_memory(double phi, const Eigen::Ref<const Eigen::Ve
     const int b = bins[k];
     const auto decay = static_cast<float>(std::exp(-(t_ - cyc_time_(b)) / cfg_.cycle_memory_s));
     cyc_time_(b) = t_;
-    auto sum = cyc_sum_.col(b).array();
-    auto count = cyc_count_.col(b).array();
-    sum = decay * sum + weights[k] * cyc_y_.array();
-    count = decay * count + weights[k] * cyc_seen_.array();
-    // Trust in the bin's mean grows with its frames: g = N / (N + prior).
-    cyc_gain_.col(b).array() = count / (count + prior);
-    cyc_mean_.col(b).array() = sum / (count + prior);  // g times the bin's mean
+    // Only what forecasts read is stored, g = N / (N + prior) and g T = S / (N + prior);
+    // the discounted count N and sum S follow from them (g < 1 since prior > 0).
+    auto g = cyc_gain_.col(b).array();
+    auto gm = cyc_mean_.col(b).array();
+    const auto count = prior * g / (1.0f - g);
+    const auto sum = gm * (count + prior);
+    const auto new_count = (decay * count + weights[k] * cyc_seen_.array()).eval();
+    const auto new_sum = (decay * sum + weights[k] * cyc_y_.array()).eval();
+    g = new_count / (new_count + prior);  // trust in the bin's mean grows with its frames
+    gm = new_sum / (new_count + prior);
   }
 }
 

@@ -41,6 +41,28 @@ TEST(BasisTable, LatentVarianceFollowsTheGps) {
   }
 }
 
+TEST(BasisTable, TheUnrolledCombinationHoldsForEveryStyleCount) {
+  // mean() combines up to 8 styles per pass with the style count fixed at compile time;
+  // J = 1..11 covers every unrolled size and a second, accumulating pass.
+  const auto base = test::synthetic_model();
+  for (int J = 1; J <= 11; ++J) {
+    Model m = *base;
+    m.bases.clear();
+    for (int j = 0; j < J; ++j) m.bases.push_back(base->bases[static_cast<size_t>(j % base->style_count())]);
+    const BasisTable table(m);
+    Eigen::VectorXd w(J);
+    for (int j = 0; j < J; ++j) w(j) = 1.0 / (j + 1) - 0.2 * (j % 3);
+    Eigen::VectorXf mean(m.channel_count()), dmean(m.channel_count());
+    Eigen::MatrixXd M(m.channel_count(), J), dM;
+    for (double phi : {0.0, 0.4, 2.5, 6.1}) {
+      table.mean(phi, w, mean.data(), dmean.data());
+      table.basis(phi, M, &dM);
+      EXPECT_LT((M * w - mean.cast<double>()).cwiseAbs().maxCoeff(), 1e-3) << "J = " << J << ", phi = " << phi;
+      EXPECT_LT((dM * w - dmean.cast<double>()).cwiseAbs().maxCoeff(), 1e-2) << "J = " << J << ", phi = " << phi;
+    }
+  }
+}
+
 TEST(BasisTable, RejectsTooFewNodes) { EXPECT_THROW(BasisTable(*test::synthetic_model(), 4), Error); }
 
 }  // namespace

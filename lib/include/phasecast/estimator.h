@@ -184,17 +184,16 @@ class Estimator {
   int resid_count_ = 0, resid_next_ = 0;
   // Cycle memory (beyond the paper): a new person's shape differs from every style
   // combination in ways that repeat every cycle. Remember the person's own mean pose
-  // T(phi) per phase bin (discounted sums, decayed lazily per bin) and move the forecast
-  // from the model towards it as the bin fills: mean + g (T - mean), g = N / (N + prior).
+  // T(phi) per phase bin (a discounted sum S of frames over a discounted count N, decayed
+  // lazily per bin) and move the forecast from the model towards it as the bin fills:
+  // mean + g (T - mean), g = N / (N + prior). Only g and g T are stored (N and S follow).
   // It is kept in pose space, not as a residual, so it does not go stale while the style
   // and offsets move; it only reads the filter's phase, never feeds back into it, so it
   // cannot trade off against the phase or the style (a per-stream shape term inside the
   // filter did, and lost). The residual carry works on what it leaves. Cleared at every
   // (re)initialisation.
-  Eigen::MatrixXf cyc_sum_;           // D x B: discounted sum of frames per bin, degrees
-  Eigen::MatrixXf cyc_count_;         // D x B: discounted weight per bin, frames
-  Eigen::MatrixXf cyc_mean_;          // D x B: g T = sum / (count + prior), degrees
-  Eigen::MatrixXf cyc_gain_;          // D x B: g = count / (count + prior)
+  Eigen::MatrixXf cyc_mean_;          // D x B: g T = S / (N + prior), degrees
+  Eigen::MatrixXf cyc_gain_;          // D x B: g = N / (N + prior)
   Eigen::VectorXd cyc_time_;          // B: time of the bin's last visit, s
   Eigen::VectorXf cyc_y_, cyc_seen_;  // D: the frame (0 where missing) and its mask, work space
   mutable Eigen::VectorXf cyc_f_;     // D: work space
