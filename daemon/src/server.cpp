@@ -27,6 +27,7 @@ enum class Kind : char {
   kFrame = 'F',    // receiver -> worker: [meta, then meta.parts x (parts received, topic, payload)]
   kCommand = 'C',  // main -> worker: [meta + pointer to a heap std::shared_ptr<Command>]
   kStop = 'S',     // receiver -> worker: queue drained up to here, finish
+  kShed = 'L',  // receiver -> worker: [meta, then meta.parts x topic] of frames shed (overloaded)
   kPublish =
       'P',  // worker/main -> receiver: [meta, then meta.parts x (topic, payload)] for the PUB
   kStopAll = 'X',  // main -> receiver: shut down
@@ -341,10 +342,18 @@ void Server::receiver_loop() {
       if (batch[w].empty()) continue;
       // Never wait for a worker: a full queue sheds this batch (counted) instead of
       // stalling every stream behind it.
+      // An idle worker takes any batch, even one larger than the limit.
       Worker& worker = *workers_[w];
-      if (worker.queued.load(std::memory_order_relaxed) + batch_frames[w] >
-          static_cast<std::uint64_t>(config_.worker_queue)) {
+      const std::uint64_t queued = worker.queued.load(std::memory_order_relaxed);
+      if (queued > 0 &&
+          queued + batch_frames[w] > static_cast<std::uint64_t>(config_.worker_queue)) {
         overloaded_.fetch_add(batch_frames[w], std::memory_order_relaxed);
+        // Tell the worker which streams lost a frame, so that their own counters show
+        // it: only the topics go, and they are not counted as queued work.
+        to_worker[w].send(meta(Kind::kShed, batch_frames[w]), zmq::send_flags::sndmore);
+        for (std::uint32_t i = 0; i < batch_frames[w]; ++i)
+          to_worker[w].send(batch[w][3 * i + 1], i + 1 < batch_frames[w] ? zmq::send_flags::sndmore
+                                                                         : zmq::send_flags::none);
       } else {
         worker.queued.fetch_add(batch_frames[w], std::memory_order_relaxed);
         to_worker[w].send(meta(Kind::kFrame, batch_frames[w]), zmq::send_flags::sndmore);
@@ -400,6 +409,13 @@ void Server::worker_loop(Worker& w) {
           w.outbox.send(published[i], i + 1 < published.size() ? zmq::send_flags::sndmore
                                                                : zmq::send_flags::none);
         published.clear();
+      }
+    } else if (m.kind == Kind::kShed) {  // m.parts topics
+      const auto now = Clock::now();
+      for (std::uint32_t i = 0; i < m.parts; ++i) {
+        zmq::message_t topic;
+        (void)w.inbox.recv(topic);
+        w.log.dropped(w.table.shed(topic.to_string_view()), now);
       }
     } else if (m.kind == Kind::kCommand) {
       std::unique_ptr<std::shared_ptr<Command>> own(

@@ -93,6 +93,16 @@ Outcome StreamTable::drop(Drop reason, std::string detail, std::string_view stre
   return Outcome{false, reason, std::move(detail), std::string(stream)};
 }
 
+Outcome StreamTable::shed(std::string_view topic) {
+  const std::string_view id = topic.starts_with("pose/") ? topic.substr(5) : std::string_view{};
+  std::string detail = "a worker's queue was full: the frame was shed unread";
+  if (Stream* s = find(id)) {  // the totals are the receiver's: only the stream's own count here
+    ++s->dropped;
+    s->error = fmt::format("{}: {}", to_string(Drop::kOverloaded), detail);
+  }
+  return Outcome{false, Drop::kOverloaded, std::move(detail), std::string(id)};
+}
+
 bool StreamTable::map_channels(Stream& s, const proto::PoseFrame& f, std::string& why) {
   const int D = model_->model->channel_count();
   if (!f.channels) {

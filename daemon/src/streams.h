@@ -91,6 +91,10 @@ class StreamTable {
                  Clock::time_point now, std::string& topic_out,
                  std::vector<std::uint8_t>& payload_out);
 
+  /// A frame on `topic` was shed before it reached this table (`overloaded`, counted in
+  /// the totals by the receiver): charge it to the stream, if the stream exists.
+  Outcome shed(std::string_view topic);
+
   /// Forget a stream entirely (PROTOCOL.md `reset`); false if it did not exist.
   bool reset(const std::string& stream);
   /// Serve a new model: every stream restarts its estimator on it at its next frame

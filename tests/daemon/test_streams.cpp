@@ -365,6 +365,25 @@ TEST(DaemonStreams, StreamLimitRefusesNewStreamsOnly) {
   EXPECT_TRUE(feed(table, walk_frame("a", 1)).outcome.published);
 }
 
+TEST(DaemonStreams, AShedFrameIsChargedToItsStreamButNotToTheTotals) {
+  StreamTable table(serving(), DaemonConfig{});
+  ASSERT_TRUE(feed(table, walk_frame("a", 0)).outcome.published);
+  const Outcome o = table.shed("pose/a");
+  EXPECT_FALSE(o.published);
+  EXPECT_EQ(o.reason, Drop::kOverloaded);
+  EXPECT_EQ(o.stream, "a");
+  EXPECT_EQ(table.shed("pose/nobody").reason, Drop::kOverloaded)
+      << "an unknown stream is not created";
+  EXPECT_EQ(table.size(), 1u);
+  proto::DaemonStatus st;
+  table.snapshot(Clock::now(), st);
+  ASSERT_EQ(st.streams.size(), 1u);
+  EXPECT_EQ(st.streams[0].dropped, 1u);
+  EXPECT_EQ(st.streams[0].error.rfind("overloaded: ", 0), 0u) << st.streams[0].error;
+  EXPECT_EQ(st.dropped.count("overloaded"), 0u) << "the receiver counts the totals";
+  EXPECT_TRUE(feed(table, walk_frame("a", 1)).outcome.published) << "the stream goes on";
+}
+
 TEST(DaemonConfig, TheShippedFileHoldsTheBuiltInDefaults) {
   DaemonConfig from_file;
   load_config_file(std::filesystem::path(PHASECAST_SOURCE_DIR) / "config" / "phasecastd.toml",

@@ -30,12 +30,15 @@ class DaemonProcess {
  public:
   /// Start phasecastd (status every 0.2 s so tests need not wait long) and wait until
   /// its control socket answers.
-  explicit DaemonProcess(const TempDir& dir, std::vector<std::string> extra = {})
+  /// `config` is appended to the configuration file (other sections than [runtime]).
+  explicit DaemonProcess(const TempDir& dir, std::vector<std::string> extra = {},
+                         const std::string& config = "")
       : pose(endpoint(free_port())),
         forecast(endpoint(free_port())),
         control(endpoint(free_port())) {
     config_ = dir / "phasecastd.toml";
-    std::ofstream(config_) << "[runtime]\nstatus_interval_s = 0.2\nstats_log_interval_s = 1.0\n";
+    std::ofstream(config_) << "[runtime]\nstatus_interval_s = 0.2\nstats_log_interval_s = 1.0\n"
+                           << config;
     std::vector<std::string> argv = {PHASECASTD,
                                      "--config",
                                      config_.string(),

@@ -1,6 +1,9 @@
 // phasecastd as a real process on loopback: the wire contract end to end.
+#include <fmt/format.h>
+
 #include <limits>
 #include <msgpack.hpp>
+#include <thread>
 
 #include "daemon_fixture.h"
 
@@ -297,6 +300,31 @@ TEST(Daemon, StatusTopicCountsPerStreamAndInTotal) {
   EXPECT_EQ(st.streams[0].dropped, 1u);
   EXPECT_EQ(st.streams[0].last_seq, 19u);
   EXPECT_EQ(st.channels.size(), 56u);
+}
+
+TEST(Daemon, AnOverloadedWorkerShedsFramesAndChargesThemToTheirStreams) {
+  TempDir dir;
+  DaemonProcess d(dir, {}, "[zmq]\nworker_queue = 1\n");  // a queue of one frame per worker
+  auto pub = d.publisher();
+  // 40 streams as fast as one publisher can send: bursts outrun a queue of one frame.
+  for (std::uint64_t i = 0; i < 100; ++i)
+    for (int s = 0; s < 40; ++s) send(pub, model_frame(fmt::format("s{}", s), i));
+  proto::DaemonStatus st;
+  std::uint64_t last = 0;
+  for (int quiet = 0, round = 0; quiet < 3 && round < 100; ++round) {  // until the counts settle
+    std::this_thread::sleep_for(200ms);
+    st = d.status();
+    quiet = st.frames_in == last ? quiet + 1 : 0;
+    last = st.frames_in;
+  }
+  const std::uint64_t shed = st.dropped["overloaded"];
+  EXPECT_GT(shed, 0u) << "a queue of one frame must shed under this load";
+  EXPECT_GT(st.forecasts_out, 0u) << "an idle worker takes any batch";
+  EXPECT_EQ(st.frames_in, st.forecasts_out + shed) << "every frame is published or counted";
+  std::uint64_t charged = 0;
+  for (const auto& s : st.streams) charged += s.dropped;
+  EXPECT_GT(charged, 0u) << "streams show their own shed frames";
+  EXPECT_LE(charged, shed) << "a frame shed before its stream existed is in the totals only";
 }
 
 }  // namespace
