@@ -330,9 +330,8 @@ void Server::receiver_loop() {
         more = part.more();
         if (++parts == 2) payload = std::move(part);
       }
-      std::string_view id = topic.to_string_view();
-      if (id.starts_with("pose/")) id.remove_prefix(5);
-      const auto w = hash(id) % static_cast<std::size_t>(n);
+      const auto w =
+          hash(proto::pose_topic_stream(topic.to_string_view())) % static_cast<std::size_t>(n);
       batch[w].emplace_back(&parts, sizeof parts);
       batch[w].push_back(std::move(topic));
       batch[w].push_back(std::move(payload));

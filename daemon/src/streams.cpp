@@ -86,6 +86,10 @@ StreamTable::Stream* StreamTable::find(std::string_view id) {
 
 Outcome StreamTable::drop(Drop reason, std::string detail, std::string_view stream, Stream* s) {
   ++drops_[static_cast<int>(reason)];
+  return charge(reason, std::move(detail), stream, s);
+}
+
+Outcome StreamTable::charge(Drop reason, std::string detail, std::string_view stream, Stream* s) {
   if (s) {
     ++s->dropped;
     s->error = fmt::format("{}: {}", to_string(reason), detail);
@@ -94,13 +98,10 @@ Outcome StreamTable::drop(Drop reason, std::string detail, std::string_view stre
 }
 
 Outcome StreamTable::shed(std::string_view topic) {
-  const std::string_view id = topic.starts_with("pose/") ? topic.substr(5) : std::string_view{};
-  std::string detail = "a worker's queue was full: the frame was shed unread";
-  if (Stream* s = find(id)) {  // the totals are the receiver's: only the stream's own count here
-    ++s->dropped;
-    s->error = fmt::format("{}: {}", to_string(Drop::kOverloaded), detail);
-  }
-  return Outcome{false, Drop::kOverloaded, std::move(detail), std::string(id)};
+  // The totals are the receiver's: only the stream's own count here.
+  const std::string_view id = proto::pose_topic_stream(topic);
+  return charge(Drop::kOverloaded, "a worker's queue was full: the frame was shed unread", id,
+                find(id));
 }
 
 bool StreamTable::map_channels(Stream& s, const proto::PoseFrame& f, std::string& why) {
@@ -146,8 +147,7 @@ Outcome StreamTable::handle(std::string_view topic, std::span<const std::uint8_t
                             std::size_t parts, Clock::time_point now, std::string& topic_out,
                             std::vector<std::uint8_t>& payload_out) {
   ++frames_in_;
-  const std::string_view topic_id =
-      topic.starts_with("pose/") ? topic.substr(5) : std::string_view{};
+  const std::string_view topic_id = proto::pose_topic_stream(topic);
   Stream* s = find(topic_id);  // for per-stream counting of bad messages; never created by one
   if (parts != 2)
     return drop(Drop::kWrongFrameCount,

@@ -112,7 +112,10 @@ class StreamTable {
  private:
   struct Stream;
   Stream* find(std::string_view id);
+  /// Count a drop in the totals and charge it to the stream (if any).
   Outcome drop(Drop reason, std::string detail, std::string_view stream, Stream* s);
+  /// Charge a drop to the stream only (its dropped count and last error).
+  Outcome charge(Drop reason, std::string detail, std::string_view stream, Stream* s);
   /// Map the frame's q into model order (by name when it has `channels`); false on a mismatch.
   bool map_channels(Stream& s, const proto::PoseFrame& frame, std::string& why);
 

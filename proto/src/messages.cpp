@@ -325,6 +325,11 @@ bool valid_stream_id(std::string_view id) {
 }
 
 std::string pose_topic(std::string_view stream) { return "pose/" + std::string(stream); }
+
+std::string_view pose_topic_stream(std::string_view topic) {
+  constexpr std::string_view kPrefix = "pose/";
+  return topic.starts_with(kPrefix) ? topic.substr(kPrefix.size()) : std::string_view{};
+}
 std::string forecast_topic(std::string_view stream) { return "forecast/" + std::string(stream); }
 
 Decoded<PoseFrame> decode_pose(std::string_view topic, std::span<const std::uint8_t> payload,

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <limits>
 #include <msgpack.hpp>
 #include <numbers>
@@ -128,58 +129,27 @@ TEST(DaemonStreams, BadMessagesAreDroppedByReasonAndLeaveTheStreamUntouched) {
     g.channels = serving()->model->channels;
     (*g.channels)[5] = "tail.rx";
     bad(Drop::kChannelMismatch, feed(dirty, g));
-    // Wrong types and versions, built by hand.
-    auto map = [](auto&& fill, int entries) {
-      msgpack::sbuffer buf;
-      msgpack::packer<msgpack::sbuffer> pk(buf);
-      pk.pack_map(static_cast<uint32_t>(entries));
-      fill(pk);
-      return std::vector<std::uint8_t>(
-          reinterpret_cast<const std::uint8_t*>(buf.data()),
-          reinterpret_cast<const std::uint8_t*>(buf.data()) + buf.size());
-    };
+    // Wrong types and versions, built by hand: a pose map with version v on stream id,
+    // whose seq is packed by `seq` (no seq key at all when it is empty).
+    using Packer = msgpack::packer<msgpack::sbuffer>;
     const std::vector<double> q(56, 0.0);
-    bad(Drop::kWrongType, feed(dirty, "pose/w",
-                               map(
-                                   [&](auto& pk) {
-                                     pk.pack("v"), pk.pack(1), pk.pack("stream"), pk.pack("w"),
-                                         pk.pack("seq"), pk.pack_double(21.5), pk.pack("t"),
-                                         pk.pack_double(0.5), pk.pack("q"), pk.pack(q);
-                                   },
-                                   5)));
-    bad(Drop::kWrongType, feed(dirty, "pose/w",
-                               map(
-                                   [&](auto& pk) {
-                                     pk.pack("v"), pk.pack(1), pk.pack("stream"), pk.pack("w"),
-                                         pk.pack("seq"), pk.pack(-3), pk.pack("t"),
-                                         pk.pack_double(0.5), pk.pack("q"), pk.pack(q);
-                                   },
-                                   5)));
-    bad(Drop::kUnknownVersion, feed(dirty, "pose/w",
-                                    map(
-                                        [&](auto& pk) {
-                                          pk.pack("v"), pk.pack(2), pk.pack("stream"), pk.pack("w"),
-                                              pk.pack("seq"), pk.pack(21), pk.pack("t"),
-                                              pk.pack_double(0.5), pk.pack("q"), pk.pack(q);
-                                        },
-                                        5)));
-    bad(Drop::kMissingKey, feed(dirty, "pose/w",
-                                map(
-                                    [&](auto& pk) {
-                                      pk.pack("v"), pk.pack(1), pk.pack("stream"), pk.pack("w"),
-                                          pk.pack("t"), pk.pack_double(0.5), pk.pack("q"),
-                                          pk.pack(q);
-                                    },
-                                    4)));
-    bad(Drop::kInvalidStream, feed(dirty, "pose/bad id",
-                                   map(
-                                       [&](auto& pk) {
-                                         pk.pack("v"), pk.pack(1), pk.pack("stream"),
-                                             pk.pack("bad id"), pk.pack("seq"), pk.pack(21),
-                                             pk.pack("t"), pk.pack_double(0.5), pk.pack("q"),
-                                             pk.pack(q);
-                                       },
-                                       5)));
+    auto pose_map = [&](int v, const std::string& id, const std::function<void(Packer&)>& seq) {
+      msgpack::sbuffer buf;
+      Packer pk(buf);
+      pk.pack_map(seq ? 5 : 4);
+      pk.pack("v"), pk.pack(v), pk.pack("stream"), pk.pack(id);
+      if (seq) pk.pack("seq"), seq(pk);
+      pk.pack("t"), pk.pack_double(0.5), pk.pack("q"), pk.pack(q);
+      const auto* data = reinterpret_cast<const std::uint8_t*>(buf.data());
+      return std::vector<std::uint8_t>(data, data + buf.size());
+    };
+    auto seq_21 = [](Packer& pk) { pk.pack(21); };
+    bad(Drop::kWrongType,
+        feed(dirty, "pose/w", pose_map(1, "w", [](Packer& pk) { pk.pack_double(21.5); })));
+    bad(Drop::kWrongType, feed(dirty, "pose/w", pose_map(1, "w", [](Packer& pk) { pk.pack(-3); })));
+    bad(Drop::kUnknownVersion, feed(dirty, "pose/w", pose_map(2, "w", seq_21)));
+    bad(Drop::kMissingKey, feed(dirty, "pose/w", pose_map(1, "w", nullptr)));
+    bad(Drop::kInvalidStream, feed(dirty, "pose/bad id", pose_map(1, "bad id", seq_21)));
   }
   for (const auto& [reason, n] : expected)
     EXPECT_EQ(dirty.drops()[static_cast<int>(reason)], static_cast<std::uint64_t>(n))

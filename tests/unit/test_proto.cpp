@@ -38,6 +38,13 @@ void expect_rejected(const Decoded<PoseFrame>& d, DecodeError reason, const std:
   }
 }
 
+TEST(Proto, PoseTopicAndItsStreamIdRoundTrip) {
+  EXPECT_EQ(pose_topic("walker"), "pose/walker");
+  EXPECT_EQ(pose_topic_stream(pose_topic("walker")), "walker");
+  EXPECT_EQ(pose_topic_stream("forecast/walker"), "") << "not a pose topic";
+  EXPECT_EQ(pose_topic_stream("pose"), "");
+}
+
 TEST(Proto, PoseRoundTripKeepsNanAndOptionalChannels) {
   PoseFrame f = frame();
   auto d = decode_pose(pose_topic(f.stream), encode_pose(f));

@@ -87,6 +87,8 @@ Decoded<PoseFrame> decode_pose(std::string_view topic, std::span<const std::uint
                                std::size_t max_payload = kDefaultMaxPayload);
 std::vector<std::uint8_t> encode_pose(const PoseFrame& frame);
 std::string pose_topic(std::string_view stream);
+/// The stream id of a pose topic ("pose/<stream>" -> "<stream>"), or empty if it is not one.
+std::string_view pose_topic_stream(std::string_view topic);
 
 Decoded<ForecastMessage> decode_forecast(std::string_view topic, std::span<const std::uint8_t> payload,
                                          std::size_t max_payload = 64 << 20);
