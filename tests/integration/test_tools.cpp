@@ -114,6 +114,50 @@ TEST(Tools, ThePythonExampleClientPrintsTheKneeForecast) {
   EXPECT_NE(out.find("in 0.50 s"), std::string::npos) << out;
 }
 
+TEST(Tools, LoadgenScoresEveryForecastOfPacedStreamsAndMeasuresTheTransportCeiling) {
+  TempDir dir;
+  DaemonProcess d(dir);
+  const auto out = dir / "load.json";
+  ASSERT_EQ(run({PHASECAST_CLI, "loadgen", "--model", kDefaultModel.string(), "--endpoint", d.pose,
+                 "--forecast-endpoint", d.forecast, "--control", d.control, "--streams", "8",
+                 "--sources", "2", "--rate", "60", "--warmup", "1", "--duration", "1.5", "--json",
+                 out.string()},
+                dir / "load.log"),
+            0)
+      << slurp(dir / "load.log");
+  const auto runs = read_json(out);
+  ASSERT_EQ(runs.size(), 1u) << runs.dump();
+  const auto& r = runs[0];
+  EXPECT_EQ(r["target"], "phasecastd");
+  EXPECT_NEAR(r["sent"].get<double>(), 8 * 60 * 1.5, 16) << "paced at 60 Hz per stream";
+  EXPECT_EQ(r["sent_including_warmup"].get<int>(), 8 * 60 * 2.5);
+  EXPECT_EQ(r["received"], r["sent"]) << "a light load loses nothing";
+  EXPECT_EQ(r["daemon_dropped"].get<int>(), 0);
+  EXPECT_EQ(r["daemon_published"], r["sent_including_warmup"]);
+  const double p50 = r["latency_ms"]["p50"], p99 = r["latency_ms"]["p99"];
+  EXPECT_GT(p50, 0.0);
+  EXPECT_LE(p50, p99);
+  EXPECT_LT(p99, 1000.0);
+
+  const auto ceiling = dir / "ceiling.json";
+  ASSERT_EQ(run({PHASECAST_CLI, "loadgen", "--model", kDefaultModel.string(), "--ceiling",
+                 "--duration", "0.3", "--json", ceiling.string()},
+                dir / "ceiling.log"),
+            0)
+      << slurp(dir / "ceiling.log");
+  const auto c = read_json(ceiling);
+  ASSERT_EQ(c.size(), 2u) << c.dump();
+  EXPECT_EQ(c[0]["kind"], "forecast");
+  EXPECT_GT(c[0]["message_bytes"].get<int>(), 16000) << "30 steps x 56 channels, mean and std";
+  EXPECT_EQ(c[1]["kind"], "pose");
+  EXPECT_LT(c[1]["message_bytes"].get<int>(), 1000);
+  for (const auto& k : c) {
+    EXPECT_GT(k["messages"].get<double>(), 100) << k.dump();
+    EXPECT_GT(k["cpu_us_per_message"].get<double>(), 0.0) << k.dump();
+  }
+  EXPECT_NE(slurp(dir / "ceiling.log").find("cores of this machine"), std::string::npos);
+}
+
 TEST(ToolsData, AReplayedCmuTrialGetsEveryForecastAndTheErrorsOfEval) {
   PHASECAST_REQUIRE_DATA();
   TempDir dir;

@@ -12,6 +12,8 @@
 #include <numbers>
 #include <thread>
 
+#include <sys/resource.h>
+
 #include "commands.h"
 #include "phasecast/error.h"
 #include "phasecast/model.h"
@@ -29,11 +31,13 @@ struct LoadArgs {
   std::string control = kControlEndpoint;
   std::filesystem::path model;
   int streams = 100;
+  int sources = 0;  // streams grouped into this many sources (0: one per stream)
   double rate_hz = 60.0;
   double duration_s = 10.0;
   double warmup_s = 2.0;
   bool echo = false;  // measure the bare echo too, in the same run
   bool echo_only = false;
+  bool ceiling = false;  // measure the transport's own ceiling instead
   std::optional<std::filesystem::path> json;
 };
 
@@ -143,6 +147,92 @@ class Echo {
   std::thread thread_;
 };
 
+/// The transport's own ceiling on this machine: forecast-sized messages (a real encoded
+/// forecast) pushed through a bare ZeroMQ PUB -> SUB over loopback TCP as fast as they
+/// go, each side with its own context and I/O thread as two processes would have. The
+/// sender keeps at most a window of messages in flight, so none is dropped at a
+/// high-water mark and the figure is what the receiving side takes in per second.
+struct Ceiling {
+  std::string kind;
+  std::size_t message_bytes = 0;
+  std::uint64_t messages = 0;
+  double seconds = 0, messages_per_s = 0;
+  double cpu_us_per_message = 0;  // user + system time of this process (both sides), per message
+};
+
+/// CPU time (user + system) this process has used so far, seconds.
+double process_cpu_s() {
+  rusage u{};
+  ::getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+         1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
+Ceiling transport_ceiling(std::string kind, const std::vector<std::uint8_t>& payload,
+                          double duration_s) {
+  zmq::context_t pub_ctx(1), sub_ctx(1);
+  zmq::socket_t pub(pub_ctx, zmq::socket_type::pub), sub(sub_ctx, zmq::socket_type::sub);
+  pub.set(zmq::sockopt::sndhwm, 0);
+  pub.set(zmq::sockopt::linger, 0);
+  pub.bind("tcp://127.0.0.1:*");
+  sub.set(zmq::sockopt::subscribe, "");
+  sub.set(zmq::sockopt::rcvhwm, 0);
+  sub.connect(pub.get(zmq::sockopt::last_endpoint));
+  // Slow joiner: a PUB drops what it sends before the subscription has arrived.
+  const auto joined_by = Clock::now() + std::chrono::seconds(5);
+  for (;;) {
+    send_message(pub, "forecast/ceiling-0", payload);
+    if (wait_readable(sub, std::chrono::milliseconds(10))) break;
+    if (Clock::now() > joined_by || g_stop)
+      throw Error("transport ceiling: no message came through loopback TCP within 5 s");
+  }
+  while (!receive_multipart(sub).empty()) {
+  }
+  constexpr std::uint64_t kWindow = 2000;  // messages in flight
+  std::atomic<std::uint64_t> received{0};
+  std::atomic<bool> stop{false};
+  std::thread sender([&] {
+    std::uint64_t sent = 0;
+    while (!stop && !g_stop) {
+      if (sent - received.load(std::memory_order_relaxed) >= kWindow) {
+        std::this_thread::sleep_for(std::chrono::microseconds(200));
+        continue;
+      }
+      send_message(pub, "forecast/ceiling-0", payload);
+      ++sent;
+    }
+  });
+  // Count from the first message on (the connection is up then) for duration_s.
+  Ceiling c;
+  c.kind = std::move(kind);
+  c.message_bytes = payload.size();
+  Clock::time_point first{}, end = Clock::time_point::max();
+  double cpu0 = 0.0;
+  while (Clock::now() < end && !g_stop) {
+    if (!wait_readable(sub, std::chrono::milliseconds(100))) continue;
+    zmq::message_t topic, body;
+    while (sub.recv(topic, zmq::recv_flags::dontwait)) {
+      if (!topic.more() || !sub.recv(body) || body.size() != payload.size())
+        throw Error("transport ceiling: a malformed message came back");
+      if (first == Clock::time_point{}) {
+        first = Clock::now();
+        cpu0 = process_cpu_s();
+        end = first + std::chrono::duration_cast<Clock::duration>(
+                          std::chrono::duration<double>(duration_s));
+      } else {
+        ++c.messages;
+      }
+      received.fetch_add(1, std::memory_order_relaxed);
+    }
+  }
+  c.seconds = std::chrono::duration<double>(Clock::now() - first).count();
+  c.cpu_us_per_message = 1e6 * (process_cpu_s() - cpu0) / static_cast<double>(c.messages);
+  stop = true;
+  sender.join();
+  c.messages_per_s = static_cast<double>(c.messages) / c.seconds;
+  return c;
+}
+
 std::optional<proto::DaemonStatus> daemon_status(zmq::context_t& ctx, const std::string& control) {
   auto r = control_request(ctx, control, {"status", std::nullopt, std::nullopt},
                            std::chrono::milliseconds(3000));
@@ -184,31 +274,35 @@ RunResult measure(zmq::context_t& ctx, const std::string& target, const std::str
     return std::chrono::duration_cast<std::chrono::nanoseconds>(t - start).count();
   };
   const std::int64_t warm_ns = static_cast<std::int64_t>(a.warmup_s * 1e9);
-  const auto total_events =
-      static_cast<std::uint64_t>(std::llround((a.warmup_s + a.duration_s) * a.rate_hz)) * N;
   std::atomic<bool> sending{true};
   std::uint64_t sent_scored = 0, sent_total = 0;
 
+  // Streams are grouped into sources (a capture system tracking several people sends
+  // their frames together); the sources are spread evenly over each frame period.
+  const int K = a.sources > 0 ? std::min(a.sources, N) : N;
   std::thread sender([&] {
     proto::PoseFrame f;
-    const double event_s = 1.0 / (a.rate_hz * N);  // streams spread evenly over each frame period
-    for (std::uint64_t e = 0; e < total_events && !g_stop; ++e) {
+    const double event_s = 1.0 / (a.rate_hz * K);
+    const auto ticks = static_cast<std::uint64_t>(std::llround((a.warmup_s + a.duration_s) * a.rate_hz)) * K;
+    for (std::uint64_t e = 0; e < ticks && !g_stop; ++e) {
       const auto due = start + std::chrono::duration_cast<Clock::duration>(
                                    std::chrono::duration<double>(e * event_s));
       if (Clock::now() < due) std::this_thread::sleep_until(due);
-      const int s = static_cast<int>(e % N);
-      const std::uint64_t k = e / N;
-      f.stream = ids[s];
-      f.seq = k;
-      f.t = static_cast<double>(k) / a.rate_hz;
-      f.q = cycle[(k + static_cast<std::uint64_t>(s) * 7) % cycle.size()];
-      const auto payload = proto::encode_pose(f);
-      const std::int64_t now = ns(Clock::now());
-      sent_ns[static_cast<std::size_t>(s) * kRing + k % kRing].store(now,
-                                                                     std::memory_order_release);
-      send_message(pub, proto::pose_topic(f.stream), payload);
-      if (now >= warm_ns) ++sent_scored;
-      ++sent_total;
+      const std::uint64_t k = e / K;
+      const int source = static_cast<int>(e % K);
+      for (int s = source; s < N; s += K) {  // this source's streams
+        f.stream = ids[s];
+        f.seq = k;
+        f.t = static_cast<double>(k) / a.rate_hz;
+        f.q = cycle[(k + static_cast<std::uint64_t>(s) * 7) % cycle.size()];
+        const auto payload = proto::encode_pose(f);
+        const std::int64_t now = ns(Clock::now());
+        sent_ns[static_cast<std::size_t>(s) * kRing + k % kRing].store(now,
+                                                                       std::memory_order_release);
+        send_message(pub, proto::pose_topic(f.stream), payload);
+        if (now >= warm_ns) ++sent_scored;
+        ++sent_total;
+      }
     }
     sending = false;
   });
@@ -304,6 +398,49 @@ void run_loadgen(const LoadArgs& a) {
   const Model model = load_model(a.model);
   zmq::context_t ctx(1);
   std::vector<RunResult> results;
+  if (a.ceiling) {
+    fmt::print(
+        "phasecast loadgen: transport ceiling, bare ZeroMQ PUB -> SUB over loopback TCP as fast "
+        "as it goes, {} s each\n",
+        a.duration_s);
+    const int steps = static_cast<int>(std::lround(0.5 * model.rate_hz));
+    const int D = model.channel_count();
+    const std::vector<float> values(static_cast<std::size_t>(steps * D), 12.5f);
+    const std::vector<double> pose(static_cast<std::size_t>(D), 12.5), style(4, 0.0);
+    std::vector<std::uint8_t> forecast;
+    encode_forecast(proto::ForecastView{"ceiling-0", 1, 0.0, 1.0 / model.rate_hz, steps, D, values,
+                                        values, 0.0, 0.0, style, "tracking", pose},
+                    forecast);
+    proto::PoseFrame f;
+    f.stream = "ceiling-0";
+    f.seq = 1;
+    f.q = pose;
+    nlohmann::ordered_json j = nlohmann::ordered_json::array();
+    double cores_at_rate = 0.0;
+    for (const auto& [kind, payload] :
+         {std::pair{std::string("forecast"), forecast}, {"pose", proto::encode_pose(f)}}) {
+      const Ceiling c = transport_ceiling(kind, payload, a.duration_s);
+      const double per_s = a.streams * a.rate_hz;
+      cores_at_rate += per_s * c.cpu_us_per_message * 1e-6;
+      fmt::print(
+          "  {:<8} {:>6} bytes: {:>7.0f} messages/s, {:5.1f} us of CPU per message (sender + "
+          "receiver)\n",
+          kind, c.message_bytes, c.messages_per_s, c.cpu_us_per_message);
+      j.push_back({{"target", "transport-ceiling"},
+                   {"kind", kind},
+                   {"message_bytes", c.message_bytes},
+                   {"messages", c.messages},
+                   {"seconds", c.seconds},
+                   {"messages_per_s", c.messages_per_s},
+                   {"cpu_us_per_message", c.cpu_us_per_message}});
+    }
+    fmt::print(
+        "  {} streams at {} Hz: the bare transport of their frames and forecasts alone takes "
+        "{:.2f} cores of this machine's {}\n",
+        a.streams, a.rate_hz, cores_at_rate, std::thread::hardware_concurrency());
+    if (a.json) std::ofstream(*a.json) << j.dump(2) << '\n';
+    return;
+  }
   fmt::print(
       "phasecast loadgen: {} streams at {} Hz for {} s (after {} s warm-up), latency frame sent -> "
       "forecast "
@@ -371,6 +508,10 @@ void add_loadgen(CLI::App& app) {
   cmd->add_option("--streams", a->streams, "streams")
       ->capture_default_str()
       ->check(CLI::Range(1, 100000));
+  cmd->add_option("--sources", a->sources,
+                  "group the streams into this many sources, each sending its streams' frames "
+                  "together (default: every stream its own source)")
+      ->check(CLI::Range(1, 100000));
   cmd->add_option("--rate", a->rate_hz, "frames per second per stream")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
@@ -380,6 +521,10 @@ void add_loadgen(CLI::App& app) {
   cmd->add_option("--warmup", a->warmup_s, "seconds sent before measuring")->capture_default_str();
   cmd->add_flag("--echo", a->echo, "also measure the bare ZeroMQ echo, first");
   cmd->add_flag("--echo-only", a->echo_only, "measure only the bare echo (no daemon needed)");
+  cmd->add_flag("--ceiling", a->ceiling,
+                "measure only the transport's ceiling: forecast-sized messages through a bare "
+                "ZeroMQ PUB -> SUB over loopback TCP as fast as they go, for --duration s (no "
+                "daemon needed)");
   cmd->add_option("--json", a->json, "write the results as JSON");
   cmd->callback([a] { run_loadgen(*a); });
 }
