@@ -25,6 +25,7 @@ double abs_normal_quantile(double p) {
 namespace {
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
 constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 /// Solve (A) x = rhs in place for a small SPD A (J x J) by Cholesky, no allocation.
 /// A is overwritten by its factor. Returns false if A is not positive definite.
@@ -138,6 +139,7 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   zero_style_ = Eigen::VectorXd::Zero(J_);
   mw_.resize(D_);
   e_.resize(D_);
+  inlier_.resize(D_);
   lm_.resize(D_, J_);
   dmu_f_.resize(D_);
   resid_f_.resize(D_);
@@ -386,7 +388,13 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
   return res;
 }
 
-void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& y, double dt) {
+void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, double dt) {
+  // A channel the robust weights have all but discarded (|z| beyond the gate: a flipped
+  // or wrapped angle, a marker swap) is left out here too, as if unobserved: the carry
+  // would add its jump to the next forecasts, and the memory would keep it for cycles.
+  for (int d = 0; d < D_; ++d)
+    inlier_(d) = std::isfinite(frame(d)) && std::abs(z_(d)) <= cfg_.gate_level ? frame(d) : kNaN;
+  const Eigen::VectorXd& y = inlier_;
   // M_ holds M(phi) at the posterior phase (the M-step computed it; else compute it).
   if (!cfg_.adapt) table_->basis(ekf_.phase(), M_);
   mw_.noalias() = M_ * w_;

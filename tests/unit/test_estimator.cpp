@@ -153,6 +153,30 @@ TEST_F(EstimatorTest, GateRejectsACorruptFrameWithoutMovingThePhase) {
   EXPECT_LT(phase_error(est.phase(), gen.phase(99 * dt)), 0.05);
 }
 
+TEST_F(EstimatorTest, OneFlippedChannelIsNotRememberedByTheCycleMemoryOrTheCarry) {
+  // One frame with one channel flipped by 170 deg (a wrapped Euler angle, a marker
+  // swap): the robust weights keep it out of the phase and the style, and the memory
+  // and the residual carry must not keep it either. One cycle later the forecasts
+  // match those of the same stream without the flip.
+  const int flipped = 2, at = 150, period = 60;  // frames; 1 s cycle at 60 Hz
+  auto run = [&](bool flip) {
+    Generator gen{model, model->training[2].style, kTwoPi / 1.0, 0.4, 0.3};
+    Estimator est = make();
+    Forecast f;
+    for (int k = 0; k <= at + period; ++k) {
+      Eigen::VectorXd y = gen.frame(k * dt);
+      if (flip && k == at) y(flipped) += 170.0;
+      est.update(k * dt, y);
+    }
+    est.forecast(30, dt, f);
+    return f;
+  };
+  const Forecast clean = run(false), hit = run(true);
+  const float worst = (hit.mean.row(flipped) - clean.mean.row(flipped)).cwiseAbs().maxCoeff();
+  EXPECT_LT(worst, 1.0f) << "deg, channel " << flipped << " one cycle after its flip";
+  EXPECT_LT((hit.mean - clean.mean).cwiseAbs().maxCoeff(), 1.0f) << "deg, any channel";
+}
+
 TEST_F(EstimatorTest, AnAllMissingFrameOnlyPropagates) {
   Generator gen{model, model->training[0].style, kTwoPi / 1.0, 0.5, 0.3};
   Estimator est = make();

@@ -126,7 +126,7 @@ class Estimator {
   double robust_cost(double phi, const Eigen::Ref<const Eigen::VectorXd>& y);
   void restart_statistics();
   void m_step(const Eigen::Ref<const Eigen::VectorXd>& y);
-  void update_residual(const Eigen::Ref<const Eigen::VectorXd>& y, double dt);
+  void update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, double dt);
   const float* latest_residual() const;  // nullptr if none
   void clear_cycle_memory();
   void clear_cycle_memory(int channel);
@@ -215,6 +215,7 @@ class Estimator {
       resid_f_;                     // forecast work space (single precision)
   mutable Eigen::MatrixXd solve_;   // J x J
   mutable Eigen::VectorXd mw_, e_;  // D: M w; weighted y - b
+  Eigen::VectorXd inlier_;          // D: the frame without its outlying channels (NaN there)
   mutable Eigen::MatrixXd lm_;      // D x J: L M
   mutable Eigen::VectorXd wsol_;    // J
 };
