@@ -30,6 +30,12 @@ add_executable(phasecast_daemon_tests daemon/test_streams.cpp)
 target_link_libraries(phasecast_daemon_tests PRIVATE phasecastd_core msgpackc-cxx GTest::gtest_main phasecast_warnings)
 target_compile_definitions(phasecast_daemon_tests PRIVATE PHASECAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(phasecast_daemon_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+# Its hot path allocates nothing (malloc counting replaces malloc: its own binary).
+add_executable(phasecast_daemon_runtime_tests daemon/test_streams_runtime.cpp)
+target_link_libraries(phasecast_daemon_runtime_tests PRIVATE phasecastd_core msgpackc-cxx GTest::gtest_main phasecast_warnings)
+target_include_directories(phasecast_daemon_runtime_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(phasecast_daemon_runtime_tests PRIVATE PHASECAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(phasecast_daemon_runtime_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
 # Integration: the real phasecastd and tools as processes on 127.0.0.1 (free ports).
 add_executable(phasecast_integration_tests integration/test_daemon.cpp integration/test_tools.cpp)
@@ -44,14 +50,11 @@ target_compile_definitions(phasecast_integration_tests PRIVATE
 add_dependencies(phasecast_integration_tests phasecastd phasecast_cli)
 gtest_discover_tests(phasecast_integration_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS integration TIMEOUT 300)
 
-# Run-time properties (allocation counting replaces operator new: its own binary).
+# Run-time properties (allocation counting replaces malloc: its own binary).
 find_package(Threads REQUIRED)
 add_executable(phasecast_runtime_tests unit/test_estimator_runtime.cpp)
 target_link_libraries(phasecast_runtime_tests PRIVATE phasecast GTest::gtest_main Threads::Threads phasecast_warnings)
 target_include_directories(phasecast_runtime_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-# The replacement operator delete frees what the replacement operator new malloc'ed;
-# GCC 12 cannot see that pairing and warns (a false positive).
-target_compile_options(phasecast_runtime_tests PRIVATE -Wno-mismatched-new-delete)
 gtest_discover_tests(phasecast_runtime_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
 # Data tests on the real CMU trials (PHASECAST_DATA, default ../shared/data beside the

@@ -80,7 +80,7 @@ StreamTable::~StreamTable() = default;
 StreamTable::StreamTable(StreamTable&&) noexcept = default;
 
 StreamTable::Stream* StreamTable::find(std::string_view id) {
-  auto it = streams_.find(std::string(id));
+  auto it = streams_.find(id);
   return it == streams_.end() ? nullptr : it->second.get();
 }
 
@@ -158,10 +158,9 @@ Outcome StreamTable::handle(std::string_view topic, std::span<const std::uint8_t
                 fmt::format("payload of {} bytes exceeds the limit of {}", payload.size(),
                             config_.max_payload_bytes),
                 topic_id, s);
-  auto decoded = proto::decode_pose(topic, payload, config_.max_payload_bytes);
-  if (auto* rej = std::get_if<proto::Rejection>(&decoded))
-    return drop(drop_of(rej->reason), std::move(rej->detail), topic_id, s);
-  const proto::PoseFrame& f = std::get<proto::PoseFrame>(decoded);
+  if (auto rejected = decoder_.decode(topic, payload, config_.max_payload_bytes))
+    return drop(drop_of(rejected->reason), std::move(rejected->detail), topic_id, s);
+  const proto::PoseFrame& f = decoder_.frame();
 
   const bool created_now = !s;
   if (created_now) {
@@ -225,7 +224,7 @@ Outcome StreamTable::handle(std::string_view topic, std::span<const std::uint8_t
   topic_out.assign("forecast/").append(s->id);
   ++s->forecasts;
   ++forecasts_out_;
-  return Outcome{true, Drop::kCount, {}, s->id};
+  return Outcome{true, Drop::kCount, {}, {}};
 }
 
 bool StreamTable::reset(const std::string& stream) { return streams_.erase(stream) > 0; }

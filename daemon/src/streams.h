@@ -76,7 +76,7 @@ struct Outcome {
   bool published = false;  ///< a forecast was encoded into the output buffer
   Drop reason = Drop::kCount;
   std::string detail;  ///< for the log, when dropped
-  std::string stream;  ///< stream id when known (from the topic), for logs
+  std::string stream;  ///< of a drop: the stream id when known (from the topic), for the log
 };
 
 class StreamTable {
@@ -121,7 +121,12 @@ class StreamTable {
 
   std::shared_ptr<const ServingModel> model_;
   DaemonConfig config_;
-  std::unordered_map<std::string, std::unique_ptr<Stream>> streams_;
+  struct IdHash {  // lets find() look a std::string_view up without building a string
+    using is_transparent = void;
+    std::size_t operator()(std::string_view id) const { return std::hash<std::string_view>{}(id); }
+  };
+  std::unordered_map<std::string, std::unique_ptr<Stream>, IdHash, std::equal_to<>> streams_;
+  proto::PoseDecoder decoder_;  // reused for every frame: decoding allocates nothing
   DropCounts drops_{};
   std::uint64_t frames_in_ = 0, forecasts_out_ = 0, created_ = 0, expired_ = 0;
 };

@@ -4,6 +4,7 @@
 #include <cstring>
 #include <type_traits>
 #include <map>
+#include <memory>
 #include <msgpack.hpp>
 
 namespace phasecast::proto {
@@ -77,10 +78,11 @@ std::vector<std::uint8_t> packed(Fill&& fill) {
 
 Rejection reject(DecodeError e, std::string detail) { return Rejection{e, std::move(detail)}; }
 
-/// Unpack exactly one msgpack object covering the whole payload, within sane limits so
-/// that a hostile message cannot make us allocate without bound.
-std::variant<msgpack::object_handle, Rejection> unpack(std::span<const std::uint8_t> payload,
-                                                       std::size_t max_payload) {
+/// Unpack exactly one msgpack object covering the whole payload into `zone` (which the
+/// caller may reuse: clearing it keeps its first chunk), within sane limits so that a
+/// hostile message cannot make us allocate without bound.
+std::variant<msgpack::object, Rejection> unpack(std::span<const std::uint8_t> payload,
+                                                std::size_t max_payload, msgpack::zone& zone) {
   if (payload.size() > max_payload)
     return reject(DecodeError::kOversized, "payload of " + std::to_string(payload.size()) +
                                                " bytes exceeds the limit of " +
@@ -89,13 +91,15 @@ std::variant<msgpack::object_handle, Rejection> unpack(std::span<const std::uint
                                     /*bin=*/1 << 24, /*ext=*/0,
                                     /*depth=*/8);
   std::size_t offset = 0;
+  bool referenced = false;
+  zone.clear();
   try {
-    msgpack::object_handle oh = msgpack::unpack(reinterpret_cast<const char*>(payload.data()),
-                                                payload.size(), offset, nullptr, nullptr, limit);
+    msgpack::object o = msgpack::unpack(zone, reinterpret_cast<const char*>(payload.data()),
+                                        payload.size(), offset, referenced, nullptr, nullptr, limit);
     if (offset != payload.size())
       return reject(DecodeError::kNotMsgpack,
                     std::to_string(payload.size() - offset) + " bytes after the message");
-    return oh;
+    return o;
   } catch (const msgpack::insufficient_bytes&) {
     return reject(DecodeError::kTruncated, "payload ends inside a msgpack value");
   } catch (const std::exception& e) {
@@ -103,27 +107,29 @@ std::variant<msgpack::object_handle, Rejection> unpack(std::span<const std::uint
   }
 }
 
-/// The string-keyed entries of a msgpack map (unknown keys are simply not looked up).
+/// The string-keyed entries of a msgpack map (unknown keys are simply not looked up; of
+/// a key given twice the first counts). Looks keys up in the map itself: a protocol map
+/// has a handful of keys, and nothing is allocated.
 class MapView {
  public:
   static std::variant<MapView, Rejection> of(const msgpack::object& o) {
     if (o.type != msgpack::type::MAP)
       return reject(DecodeError::kNotAMap, "payload is not a msgpack map");
-    MapView m;
-    for (uint32_t i = 0; i < o.via.map.size; ++i) {
-      const auto& kv = o.via.map.ptr[i];
-      if (kv.key.type == msgpack::type::STR)
-        m.fields_.emplace(std::string(kv.key.via.str.ptr, kv.key.via.str.size), &kv.val);
-    }
-    return m;
+    return MapView(o.via.map);
   }
-  const msgpack::object* find(const char* key) const {
-    auto it = fields_.find(key);
-    return it == fields_.end() ? nullptr : it->second;
+  const msgpack::object* find(std::string_view key) const {
+    for (uint32_t i = 0; i < map_.size; ++i) {
+      const auto& kv = map_.ptr[i];
+      if (kv.key.type == msgpack::type::STR &&
+          std::string_view(kv.key.via.str.ptr, kv.key.via.str.size) == key)
+        return &kv.val;
+    }
+    return nullptr;
   }
 
  private:
-  std::map<std::string, const msgpack::object*> fields_;
+  explicit MapView(const msgpack::object_map& map) : map_(map) {}
+  msgpack::object_map map_;
 };
 
 bool as_number(const msgpack::object& o, double& out) {
@@ -200,33 +206,40 @@ struct Reader {
     if (o && !as_number(*o, v)) wrong(key, "a number", *o);
     return v;
   }
-  std::string str(const char* key) {
+  /// The string at `key` into `out` (its memory reused).
+  void str_into(const char* key, std::string& out) {
+    out.clear();
     const auto* o = need(key);
-    if (!o) return {};
-    if (o->type != msgpack::type::STR) {
-      wrong(key, "a string", *o);
-      return {};
-    }
-    return std::string(o->via.str.ptr, o->via.str.size);
+    if (!o) return;
+    if (o->type != msgpack::type::STR) return wrong(key, "a string", *o);
+    out.assign(o->via.str.ptr, o->via.str.size);
   }
+  std::string str(const char* key) {
+    std::string out;
+    str_into(key, out);
+    return out;
+  }
+  /// The array of numbers at `key` into `out` (its memory reused).
   template <typename T>
-  std::vector<T> numbers(const char* key) {
+  void numbers_into(const char* key, std::vector<T>& out) {
+    out.clear();
     const auto* o = need(key);
-    std::vector<T> out;
-    if (!o) return out;
-    if (o->type != msgpack::type::ARRAY) {
-      wrong(key, "an array of numbers", *o);
-      return out;
-    }
-    out.reserve(o->via.array.size);
+    if (!o) return;
+    if (o->type != msgpack::type::ARRAY) return wrong(key, "an array of numbers", *o);
+    out.resize(o->via.array.size);
     for (uint32_t i = 0; i < o->via.array.size; ++i) {
       double v = 0.0;
       if (!as_number(o->via.array.ptr[i], v)) {
-        wrong(key, "an array of numbers", o->via.array.ptr[i]);
-        return {};
+        out.clear();
+        return wrong(key, "an array of numbers", o->via.array.ptr[i]);
       }
-      out.push_back(static_cast<T>(v));
+      out[i] = static_cast<T>(v);
     }
+  }
+  template <typename T>
+  std::vector<T> numbers(const char* key) {
+    std::vector<T> out;
+    numbers_into(key, out);
     return out;
   }
 };
@@ -242,7 +255,7 @@ std::optional<Rejection> check_header(Reader& r, std::string_view topic, std::st
     return reject(DecodeError::kUnknownVersion, "protocol version " + std::to_string(v->via.u64) +
                                                     " (this daemon speaks " +
                                                     std::to_string(kVersion) + ")");
-  stream = r.str("stream");
+  r.str_into("stream", stream);
   if (r.error) return r.error;
   if (!valid_stream_id(stream))
     return reject(DecodeError::kInvalidStream, "stream id must match [A-Za-z0-9_.-]{1,64}");
@@ -252,15 +265,23 @@ std::optional<Rejection> check_header(Reader& r, std::string_view topic, std::st
   return std::nullopt;
 }
 
-/// Unpack, require a map, and hand its fields to `fill`, which builds the message.
-template <typename T, typename Fill>
-Decoded<T> decode_map(std::span<const std::uint8_t> payload, std::size_t max_payload, Fill&& fill) {
-  auto handle = unpack(payload, max_payload);
-  if (auto* rej = std::get_if<Rejection>(&handle)) return *rej;
-  auto view = MapView::of(std::get<msgpack::object_handle>(handle).get());
+/// Unpack into `zone`, require a map, and hand its fields to `fill`, which reads the message.
+template <typename Fill>
+auto read_map(std::span<const std::uint8_t> payload, std::size_t max_payload, msgpack::zone& zone,
+              Fill&& fill) -> decltype(fill(std::declval<Reader&>())) {
+  auto unpacked = unpack(payload, max_payload, zone);
+  if (auto* rej = std::get_if<Rejection>(&unpacked)) return *rej;
+  auto view = MapView::of(std::get<msgpack::object>(unpacked));
   if (auto* rej = std::get_if<Rejection>(&view)) return *rej;
   Reader r{std::get<MapView>(view), std::nullopt};
   return fill(r);
+}
+
+/// The same with a zone of its own, for messages decoded once (forecasts, control, status).
+template <typename T, typename Fill>
+Decoded<T> decode_map(std::span<const std::uint8_t> payload, std::size_t max_payload, Fill&& fill) {
+  msgpack::zone zone;
+  return read_map(payload, max_payload, zone, std::forward<Fill>(fill));
 }
 
 // One "key": value entry of a map; numbers as float64, the forecast arrays as float32.
@@ -332,39 +353,60 @@ std::string_view pose_topic_stream(std::string_view topic) {
 }
 std::string forecast_topic(std::string_view stream) { return "forecast/" + std::string(stream); }
 
-Decoded<PoseFrame> decode_pose(std::string_view topic, std::span<const std::uint8_t> payload,
-                               std::size_t max_payload) {
-  return decode_map<PoseFrame>(payload, max_payload, [&](Reader& r) -> Decoded<PoseFrame> {
-    PoseFrame f;
-    if (auto e = check_header(r, topic, "pose/", f.stream)) return *e;
+struct PoseDecoder::Scratch {
+  msgpack::zone zone;
+};
+
+PoseDecoder::PoseDecoder() : scratch_(std::make_unique<Scratch>()) {}
+PoseDecoder::~PoseDecoder() = default;
+PoseDecoder::PoseDecoder(PoseDecoder&&) noexcept = default;
+PoseDecoder& PoseDecoder::operator=(PoseDecoder&&) noexcept = default;
+
+std::optional<Rejection> PoseDecoder::decode(std::string_view topic,
+                                             std::span<const std::uint8_t> payload,
+                                             std::size_t max_payload) {
+  PoseFrame& f = frame_;
+  return read_map(payload, max_payload, scratch_->zone, [&](Reader& r) -> std::optional<Rejection> {
+    if (auto e = check_header(r, topic, "pose/", f.stream)) return e;
     if (const auto* seq = r.need("seq"); seq && seq->type == msgpack::type::NEGATIVE_INTEGER)
       return reject(DecodeError::kWrongType, "'seq' must not be negative");
     f.seq = r.uint("seq");
     f.t = r.number("t");
-    f.q = r.numbers<double>("q");
-    if (r.error) return *r.error;
+    r.numbers_into("q", f.q);
+    if (r.error) return r.error;
     if (!std::isfinite(f.t)) return reject(DecodeError::kNonFinite, "'t' must be finite");
     for (size_t i = 0; i < f.q.size(); ++i)
       if (std::isinf(f.q[i]))
         return reject(DecodeError::kNonFinite, "q[" + std::to_string(i) + "] is infinite");
-    if (const auto* ch = r.map.find("channels")) {
-      if (ch->type != msgpack::type::ARRAY)
-        return reject(DecodeError::kWrongType, "'channels' must be an array of strings");
-      std::vector<std::string> names;
-      for (uint32_t i = 0; i < ch->via.array.size; ++i) {
-        const auto& o = ch->via.array.ptr[i];
-        if (o.type != msgpack::type::STR)
-          return reject(DecodeError::kWrongType, "'channels' must be an array of strings");
-        names.emplace_back(o.via.str.ptr, o.via.str.size);
-      }
-      if (names.size() != f.q.size())
-        return reject(DecodeError::kBadValue, "'channels' names " + std::to_string(names.size()) +
-                                                  " channels but 'q' has " +
-                                                  std::to_string(f.q.size()));
-      f.channels = std::move(names);
+    const auto* ch = r.map.find("channels");
+    if (!ch) {  // keep the names' memory for the next frame that has them
+      if (f.channels) spare_names_ = std::move(*f.channels);
+      f.channels.reset();
+      return std::nullopt;
     }
-    return f;
+    if (ch->type != msgpack::type::ARRAY)
+      return reject(DecodeError::kWrongType, "'channels' must be an array of strings");
+    auto& names = f.channels ? *f.channels : f.channels.emplace(std::move(spare_names_));
+    names.resize(ch->via.array.size);
+    for (uint32_t i = 0; i < ch->via.array.size; ++i) {
+      const auto& o = ch->via.array.ptr[i];
+      if (o.type != msgpack::type::STR)
+        return reject(DecodeError::kWrongType, "'channels' must be an array of strings");
+      names[i].assign(o.via.str.ptr, o.via.str.size);
+    }
+    if (names.size() != f.q.size())
+      return reject(DecodeError::kBadValue, "'channels' names " + std::to_string(names.size()) +
+                                                " channels but 'q' has " +
+                                                std::to_string(f.q.size()));
+    return std::nullopt;
   });
+}
+
+Decoded<PoseFrame> decode_pose(std::string_view topic, std::span<const std::uint8_t> payload,
+                               std::size_t max_payload) {
+  PoseDecoder decoder;
+  if (auto rejected = decoder.decode(topic, payload, max_payload)) return *std::move(rejected);
+  return std::move(decoder.frame_);
 }
 
 std::vector<std::uint8_t> encode_pose(const PoseFrame& f) {

@@ -1,27 +1,13 @@
-// Run-time properties of the estimator: no heap allocation per frame after warm-up,
+// Run-time properties of the estimator: no heap allocation per frame after warm-up
+// (malloc counted, so Eigen's temporaries count too),
 // and independent estimators on many threads giving the same results as one thread.
 #include <gtest/gtest.h>
 
-#include <atomic>
-#include <cstdlib>
-#include <new>
 #include <thread>
 
+#include "malloc_counting.h"
 #include "model_fixture.h"
 #include "phasecast/estimator.h"
-
-namespace {
-std::atomic<long> g_allocations{0};
-}  // namespace
-
-// Count every allocation of this test binary (the counts are read around a code region).
-void* operator new(std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace phasecast {
 namespace {
@@ -44,12 +30,12 @@ TEST(EstimatorRuntime, NoAllocationPerFrameAfterWarmUp) {
     est.update(k / 60.0, frames[static_cast<size_t>(k)]);
     est.forecast(30, 1 / 60.0, f);
   }
-  const long before = g_allocations.load();
+  const long before = test::allocations();
   for (int k = 60; k < 300; ++k) {
     est.update(k / 60.0, frames[static_cast<size_t>(k)]);
     est.forecast(30, 1 / 60.0, f);
   }
-  EXPECT_EQ(g_allocations.load() - before, 0) << "heap allocations in 240 update + forecast calls";
+  EXPECT_EQ(test::allocations() - before, 0) << "heap allocations in 240 update + forecast calls";
 }
 
 TEST(EstimatorRuntime, ManyEstimatorsOnManyThreadsMatchOneThread) {

@@ -62,6 +62,40 @@ TEST(Proto, PoseRoundTripKeepsNanAndOptionalChannels) {
   EXPECT_EQ(std::get<PoseFrame>(e).channels, f.channels);
 }
 
+TEST(Proto, AReusedPoseDecoderGivesWhatAFreshOneGives) {
+  // Frames of several streams, with and without names, and bad ones between them: each
+  // decodes as it would alone, whatever the decoder held from the one before.
+  PoseFrame named = frame();
+  named.stream = "named";
+  named.channels = std::vector<std::string>{"a.rx", "b.ry", "c.rz", "a-much-longer-channel-name.rx"};
+  PoseFrame other = frame();
+  other.stream = "other";
+  other.seq = 7;
+  other.q = {3.0, 4.0};
+  const std::vector<std::uint8_t> not_msgpack = {0xc1, 0x00};
+  PoseDecoder decoder;
+  for (int round = 0; round < 3; ++round)
+    for (const PoseFrame* f : {&named, &other, &named, &named}) {
+      const auto payload = encode_pose(*f);
+      ASSERT_FALSE(decoder.decode(pose_topic(f->stream), payload).has_value());
+      const auto alone = decode_pose(pose_topic(f->stream), payload);
+      ASSERT_TRUE(std::holds_alternative<PoseFrame>(alone));
+      const PoseFrame& a = std::get<PoseFrame>(alone);
+      const PoseFrame& d = decoder.frame();
+      EXPECT_EQ(d.stream, a.stream);
+      EXPECT_EQ(d.seq, a.seq);
+      EXPECT_EQ(d.t, a.t);
+      ASSERT_EQ(d.q.size(), a.q.size());
+      for (std::size_t i = 0; i < d.q.size(); ++i)
+        EXPECT_TRUE(d.q[i] == a.q[i] || (std::isnan(d.q[i]) && std::isnan(a.q[i])));
+      EXPECT_EQ(d.channels, a.channels);
+      EXPECT_EQ(d.channels.has_value(), f->channels.has_value());
+      const auto rejected = decoder.decode("pose/x", not_msgpack);
+      ASSERT_TRUE(rejected.has_value());
+      EXPECT_EQ(rejected->reason, DecodeError::kNotMsgpack);
+    }
+}
+
 TEST(Proto, EveryBadInputOfTheProtocolIsRejectedWithItsReason) {
   const std::string topic = "pose/s1";
   auto base = [](msgpack::packer<msgpack::sbuffer>& pk, bool v = true, bool stream = true, bool seq = true, bool t = true,

@@ -11,6 +11,7 @@
 
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <optional>
 #include <span>
 #include <string>
@@ -82,7 +83,32 @@ using Decoded = std::variant<T, Rejection>;
 /// `[A-Za-z0-9_.-]{1,64}`.
 bool valid_stream_id(std::string_view id);
 
-/// Decode a pose frame from its topic and payload.
+/// Decodes pose frames one after another into the same buffers: after the first frames
+/// it allocates nothing (the msgpack zone, the stream id, `q` and the channel names keep
+/// their memory). One per thread: the daemon has one per worker.
+class PoseDecoder {
+ public:
+  PoseDecoder();
+  ~PoseDecoder();
+  PoseDecoder(PoseDecoder&&) noexcept;
+  PoseDecoder& operator=(PoseDecoder&&) noexcept;
+
+  /// Decode a pose frame from its topic and payload into frame(); nullopt if it is good.
+  std::optional<Rejection> decode(std::string_view topic, std::span<const std::uint8_t> payload,
+                                  std::size_t max_payload = kDefaultMaxPayload);
+  /// The last frame decoded, valid until the next decode (meaningless after a rejection).
+  const PoseFrame& frame() const { return frame_; }
+
+ private:
+  friend Decoded<PoseFrame> decode_pose(std::string_view, std::span<const std::uint8_t>,
+                                        std::size_t);
+  struct Scratch;  // the msgpack zone (msgpack stays out of this header)
+  std::unique_ptr<Scratch> scratch_;
+  PoseFrame frame_;
+  std::vector<std::string> spare_names_;  // frame_.channels' memory while a frame has none
+};
+
+/// Decode one pose frame from its topic and payload (a PoseDecoder of its own).
 Decoded<PoseFrame> decode_pose(std::string_view topic, std::span<const std::uint8_t> payload,
                                std::size_t max_payload = kDefaultMaxPayload);
 std::vector<std::uint8_t> encode_pose(const PoseFrame& frame);
