@@ -156,6 +156,8 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   cyc_gain_.resize(D_, B);
   cyc_time_.resize(B);
   cyc_f_.resize(D_);
+  cyc_y_.resize(D_);
+  cyc_seen_.resize(D_);
   reset();
 }
 
@@ -447,25 +449,33 @@ void Estimator::update_cycle_memory(double phi, const Eigen::Ref<const Eigen::Ve
   // The two bins around phi take the frame with the linear-interpolation weights.
   // Sums and counts are per channel, so an often-missing channel is not pulled to 0;
   // both decay with the time since the bin's last visit (lazily: only visited bins).
+  for (int d = 0; d < D_; ++d) {
+    const bool seen = std::isfinite(y(d));
+    cyc_seen_(d) = seen ? 1.0f : 0.0f;
+    cyc_y_(d) = seen ? static_cast<float>(y(d)) : 0.0f;
+  }
   const int B = static_cast<int>(cyc_time_.size());
   const auto [i, frac] = bin_of(phi, B);
   const int bins[2] = {i, (i + 1) % B};
   const float weights[2] = {1.0f - frac, frac};
   const auto prior = static_cast<float>(cfg_.cycle_prior_frames);
+  const float* __restrict seen = cyc_seen_.data();
+  const float* __restrict value = cyc_y_.data();
   for (int k = 0; k < 2; ++k) {
     const int b = bins[k];
     const auto decay = static_cast<float>(std::exp(-(t_ - cyc_time_(b)) / cfg_.cycle_memory_s));
     cyc_time_(b) = t_;
     // Only what forecasts read is stored, g = N / (N + prior) and g T = S / (N + prior);
-    // the discounted count N and sum S follow from them (g < 1 since prior > 0).
-    float* g = cyc_gain_.col(b).data();
-    float* gm = cyc_mean_.col(b).data();
+    // the discounted count N and sum S follow from them (g < 1 since prior > 0). Plain
+    // loops, no Eigen temporaries: nothing is allocated.
+    float* __restrict g = cyc_gain_.col(b).data();
+    float* __restrict gm = cyc_mean_.col(b).data();
+    const float w = weights[k];
     for (int d = 0; d < D_; ++d) {
-      const bool seen = std::isfinite(y(d));
       const float count = prior * g[d] / (1.0f - g[d]);
       const float sum = gm[d] * (count + prior);
-      const float new_count = decay * count + (seen ? weights[k] : 0.0f);
-      const float new_sum = decay * sum + (seen ? weights[k] * static_cast<float>(y(d)) : 0.0f);
+      const float new_count = decay * count + w * seen[d];
+      const float new_sum = decay * sum + w * value[d];
       g[d] = new_count / (new_count + prior);  // trust in the bin's mean grows with its frames
       gm[d] = new_sum / (new_count + prior);
     }

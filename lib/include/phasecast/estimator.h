@@ -195,6 +195,7 @@ class Estimator {
   Eigen::MatrixXf cyc_mean_;          // D x B: g T = S / (N + prior), degrees
   Eigen::MatrixXf cyc_gain_;          // D x B: g = N / (N + prior)
   Eigen::VectorXd cyc_time_;          // B: time of the bin's last visit, s
+  Eigen::VectorXf cyc_y_, cyc_seen_;  // D: the frame (0 where missing) and its mask, work space
   mutable Eigen::VectorXf cyc_f_;     // D: work space
   // Change detection.
   Eigen::VectorXd recent_levels_;  // ring of the last change_frames levels
