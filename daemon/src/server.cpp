@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
+#include <pthread.h>
 #include <sys/signalfd.h>
 #include <unistd.h>
 
@@ -60,6 +61,11 @@ std::uint64_t resident_bytes() {
   std::uint64_t pages = 0, resident = 0;
   if (!(statm >> pages >> resident)) return 0;
   return resident * static_cast<std::uint64_t>(::sysconf(_SC_PAGESIZE));
+}
+
+/// Names the calling thread (top -H, perf, gdb show it; Linux keeps 15 characters).
+void name_this_thread(const std::string& name) {
+  ::pthread_setname_np(::pthread_self(), name.substr(0, 15).c_str());
 }
 
 /// Printable, bounded form of an id taken from the wire, for logs.
@@ -275,6 +281,7 @@ Server::~Server() {
 }
 
 void Server::receiver_loop() {
+  name_this_thread("pcd-receiver");
   const int n = static_cast<int>(workers_.size());
   std::vector<zmq::socket_t> to_worker;
   for (int i = 0; i < n; ++i) {
@@ -368,6 +375,7 @@ void Server::receiver_loop() {
 }
 
 void Server::worker_loop(Worker& w) {
+  name_this_thread(fmt::format("pcd-worker-{}", w.index));
   std::string topic_out;
   std::vector<std::uint8_t> payload_out;
   std::vector<zmq::message_t> published;  // (topic, payload) pairs of one batch
