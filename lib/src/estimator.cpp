@@ -426,7 +426,9 @@ void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, 
 void Estimator::clear_cycle_memory() {
   cyc_mean_.setZero();
   cyc_gain_.setZero();
-  cyc_time_.setConstant(t_);
+  // "Never visited", whatever the clock: a stream's times may start anywhere, negative
+  // too (a visit time of 0 made the first decay exp(+t / tau) = inf for t < 0).
+  cyc_time_.setConstant(-kInf);
 }
 
 void Estimator::clear_cycle_memory(int channel) {

@@ -177,6 +177,27 @@ TEST_F(EstimatorTest, OneFlippedChannelIsNotRememberedByTheCycleMemoryOrTheCarry
   EXPECT_LT((hit.mean - clean.mean).cwiseAbs().maxCoeff(), 1.0f) << "deg, any channel";
 }
 
+TEST_F(EstimatorTest, TheClocksOriginDoesNotMatter) {
+  // PROTOCOL.md: t may start at any value. The same frames stamped from 0, from -5000 s
+  // and from a Unix time give the same forecasts.
+  auto run = [&](double t0) {
+    Generator gen{model, model->training[1].style, kTwoPi / 1.05, 0.9, 0.4};
+    Estimator est = make();
+    Forecast f;
+    for (int k = 0; k < 150; ++k) est.update(t0 + k * dt, gen.frame(k * dt));
+    est.forecast(30, dt, f);
+    return f;
+  };
+  const Forecast zero = run(0.0);
+  ASSERT_TRUE(zero.mean.allFinite());
+  for (double t0 : {-5000.0, -0.37, 1.7656e9}) {
+    const Forecast f = run(t0);
+    ASSERT_TRUE(f.mean.allFinite() && f.std.allFinite()) << "t0 = " << t0;
+    EXPECT_LT((f.mean - zero.mean).cwiseAbs().maxCoeff(), 0.01f) << "deg, t0 = " << t0;
+    EXPECT_LT((f.std - zero.std).cwiseAbs().maxCoeff(), 0.01f) << "deg, t0 = " << t0;
+  }
+}
+
 TEST_F(EstimatorTest, AnAllMissingFrameOnlyPropagates) {
   Generator gen{model, model->training[0].style, kTwoPi / 1.0, 0.5, 0.3};
   Estimator est = make();
