@@ -516,7 +516,10 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y) {
     for (int d = 0; d < D_; ++d) {
       if (!std::isfinite(y(d))) continue;
       const double e = y(d) - mw_(d);
-      b_sum_(d) = lambda * b_sum_(d) + e;
+      // One frame moves the offset by at most snap_deg's worth: a single wild value
+      // (1e6 deg) must not throw the channel's forecasts off for the frames it takes
+      // the sum to forget it; a real jump that large is taken by the snap below.
+      b_sum_(d) = lambda * b_sum_(d) + std::clamp(e, b_(d) - cfg_.snap_deg, b_(d) + cfg_.snap_deg);
       b_count_(d) = lambda * b_count_(d) + 1.0;
       snap_run_(d) = std::abs(e - b_(d)) > cfg_.snap_deg ? snap_run_(d) + 1 : 0;
       if (snap_run_(d) >= cfg_.snap_frames) {

@@ -177,6 +177,32 @@ TEST_F(EstimatorTest, OneFlippedChannelIsNotRememberedByTheCycleMemoryOrTheCarry
   EXPECT_LT((hit.mean - clean.mean).cwiseAbs().maxCoeff(), 1.0f) << "deg, any channel";
 }
 
+TEST_F(EstimatorTest, OneWildValueMovesTheNextForecastsLittle) {
+  // One frame with one channel at 1e6 deg (a corrupt value that is still finite, so
+  // the frame is valid): the next forecasts of that channel stay within a few degrees
+  // of those of the clean stream (it was 2e4 deg when the offset took the whole value),
+  // and within one degree half a second later.
+  const int wild = 4, at = 150;
+  auto run = [&](bool corrupt, int after) {
+    Generator gen{model, model->training[0].style, kTwoPi / 1.0, 0.2, 0.3};
+    Estimator est = make();
+    Forecast f;
+    for (int k = 0; k <= at + after; ++k) {
+      Eigen::VectorXd y = gen.frame(k * dt);
+      if (corrupt && k == at) y(wild) = 1e6;
+      est.update(k * dt, y);
+    }
+    est.forecast(30, dt, f);
+    return f;
+  };
+  for (int after : {1, 30}) {
+    const Forecast clean = run(false, after), hit = run(true, after);
+    const float worst = (hit.mean.row(wild) - clean.mean.row(wild)).cwiseAbs().maxCoeff();
+    EXPECT_LT(worst, after == 1 ? 6.0f : 1.0f) << "deg, " << after << " frame(s) after the wild value";
+    EXPECT_TRUE(hit.mean.allFinite() && hit.std.allFinite());
+  }
+}
+
 TEST_F(EstimatorTest, TheClocksOriginDoesNotMatter) {
   // PROTOCOL.md: t may start at any value. The same frames stamped from 0, from -5000 s
   // and from a Unix time give the same forecasts.
