@@ -127,6 +127,9 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   hist_y_.resize(D_, H);
   hist_t_.resize(H);
   recent_levels_.resize(std::max(1, cfg_.change_frames));
+  if (cfg_.unstable_reinits < 1 || !(cfg_.unstable_window_s >= 0.0) || !(cfg_.unstable_hold_s >= 0.0))
+    throw Error("Estimator: unstable_reinits must be >= 1, unstable_window_s and unstable_hold_s >= 0");
+  reinit_times_.resize(cfg_.unstable_reinits);
   M_.resize(D_, J_);
   mu_.resize(D_);
   dmu_.resize(D_);
@@ -180,6 +183,7 @@ void Estimator::reset() {
   recent_count_ = 0;
   long_level_ = change_start_;
   hist_count_ = hist_next_ = 0;
+  reinit_count_ = 0;
   clear_cycle_memory();
   ekf_.reset(omega_mean_, 0.0, Eigen::Matrix2d::Identity());
   restart_statistics();
@@ -193,7 +197,18 @@ void Estimator::restart_statistics() {
   w_ = model_->mean_style;
 }
 
+void Estimator::note_reinit(double t_s) {
+  reinit_times_(reinit_count_ % reinit_times_.size()) = t_s;
+  ++reinit_count_;
+}
+
 TrackStatus Estimator::status() const {
+  // Re-initialised again and again: whatever the warm-up says, the track is not locked.
+  const auto n = static_cast<int>(reinit_times_.size());
+  if (reinit_count_ >= n) {
+    const double oldest = reinit_times_(reinit_count_ % n), newest = reinit_times_((reinit_count_ - 1) % n);
+    if (newest - oldest <= cfg_.unstable_window_s && t_ - newest <= cfg_.unstable_hold_s) return TrackStatus::kLost;
+  }
   if (!initialised_ || t_ - t_init_ < cfg_.warmup_s) return TrackStatus::kWarming;
   if (rejected_run_ > 0 || last_level_ > cfg_.gate_level) return TrackStatus::kLost;
   return TrackStatus::kTracking;
@@ -341,6 +356,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
         }
         restart_statistics();
         initialise(t_s, y, cfg_.change_frames);  // the frames since the change
+        note_reinit(t_s);
         res.change = res.initialised = true;
         level = linearise();
       }
@@ -364,6 +380,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     implausible_run_ = implausible ? implausible_run_ + 1 : 0;
     if (implausible_run_ >= 3 && hist_count_ == static_cast<int>(hist_t_.size())) {
       initialise(t_s, y, hist_count_);
+      note_reinit(t_s);
       implausible_run_ = 0;
       res.initialised = res.relocked = true;
     }

@@ -177,6 +177,42 @@ TEST_F(EstimatorTest, OneFlippedChannelIsNotRememberedByTheCycleMemoryOrTheCarry
   EXPECT_LT((hit.mean - clean.mean).cwiseAbs().maxCoeff(), 1.0f) << "deg, any channel";
 }
 
+TEST_F(EstimatorTest, MotionThatKeepsReinitialisingIsLost) {
+  // Not a periodic motion: every 0.15 s the body jumps to another phase and another
+  // style, as in a kick or a cartwheel. The filter keeps re-initialising, and the
+  // status says `lost` (a planner should not trust these forecasts), not `warming`.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> phase(0.0, kTwoPi);
+  std::uniform_int_distribution<int> style(0, static_cast<int>(model->training.size()) - 1);
+  Estimator est = make();
+  int lost = 0, scored = 0, reinits = 0;
+  double phi = 0.0;
+  Eigen::VectorXd w = model->training[0].style;
+  for (int k = 0; k < 360; ++k) {
+    if (k % 9 == 0) {
+      phi = phase(rng);
+      w = model->training[static_cast<std::size_t>(style(rng))].style;
+    }
+    phi += kTwoPi * dt;
+    const UpdateResult r = est.update(k * dt, model->mean(phi, w));
+    reinits += (r.change || r.relocked) ? 1 : 0;
+    if (k < 60) continue;
+    ++scored;
+    lost += est.status() == TrackStatus::kLost ? 1 : 0;
+  }
+  EXPECT_GT(reinits, 10);
+  EXPECT_GT(lost, scored / 2) << lost << " of " << scored << " frames lost, " << reinits << " re-initialisations";
+  // A periodic stream after the same start is never lost.
+  Generator gen{model, model->training[1].style, kTwoPi / 1.0, 0.3, 0.4};
+  Estimator steady = make();
+  for (int k = 0; k < 360; ++k) {
+    steady.update(k * dt, gen.frame(k * dt));
+    if (k >= 12) {
+      EXPECT_NE(steady.status(), TrackStatus::kLost) << "frame " << k;
+    }
+  }
+}
+
 TEST_F(EstimatorTest, OneWildValueMovesTheNextForecastsLittle) {
   // One frame with one channel at 1e6 deg (a corrupt value that is still finite, so
   // the frame is valid): the next forecasts of that channel stay within a few degrees

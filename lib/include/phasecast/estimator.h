@@ -66,6 +66,9 @@ struct EstimatorConfig {
   int init_speeds = 7;              ///< omega grid of the re-initialisation on recent frames
   int history_frames = 12;          ///< recent frames kept for re-acquiring lock
   bool relock = true;               ///< re-acquire when omega leaves [0.75 min, 1.33 max] of training
+  int unstable_reinits = 3;         ///< this many re-initialisations (changes, relocks)...
+  double unstable_window_s = 2.0;   ///< ...within this many seconds: status `lost` (not periodic motion)...
+  double unstable_hold_s = 0.5;     ///< ...until this long has passed without another
 
   static EstimatorConfig preset(Preset p);
 };
@@ -197,6 +200,11 @@ class Estimator {
   Eigen::VectorXd cyc_time_;          // B: time of the bin's last visit, s
   Eigen::VectorXf cyc_y_, cyc_seen_;  // D: the frame (0 where missing) and its mask, work space
   mutable Eigen::VectorXf cyc_f_;     // D: work space
+  // Re-initialisations by change or relock (ring of their times, s): many in a short
+  // while mean the motion is not one the model describes (a kick, a cartwheel).
+  Eigen::VectorXd reinit_times_;
+  int reinit_count_ = 0;
+  void note_reinit(double t_s);
   // Change detection.
   Eigen::VectorXd recent_levels_;  // ring of the last change_frames levels
   int recent_count_ = 0;
