@@ -74,6 +74,7 @@ EstimatorConfig EstimatorConfig::preset(Preset p) {
     c.r_adapt_s = 0.0;
     c.residual_ar = false;
     c.cycle_memory = false;
+    c.hold_fallback = false;
   }
   return c;
 }
@@ -130,6 +131,12 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   if (cfg_.unstable_reinits < 1 || !(cfg_.unstable_window_s >= 0.0) || !(cfg_.unstable_hold_s >= 0.0))
     throw Error("Estimator: unstable_reinits must be >= 1, unstable_window_s and unstable_hold_s >= 0");
   reinit_times_.resize(cfg_.unstable_reinits);
+  if (cfg_.hold_fallback && !(cfg_.hold_score_s > 0.0 && cfg_.hold_memory_s > 0.0 && cfg_.hold_still_deg > 0.0))
+    throw Error("Estimator: hold_score_s, hold_memory_s and hold_still_deg must be > 0");
+  constexpr int kHeld = 32;  // predictions kept: h = 0.2 s at up to 150 frames per second
+  held_model_.resize(D_, kHeld);
+  held_frame_.resize(D_, kHeld);
+  held_target_.resize(kHeld);
   M_.resize(D_, J_);
   mu_.resize(D_);
   dmu_.resize(D_);
@@ -184,6 +191,10 @@ void Estimator::reset() {
   long_level_ = change_start_;
   hist_count_ = hist_next_ = 0;
   reinit_count_ = 0;
+  held_target_.setConstant(-kInf);
+  held_next_ = scores_ = 0;
+  score_model_ = score_hold_ = 0.0;
+  hold_weight_ = 0.0f;
   clear_cycle_memory();
   ekf_.reset(omega_mean_, 0.0, Eigen::Matrix2d::Identity());
   restart_statistics();
@@ -402,7 +413,57 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
   }
   if (cfg_.adapt) m_step(y);
   if (cfg_.residual_ar || cfg_.cycle_memory) update_residual(y, dt);
+  if (cfg_.hold_fallback) arbitrate(t_s, dt, y);
   return res;
+}
+
+void Estimator::arbitrate(double t_s, double dt, const Eigen::Ref<const Eigen::VectorXd>& y) {
+  // Score the two predictions made for this frame h ago: the model's and the held pose.
+  const int P = static_cast<int>(held_target_.size());
+  if (dt > 0.0) {
+    for (int back = 1; back <= P; ++back) {
+      const int k = (held_next_ - back + P) % P;
+      if (std::abs(held_target_(k) - t_s) > 0.5 * dt) continue;
+      double em = 0.0, eh = 0.0;
+      int n = 0;
+      for (int d = 0; d < D_; ++d) {
+        const float then = held_frame_(d, k);
+        if (!std::isfinite(y(d)) || !std::isfinite(then)) continue;
+        em += std::pow(held_model_(d, k) - y(d), 2);
+        eh += std::pow(then - y(d), 2);
+        ++n;
+      }
+      if (n > 0) {
+        const double a = scores_ == 0 ? 1.0 : std::min(1.0, dt / cfg_.hold_memory_s);
+        score_model_ += a * (em / n - score_model_);
+        score_hold_ += a * (eh / n - score_hold_);
+        ++scores_;
+      }
+      break;
+    }
+  }
+  // The share of the held pose: 1 / (1 + r^-4) with r = model / hold error (half each
+  // when they predict equally well, under 6 % while the model is twice as good), times
+  // how still the stream is: 1 / (1 + (hold error / still^2)^2), near 1 while the pose
+  // has moved less than `hold_still_deg` RMS over h, near 0 in a walk (10-20 deg). A
+  // model that is merely young (its first forecasts are poor) is not replaced by it.
+  if (scores_ >= 3) {
+    const double r = score_model_ / std::max(score_hold_, 1e-6);
+    const double still = score_hold_ / (cfg_.hold_still_deg * cfg_.hold_still_deg);
+    const double share = 1.0 / (1.0 + 1.0 / (r * r * r * r)) / (1.0 + still * still);
+    hold_weight_ = share < 1e-3 ? 0.0f : static_cast<float>(share);  // none while it is negligible
+  }
+  // Predict t + h from the state just updated (as the forecast's step at h would).
+  const double h = cfg_.hold_score_s;
+  table_->mean(ekf_.phase() + ekf_.omega() * h, w_, mu_, dmu_);
+  const CycleCell cell = cycle_cell(ekf_.phase() + ekf_.omega() * h);
+  for (int d = 0; d < D_; ++d) {
+    const auto p = static_cast<float>(mu_(d) + b_(d));
+    held_model_(d, held_next_) = cfg_.cycle_memory ? cell.pull(d, p) : p;
+    held_frame_(d, held_next_) = static_cast<float>(y(d));
+  }
+  held_target_(held_next_) = t_s + h;
+  held_next_ = (held_next_ + 1) % P;
 }
 
 void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, double dt) {
@@ -601,6 +662,9 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
   // x_{t+k|t} = A^k x_t (section 3.3) with its covariance, propagated in scalars (the
   // same recursion as PhaseEkf::predict); the std adds the phase uncertainty through
   // d mu / d phi, the GP variance and R (eq. 12).
+  const float* held = cfg_.hold_fallback && held_target_.size() > 0
+                          ? held_frame_.col((held_next_ - 1 + held_frame_.cols()) % held_frame_.cols()).data()
+                          : nullptr;  // the latest frame (arbitrate() stored it last)
   const Eigen::Matrix2d& P0 = ekf_.covariance();
   double p_ww = P0(0, 0), p_wp = P0(0, 1), p_pp = P0(1, 1);
   const double omega = ekf_.omega();
@@ -618,6 +682,10 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
     const float beta = k < beta_.size() ? static_cast<float>(beta_(k)) : 0.0f;  // step k + 1
     forecast_step(D_, b_f_.data(), cycle_cell(phi), beta, resid_f_.data(), r_eff_f_.data(), latent, dmu_f_.data(),
                   p_phi, mean, sd);
+    if (hold_weight_ > 0.0f && held) {  // towards the pose held now (observed channels)
+      for (int d = 0; d < D_; ++d)
+        if (std::isfinite(held[d])) mean[d] += hold_weight_ * (held[d] - mean[d]);
+    }
   }
 }
 

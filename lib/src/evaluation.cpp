@@ -136,6 +136,7 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
   fixed.adapt = false;  // the "average model": style fixed at the training mean, no M-step
   fixed.offsets = false;
   fixed.cycle_memory = false;  // learns the person too
+  fixed.hold_fallback = false;  // a baseline of its own (zero velocity)
   Estimator average(model, table, fixed);
 
   EvalResult result;

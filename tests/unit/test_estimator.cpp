@@ -177,6 +177,47 @@ TEST_F(EstimatorTest, OneFlippedChannelIsNotRememberedByTheCycleMemoryOrTheCarry
   EXPECT_LT((hit.mean - clean.mean).cwiseAbs().maxCoeff(), 1.0f) << "deg, any channel";
 }
 
+TEST_F(EstimatorTest, APersonWhoStopsIsForecastToStayWhereTheyAre) {
+  // Walk for 3 s, then stand still at the last pose (0.2 deg of sway) for 3 s. Without
+  // the hold fallback the forecasts go on walking; with it they hold the pose within a
+  // second or so. While walking it changes nothing.
+  const int walk = 180, still = 180;
+  auto run = [&](bool hold, std::vector<float>* walking_mean) {
+    Generator gen{model, model->training[2].style, kTwoPi / 1.0, 0.6, 0.3};
+    std::mt19937 rng(4);
+    std::normal_distribution<double> sway(0.0, 0.2);
+    EstimatorConfig c;
+    c.hold_fallback = hold;
+    Estimator est = make(c);
+    Forecast f;
+    const Eigen::VectorXd pose = model->mean(gen.phase((walk - 1) * dt), gen.style);
+    double se = 0.0;
+    int scored = 0;
+    for (int k = 0; k < walk + still; ++k) {
+      Eigen::VectorXd y = k < walk ? gen.frame(k * dt) : pose;
+      if (k >= walk)
+        for (Eigen::Index d = 0; d < y.size(); ++d) y(d) += sway(rng);
+      est.update(k * dt, y);
+      est.forecast(30, dt, f);
+      if (k == walk - 1) walking_mean->assign(f.mean.data(), f.mean.data() + f.mean.size());
+      if (k >= walk + 90) {  // from 1.5 s after the stop: the 0.5 s forecast against the pose
+        se += (f.mean.col(29).cast<double>() - pose).squaredNorm() / static_cast<double>(pose.size());
+        ++scored;
+      }
+    }
+    return std::sqrt(se / scored);
+  };
+  std::vector<float> with_walking, without_walking;
+  const double with = run(true, &with_walking), without = run(false, &without_walking);
+  EXPECT_LT(with, 1.0) << "deg RMS of the 0.5 s forecast of a person standing still";
+  EXPECT_GT(without, 3.0) << "the model alone goes on walking";
+  ASSERT_EQ(with_walking.size(), without_walking.size());
+  float walking_difference = 0.0f;
+  for (std::size_t i = 0; i < with_walking.size(); ++i)
+    walking_difference = std::max(walking_difference, std::abs(with_walking[i] - without_walking[i]));
+  EXPECT_LT(walking_difference, 0.05f) << "deg: the fallback stays out of a walk";
+}
+
 TEST_F(EstimatorTest, MotionThatKeepsReinitialisingIsLost) {
   // Not a periodic motion: every 0.15 s the body jumps to another phase and another
   // style, as in a kick or a cartwheel. The filter keeps re-initialising, and the

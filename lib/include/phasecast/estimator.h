@@ -66,6 +66,11 @@ struct EstimatorConfig {
   int init_speeds = 7;              ///< omega grid of the re-initialisation on recent frames
   int history_frames = 12;          ///< recent frames kept for re-acquiring lock
   bool relock = true;               ///< re-acquire when omega leaves [0.75 min, 1.33 max] of training
+  bool hold_fallback = true;        ///< move forecasts towards the current pose when holding it has lately
+                                    ///< predicted better than the model (a person who stops)
+  double hold_score_s = 0.2;        ///< the horizon both are scored at on the stream's own frames, seconds
+  double hold_memory_s = 0.3;       ///< time constant of those scores, seconds
+  double hold_still_deg = 3.0;      ///< a pose that moves less than this (RMS over hold_score_s) is held still
   int unstable_reinits = 3;         ///< this many re-initialisations (changes, relocks)...
   double unstable_window_s = 2.0;   ///< ...within this many seconds: status `lost` (not periodic motion)...
   double unstable_hold_s = 0.5;     ///< ...until this long has passed without another
@@ -200,6 +205,15 @@ class Estimator {
   Eigen::VectorXd cyc_time_;          // B: time of the bin's last visit, s
   Eigen::VectorXf cyc_y_, cyc_seen_;  // D: the frame (0 where missing) and its mask, work space
   mutable Eigen::VectorXf cyc_f_;     // D: work space
+  // Hold fallback (beyond the paper): the model's prediction for t + h made at each frame
+  // and the frame itself (what holding the pose predicts), scored when t + h arrives.
+  Eigen::MatrixXf held_model_, held_frame_;  // D x P rings
+  Eigen::VectorXd held_target_;              // P: the time each entry predicts, s
+  int held_next_ = 0;
+  double score_model_ = 0.0, score_hold_ = 0.0;  // discounted mean squared errors, deg^2
+  int scores_ = 0;
+  float hold_weight_ = 0.0f;  // share of the held pose in the forecast, [0, 1]
+  void arbitrate(double t_s, double dt, const Eigen::Ref<const Eigen::VectorXd>& y);
   // Re-initialisations by change or relock (ring of their times, s): many in a short
   // while mean the motion is not one the model describes (a kick, a cartwheel).
   Eigen::VectorXd reinit_times_;
