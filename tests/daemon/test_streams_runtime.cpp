@@ -18,6 +18,7 @@ namespace {
 using test::allocations;
 
 TEST(StreamTableRuntime, HandlingAFrameAllocatesOnlyWhatMsgpackUnpackDoes) {
+  ASSERT_TRUE(test::counting_works());
   const auto path = std::filesystem::path(PHASECAST_SOURCE_DIR) / "config" / "default.pcm";
   const auto model = ServingModel::load(path, DaemonConfig{});
   StreamTable table(model, DaemonConfig{});

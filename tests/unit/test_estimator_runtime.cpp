@@ -21,6 +21,7 @@ std::vector<Eigen::VectorXd> stream(const Model& m, const Eigen::VectorXd& w, do
 }
 
 TEST(EstimatorRuntime, NoAllocationPerFrameAfterWarmUp) {
+  ASSERT_TRUE(test::counting_works());
   const auto model = test::synthetic_model();
   const auto table = std::make_shared<const BasisTable>(*model);
   Estimator est(model, table);
