@@ -173,7 +173,7 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
 
 void Estimator::reset() {
   initialised_ = false;
-  t_ = t_init_ = 0.0;
+  t_ = t_init_ = t_start_ = 0.0;
   frames_ = 0;
   w_ = model_->mean_style;
   b_ = Eigen::VectorXd::Zero(D_);
@@ -213,13 +213,16 @@ void Estimator::note_reinit(double t_s) {
   ++reinit_count_;
 }
 
+bool Estimator::unstable() const {
+  const auto n = static_cast<int>(reinit_times_.size());
+  if (reinit_count_ < n) return false;
+  const double oldest = reinit_times_(reinit_count_ % n), newest = reinit_times_((reinit_count_ - 1) % n);
+  return newest - oldest <= cfg_.unstable_window_s && t_ - newest <= cfg_.unstable_hold_s;
+}
+
 TrackStatus Estimator::status() const {
   // Re-initialised again and again: whatever the warm-up says, the track is not locked.
-  const auto n = static_cast<int>(reinit_times_.size());
-  if (reinit_count_ >= n) {
-    const double oldest = reinit_times_(reinit_count_ % n), newest = reinit_times_((reinit_count_ - 1) % n);
-    if (newest - oldest <= cfg_.unstable_window_s && t_ - newest <= cfg_.unstable_hold_s) return TrackStatus::kLost;
-  }
+  if (unstable()) return TrackStatus::kLost;
   if (!initialised_ || t_ - t_init_ < cfg_.warmup_s) return TrackStatus::kWarming;
   if (rejected_run_ > 0 || last_level_ > cfg_.gate_level) return TrackStatus::kLost;
   return TrackStatus::kTracking;
@@ -307,6 +310,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     }
     if (gap) restart_statistics();
     initialise(t_s, y, 1);
+    t_start_ = t_s;
     res.initialised = true;
   } else {
     ekf_.predict(t_s - t_, q_);
@@ -390,6 +394,17 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     const bool implausible = ekf_.omega() < 0.75 * model_->omega_min || ekf_.omega() > 1.33 * model_->omega_max;
     implausible_run_ = implausible ? implausible_run_ + 1 : 0;
     if (implausible_run_ >= 3 && hist_count_ == static_cast<int>(hist_t_.size())) {
+      // Relocks that keep failing on a track that had been going (a person who stood
+      // still and walks on): the style and offsets learned meanwhile are the stand's,
+      // so start them afresh, as a detected change does. Not in a stream's first
+      // seconds, where a few relocks are the normal search and what was learned helps.
+      if (unstable() && t_s - t_start_ > cfg_.unstable_window_s) {
+        if (cfg_.reset_offsets_on_change) {
+          b_.setZero();
+          r_eff_ = model_->r_deg2 * cfg_.r_floor_scale;
+        }
+        restart_statistics();
+      }
       initialise(t_s, y, hist_count_);
       note_reinit(t_s);
       implausible_run_ = 0;

@@ -10,6 +10,8 @@
 #include <nlohmann/json.hpp>
 
 #include "data_support.h"
+#include "phasecast/basis.h"
+#include "phasecast/estimator.h"
 #include "phasecast/evaluation.h"
 #include "phasecast/mocap.h"
 #include "phasecast/model.h"
@@ -268,6 +270,46 @@ TEST(CmuForecast, UnseenPeopleAreForecastWellBelowZeroVelocity) {
 }
 
 // Needs no data: the shipped model is in the repository.
+TEST(CmuForecast, APersonWhoStopsIsHeldAndWalkingAgainIsReacquired) {
+  // 12_01's walk, then 3 s standing at its last pose, then the walk again, on the
+  // shipped model. Standing: the forecasts must hold the pose, not walk on. Walking
+  // again: the track must be re-acquired quickly, not keep what it learned standing.
+  PHASECAST_REQUIRE_DATA();
+  const auto model = std::make_shared<const Model>(
+      load_model(std::filesystem::path(PHASECAST_SOURCE_DIR) / "config" / "default.pcm"));
+  const Eigen::MatrixXd walk = segments(*model, {"12_01"})[0].frames;
+  const int W = static_cast<int>(walk.rows()), S = 180, N = 30;
+  Eigen::MatrixXd y(2 * W + S, walk.cols());
+  y.topRows(W) = walk;
+  y.middleRows(W, S) = walk.row(W - 1).replicate(S, 1);
+  y.bottomRows(W) = walk;
+  const auto table = std::make_shared<const BasisTable>(*model);
+  Estimator est(model, table, EstimatorConfig::preset(Preset::kProduct));
+  Forecast f;
+  double se_still = 0, se_again = 0, se_again_zero = 0;
+  int n_still = 0, n_again = 0;
+  for (int t = 0; t + N < y.rows(); ++t) {
+    est.update(t / model->rate_hz, y.row(t).transpose());
+    est.forecast(N, 1.0 / model->rate_hz, f);
+    const Eigen::VectorXd truth = y.row(t + N).transpose();
+    const double e2 = (f.mean.col(N - 1).cast<double>() - truth).squaredNorm() / truth.size();
+    if (t >= W + 90 && t + N < W + S) {  // 1.5 s after the stop, horizon still standing
+      se_still += e2;
+      ++n_still;
+    }
+    if (t >= W + S + 12 && t < W + S + 60) {  // 0.2-1.0 s after walking again
+      se_again += e2;
+      se_again_zero += (y.row(t).transpose() - truth).squaredNorm() / truth.size();
+      ++n_again;
+    }
+  }
+  const double still = std::sqrt(se_still / n_still), again = std::sqrt(se_again / n_again),
+               again_zero = std::sqrt(se_again_zero / n_again);
+  EXPECT_LT(still, 0.5) << "deg, standing (README: 0.0; the forecasts walked on at 8-9 deg)";
+  EXPECT_LT(again, 8.0) << "deg, 0.2-1.0 s after walking again (README: 5.5; 14.6 when the relock kept the stand's style)";
+  EXPECT_LT(again, 0.6 * again_zero) << "zero velocity " << again_zero;
+}
+
 TEST(Cli, InspectJsonHoldsTheWholeShippedModel) {
   const std::string model = std::string(PHASECAST_SOURCE_DIR) + "/config/default.pcm";
   const auto [status, output] = run(std::string(PHASECAST_CLI) + " inspect --json " + model);

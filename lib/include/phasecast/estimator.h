@@ -166,7 +166,7 @@ class Estimator {
 
   // State.
   bool initialised_ = false;
-  double t_ = 0.0, t_init_ = 0.0;
+  double t_ = 0.0, t_init_ = 0.0, t_start_ = 0.0;  // s: last frame, last (re)initialisation, start of the track
   std::uint64_t frames_ = 0;
   PhaseEkf ekf_;
   Eigen::VectorXd w_, b_, r_eff_;  // style J; offset D; adapted R (deg^2) D
@@ -219,6 +219,7 @@ class Estimator {
   Eigen::VectorXd reinit_times_;
   int reinit_count_ = 0;
   void note_reinit(double t_s);
+  bool unstable() const;  // re-initialised unstable_reinits times within the window, lately
   // Change detection.
   Eigen::VectorXd recent_levels_;  // ring of the last change_frames levels
   int recent_count_ = 0;
