@@ -192,6 +192,7 @@ void Estimator::reset() {
   hist_count_ = hist_next_ = 0;
   reinit_count_ = 0;
   held_target_.setConstant(-kInf);
+  held_frame_.setConstant(std::numeric_limits<float>::quiet_NaN());
   held_next_ = scores_ = 0;
   score_model_ = score_hold_ = 0.0;
   hold_weight_ = 0.0f;
@@ -444,8 +445,9 @@ void Estimator::arbitrate(double t_s, double dt, const Eigen::Ref<const Eigen::V
       for (int d = 0; d < D_; ++d) {
         const float then = held_frame_(d, k);
         if (!std::isfinite(y(d)) || !std::isfinite(then)) continue;
-        em += std::pow(held_model_(d, k) - y(d), 2);
-        eh += std::pow(then - y(d), 2);
+        const double model_error = held_model_(d, k) - y(d), hold_error = then - y(d);
+        em += model_error * model_error;
+        eh += hold_error * hold_error;
         ++n;
       }
       if (n > 0) {
@@ -677,7 +679,7 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
   // x_{t+k|t} = A^k x_t (section 3.3) with its covariance, propagated in scalars (the
   // same recursion as PhaseEkf::predict); the std adds the phase uncertainty through
   // d mu / d phi, the GP variance and R (eq. 12).
-  const float* held = cfg_.hold_fallback && held_target_.size() > 0
+  const float* held = cfg_.hold_fallback
                           ? held_frame_.col((held_next_ - 1 + held_frame_.cols()) % held_frame_.cols()).data()
                           : nullptr;  // the latest frame (arbitrate() stored it last)
   const Eigen::Matrix2d& P0 = ekf_.covariance();
