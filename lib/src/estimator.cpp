@@ -209,6 +209,14 @@ void Estimator::restart_statistics() {
   w_ = model_->mean_style;
 }
 
+void Estimator::forget_the_person() {
+  if (cfg_.reset_offsets_on_change) {  // it may be a new person: offsets and noise differ
+    b_.setZero();
+    r_eff_ = model_->r_deg2 * cfg_.r_floor_scale;
+  }
+  restart_statistics();
+}
+
 void Estimator::note_reinit(double t_s) {
   reinit_times_(reinit_count_ % reinit_times_.size()) = t_s;
   ++reinit_count_;
@@ -366,11 +374,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
       std::nth_element(sorted_.data(), sorted_.data() + F / 2, sorted_.data() + F);
       const double short_level = sorted_(F / 2);
       if (short_level > change_floor_ && short_level > cfg_.change_ratio * long_level_) {
-        if (cfg_.reset_offsets_on_change) {  // it may be a new person: offsets and noise differ
-          b_.setZero();
-          r_eff_ = model_->r_deg2 * cfg_.r_floor_scale;
-        }
-        restart_statistics();
+        forget_the_person();
         initialise(t_s, y, cfg_.change_frames);  // the frames since the change
         note_reinit(t_s);
         res.change = res.initialised = true;
@@ -399,13 +403,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
       // still and walks on): the style and offsets learned meanwhile are the stand's,
       // so start them afresh, as a detected change does. Not in a stream's first
       // seconds, where a few relocks are the normal search and what was learned helps.
-      if (unstable() && t_s - t_start_ > cfg_.unstable_window_s) {
-        if (cfg_.reset_offsets_on_change) {
-          b_.setZero();
-          r_eff_ = model_->r_deg2 * cfg_.r_floor_scale;
-        }
-        restart_statistics();
-      }
+      if (unstable() && t_s - t_start_ > cfg_.unstable_window_s) forget_the_person();
       initialise(t_s, y, hist_count_);
       note_reinit(t_s);
       implausible_run_ = 0;

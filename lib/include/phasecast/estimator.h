@@ -133,6 +133,9 @@ class Estimator {
   void initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, int recent);
   double robust_cost(double phi, const Eigen::Ref<const Eigen::VectorXd>& y);
   void restart_statistics();
+  /// Before a re-initialisation that may be another person (or motion): restart the style
+  /// statistics and, with reset_offsets_on_change, the offsets and the adapted R.
+  void forget_the_person();
   void m_step(const Eigen::Ref<const Eigen::VectorXd>& y);
   void update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, double dt);
   const float* latest_residual() const;  // nullptr if none
