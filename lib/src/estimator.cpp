@@ -101,9 +101,9 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
     throw Error("Estimator: basis table does not match the model");
   if (!(cfg_.forgetting > 0.0 && cfg_.forgetting <= 1.0))
     throw Error("Estimator: forgetting factor must be in (0, 1], got " + std::to_string(cfg_.forgetting));
-  if (cfg_.cycle_memory && !(cfg_.cycle_memory_s > 0.0 && cfg_.cycle_prior_frames > 0.0 && cfg_.cycle_bins >= 4))
+  if (cfg_.cycle_memory && !(cfg_.cycle_memory_s > 0.0 && cfg_.cycle_prior_cycles > 0.0 && cfg_.cycle_bins >= 4))
     throw Error(
-        "Estimator: the cycle memory needs cycle_memory_s > 0, cycle_prior_frames > 0 and "
+        "Estimator: the cycle memory needs cycle_memory_s > 0, cycle_prior_cycles > 0 and "
         "cycle_bins >= 4");
   q_ = {model_->q_omega * cfg_.q_scale, model_->q_phase * cfg_.q_scale};
   omega_lo_ = cfg_.clamp_omega ? 0.5 * model_->omega_min : -kInf;
@@ -166,8 +166,8 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   cyc_gain_.resize(D_, B);
   cyc_time_.resize(B);
   cyc_f_.resize(D_);
-  cyc_y_.resize(D_);
-  cyc_seen_.resize(D_);
+  cyc_pend_n_.resize(D_, 2);
+  cyc_pend_s_.resize(D_, 2);
   reset();
 }
 
@@ -499,7 +499,7 @@ void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, 
     // frame goes in (else a young bin would explain the frame by itself).
     const CycleCell cell = cycle_cell(ekf_.phase());
     for (int d = 0; d < D_; ++d) cyc_f_(d) = cell.pull(d, static_cast<float>(mw_(d) + b_(d)));
-    update_cycle_memory(ekf_.phase(), y);
+    update_cycle_memory(ekf_.phase(), dt, y);
     for (int d = 0; d < D_; ++d)
       if (std::isfinite(y(d))) e(d) = static_cast<float>(y(d)) - cyc_f_(d);
   }
@@ -522,11 +522,14 @@ void Estimator::clear_cycle_memory() {
   // "Never visited", whatever the clock: a stream's times may start anywhere, negative
   // too (a visit time of 0 made the first decay exp(+t / tau) = inf for t < 0).
   cyc_time_.setConstant(-kInf);
+  cyc_pend_bin_[0] = cyc_pend_bin_[1] = -1;
 }
 
 void Estimator::clear_cycle_memory(int channel) {
   cyc_mean_.row(channel).setZero();
   cyc_gain_.row(channel).setZero();
+  cyc_pend_n_.row(channel).setZero();
+  cyc_pend_s_.row(channel).setZero();
 }
 
 namespace {
@@ -540,40 +543,60 @@ std::pair<int, float> bin_of(double phi, int B) {
 }
 }  // namespace
 
-void Estimator::update_cycle_memory(double phi, const Eigen::Ref<const Eigen::VectorXd>& y) {
-  // The two bins around phi take the frame with the linear-interpolation weights.
-  // Sums and counts are per channel, so an often-missing channel is not pulled to 0;
-  // both decay with the time since the bin's last visit (lazily: only visited bins).
-  for (int d = 0; d < D_; ++d) {
-    const bool seen = std::isfinite(y(d));
-    cyc_seen_(d) = seen ? 1.0f : 0.0f;
-    cyc_y_(d) = seen ? static_cast<float>(y(d)) : 0.0f;
-  }
+void Estimator::update_cycle_memory(double phi, double dt, const Eigen::Ref<const Eigen::VectorXd>& y) {
+  // The two bins around phi take the frame with the linear-interpolation weights, scaled
+  // by the share of a bin the phase crossed since the last frame: a bin's count is then
+  // in visits (cycles), the same at 30 or 120 frames per second, slow walk or run.
+  // Sums and counts are per channel, so an often-missing channel is not pulled to 0.
+  // A visit goes in when the phase has left the bin's support (its two cells): a bin
+  // read half-visited holds only the frames behind its centre, which pulls the next
+  // forecasts back towards the current pose (a lag, worst in a new person's first cycle).
   const int B = static_cast<int>(cyc_time_.size());
   const auto [i, frac] = bin_of(phi, B);
   const int bins[2] = {i, (i + 1) % B};
-  const float weights[2] = {1.0f - frac, frac};
-  const auto prior = static_cast<float>(cfg_.cycle_prior_frames);
-  const float* __restrict seen = cyc_seen_.data();
-  const float* __restrict value = cyc_y_.data();
+  for (int s = 0; s < 2; ++s)
+    if (cyc_pend_bin_[s] >= 0 && cyc_pend_bin_[s] != bins[0] && cyc_pend_bin_[s] != bins[1]) commit_visit(s);
+  const auto visit = static_cast<float>(std::min(1.0, std::abs(ekf_.omega()) * dt * B / kTwoPi));
+  const float weights[2] = {visit * (1.0f - frac), visit * frac};
   for (int k = 0; k < 2; ++k) {
-    const int b = bins[k];
-    const auto decay = static_cast<float>(std::exp(-(t_ - cyc_time_(b)) / cfg_.cycle_memory_s));
-    cyc_time_(b) = t_;
-    // Only what forecasts read is stored, g = N / (N + prior) and g T = S / (N + prior);
-    // the discounted count N and sum S follow from them (g < 1 since prior > 0). Plain
-    // loops, no Eigen temporaries: nothing is allocated.
-    float* __restrict g = cyc_gain_.col(b).data();
-    float* __restrict gm = cyc_mean_.col(b).data();
+    int s = cyc_pend_bin_[0] == bins[k] ? 0 : cyc_pend_bin_[1] == bins[k] ? 1 : cyc_pend_bin_[0] < 0 ? 0 : 1;
+    if (cyc_pend_bin_[s] != bins[k]) {  // a free slot (the other holds the other bin)
+      cyc_pend_bin_[s] = bins[k];
+      cyc_pend_n_.col(s).setZero();
+      cyc_pend_s_.col(s).setZero();
+    }
+    // Plain loops, no Eigen temporaries: nothing is allocated.
+    float* __restrict n = cyc_pend_n_.col(s).data();
+    float* __restrict sum = cyc_pend_s_.col(s).data();
     const float w = weights[k];
     for (int d = 0; d < D_; ++d) {
-      const float count = prior * g[d] / (1.0f - g[d]);
-      const float sum = gm[d] * (count + prior);
-      const float new_count = decay * count + w * seen[d];
-      const float new_sum = decay * sum + w * value[d];
-      g[d] = new_count / (new_count + prior);  // trust in the bin's mean grows with its frames
-      gm[d] = new_sum / (new_count + prior);
+      const bool seen = std::isfinite(y(d));
+      n[d] += seen ? w : 0.0f;
+      sum[d] += seen ? w * static_cast<float>(y(d)) : 0.0f;
     }
+  }
+}
+
+void Estimator::commit_visit(int slot) {
+  const int b = cyc_pend_bin_[slot];
+  cyc_pend_bin_[slot] = -1;
+  // Both decay with the time since the bin's last visit (lazily: only visited bins).
+  const auto decay = static_cast<float>(std::exp(-(t_ - cyc_time_(b)) / cfg_.cycle_memory_s));
+  cyc_time_(b) = t_;
+  // Only what forecasts read is stored, g = N / (N + prior) and g T = S / (N + prior);
+  // the discounted count N and sum S follow from them (g < 1 since prior > 0).
+  const auto prior = static_cast<float>(cfg_.cycle_prior_cycles);
+  float* __restrict g = cyc_gain_.col(b).data();
+  float* __restrict gm = cyc_mean_.col(b).data();
+  const float* __restrict n = cyc_pend_n_.col(slot).data();
+  const float* __restrict s = cyc_pend_s_.col(slot).data();
+  for (int d = 0; d < D_; ++d) {
+    const float count = prior * g[d] / (1.0f - g[d]);
+    const float sum = gm[d] * (count + prior);
+    const float new_count = decay * count + n[d];
+    const float new_sum = decay * sum + s[d];
+    g[d] = new_count / (new_count + prior);  // trust in the bin's mean grows with its visits
+    gm[d] = new_sum / (new_count + prior);
   }
 }
 
@@ -582,6 +605,12 @@ Estimator::CycleCell Estimator::cycle_cell(double phi) const {
   const auto [i, frac] = bin_of(phi, B);
   return {cyc_mean_.col(i).data(), cyc_mean_.col((i + 1) % B).data(), cyc_gain_.col(i).data(),
           cyc_gain_.col((i + 1) % B).data(), frac};
+}
+
+double Estimator::cycle_memory_weight(double phi, int channel) const {
+  if (channel < 0 || channel >= D_) throw Error("Estimator::cycle_memory_weight: no channel " + std::to_string(channel));
+  const CycleCell cell = cycle_cell(phi);
+  return cell.g0[channel] + cell.frac * (cell.g1[channel] - cell.g0[channel]);
 }
 
 const float* Estimator::latest_residual() const {

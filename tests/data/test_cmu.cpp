@@ -204,8 +204,8 @@ TEST(CmuForecast, PaperOnlineProtocolBeatsZeroVelocityAndRecoversAfterEachSwitch
   const EstimatorConfig cfg = EstimatorConfig::preset(Preset::kProduct);
   const EvalResult r = evaluate_online(model, segments(*model, kOnlineTest), cfg);
   const auto& all = r.overall;
-  EXPECT_LT(all.model.rmse_all(30), 5.0) << "pooled 0.5 s RMSE (README: 4.31)";
-  EXPECT_LT(all.model.rmse_all(6), 4.0) << "pooled 0.1 s RMSE (README: 3.64)";
+  EXPECT_LT(all.model.rmse_all(30), 5.0) << "pooled 0.5 s RMSE (README: 4.32)";
+  EXPECT_LT(all.model.rmse_all(6), 4.0) << "pooled 0.1 s RMSE (README: 3.52)";
   EXPECT_GT(all.coverage_2std, 0.90);
   EXPECT_LT(all.coverage_2std, 0.98);
   for (const auto& s : r.segments) {
@@ -263,10 +263,10 @@ TEST(CmuForecast, UnseenPeopleAreForecastWellBelowZeroVelocity) {
         evaluate_online(model, segments(*model, {name}), EstimatorConfig::preset(Preset::kProduct));
     const double ratio =
         r.overall.baselines.at("zero_velocity").rmse_all(30) / r.overall.model.rmse_all(30);
-    EXPECT_GT(ratio, 2.0) << name << " (README: 2.22-3.82; target 2.5)";
+    EXPECT_GT(ratio, 2.0) << name << " (README: 2.28-4.28; target 2.5)";
     ratio_sum += ratio;
   }
-  EXPECT_GT(ratio_sum / static_cast<double>(held_out.size()), 2.6) << "mean ratio (README: 2.91)";
+  EXPECT_GT(ratio_sum / static_cast<double>(held_out.size()), 2.6) << "mean ratio (README: 3.10)";
 }
 
 // Needs no data: the shipped model is in the repository.

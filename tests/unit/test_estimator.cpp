@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <random>
+#include <vector>
 
 #include "model_fixture.h"
 #include "phasecast/error.h"
@@ -84,6 +85,30 @@ TEST_F(EstimatorTest, TracksWithHalfTheChannelsMissingAndFramesDropped) {
   }
   EXPECT_LT(phase_error(est.phase(), gen.phase(t)), 0.06);
   EXPECT_NEAR(est.omega(), gen.omega, 0.05 * gen.omega);
+}
+
+TEST_F(EstimatorTest, CycleMemoryCountsVisitsNotFrames) {
+  // The same person filmed at 30 and at 120 frames per second: after one cycle every bin
+  // has had one visit, and with a prior of one cycle its weight is 1 / 2 at either rate.
+  // (Counted in frames it was 0.65 at 30 fps and 0.88 at 120.)
+  // Counted in frames, the 120 fps memory trusted that one visit four times as much.
+  Generator gen{model, model->training[2].style, kTwoPi / 1.0, 0.4, 0.0};
+  auto weights_after = [&](double fps) {
+    EstimatorConfig c;
+    c.cycle_prior_cycles = 1.0;
+    Estimator est = make(c);
+    for (int k = 0; k <= static_cast<int>(0.9 * fps); ++k) est.update(k / fps, gen.frame(k / fps));
+    // Phases 0.85-1.6 rad behind: passed once (the stream began at 0.4 rad, 5.65 rad ago)
+    // and left (the two bins around the phase, 0.79 rad, are the visit still going on).
+    std::vector<double> w;
+    for (double back = 0.85; back < 1.6; back += 0.1) w.push_back(est.cycle_memory_weight(est.phase() - back, 0));
+    return w;
+  };
+  const auto slow = weights_after(30.0), fast = weights_after(120.0);
+  for (size_t i = 0; i < slow.size(); ++i) {
+    EXPECT_NEAR(slow[i], 0.5, 0.08) << "30 fps, " << 0.85 + 0.1 * i << " rad behind";
+    EXPECT_NEAR(fast[i], 0.5, 0.08) << "120 fps, " << 0.85 + 0.1 * i << " rad behind";
+  }
 }
 
 TEST_F(EstimatorTest, CycleMemoryLearnsAPersonalShapeNoStyleCanMake) {
@@ -324,7 +349,7 @@ TEST_F(EstimatorTest, BadCallsThrowAndLeaveTheStateAlone) {
   EXPECT_EQ(est.phase(), phi);
   for (auto broken : {+[](EstimatorConfig& c) { c.forgetting = 0.0; },
                       +[](EstimatorConfig& c) { c.cycle_memory_s = 0.0; },
-                      +[](EstimatorConfig& c) { c.cycle_prior_frames = 0.0; },
+                      +[](EstimatorConfig& c) { c.cycle_prior_cycles = 0.0; },
                       +[](EstimatorConfig& c) { c.cycle_bins = 2; }}) {
     EstimatorConfig c;
     broken(c);

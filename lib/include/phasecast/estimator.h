@@ -53,9 +53,10 @@ struct EstimatorConfig {
   double r_floor_scale = 1.0;           ///< multiplies the model's R as the floor of the adapted R
   double r_adapt_s = 2.0;               ///< time constant of the on-line R estimate, seconds (0: off)
   bool cycle_memory = true;             ///< learn the person's own mean pose per phase, move forecasts towards it
-  int cycle_bins = 32;                  ///< phase bins of that memory (linear interpolation between them)
+  int cycle_bins = 16;                  ///< phase bins of that memory (linear interpolation between them)
   double cycle_memory_s = 3.0;          ///< its time constant, seconds (a few cycles of the same person)
-  double cycle_prior_frames = 2.0;  ///< a bin with N frames moves the forecast N / (N + this) of the way to its mean
+  double cycle_prior_cycles = 0.25;  ///< a bin seen in N cycles moves the forecast N / (N + this) of the way to its
+                                     ///< mean (README: chosen by leave-one-subject-out evaluation)
   bool residual_ar = true;          ///< carry the last residual into the forecast, by regression per lag
   int residual_lags = 30;           ///< lags (frames) whose residual regression is learned
   double residual_memory_s = 2.0;   ///< time constant of the regression statistics, seconds
@@ -127,6 +128,9 @@ class Estimator {
   double fit_rms_deg() const { return fit_rms_; }  ///< RMS innovation of the last frame, degrees
   std::uint64_t frames() const { return frames_; }
   const EstimatorConfig& config() const { return cfg_; }
+  /// How far the cycle memory moves a forecast at phase phi (rad) towards the person's
+  /// remembered pose in `channel`: N / (N + cycle_prior_cycles), N its visits; 0 unvisited.
+  double cycle_memory_weight(double phi, int channel) const;
 
  private:
   /// Grid search over phase (one frame) or phase x speed (the `recent` latest frames).
@@ -141,8 +145,8 @@ class Estimator {
   const float* latest_residual() const;  // nullptr if none
   void clear_cycle_memory();
   void clear_cycle_memory(int channel);
-  /// Add the frame y (D, degrees; channels not finite are skipped) at phase phi.
-  void update_cycle_memory(double phi, const Eigen::Ref<const Eigen::VectorXd>& y);
+  /// Add the frame y (D, degrees; channels not finite are skipped) at phase phi, dt s after the last.
+  void update_cycle_memory(double phi, double dt, const Eigen::Ref<const Eigen::VectorXd>& y);
   // The cycle memory around one phase: the two bins and the position between them.
   struct CycleCell {
     const float *gm0, *gm1;  //< g T of the two bins (D each, degrees)
@@ -195,7 +199,7 @@ class Estimator {
   int resid_count_ = 0, resid_next_ = 0;
   // Cycle memory (beyond the paper): a new person's shape differs from every style
   // combination in ways that repeat every cycle. Remember the person's own mean pose
-  // T(phi) per phase bin (a discounted sum S of frames over a discounted count N, decayed
+  // T(phi) per phase bin (a discounted sum S of frames over a discounted count N of visits, decayed
   // lazily per bin) and move the forecast from the model towards it as the bin fills:
   // mean + g (T - mean), g = N / (N + prior). Only g and g T are stored (N and S follow).
   // It is kept in pose space, not as a residual, so it does not go stale while the style
@@ -206,7 +210,9 @@ class Estimator {
   Eigen::MatrixXf cyc_mean_;          // D x B: g T = S / (N + prior), degrees
   Eigen::MatrixXf cyc_gain_;          // D x B: g = N / (N + prior)
   Eigen::VectorXd cyc_time_;          // B: time of the bin's last visit, s
-  Eigen::VectorXf cyc_y_, cyc_seen_;  // D: the frame (0 where missing) and its mask, work space
+  Eigen::MatrixXf cyc_pend_n_, cyc_pend_s_;  // D x 2: the visit in progress of two bins (count, sum)
+  int cyc_pend_bin_[2] = {-1, -1};           // their bins (-1: slot free)
+  void commit_visit(int slot);               // add a finished visit to its bin
   mutable Eigen::VectorXf cyc_f_;     // D: work space
   // Hold fallback (beyond the paper): the model's prediction for t + h made at each frame
   // and the frame itself (what holding the pose predicts), scored when t + h arrives.

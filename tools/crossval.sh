@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# Leave-one-subject-out evaluation: for each subject of a trial list, train on every
+# other subject's trials and evaluate each of the subject's trials alone (on-line
+# protocol). The honest measure for people the model never saw: a default chosen on it
+# is chosen on held-out people, not on the trials it is reported on.
+#
+# Usage: tools/crossval.sh [--list FILE] [--data DIR] [--styles J] [--skip TRIAL]... [-- EVAL ARGS...]
+#   --list    trials, relative to DIR (default config/default-model.list)
+#   --data    the cmu/ folder (default $PHASECAST_DATA/cmu, PHASECAST_DATA=../shared/data)
+#   --styles  J of the models (default 4)
+#   --skip    leave a trial out of the scores (repeatable; e.g. 08_01, whose rthumb.rz
+#             wraps through -787 deg so that every predictor is at 75 deg on it)
+#   after --, arguments for `phasecast eval` (e.g. --preset paper, --horizon 0.4)
+# Prints one line per trial (0.5 s RMSE, zero velocity, ratio, scored frames) and the
+# geometric means. Needs build/tools/phasecast (cmake --build build) and python3.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+list=config/default-model.list
+data="${PHASECAST_DATA:-../shared/data}/cmu"
+styles=4
+skip=()
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --list) list="$2"; shift 2 ;;
+    --data) data="$2"; shift 2 ;;
+    --styles) styles="$2"; shift 2 ;;
+    --skip) skip+=("$2"); shift 2 ;;
+    --) shift; break ;;
+    -h|--help) sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    *) echo "crossval.sh: unknown argument '$1' (try --help)" >&2; exit 2 ;;
+  esac
+done
+phasecast=build/tools/phasecast
+[[ -x $phasecast ]] || { echo "crossval.sh: $phasecast not built (cmake --build build)" >&2; exit 1; }
+[[ -f $list ]] || { echo "crossval.sh: no trial list '$list'" >&2; exit 1; }
+[[ -d $data ]] || { echo "crossval.sh: no data folder '$data' (set PHASECAST_DATA or --data)" >&2; exit 1; }
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+trials=$(grep -v -E '^\s*(#|$)' "$list")
+subjects=$(echo "$trials" | cut -d/ -f1 | sort -u)
+for s in $subjects; do
+  echo "$trials" | grep -v "^$s/" > "$work/train.list"
+  echo "subject $s: training on $(wc -l < "$work/train.list") trials of the others" >&2
+  "$phasecast" train --styles "$styles" --list "$work/train.list" --list-base "$data" --out "$work/m$s.pcm" >/dev/null
+  for f in $(echo "$trials" | grep "^$s/"); do
+    name=$(basename "$f" .amc)
+    [[ " ${skip[*]-} " == *" $name "* ]] && continue
+    "$phasecast" eval --model "$work/m$s.pcm" --json "$work/e.json" "$@" "$data/$f" >/dev/null
+    python3 - "$work/e.json" "$name" <<'PY'
+import json, sys
+o = json.load(open(sys.argv[1]))["overall"]
+e, z = o["rmse_deg"]["0.5"], o["baselines"]["zero_velocity"]["rmse_deg"]["0.5"]
+print("%-8s %6.2f %6.2f %5.2f %5d" % (sys.argv[2], e, z, z / e, o["scored_frames"]))
+PY
+  done
+done | awk 'BEGIN { print "trial    0.5s_deg zero_v ratio scored" }
+  { print; n++; le += log($2); lr += log($4); if (min == "" || $4 < min) min = $4; if ($4 < 2.5) below++ }
+  END { if (n) printf "%d trials: geometric mean 0.5 s RMSE %.3f deg, ratio to zero velocity %.3f (min %.2f, %d below 2.5)\n", n, exp(le / n), exp(lr / n), min, below }'
