@@ -124,7 +124,8 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   change_floor_ = cfg_.change_floor * scale;
   change_cap_ = cfg_.gate_level * scale;
   change_start_ = scale;
-  const int H = std::max(1, cfg_.history_frames);
+  // The ring also holds speed_check_s of frames at up to 200 frames per second.
+  const int H = std::max({1, cfg_.history_frames, static_cast<int>(std::ceil(200.0 * cfg_.speed_check_s))});
   hist_y_.resize(D_, H);
   hist_t_.resize(H);
   recent_levels_.resize(std::max(1, cfg_.change_frames));
@@ -196,6 +197,7 @@ void Estimator::reset() {
   held_next_ = scores_ = 0;
   score_model_ = score_hold_ = 0.0;
   hold_weight_ = 0.0f;
+  still_t_ = -kInf;
   clear_cycle_memory();
   ekf_.reset(omega_mean_, 0.0, Eigen::Matrix2d::Identity());
   restart_statistics();
@@ -250,29 +252,36 @@ double Estimator::robust_cost(double phi, const Eigen::Ref<const Eigen::VectorXd
   return cost;
 }
 
-void Estimator::initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, int recent) {
-  // Grid search (beyond the paper): the EKF is a single Gaussian and walking is nearly
-  // symmetric, so a wrong start converges to the wrong half-cycle. Score a phase grid
-  // against the current frame, or a phase x speed grid against the recent frames.
+double Estimator::track_cost(double t_s, double phi, double omega, int frames) {
+  const int H = static_cast<int>(hist_t_.size());
+  double cost = 0.0;
+  for (int back = 1; back <= frames; ++back) {  // the most recent frames
+    const int k = (hist_next_ - back + H) % H;
+    cost += robust_cost(phi - omega * (t_s - hist_t_(k)), hist_y_.col(k));
+  }
+  return cost;
+}
+
+int Estimator::frames_within(double t_s, double seconds) const {
+  const int H = static_cast<int>(hist_t_.size());
+  int n = 0;
+  while (n < hist_count_ && t_s - hist_t_((hist_next_ - 1 - n + 2 * H) % H) <= seconds) ++n;
+  return n;
+}
+
+double Estimator::grid_search(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, int recent, double omega_lo,
+                              double omega_hi, int speeds, double& best_phi, double& best_omega) {
   const int P = std::max(8, cfg_.init_phases);
   const int frames = std::min(recent, hist_count_);
-  const int S = frames >= 3 ? std::max(1, cfg_.init_speeds) : 1;
-  double best = kInf, best_phi = 0.0, best_omega = omega_mean_;
+  const int S = frames >= 3 ? std::max(1, speeds) : 1;
+  double best = kInf;
+  best_phi = 0.0;
+  best_omega = omega_mean_;
   for (int si = 0; si < S; ++si) {
-    const double omega =
-        S == 1 ? omega_mean_ : model_->omega_min + (model_->omega_max - model_->omega_min) * si / (S - 1);
+    const double omega = S == 1 ? omega_mean_ : omega_lo + (omega_hi - omega_lo) * si / (S - 1);
     for (int pi = 0; pi < P; ++pi) {
       const double phi = kTwoPi * pi / P;
-      double cost = 0.0;
-      if (S == 1) {
-        cost = robust_cost(phi, y);
-      } else {
-        const int H = static_cast<int>(hist_t_.size());
-        for (int back = 1; back <= frames; ++back) {  // the most recent frames
-          const int k = (hist_next_ - back + H) % H;
-          cost += robust_cost(phi - omega * (t_s - hist_t_(k)), hist_y_.col(k));
-        }
-      }
+      const double cost = S == 1 ? robust_cost(phi, y) : track_cost(t_s, phi, omega, frames);
       if (cost < best) {
         best = cost;
         best_phi = phi;
@@ -280,15 +289,30 @@ void Estimator::initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& 
       }
     }
   }
+  return best;
+}
+
+void Estimator::initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, int recent) {
+  // Grid search (beyond the paper): the EKF is a single Gaussian and walking is nearly
+  // symmetric, so a wrong start converges to the wrong half-cycle. Score a phase grid
+  // against the current frame, or a phase x speed grid (the training's speeds) against
+  // the recent frames.
+  double phi = 0.0, omega = 0.0;
+  grid_search(t_s, y, recent, model_->omega_min, model_->omega_max, cfg_.init_speeds, phi, omega);
+  start_track(t_s, phi, omega);
+}
+
+void Estimator::start_track(double t_s, double phi, double omega) {
   const double sd_omega = cfg_.init_omega_sd > 0.0 ? cfg_.init_omega_sd : omega_spread_;
-  const double sd_phi = 2.0 * kTwoPi / P;
-  ekf_.reset(best_omega, best_phi, Eigen::Vector2d(sd_omega * sd_omega, sd_phi * sd_phi).asDiagonal());
+  const double sd_phi = 2.0 * kTwoPi / std::max(8, cfg_.init_phases);
+  ekf_.reset(omega, phi, Eigen::Vector2d(sd_omega * sd_omega, sd_phi * sd_phi).asDiagonal());
   initialised_ = true;
   t_init_ = t_s;
   resid_count_ = 0;  // residuals from before are not this track's
   clear_cycle_memory();
   recent_count_ = 0;
   rejected_run_ = 0;
+  speed_kept_t_ = -kInf;
 }
 
 UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y) {
@@ -396,18 +420,48 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
   // poorly modelled poses dragged omega away): re-acquire phase and speed on the
   // recent frames, keeping the style and the offsets.
   if (cfg_.relock && !res.initialised) {
-    const bool implausible = ekf_.omega() < 0.75 * model_->omega_min || ekf_.omega() > 1.33 * model_->omega_max;
+    const bool implausible = (ekf_.omega() < 0.75 * model_->omega_min || ekf_.omega() > 1.33 * model_->omega_max) &&
+                             !(t_s - speed_kept_t_ < cfg_.speed_check_s);
     implausible_run_ = implausible ? implausible_run_ + 1 : 0;
-    if (implausible_run_ >= 3 && hist_count_ == static_cast<int>(hist_t_.size())) {
-      // Relocks that keep failing on a track that had been going (a person who stood
-      // still and walks on): the style and offsets learned meanwhile are the stand's,
-      // so start them afresh, as a detected change does. Not in a stream's first
-      // seconds, where a few relocks are the normal search and what was learned helps.
-      if (unstable() && t_s - t_start_ > cfg_.unstable_window_s) forget_the_person();
-      initialise(t_s, y, hist_count_);
-      note_reinit(t_s);
+    if (implausible_run_ >= 3 && hist_count_ >= cfg_.history_frames) {
       implausible_run_ = 0;
-      res.initialised = res.relocked = true;
+      // Re-acquire on the training's speeds, but only if that explains the recent frames
+      // better than the track does: a person slower (or faster) than anyone in training
+      // is real, and re-acquiring them at the training's slowest, from where the filter
+      // drifted back down and relocked again, went on for ever (a walk at 0.6x: 42
+      // relocks in 4 s). The grid stays on the training's speeds: 0.2 s of frames
+      // cannot tell a walk from one at half its speed.
+      // The track is kept only if it is better both on the search's frames (a person who
+      // stood and walks on: the stand's track fits the stand) and over speed_check_s (over
+      // 0.2 s a track whose speed a plateau of poses has dragged towards 0 fits as well).
+      double phi = 0.0, omega = 0.0;
+      grid_search(t_s, y, cfg_.history_frames, model_->omega_min, model_->omega_max, cfg_.init_speeds, phi, omega);
+      const int check = frames_within(t_s, cfg_.speed_check_s);
+      // A shorter past (a track's first 0.6 s) cannot vouch for an odd speed: re-acquire.
+      const bool vouched = check < hist_count_ || t_s - t_init_ >= cfg_.speed_check_s;
+      const int recent = std::min(cfg_.history_frames, hist_count_);
+      auto better = [&](int frames) {  // the re-acquired lock explains the frames better
+        return track_cost(t_s, phi, omega, frames) < track_cost(t_s, ekf_.phase(), ekf_.omega(), frames);
+      };
+      // A pose held still is no slow walk (the hold fallback forecasts it), nor is the
+      // start of walking again: the past that vouches must have been moving throughout.
+      // Until then the track is re-acquired as before (`lost` while that keeps failing).
+      const bool still = t_s - still_t_ < cfg_.speed_check_s;
+      if (!vouched || still || better(recent) || better(check)) {
+        // Relocks that keep failing on a track that had been going (a person who stood
+        // still and walks on): the style and offsets learned meanwhile are the stand's,
+        // so start them afresh, as a detected change does. Not in a stream's first
+        // seconds, where a few relocks are the normal search and what was learned helps.
+        if (unstable() && t_s - t_start_ > cfg_.unstable_window_s) forget_the_person();
+        start_track(t_s, phi, omega);
+        note_reinit(t_s);
+        res.initialised = res.relocked = true;
+      } else {
+        // The track explains the recent frames better than the training's speeds do: this
+        // person's speed. Look again after speed_check_s (a person who stands still
+        // and walks on is re-acquired then).
+        speed_kept_t_ = t_s;
+      }
     }
   }
   if (dt > 0.0 && cfg_.long_run_s > 0.0) {
@@ -467,6 +521,7 @@ void Estimator::arbitrate(double t_s, double dt, const Eigen::Ref<const Eigen::V
     const double still = score_hold_ / (cfg_.hold_still_deg * cfg_.hold_still_deg);
     const double share = 1.0 / (1.0 + 1.0 / (r * r * r * r)) / (1.0 + still * still);
     hold_weight_ = share < 1e-3 ? 0.0f : static_cast<float>(share);  // none while it is negligible
+    if (hold_weight_ >= 0.5f) still_t_ = t_s;
   }
   // Predict t + h from the state just updated (as the forecast's step at h would).
   const double h = cfg_.hold_score_s;

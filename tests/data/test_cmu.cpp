@@ -310,6 +310,38 @@ TEST(CmuForecast, APersonWhoStopsIsHeldAndWalkingAgainIsReacquired) {
   EXPECT_LT(again, 0.6 * again_zero) << "zero velocity " << again_zero;
 }
 
+TEST(CmuForecast, APersonSlowerThanAnyoneInTrainingKeepsLock) {
+  // 12_01 played at 0.6x its speed: a cycle of 2.2 s, slower than the shipped model's
+  // slowest training trial (1.34 s). The relock re-acquired it on the training's speeds
+  // and the filter drifted back down, 34 times, `lost` 94 % of the time, at 7.4 deg.
+  PHASECAST_REQUIRE_DATA();
+  const auto model = std::make_shared<const Model>(
+      load_model(std::filesystem::path(PHASECAST_SOURCE_DIR) / "config" / "default.pcm"));
+  const MotionClip clip = load({"12_01"})[0];
+  const Eigen::MatrixXd y = resample(joints_in_layout(clip, model->channels), 0.6 * clip.rate_hz, model->rate_hz);
+  const auto table = std::make_shared<const BasisTable>(*model);
+  Estimator est(model, table, EstimatorConfig::preset(Preset::kProduct));
+  Forecast f;
+  const int N = 30;
+  double se = 0, se_zero = 0;
+  int n = 0, reinits = 0, lost = 0;
+  for (int t = 0; t + N < y.rows(); ++t) {
+    const UpdateResult r = est.update(t / model->rate_hz, y.row(t).transpose());
+    reinits += r.relocked || r.change ? 1 : 0;
+    if (t < 12) continue;
+    est.forecast(N, 1.0 / model->rate_hz, f);
+    const Eigen::VectorXd truth = y.row(t + N).transpose();
+    se += (f.mean.col(N - 1).cast<double>() - truth).squaredNorm() / truth.size();
+    se_zero += (y.row(t).transpose() - truth).squaredNorm() / truth.size();
+    lost += est.status() == TrackStatus::kLost ? 1 : 0;
+    ++n;
+  }
+  EXPECT_LE(reinits, 6) << "(README: 3)";
+  EXPECT_LT(lost, n / 4) << "frames lost of " << n << " (README: 8 %)";
+  EXPECT_LT(std::sqrt(se / n), 0.5 * std::sqrt(se_zero / n))
+      << "deg at 0.5 s (README: 3.88, zero velocity 10.99)";
+}
+
 TEST(Cli, InspectJsonHoldsTheWholeShippedModel) {
   const std::string model = std::string(PHASECAST_SOURCE_DIR) + "/config/default.pcm";
   const auto [status, output] = run(std::string(PHASECAST_CLI) + " inspect --json " + model);

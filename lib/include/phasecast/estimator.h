@@ -65,7 +65,8 @@ struct EstimatorConfig {
   double init_omega_sd = 0.0;       ///< prior sd of omega at (re)initialisation, rad/s (0: training spread)
   int init_phases = 128;            ///< phase grid of the initialisation
   int init_speeds = 7;              ///< omega grid of the re-initialisation on recent frames
-  int history_frames = 12;          ///< recent frames kept for re-acquiring lock
+  int history_frames = 12;          ///< recent frames the search for lock is made on
+  double speed_check_s = 0.6;       ///< a re-acquired lock must explain this much of the past better than the track
   bool relock = true;               ///< re-acquire when omega leaves [0.75 min, 1.33 max] of training
   bool hold_fallback = true;        ///< move forecasts towards the current pose when holding it has lately
                                     ///< predicted better than the model (a person who stops)
@@ -135,6 +136,14 @@ class Estimator {
  private:
   /// Grid search over phase (one frame) or phase x speed (the `recent` latest frames).
   void initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, int recent);
+  /// Best phase and speed of a phase x speed grid (speeds in [omega_lo, omega_hi], rad/s)
+  /// on the `recent` latest frames, or of a phase grid on y alone; returns its cost.
+  double grid_search(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, int recent, double omega_lo,
+                     double omega_hi, int speeds, double& best_phi, double& best_omega);
+  /// Robust cost of the track (phase phi at t_s, speed omega) on the `frames` latest frames.
+  double track_cost(double t_s, double phi, double omega, int frames);
+  int frames_within(double t_s, double seconds) const;  // latest frames of the ring within `seconds` of t_s
+  void start_track(double t_s, double phi, double omega);
   double robust_cost(double phi, const Eigen::Ref<const Eigen::VectorXd>& y);
   void restart_statistics();
   /// Before a re-initialisation that may be another person (or motion): restart the style
@@ -181,6 +190,8 @@ class Estimator {
   double last_level_ = 0.0;    // median |normalised residual| of the last frame
   int rejected_run_ = 0;       // consecutive gated frames
   int implausible_run_ = 0;    // consecutive frames with omega outside the training range
+  double speed_kept_t_ = 0.0;  // s: when a relock check last kept the track's odd speed
+  double still_t_ = 0.0;       // s: when the held pose last had the larger share of the forecast
   double omega_mean_ = 0.0;    // mean training omega, rad/s: the initial speed
   double omega_spread_ = 0.0;  // its standard deviation over the training trials, rad/s
   // On-line EM statistics as discounted sums (eq. 25-28, see m_step).
