@@ -124,8 +124,9 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   change_floor_ = cfg_.change_floor * scale;
   change_cap_ = cfg_.gate_level * scale;
   change_start_ = scale;
-  // The ring also holds speed_check_s of frames at up to 200 frames per second.
-  const int H = std::max({1, cfg_.history_frames, static_cast<int>(std::ceil(200.0 * cfg_.speed_check_s))});
+  // The ring also holds speed_check_s of frames at up to 120 frames per second (faster
+  // streams check a shorter past: 0.3 s at 240).
+  const int H = std::max({1, cfg_.history_frames, static_cast<int>(std::ceil(120.0 * cfg_.speed_check_s))});
   hist_y_.resize(D_, H);
   hist_t_.resize(H);
   recent_levels_.resize(std::max(1, cfg_.change_frames));
