@@ -426,15 +426,14 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     implausible_run_ = implausible ? implausible_run_ + 1 : 0;
     if (implausible_run_ >= 3 && hist_count_ >= cfg_.history_frames) {
       implausible_run_ = 0;
-      // Re-acquire on the training's speeds, but only if that explains the recent frames
-      // better than the track does: a person slower (or faster) than anyone in training
-      // is real, and re-acquiring them at the training's slowest, from where the filter
-      // drifted back down and relocked again, went on for ever (a walk at 0.6x: 42
-      // relocks in 4 s). The grid stays on the training's speeds: 0.2 s of frames
-      // cannot tell a walk from one at half its speed.
-      // The track is kept only if it is better both on the search's frames (a person who
-      // stood and walks on: the stand's track fits the stand) and over speed_check_s (over
-      // 0.2 s a track whose speed a plateau of poses has dragged towards 0 fits as well).
+      // Re-acquire on the training's speeds (0.2 s of frames cannot tell a walk from one
+      // at half its speed), unless the track explains the frames better: a person slower
+      // or faster than anyone in training is real, and re-acquiring them at the
+      // training's slowest, from where the filter drifted back down and relocked again,
+      // went on for ever (12_01 at 0.6x its speed: 42 relocks in 7 s). The track is kept
+      // only if it is better both on the search's frames (a person who stood and walks
+      // on: the stand's track fits the stand) and over speed_check_s (over 0.2 s a track
+      // whose speed a plateau of poses has dragged towards 0 fits as well).
       double phi = 0.0, omega = 0.0;
       grid_search(t_s, y, cfg_.history_frames, model_->omega_min, model_->omega_max, cfg_.init_speeds, phi, omega);
       const int check = frames_within(t_s, cfg_.speed_check_s);
