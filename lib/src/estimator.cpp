@@ -420,50 +420,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
   // A track whose speed leaves the range seen in training has lost lock (a plateau of
   // poorly modelled poses dragged omega away): re-acquire phase and speed on the
   // recent frames, keeping the style and the offsets.
-  if (cfg_.relock && !res.initialised) {
-    const bool implausible = (ekf_.omega() < 0.75 * model_->omega_min || ekf_.omega() > 1.33 * model_->omega_max) &&
-                             !(t_s - speed_kept_t_ < cfg_.speed_check_s);
-    implausible_run_ = implausible ? implausible_run_ + 1 : 0;
-    if (implausible_run_ >= 3 && hist_count_ >= cfg_.history_frames) {
-      implausible_run_ = 0;
-      // Re-acquire on the training's speeds (0.2 s of frames cannot tell a walk from one
-      // at half its speed), unless the track explains the frames better: a person slower
-      // or faster than anyone in training is real, and re-acquiring them at the
-      // training's slowest, from where the filter drifted back down and relocked again,
-      // went on for ever (12_01 at 0.6x its speed: 42 relocks in 7 s). The track is kept
-      // only if it is better both on the search's frames (a person who stood and walks
-      // on: the stand's track fits the stand) and over speed_check_s (over 0.2 s a track
-      // whose speed a plateau of poses has dragged towards 0 fits as well).
-      double phi = 0.0, omega = 0.0;
-      grid_search(t_s, y, cfg_.history_frames, model_->omega_min, model_->omega_max, cfg_.init_speeds, phi, omega);
-      const int check = frames_within(t_s, cfg_.speed_check_s);
-      // A shorter past (a track's first 0.6 s) cannot vouch for an odd speed: re-acquire.
-      const bool vouched = check < hist_count_ || t_s - t_init_ >= cfg_.speed_check_s;
-      const int recent = std::min(cfg_.history_frames, hist_count_);
-      auto better = [&](int frames) {  // the re-acquired lock explains the frames better
-        return track_cost(t_s, phi, omega, frames) < track_cost(t_s, ekf_.phase(), ekf_.omega(), frames);
-      };
-      // A pose held still is no slow walk (the hold fallback forecasts it), nor is the
-      // start of walking again: the past that vouches must have been moving throughout.
-      // Until then the track is re-acquired as before (`lost` while that keeps failing).
-      const bool still = t_s - still_t_ < cfg_.speed_check_s;
-      if (!vouched || still || better(recent) || better(check)) {
-        // Relocks that keep failing on a track that had been going (a person who stood
-        // still and walks on): the style and offsets learned meanwhile are the stand's,
-        // so start them afresh, as a detected change does. Not in a stream's first
-        // seconds, where a few relocks are the normal search and what was learned helps.
-        if (unstable() && t_s - t_start_ > cfg_.unstable_window_s) forget_the_person();
-        start_track(t_s, phi, omega);
-        note_reinit(t_s);
-        res.initialised = res.relocked = true;
-      } else {
-        // The track explains the recent frames better than the training's speeds do: this
-        // person's speed. Look again after speed_check_s (a person who stands still
-        // and walks on is re-acquired then).
-        speed_kept_t_ = t_s;
-      }
-    }
-  }
+  if (cfg_.relock && !res.initialised && relock(t_s, y)) res.initialised = res.relocked = true;
   if (dt > 0.0 && cfg_.long_run_s > 0.0) {
     const double a = std::min(1.0, dt / cfg_.long_run_s);
     long_level_ += a * (std::min(change_level_, change_cap_) - long_level_);
@@ -483,6 +440,46 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
   if (cfg_.residual_ar || cfg_.cycle_memory) update_residual(y, dt);
   if (cfg_.hold_fallback) arbitrate(t_s, dt, y);
   return res;
+}
+
+bool Estimator::relock(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y) {
+  const bool implausible = (ekf_.omega() < 0.75 * model_->omega_min || ekf_.omega() > 1.33 * model_->omega_max) &&
+                           !(t_s - speed_kept_t_ < cfg_.speed_check_s);
+  implausible_run_ = implausible ? implausible_run_ + 1 : 0;
+  if (implausible_run_ < 3 || hist_count_ < cfg_.history_frames) return false;
+  implausible_run_ = 0;
+  // Re-acquire on the training's speeds (0.2 s of frames cannot tell a walk from one at
+  // half its speed), unless the track explains the frames better: a person slower or
+  // faster than anyone in training is real, and re-acquiring them at the training's
+  // slowest, from where the filter drifted back down and relocked again, went on for
+  // ever (12_01 at 0.6x its speed: 42 relocks in 7 s). The track is kept only if it is
+  // better both on the search's frames (a person who stood and walks on: the stand's
+  // track fits the stand) and over speed_check_s (over 0.2 s a track whose speed a
+  // plateau of poses has dragged towards 0 fits as well).
+  double phi = 0.0, omega = 0.0;
+  grid_search(t_s, y, cfg_.history_frames, model_->omega_min, model_->omega_max, cfg_.init_speeds, phi, omega);
+  auto better = [&](int frames) {  // the re-acquired lock explains the latest frames better
+    return track_cost(t_s, phi, omega, frames) < track_cost(t_s, ekf_.phase(), ekf_.omega(), frames);
+  };
+  const int check = frames_within(t_s, cfg_.speed_check_s);
+  // A shorter past (a track's first 0.6 s) cannot vouch for an odd speed. Nor can a pose
+  // held still (the hold fallback forecasts it) or the start of walking again: the past
+  // that vouches must have been moving throughout. Until then the track is re-acquired
+  // as before (`lost` while that keeps failing).
+  const bool vouched = (check < hist_count_ || t_s - t_init_ >= cfg_.speed_check_s) &&
+                       t_s - still_t_ >= cfg_.speed_check_s;
+  if (vouched && !better(cfg_.history_frames) && !better(check)) {
+    speed_kept_t_ = t_s;  // this person's speed; looked at again after speed_check_s
+    return false;
+  }
+  // Relocks that keep failing on a track that had been going (a person who stood still
+  // and walks on): the style and offsets learned meanwhile are the stand's, so start
+  // them afresh, as a detected change does. Not in a stream's first seconds, where a few
+  // relocks are the normal search and what was learned helps.
+  if (unstable() && t_s - t_start_ > cfg_.unstable_window_s) forget_the_person();
+  start_track(t_s, phi, omega);
+  note_reinit(t_s);
+  return true;
 }
 
 void Estimator::arbitrate(double t_s, double dt, const Eigen::Ref<const Eigen::VectorXd>& y) {

@@ -144,6 +144,8 @@ class Estimator {
   double track_cost(double t_s, double phi, double omega, int frames);
   int frames_within(double t_s, double seconds) const;  // latest frames of the ring within `seconds` of t_s
   void start_track(double t_s, double phi, double omega);
+  /// The lost-lock check after the update: true if the track was re-acquired.
+  bool relock(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y);
   double robust_cost(double phi, const Eigen::Ref<const Eigen::VectorXd>& y);
   void restart_statistics();
   /// Before a re-initialisation that may be another person (or motion): restart the style
