@@ -124,6 +124,8 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   change_floor_ = cfg_.change_floor * scale;
   change_cap_ = cfg_.gate_level * scale;
   change_start_ = scale;
+  if (!(cfg_.speed_check_s >= 0.0) || cfg_.history_frames < 1)
+    throw Error("Estimator: speed_check_s must be >= 0 and history_frames >= 1");
   // The ring also holds speed_check_s of frames at up to 120 frames per second (faster
   // streams check a shorter past: 0.3 s at 240).
   const int H = std::max({1, cfg_.history_frames, static_cast<int>(std::ceil(120.0 * cfg_.speed_check_s))});
@@ -466,8 +468,8 @@ bool Estimator::relock(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y) {
   // held still (the hold fallback forecasts it) or the start of walking again: the past
   // that vouches must have been moving throughout. Until then the track is re-acquired
   // as before (`lost` while that keeps failing).
-  const bool vouched = (check < hist_count_ || t_s - t_init_ >= cfg_.speed_check_s) &&
-                       t_s - still_t_ >= cfg_.speed_check_s;
+  const bool vouched =
+      (check < hist_count_ || t_s - t_init_ >= cfg_.speed_check_s) && t_s - still_t_ >= cfg_.speed_check_s;
   if (vouched && !better(cfg_.history_frames) && !better(check)) {
     speed_kept_t_ = t_s;  // this person's speed; looked at again after speed_check_s
     return false;
@@ -660,7 +662,8 @@ Estimator::CycleCell Estimator::cycle_cell(double phi) const {
 }
 
 double Estimator::cycle_memory_weight(double phi, int channel) const {
-  if (channel < 0 || channel >= D_) throw Error("Estimator::cycle_memory_weight: no channel " + std::to_string(channel));
+  if (channel < 0 || channel >= D_)
+    throw Error("Estimator::cycle_memory_weight: no channel " + std::to_string(channel));
   const CycleCell cell = cycle_cell(phi);
   return cell.g0[channel] + cell.frac * (cell.g1[channel] - cell.g0[channel]);
 }

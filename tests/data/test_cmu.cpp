@@ -306,7 +306,8 @@ TEST(CmuForecast, APersonWhoStopsIsHeldAndWalkingAgainIsReacquired) {
   const double still = std::sqrt(se_still / n_still), again = std::sqrt(se_again / n_again),
                again_zero = std::sqrt(se_again_zero / n_again);
   EXPECT_LT(still, 0.5) << "deg, standing (README: 0.0; the forecasts walked on at 8-9 deg)";
-  EXPECT_LT(again, 8.0) << "deg, 0.2-1.0 s after walking again (README: 5.5; 14.6 when the relock kept the stand's style)";
+  EXPECT_LT(again, 8.0) << "deg, 0.2-1.0 s after walking again (README: 5.5; 14.6 when the relock "
+                           "kept the stand's style)";
   EXPECT_LT(again, 0.6 * again_zero) << "zero velocity " << again_zero;
 }
 
@@ -318,7 +319,8 @@ TEST(CmuForecast, APersonSlowerThanAnyoneInTrainingKeepsLock) {
   const auto model = std::make_shared<const Model>(
       load_model(std::filesystem::path(PHASECAST_SOURCE_DIR) / "config" / "default.pcm"));
   const MotionClip clip = load({"12_01"})[0];
-  const Eigen::MatrixXd y = resample(joints_in_layout(clip, model->channels), 0.6 * clip.rate_hz, model->rate_hz);
+  const Eigen::MatrixXd y =
+      resample(joints_in_layout(clip, model->channels), 0.6 * clip.rate_hz, model->rate_hz);
   const auto table = std::make_shared<const BasisTable>(*model);
   Estimator est(model, table, EstimatorConfig::preset(Preset::kProduct));
   Forecast f;

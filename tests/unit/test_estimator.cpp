@@ -101,7 +101,8 @@ TEST_F(EstimatorTest, CycleMemoryCountsVisitsNotFrames) {
     // Phases 0.85-1.6 rad behind: passed once (the stream began at 0.4 rad, 5.65 rad ago)
     // and left (the two bins around the phase, 0.79 rad, are the visit still going on).
     std::vector<double> w;
-    for (double back = 0.85; back < 1.6; back += 0.1) w.push_back(est.cycle_memory_weight(est.phase() - back, 0));
+    for (double back = 0.85; back < 1.6; back += 0.1)
+      w.push_back(est.cycle_memory_weight(est.phase() - back, 0));
     return w;
   };
   const auto slow = weights_after(30.0), fast = weights_after(120.0);
@@ -226,7 +227,8 @@ TEST_F(EstimatorTest, APersonWhoStopsIsForecastToStayWhereTheyAre) {
       est.forecast(30, dt, f);
       if (k == walk - 1) walking_mean->assign(f.mean.data(), f.mean.data() + f.mean.size());
       if (k >= walk + 90) {  // from 1.5 s after the stop: the 0.5 s forecast against the pose
-        se += (f.mean.col(29).cast<double>() - pose).squaredNorm() / static_cast<double>(pose.size());
+        se +=
+            (f.mean.col(29).cast<double>() - pose).squaredNorm() / static_cast<double>(pose.size());
         ++scored;
       }
     }
@@ -239,7 +241,8 @@ TEST_F(EstimatorTest, APersonWhoStopsIsForecastToStayWhereTheyAre) {
   ASSERT_EQ(with_walking.size(), without_walking.size());
   float walking_difference = 0.0f;
   for (std::size_t i = 0; i < with_walking.size(); ++i)
-    walking_difference = std::max(walking_difference, std::abs(with_walking[i] - without_walking[i]));
+    walking_difference =
+        std::max(walking_difference, std::abs(with_walking[i] - without_walking[i]));
   EXPECT_LT(walking_difference, 0.05f) << "deg: the fallback stays out of a walk";
 }
 
@@ -267,7 +270,8 @@ TEST_F(EstimatorTest, MotionThatKeepsReinitialisingIsLost) {
     lost += est.status() == TrackStatus::kLost ? 1 : 0;
   }
   EXPECT_GT(reinits, 10);
-  EXPECT_GT(lost, scored / 2) << lost << " of " << scored << " frames lost, " << reinits << " re-initialisations";
+  EXPECT_GT(lost, scored / 2) << lost << " of " << scored << " frames lost, " << reinits
+                              << " re-initialisations";
   // A periodic stream after the same start is never lost.
   Generator gen{model, model->training[1].style, kTwoPi / 1.0, 0.3, 0.4};
   Estimator steady = make();
@@ -300,7 +304,8 @@ TEST_F(EstimatorTest, OneWildValueMovesTheNextForecastsLittle) {
   for (int after : {1, 30}) {
     const Forecast clean = run(false, after), hit = run(true, after);
     const float worst = (hit.mean.row(wild) - clean.mean.row(wild)).cwiseAbs().maxCoeff();
-    EXPECT_LT(worst, after == 1 ? 6.0f : 1.0f) << "deg, " << after << " frame(s) after the wild value";
+    EXPECT_LT(worst, after == 1 ? 6.0f : 1.0f)
+        << "deg, " << after << " frame(s) after the wild value";
     EXPECT_TRUE(hit.mean.allFinite() && hit.std.allFinite());
   }
 }
@@ -350,10 +355,13 @@ TEST_F(EstimatorTest, BadCallsThrowAndLeaveTheStateAlone) {
   for (auto broken : {+[](EstimatorConfig& c) { c.forgetting = 0.0; },
                       +[](EstimatorConfig& c) { c.cycle_memory_s = 0.0; },
                       +[](EstimatorConfig& c) { c.cycle_prior_cycles = 0.0; },
-                      +[](EstimatorConfig& c) { c.cycle_bins = 2; }}) {
+                      +[](EstimatorConfig& c) { c.cycle_bins = 2; },
+                      +[](EstimatorConfig& c) { c.speed_check_s = -1.0; },
+                      +[](EstimatorConfig& c) { c.history_frames = 0; }}) {
     EstimatorConfig c;
     broken(c);
-    EXPECT_THROW(make(c), Error) << "a configuration that would divide by zero is refused";
+    EXPECT_THROW(make(c), Error)
+        << "a configuration that would divide by zero or look back less than nothing is refused";
   }
   EXPECT_EQ(est.frames(), 30u);
 }
