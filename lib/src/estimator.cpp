@@ -170,6 +170,8 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   cyc_gain_.resize(D_, B);
   cyc_time_.resize(B);
   cyc_f_.resize(D_);
+  cyc_y_.resize(D_);
+  cyc_seen_.resize(D_);
   cyc_pend_n_.resize(D_, 2);
   cyc_pend_s_.resize(D_, 2);
   reset();
@@ -605,6 +607,11 @@ void Estimator::update_cycle_memory(double phi, double dt, const Eigen::Ref<cons
   // A visit goes in when the phase has left the bin's support (its two cells): a bin
   // read half-visited holds only the frames behind its centre, which pulls the next
   // forecasts back towards the current pose (a lag, worst in a new person's first cycle).
+  for (int d = 0; d < D_; ++d) {
+    const bool seen = std::isfinite(y(d));
+    cyc_seen_(d) = seen ? 1.0f : 0.0f;
+    cyc_y_(d) = seen ? static_cast<float>(y(d)) : 0.0f;
+  }
   const int B = static_cast<int>(cyc_time_.size());
   const auto [i, frac] = bin_of(phi, B);
   const int bins[2] = {i, (i + 1) % B};
@@ -619,14 +626,16 @@ void Estimator::update_cycle_memory(double phi, double dt, const Eigen::Ref<cons
       cyc_pend_n_.col(s).setZero();
       cyc_pend_s_.col(s).setZero();
     }
-    // Plain loops, no Eigen temporaries: nothing is allocated.
+    // Plain branch-free loops over the frame's mask and values (they vectorise), no Eigen
+    // temporaries: nothing is allocated.
     float* __restrict n = cyc_pend_n_.col(s).data();
     float* __restrict sum = cyc_pend_s_.col(s).data();
+    const float* __restrict seen = cyc_seen_.data();
+    const float* __restrict value = cyc_y_.data();
     const float w = weights[k];
     for (int d = 0; d < D_; ++d) {
-      const bool seen = std::isfinite(y(d));
-      n[d] += seen ? w : 0.0f;
-      sum[d] += seen ? w * static_cast<float>(y(d)) : 0.0f;
+      n[d] += w * seen[d];
+      sum[d] += w * value[d];
     }
   }
 }

@@ -223,6 +223,7 @@ class Estimator {
   Eigen::MatrixXf cyc_mean_;          // D x B: g T = S / (N + prior), degrees
   Eigen::MatrixXf cyc_gain_;          // D x B: g = N / (N + prior)
   Eigen::VectorXd cyc_time_;          // B: time of the bin's last visit, s
+  Eigen::VectorXf cyc_y_, cyc_seen_;          // D: the frame (0 where missing) and its mask, work space
   Eigen::MatrixXf cyc_pend_n_, cyc_pend_s_;  // D x 2: the visit in progress of two bins (count, sum)
   int cyc_pend_bin_[2] = {-1, -1};           // their bins (-1: slot free)
   void commit_visit(int slot);               // add a finished visit to its bin
