@@ -124,6 +124,8 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   change_floor_ = cfg_.change_floor * scale;
   change_cap_ = cfg_.gate_level * scale;
   change_start_ = scale;
+  if (cfg_.residual_ar && !(cfg_.residual_horizon_s > 0.0))
+    throw Error("Estimator: residual_horizon_s must be > 0");
   if (!(cfg_.speed_check_s >= 0.0) || cfg_.history_frames < 1)
     throw Error("Estimator: speed_check_s must be >= 0 and history_frames >= 1");
   // The ring also holds speed_check_s of frames at up to 120 frames per second (faster
@@ -185,10 +187,14 @@ void Estimator::reset() {
   b_ = Eigen::VectorXd::Zero(D_);
   snap_run_.setZero();
   b_count_ = Eigen::VectorXd::Constant(D_, cfg_.offset_prior_frames);
-  resid_hist_ = Eigen::MatrixXf::Zero(D_, std::max(1, cfg_.residual_lags) + 1);
+  // The carry's lags at up to 120 frames per second (at 60 the latest 30 are learned).
+  const int L = std::max(1, static_cast<int>(std::ceil(cfg_.residual_horizon_s * 120.0)));
+  resid_hist_ = Eigen::MatrixXf::Zero(D_, L + 1);
   resid_norm2_ = Eigen::VectorXd::Zero(resid_hist_.cols());
-  resid_xy_ = resid_xx_ = beta_ = Eigen::VectorXd::Zero(std::max(1, cfg_.residual_lags));
+  resid_xy_ = resid_xx_ = beta_ = Eigen::VectorXd::Zero(L);
   resid_count_ = resid_next_ = 0;
+  dt_count_ = 0;
+  note_interval(1.0 / model_->rate_hz);  // until the stream shows its own
   r_eff_ = model_->r_deg2 * cfg_.r_floor_scale;
   fit_rms_ = last_level_ = 0.0;
   rejected_run_ = 0;
@@ -354,6 +360,15 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     ekf_.predict(t_s - t_, q_);
   }
   const double dt = res.initialised ? 0.0 : t_s - t_;
+  // The frame counts u frames at the model's rate in the M-step's statistics (lambda^u
+  // and u times its terms), so a stream at 30 or 120 frames per second learns as fast in
+  // seconds; a frame after a gap counts at most 4. In the filter it counts min(u, 1): the
+  // model's error is correlated over far longer than a frame, so a stream at 120 frames
+  // per second carries no more information per second than one at 60 (R was fitted at
+  // the model's rate), and a frame after a drop carries no more than one frame's.
+  // Leave-one-subject-out at 30 / 60 / 120 Hz: 4.35 / 4.46 / 4.46 deg, against 4.50 /
+  // 4.46 / 5.04 with every frame counted as one.
+  const double u = dt > 0.0 ? std::min(4.0, dt * model_->rate_hz) : 1.0, info = std::min(1.0, u);
   t_ = t_s;
   ++frames_;
   if (res.observed == 0) return res;  // prediction only
@@ -377,7 +392,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
       ss += r_(d) * r_(d);
       z_(d) = r_(d) / std::sqrt(r_eff_(d) + dmu_(d) * dmu_(d) * p_phi);
       weight_(d) = cfg_.robust ? 1.0 / (1.0 + z_(d) * z_(d) / c2) : 1.0;
-      rinv_(d) = weight_(d) / r_eff_(d);
+      rinv_(d) = info * weight_(d) / r_eff_(d);
       sorted_(n++) = std::abs(z_(d));
     }
     std::nth_element(sorted_.data(), sorted_.data() + n / 2, sorted_.data() + n);
@@ -440,7 +455,8 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
       r_eff_(d) = std::max(floor, r_eff_(d) + a * (target - r_eff_(d)));
     }
   }
-  if (cfg_.adapt) m_step(y);
+  if (dt > 0.0) note_interval(dt);
+  if (cfg_.adapt) m_step(y, u);
   if (cfg_.residual_ar || cfg_.cycle_memory) update_residual(y, dt);
   if (cfg_.hold_fallback) arbitrate(t_s, dt, y);
   return res;
@@ -537,6 +553,18 @@ void Estimator::arbitrate(double t_s, double dt, const Eigen::Ref<const Eigen::V
   held_next_ = (held_next_ + 1) % P;
 }
 
+void Estimator::note_interval(double dt) {
+  const int n = static_cast<int>(recent_dt_.size());
+  recent_dt_(dt_count_ % n) = dt;
+  ++dt_count_;
+  const int m = std::min(dt_count_, n);
+  sorted_dt_.head(m) = recent_dt_.head(m);
+  std::nth_element(sorted_dt_.data(), sorted_dt_.data() + m / 2, sorted_dt_.data() + m);
+  frame_dt_ = sorted_dt_(m / 2);
+  resid_lags_ = std::clamp(static_cast<int>(std::ceil(cfg_.residual_horizon_s / frame_dt_ - 1e-9)), 1,
+                           static_cast<int>(beta_.size()));
+}
+
 void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, double dt) {
   // A channel the robust weights have all but discarded (|z| beyond the gate: a flipped
   // or wrapped angle, a marker swap) is left out here too, as if unobserved: the carry
@@ -562,7 +590,7 @@ void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, 
   if (!cfg_.residual_ar) return;
   resid_norm2_(resid_next_) = e.cast<double>().squaredNorm();
   const double keep = cfg_.residual_memory_s > 0.0 ? std::exp(-dt / cfg_.residual_memory_s) : 1.0;
-  for (int k = 1; k <= static_cast<int>(beta_.size()) && k < resid_count_ + 1; ++k) {
+  for (int k = 1; k <= resid_lags_ && k < resid_count_ + 1; ++k) {
     const int past = (resid_next_ - k + H) % H;
     resid_xy_(k - 1) = keep * resid_xy_(k - 1) + static_cast<double>(resid_hist_.col(past).dot(e));
     resid_xx_(k - 1) = keep * resid_xx_(k - 1) + resid_norm2_(past);
@@ -683,17 +711,19 @@ const float* Estimator::latest_residual() const {
   return resid_hist_.col((resid_next_ - 1 + H) % H).data();
 }
 
-void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y) {
+void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double frames) {
   // On-line EM (eq. 14-16, 25-28, Sato & Ishii) as discounted sums: with
   // eta_t = (1 + lambda / eta_{t-1})^-1 the normalised statistics <<.>>_t are
   // S_t / sum_s lambda^(t-s) with S_t = lambda S_{t-1} + x_t, and the M-step solution
   // w = <<M^T M>>^-1 <<M^T y>> is the same for either; the sums make the priors
-  // pseudo-frames that are forgotten like data.
-  const double lambda = cfg_.forgetting;
+  // pseudo-frames that are forgotten like data. A frame that counts u frames (at the
+  // model's rate) forgets lambda^u and adds u times its terms.
+  const double u = frames;
+  const double lambda = u == 1.0 ? cfg_.forgetting : std::pow(cfg_.forgetting, u);
   table_->basis(ekf_.phase(), M_);  // M(x_t) at the posterior mean, D x J
   mw_.noalias() = M_ * w_;
 
-  // Offsets b = S / N, S <- lambda S + (y - M w), N <- lambda N + 1, N starting at K
+  // Offsets b = S / N, S <- lambda S + u (y - M w), N <- lambda N + u, N starting at K
   // pseudo-frames of 0 (the ridge towards 0, ALGORITHM.md 5). Unweighted, so that a
   // channel far off can still be absorbed. One that stays grossly off (08_10's rhand.rx
   // sits at +176 deg, an equivalent Euler solution of the training trials' -18) takes
@@ -705,8 +735,8 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y) {
       // One frame moves the offset by at most snap_deg's worth: a single wild value
       // (1e6 deg) must not throw the channel's forecasts off for the frames it takes
       // the sum to forget it; a real jump that large is taken by the snap below.
-      b_sum_(d) = lambda * b_sum_(d) + std::clamp(e, b_(d) - cfg_.snap_deg, b_(d) + cfg_.snap_deg);
-      b_count_(d) = lambda * b_count_(d) + 1.0;
+      b_sum_(d) = lambda * b_sum_(d) + u * std::clamp(e, b_(d) - cfg_.snap_deg, b_(d) + cfg_.snap_deg);
+      b_count_(d) = lambda * b_count_(d) + u;
       snap_run_(d) = std::abs(e - b_(d)) > cfg_.snap_deg ? snap_run_(d) + 1 : 0;
       if (snap_run_(d) >= cfg_.snap_frames) {
         b_sum_(d) = e * b_count_(d);
@@ -724,9 +754,10 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y) {
   const double frame_info = (lm_.array() * M_.array()).sum() / J_;  // per style component
   const auto& target = cfg_.style_prior_at_mean ? model_->mean_style : zero_style_;
   G_ *= lambda;
-  G_.noalias() += M_.transpose() * lm_;
+  const double scale = u / std::min(1.0, u);  // L holds the filter's min(u, 1) already
+  G_.noalias() += scale * M_.transpose() * lm_;
   g_ *= lambda;
-  g_.noalias() += M_.transpose() * e_;
+  g_.noalias() += scale * M_.transpose() * e_;
   // A weak ridge towards the target style, in frames' worth of the current frame: it
   // keeps the first frames after a (re)start well posed without slowing adaptation.
   const double gamma = cfg_.style_prior_frames * frame_info;
@@ -734,6 +765,17 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y) {
   solve_.diagonal().array() += gamma;
   wsol_ = g_ + gamma * target;
   if (cholesky_solve(solve_, wsol_)) w_ = wsol_;
+}
+
+float Estimator::carry(double tau_s) const {
+  // beta at lag tau / frame interval (in frames of the stream), linear between lags;
+  // beta_0 = 1 (the residual itself), 0 beyond the lags learned.
+  double lag = tau_s / frame_dt_;
+  if (lag > resid_lags_ + 1e-6) return 0.0f;
+  lag = std::min(lag, static_cast<double>(resid_lags_));
+  const int i = static_cast<int>(lag);
+  const double lo = i == 0 ? 1.0 : beta_(i - 1), hi = i < resid_lags_ ? beta_(i) : 0.0;
+  return static_cast<float>(lo + (lag - i) * (hi - lo));
 }
 
 /// One forecast step in one pass over the channels: mu (the style mean M w on entry)
@@ -787,7 +829,7 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
     const auto latent = static_cast<float>(latent_d);
     const auto p_phi = static_cast<float>(p_pp);
     float* sd = out.std.col(k).data();
-    const float beta = k < beta_.size() ? static_cast<float>(beta_(k)) : 0.0f;  // step k + 1
+    const float beta = carry((k + 1) * dt_s);
     forecast_step(D_, b_f_.data(), cycle_cell(phi), beta, resid_f_.data(), r_eff_f_.data(), latent, dmu_f_.data(),
                   p_phi, mean, sd);
     if (hold_weight_ > 0.0f && held) {  // towards the pose held now (observed channels)

@@ -91,7 +91,6 @@ TEST_F(EstimatorTest, CycleMemoryCountsVisitsNotFrames) {
   // The same person filmed at 30 and at 120 frames per second: after one cycle every bin
   // has had one visit, and with a prior of one cycle its weight is 1 / 2 at either rate.
   // (Counted in frames it was 0.65 at 30 fps and 0.88 at 120.)
-  // Counted in frames, the 120 fps memory trusted that one visit four times as much.
   Generator gen{model, model->training[2].style, kTwoPi / 1.0, 0.4, 0.0};
   auto weights_after = [&](double fps) {
     EstimatorConfig c;
@@ -110,6 +109,69 @@ TEST_F(EstimatorTest, CycleMemoryCountsVisitsNotFrames) {
     EXPECT_NEAR(slow[i], 0.5, 0.08) << "30 fps, " << 0.85 + 0.1 * i << " rad behind";
     EXPECT_NEAR(fast[i], 0.5, 0.08) << "120 fps, " << 0.85 + 0.1 * i << " rad behind";
   }
+}
+
+TEST_F(EstimatorTest, LearnsAsFastInSecondsAtAnyFrameRate) {
+  // A person whose channel 0 sits 6 deg off the model: the offset learned after 0.3 s is
+  // the same at 30, 60 and 120 frames per second (the statistics count frames at the
+  // model's rate). Counted per frame, the prior of 30 pseudo-frames weighed 1 s at 30
+  // fps and 0.25 s at 120: 1.8 and 4.8 deg against 3.2 at 60.
+  Generator gen{model, model->training[1].style, kTwoPi / 1.0, 0.4, 0.0};
+  auto offset_after = [&](double fps) {
+    EstimatorConfig c;
+    c.residual_ar = c.cycle_memory = false;
+    Estimator est = make(c);
+    for (int k = 0; k <= static_cast<int>(0.3 * fps); ++k) {
+      Eigen::VectorXd y = gen.frame(k / fps);
+      y(0) += 6.0;
+      est.update(k / fps, y);
+    }
+    return est.offset()(0);
+  };
+  const double at60 = offset_after(60.0);
+  EXPECT_GT(at60, 1.0) << "the offset is being learned";
+  EXPECT_NEAR(offset_after(30.0), at60, 0.15 * at60);
+  EXPECT_NEAR(offset_after(120.0), at60, 0.15 * at60);
+}
+
+TEST_F(EstimatorTest, CarriesTheResidualByTimeNotByFrame) {
+  // A slow error the model cannot explain (a common drift with a 0.3 s correlation time)
+  // is carried into the forecast by the regression on the stream's own residuals. The
+  // carry 0.25 s ahead, relative to the one a step ahead, must not depend on the frame
+  // rate: at 120 fps a 0.25 s step is 30 frames of lag, not 15. The carry is the forecast
+  // with it minus the forecast of a twin without it (it does not feed back into the state).
+  // Read by frame, the ratio was 0.71 at 120 fps against 0.42 at 60.
+  auto carry_ratio = [&](double fps) {
+    Generator gen{model, model->training[1].style, kTwoPi / 1.0, 0.4, 0.2};
+    EstimatorConfig with, without;
+    with.cycle_memory = with.offsets = with.hold_fallback = false;
+    without = with;
+    without.residual_ar = false;
+    Estimator a = make(with), b = make(without);
+    std::mt19937 rng(5);
+    std::normal_distribution<double> n(0.0, 1.0);
+    const double keep = std::exp(-1.0 / (0.3 * fps)), kick = std::sqrt(1.0 - keep * keep) * 3.0;
+    double drift = 0.0, near = 0.0, cross = 0.0;  // pooled over forecasts: |c_1|^2, c_15 . c_1
+    Forecast fa, fb;
+    for (int k = 0; k < static_cast<int>(12.0 * fps); ++k) {
+      drift = keep * drift + kick * n(rng);
+      const Eigen::VectorXd y = (gen.frame(k / fps).array() + drift).matrix();
+      a.update(k / fps, y);
+      b.update(k / fps, y);
+      if (k < static_cast<int>(4.0 * fps) || k % 5 != 0) continue;
+      a.forecast(15, dt, fa);
+      b.forecast(15, dt, fb);
+      const Eigen::VectorXf c1 = fa.mean.col(0) - fb.mean.col(0), c15 = fa.mean.col(14) - fb.mean.col(14);
+      near += c1.squaredNorm();
+      cross += c15.dot(c1);
+    }
+    return cross / near;
+  };
+  const double at60 = carry_ratio(60.0), at120 = carry_ratio(120.0), at30 = carry_ratio(30.0);
+  EXPECT_GT(at60, 0.2) << "a slow error is carried";
+  EXPECT_LT(at60, 0.9) << "and fades with the lag";
+  EXPECT_NEAR(at120, at60, 0.1);
+  EXPECT_NEAR(at30, at60, 0.1);
 }
 
 TEST_F(EstimatorTest, CycleMemoryLearnsAPersonalShapeNoStyleCanMake) {

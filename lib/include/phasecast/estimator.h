@@ -30,11 +30,14 @@ Preset parse_preset(const std::string& name);
 
 struct EstimatorConfig {
   bool adapt = true;         ///< run the M-step (false: the "average model" baseline)
-  double forgetting = 0.95;  ///< lambda of the on-line EM (eq. 14-16); 1 = no forgetting (README: chosen by eval)
+  double forgetting = 0.95;  ///< lambda of the on-line EM (eq. 14-16) per frame at the model's rate (a frame dt s
+                             ///< after the last: lambda^(dt rate), the same memory in seconds at any frame rate);
+                             ///< 1 = no forgetting (README: chosen by eval)
   double style_prior_frames = 0.01;     ///< ridge on the style, in frames' worth of the current frame
   bool style_prior_at_mean = true;      ///< shrink w towards the training mean (else towards 0)
   bool offsets = true;                  ///< adapt a per-channel offset b: y = M(phi) w + b
-  double offset_prior_frames = 30.0;    ///< ridge of b towards 0: pseudo-frames of 0 at the start, forgotten like data
+  double offset_prior_frames = 30.0;    ///< ridge of b towards 0: pseudo-frames of 0 at the start (frames at the
+                                        ///< model's rate, as are the statistics), forgotten like data
   double snap_deg = 90.0;               ///< a channel off by more than this for snap_frames frames...
   int snap_frames = 3;                  ///< ...takes the whole difference into its offset at once
   bool robust = true;                   ///< Cauchy weights on normalised per-channel residuals
@@ -58,7 +61,8 @@ struct EstimatorConfig {
   double cycle_prior_cycles = 0.25;  ///< a bin seen in N cycles moves the forecast N / (N + this) of the way to its
                                      ///< mean (README: chosen by leave-one-subject-out evaluation)
   bool residual_ar = true;          ///< carry the last residual into the forecast, by regression per lag
-  int residual_lags = 30;           ///< lags (frames) whose residual regression is learned
+  double residual_horizon_s = 0.5;  ///< the carry's reach: lags up to this are learned (per frame of the stream,
+                                    ///< up to 120 frames per second; a faster stream's reach is shorter)
   double residual_memory_s = 2.0;   ///< time constant of the regression statistics, seconds
   double max_gap_s = 0.5;           ///< a gap between frames longer than this re-initialises
   double warmup_s = 0.2;            ///< status is `warming` for this long after (re)initialisation
@@ -151,7 +155,8 @@ class Estimator {
   /// Before a re-initialisation that may be another person (or motion): restart the style
   /// statistics and, with reset_offsets_on_change, the offsets and the adapted R.
   void forget_the_person();
-  void m_step(const Eigen::Ref<const Eigen::VectorXd>& y);
+  /// The M-step on frame y, which counts `frames` frames at the model's rate (dt rate).
+  void m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double frames);
   void update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, double dt);
   const float* latest_residual() const;  // nullptr if none
   void clear_cycle_memory();
@@ -204,12 +209,19 @@ class Estimator {
   Eigen::VectorXd b_count_;   // D: forgetting count of frames (plus the prior's pseudo-frames)
   Eigen::VectorXi snap_run_;  // D:     consecutive frames a channel was off by more than snap_deg
   // Residual carry (beyond the paper): the model's error at the current phase persists
-  // for a while, so step k of the forecast adds beta_k e_t, with beta_k the regression of
-  // e_{t+k} on e_t pooled over channels, learned on-line from the stream's own residuals.
+  // for a while, so the forecast at t + tau adds beta(tau) e_t, with beta_k the regression
+  // of e_{t+k} on e_t pooled over channels at lag k frames, learned on-line from the
+  // stream's own residuals, and beta(tau) read at tau / (the stream's frame interval).
   Eigen::MatrixXf resid_hist_;                  // D x (L + 1): ring of recent residuals, degrees (0 = unobserved)
   Eigen::VectorXd resid_norm2_;                 // L + 1: |e|^2 of each ring column
   Eigen::VectorXd resid_xy_, resid_xx_, beta_;  // L each
   int resid_count_ = 0, resid_next_ = 0;
+  int resid_lags_ = 0;         // lags learned now: residual_horizon_s at the stream's rate, <= L
+  double frame_dt_ = 0.0;      // the stream's frame interval, s: the median of the last few
+  Eigen::Matrix<double, 9, 1> recent_dt_, sorted_dt_;  // ring of the last intervals, s (a drop is an outlier)
+  int dt_count_ = 0;
+  void note_interval(double dt);
+  float carry(double tau_s) const;  // beta(tau), tau s ahead
   // Cycle memory (beyond the paper): a new person's shape differs from every style
   // combination in ways that repeat every cycle. Remember the person's own mean pose
   // T(phi) per phase bin (a discounted sum S of frames over a discounted count N of visits, decayed
