@@ -26,6 +26,7 @@ namespace {
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kMedianAbsNormal = 0.6744897501960817;  // median of |z|, z ~ N(0, 1)
 
 /// Solve (A) x = rhs in place for a small SPD A (J x J) by Cholesky, no allocation.
 /// A is overwritten by its factor. Returns false if A is not positive definite.
@@ -378,26 +379,34 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     table_->mean(ekf_.phase(), w_, mu_, dmu_);
     mu_ += b_;
     const double p_phi = ekf_.covariance()(1, 1);
-    const double c2 = cfg_.robust_scale * cfg_.robust_scale;
     int n = 0;
     double ss = 0.0;
     for (int d = 0; d < D_; ++d) {
       if (!std::isfinite(y(d))) {
         r_(d) = 0.0;
-        rinv_(d) = 0.0;
-        weight_(d) = 0.0;
+        z_(d) = 0.0;
         continue;
       }
       r_(d) = y(d) - mu_(d);
       ss += r_(d) * r_(d);
       z_(d) = r_(d) / std::sqrt(r_eff_(d) + dmu_(d) * dmu_(d) * p_phi);
-      weight_(d) = cfg_.robust ? 1.0 / (1.0 + z_(d) * z_(d) / c2) : 1.0;
-      rinv_(d) = info * weight_(d) / r_eff_(d);
       sorted_(n++) = std::abs(z_(d));
     }
     std::nth_element(sorted_.data(), sorted_.data() + n / 2, sorted_.data() + n);
     fit_rms_ = std::sqrt(ss / n);
     const double median = sorted_(n / 2);
+    // The Cauchy scale is in standard deviations of the frame's own spread when that is
+    // wider than R says (median |z| / 0.6745, the MAD's: 1 for N(0, 1)): a channel is
+    // an outlier among the others, not merely far from a state still far off. Against R
+    // alone, a track that starts off (a new person, the phase 0.4 rad out) down-weighted
+    // exactly the channels that showed it and locked onto the wrong speed for seconds.
+    const double scale = cfg_.robust_scale * std::max(1.0, median / kMedianAbsNormal);
+    const double c2 = scale * scale;
+    for (int d = 0; d < D_; ++d) {
+      const bool seen = std::isfinite(y(d));
+      weight_(d) = !seen ? 0.0 : cfg_.robust ? 1.0 / (1.0 + z_(d) * z_(d) / c2) : 1.0;
+      rinv_(d) = seen ? info * weight_(d) / r_eff_(d) : 0.0;
+    }
     // The change statistic: a higher quantile, which sees a change confined to a subset
     // of the channels (walk -> run moves mostly the legs) yet ignores a few bad ones.
     const int q = std::clamp(static_cast<int>(cfg_.change_quantile * n), n / 2, n - 1);
@@ -719,7 +728,7 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double frames
   // pseudo-frames that are forgotten like data. A frame that counts u frames (at the
   // model's rate) forgets lambda^u and adds u times its terms.
   const double u = frames;
-  const double lambda = u == 1.0 ? cfg_.forgetting : std::pow(cfg_.forgetting, u);
+  const double lambda = std::abs(u - 1.0) < 1e-6 ? cfg_.forgetting : std::pow(cfg_.forgetting, u);
   table_->basis(ekf_.phase(), M_);  // M(x_t) at the posterior mean, D x J
   mw_.noalias() = M_ * w_;
 

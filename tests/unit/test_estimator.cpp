@@ -144,7 +144,9 @@ TEST_F(EstimatorTest, CarriesTheResidualByTimeNotByFrame) {
   auto carry_ratio = [&](double fps) {
     Generator gen{model, model->training[1].style, kTwoPi / 1.0, 0.4, 0.2};
     EstimatorConfig with, without;
-    with.cycle_memory = with.offsets = with.hold_fallback = false;
+    // Only the filter, the style and the carry: a common drift is then the model's error
+    // (offsets would take it), and one of 3 deg must not read as a change of motion.
+    with.cycle_memory = with.offsets = with.hold_fallback = with.change_detection = with.relock = false;
     without = with;
     without.residual_ar = false;
     Estimator a = make(with), b = make(without);
@@ -172,6 +174,28 @@ TEST_F(EstimatorTest, CarriesTheResidualByTimeNotByFrame) {
   EXPECT_LT(at60, 0.9) << "and fades with the lag";
   EXPECT_NEAR(at120, at60, 0.1);
   EXPECT_NEAR(at30, at60, 0.1);
+}
+
+TEST_F(EstimatorTest, LocksWithinASecondOnAShapeNoStyleCanMake) {
+  // A 4 deg 3rd-harmonic wobble the styles cannot express, and a first frame that puts
+  // the phase 0.37 rad out at the training's mean speed (7.05 rad/s, the truth 6.28).
+  // Robust weights judged against R alone took the channels that showed the error for
+  // outliers: the speed fell to 5.0 and the phase was 0.55 rad out at 1 s, right only
+  // after 3.5 s. Judged against the frame's own spread they lock within a second.
+  Generator gen{model, model->training[2].style, kTwoPi / 1.0, 0.4, 0.3};
+  Estimator est = make();
+  double worst_phase = 0.0, worst_omega = 0.0;
+  for (int k = 0; k < 120; ++k) {
+    const double t = k * dt;
+    Eigen::VectorXd y = gen.frame(t);
+    for (Eigen::Index d = 0; d < y.size(); ++d) y(d) += 4.0 * std::sin(3.0 * gen.phase(t) + 0.7 * d);
+    est.update(t, y);
+    if (t < 1.0) continue;
+    worst_phase = std::max(worst_phase, phase_error(est.phase(), gen.phase(t)));
+    worst_omega = std::max(worst_omega, std::abs(est.omega() - gen.omega));
+  }
+  EXPECT_LT(worst_phase, 0.15) << "rad, 1-2 s";
+  EXPECT_LT(worst_omega, 0.05 * gen.omega) << "rad/s, 1-2 s";
 }
 
 TEST_F(EstimatorTest, CycleMemoryLearnsAPersonalShapeNoStyleCanMake) {
