@@ -71,7 +71,7 @@ EstimatorConfig EstimatorConfig::preset(Preset p) {
     c.gate_level = kInf;
     c.change_detection = false;
     c.clamp_omega = false;
-    c.q_scale = 1.0;
+    c.q_scale = c.forecast_q_scale = 1.0;
     c.r_adapt_s = 0.0;
     c.residual_ar = false;
     c.cycle_memory = false;
@@ -106,7 +106,10 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
     throw Error(
         "Estimator: the cycle memory needs cycle_memory_s > 0, cycle_prior_cycles > 0 and "
         "cycle_bins >= 4");
+  if (!(cfg_.q_scale > 0.0 && cfg_.forecast_q_scale > 0.0))
+    throw Error("Estimator: q_scale and forecast_q_scale must be > 0");
   q_ = {model_->q_omega * cfg_.q_scale, model_->q_phase * cfg_.q_scale};
+  q_forecast_ = {model_->q_omega * cfg_.forecast_q_scale, model_->q_phase * cfg_.forecast_q_scale};
   omega_lo_ = cfg_.clamp_omega ? 0.5 * model_->omega_min : -kInf;
   omega_hi_ = cfg_.clamp_omega ? 2.0 * model_->omega_max : kInf;
   omega_mean_ = 0.0;
@@ -828,9 +831,9 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
   double p_ww = P0(0, 0), p_wp = P0(0, 1), p_pp = P0(1, 1);
   const double omega = ekf_.omega();
   for (int k = 0; k < steps; ++k) {
-    p_pp += dt_s * (2.0 * p_wp + dt_s * p_ww) + q_.q_phase * dt_s;
+    p_pp += dt_s * (2.0 * p_wp + dt_s * p_ww) + q_forecast_.q_phase * dt_s;
     p_wp += dt_s * p_ww;
-    p_ww += q_.q_omega * dt_s;
+    p_ww += q_forecast_.q_omega * dt_s;
     const double phi = ekf_.phase() + omega * dt_s * (k + 1);
     float* mean = out.mean.col(k).data();
     double latent_d = 0.0;

@@ -196,7 +196,7 @@ void forecast_offline(const OfflineFit& fit, const Model& model, const BasisTabl
   out.std.resize(fit.offset.size(), steps);
   PhaseEkf f;
   f.reset(fit.omega, fit.phase, fit.covariance);
-  const ProcessNoise q{model.q_omega * cfg.q_scale, model.q_phase * cfg.q_scale};
+  const ProcessNoise q{model.q_omega * cfg.forecast_q_scale, model.q_phase * cfg.forecast_q_scale};
   Eigen::VectorXf mu(fit.offset.size()), dmu(fit.offset.size());
   for (int k = 0; k < steps; ++k) {
     f.predict(dt_s, q);

@@ -443,7 +443,10 @@ TEST_F(EstimatorTest, BadCallsThrowAndLeaveTheStateAlone) {
                       +[](EstimatorConfig& c) { c.cycle_prior_cycles = 0.0; },
                       +[](EstimatorConfig& c) { c.cycle_bins = 2; },
                       +[](EstimatorConfig& c) { c.speed_check_s = -1.0; },
-                      +[](EstimatorConfig& c) { c.history_frames = 0; }}) {
+                      +[](EstimatorConfig& c) { c.history_frames = 0; },
+                      +[](EstimatorConfig& c) { c.q_scale = 0.0; },
+                      +[](EstimatorConfig& c) { c.forecast_q_scale = -1.0; },
+                      +[](EstimatorConfig& c) { c.residual_horizon_s = 0.0; }}) {
     EstimatorConfig c;
     broken(c);
     EXPECT_THROW(make(c), Error)

@@ -52,7 +52,10 @@ struct EstimatorConfig {
   bool reset_offsets_on_change = true;  ///< forget offsets and adapted R at a change (another person?)
   double long_run_s = 1.0;              ///< time constant of the long-run level, seconds
   bool clamp_omega = true;              ///< keep omega in [0.5 omega_min, 2 omega_max] of training
-  double q_scale = 0.1;                 ///< multiplies the model's Q (ALGORITHM.md 5: smaller Q forecasts better)
+  double q_scale = 0.05;                ///< multiplies the model's Q in the filter (ALGORITHM.md 5: smaller Q
+                                        ///< forecasts better; README: chosen by leave-one-subject-out evaluation)
+  double forecast_q_scale = 0.1;        ///< multiplies it in the forecast's spread: how far the phase may wander
+                                        ///< over the horizon, which the filter's smoothing choice does not say
   double r_floor_scale = 1.0;           ///< multiplies the model's R as the floor of the adapted R
   double r_adapt_s = 2.0;               ///< time constant of the on-line R estimate, seconds (0: off)
   bool cycle_memory = true;             ///< learn the person's own mean pose per phase, move forecasts towards it
@@ -184,7 +187,7 @@ class Estimator {
   std::shared_ptr<const BasisTable> table_;
   EstimatorConfig cfg_;
   int D_, J_;
-  ProcessNoise q_;
+  ProcessNoise q_, q_forecast_;
   double omega_lo_, omega_hi_;
 
   // State.
