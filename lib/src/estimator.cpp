@@ -137,6 +137,7 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   const int H = std::max({1, cfg_.history_frames, static_cast<int>(std::ceil(120.0 * cfg_.speed_check_s))});
   hist_y_.resize(D_, H);
   hist_t_.resize(H);
+  hist_phi_ = Eigen::VectorXd::Constant(H, kNaN);
   recent_levels_.resize(std::max(1, cfg_.change_frames));
   if (cfg_.unstable_reinits < 1 || !(cfg_.unstable_window_s >= 0.0) || !(cfg_.unstable_hold_s >= 0.0))
     throw Error("Estimator: unstable_reinits must be >= 1, unstable_window_s and unstable_hold_s >= 0");
@@ -267,12 +268,13 @@ double Estimator::robust_cost(double phi, const Eigen::Ref<const Eigen::VectorXd
   return cost;
 }
 
-double Estimator::track_cost(double t_s, double phi, double omega, int frames) {
+double Estimator::track_cost(double t_s, double phi, double omega, int frames, bool as_run) {
   const int H = static_cast<int>(hist_t_.size());
   double cost = 0.0;
   for (int back = 1; back <= frames; ++back) {  // the most recent frames
     const int k = (hist_next_ - back + H) % H;
-    cost += robust_cost(phi - omega * (t_s - hist_t_(k)), hist_y_.col(k));
+    const bool ran = as_run && std::isfinite(hist_phi_(k)) && hist_t_(k) >= t_init_;
+    cost += robust_cost(ran ? hist_phi_(k) : phi - omega * (t_s - hist_t_(k)), hist_y_.col(k));
   }
   return cost;
 }
@@ -345,6 +347,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
   if (res.observed > 0) {
     hist_y_.col(hist_next_) = y;
     hist_t_(hist_next_) = t_s;
+    hist_phi_(hist_next_) = kNaN;  // the filter's phase, once the update has run
     hist_next_ = (hist_next_ + 1) % static_cast<int>(hist_t_.size());
     hist_count_ = std::min(hist_count_ + 1, static_cast<int>(hist_t_.size()));
   }
@@ -448,6 +451,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
   ekf_.correct(r_, dmu_, rinv_);
   if (cfg_.clamp_omega) ekf_.clamp_omega(omega_lo_, omega_hi_);
   res.accepted = true;
+  hist_phi_((hist_next_ - 1 + hist_phi_.size()) % hist_phi_.size()) = ekf_.phase();  // the frame went in
   // A track whose speed leaves the range seen in training has lost lock (a plateau of
   // poorly modelled poses dragged omega away): re-acquire phase and speed on the
   // recent frames, keeping the style and the offsets.
@@ -487,11 +491,15 @@ bool Estimator::relock(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y) {
   // ever (12_01 at 0.6x its speed: 42 relocks in 7 s). The track is kept only if it is
   // better both on the search's frames (a person who stood and walks on: the stand's
   // track fits the stand) and over speed_check_s (over 0.2 s a track whose speed a
-  // plateau of poses has dragged towards 0 fits as well).
+  // plateau of poses has dragged towards 0 fits as well). The track is scored at the
+  // phases the filter had, frame by frame, not on a line of its current speed: a
+  // person's speed varies within the cycle, and the line lost to a fresh candidate once
+  // a cycle (12_01 at 0.6x, with the filter's Q halved: 6 re-initialisations, 5.26 deg;
+  // scored as run: 4, 3.96).
   double phi = 0.0, omega = 0.0;
   grid_search(t_s, y, cfg_.history_frames, model_->omega_min, model_->omega_max, cfg_.init_speeds, phi, omega);
   auto better = [&](int frames) {  // the re-acquired lock explains the latest frames better
-    return track_cost(t_s, phi, omega, frames) < track_cost(t_s, ekf_.phase(), ekf_.omega(), frames);
+    return track_cost(t_s, phi, omega, frames) < track_cost(t_s, ekf_.phase(), ekf_.omega(), frames, true);
   };
   const int check = frames_within(t_s, cfg_.speed_check_s);
   // A shorter past (a track's first 0.6 s) cannot vouch for an odd speed. Nor can a pose

@@ -147,8 +147,9 @@ class Estimator {
   /// on the `recent` latest frames, or of a phase grid on y alone; returns its cost.
   double grid_search(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, int recent, double omega_lo,
                      double omega_hi, int speeds, double& best_phi, double& best_omega);
-  /// Robust cost of the track (phase phi at t_s, speed omega) on the `frames` latest frames.
-  double track_cost(double t_s, double phi, double omega, int frames);
+  /// Robust cost of the track (phase phi at t_s, speed omega) on the `frames` latest frames;
+  /// `as_run`: at the phases the filter had after each frame of this track, where it has them.
+  double track_cost(double t_s, double phi, double omega, int frames, bool as_run = false);
   int frames_within(double t_s, double seconds) const;  // latest frames of the ring within `seconds` of t_s
   void start_track(double t_s, double phi, double omega);
   /// The lost-lock check after the update: true if the track was re-acquired.
@@ -268,6 +269,7 @@ class Estimator {
   // History for re-initialisation: ring of recent frames.
   Eigen::MatrixXd hist_y_;  // D x H
   Eigen::VectorXd hist_t_;  // H
+  Eigen::VectorXd hist_phi_;  // H: the filter's phase after each frame, rad (NaN: not updated)
   int hist_count_ = 0, hist_next_ = 0;
   // Work space (no per-frame allocation).
   mutable Eigen::MatrixXd M_;  // D x J
