@@ -325,6 +325,8 @@ void Estimator::start_track(double t_s, double phi, double omega) {
   ekf_.reset(omega, phi, Eigen::Vector2d(sd_omega * sd_omega, sd_phi * sd_phi).asDiagonal());
   initialised_ = true;
   t_init_ = t_s;
+  const int latest = (hist_next_ - 1 + static_cast<int>(hist_t_.size())) % static_cast<int>(hist_t_.size());
+  if (hist_count_ > 0 && hist_t_(latest) == t_s) hist_phi_(latest) = phi;  // this frame is the new track's
   resid_count_ = 0;  // residuals from before are not this track's
   clear_cycle_memory();
   recent_count_ = 0;
