@@ -116,11 +116,15 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
   const auto body = body_channel_mask(model->channels);
   const int n_body = static_cast<int>(std::count(body.begin(), body.end(), true));
 
+  const bool fed = opt.stream_rate_hz > 0.0;
+  const double feed_rate = fed ? opt.stream_rate_hz : rate;
   Eigen::Index total = 0;
   for (const auto& s : segments) {
-    if (s.frames.cols() != D)
+    if (s.frames.cols() != D || (fed && s.feed.cols() != D))
       throw Error("eval: segment " + s.name + " has " + std::to_string(s.frames.cols()) + " channels, the model " +
                   std::to_string(D));
+    if (fed && s.feed.rows() < 1)
+      throw Error("eval: segment " + s.name + " has no frames at the stream rate " + std::to_string(feed_rate) + " Hz");
     total += s.frames.rows();
   }
   Eigen::MatrixXd Y(total, D);
@@ -161,10 +165,15 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
     if (opt.keep_series)
       for (const auto& [name, c] : traced) seg.traces.push_back(ChannelTrace{name, {}, {}, {}});
     const Eigen::Index s0 = start[si], s1 = s0 + segments[si].frames.rows();
-    for (Eigen::Index t = s0; t < s1; ++t) {
-      const double time = static_cast<double>(t) * dt;
-      est.update(time, Y.row(t).transpose());
-      average.update(time, Y.row(t).transpose());
+    const Eigen::MatrixXd& F = fed ? segments[si].feed : segments[si].frames;  // what is fed, at feed_rate
+    for (Eigen::Index j = 0; j < F.rows(); ++j) {
+      const double time = static_cast<double>(s0) * dt + static_cast<double>(j) / feed_rate;
+      est.update(time, F.row(j).transpose());
+      average.update(time, F.row(j).transpose());
+      // Scored where the frame falls on the model's grid (frame t of the truth).
+      const double x = time * rate;
+      const auto t = static_cast<Eigen::Index>(std::lround(x));
+      if (std::abs(x - static_cast<double>(t)) > 1e-6 || t >= s1) continue;
       if (t - s0 < skip || t + N >= s1) continue;
       ++seg.scored;
       est.forecast(N, dt, fc);
@@ -177,9 +186,11 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
         }
       const double e_zero =
           scorer.add(seg.baselines["zero_velocity"], Y, t, N, [&](int, Eigen::Index d) { return Y(t, d); });
-      const bool has_prev = t > s0;  // velocity from within the segment only
-      scorer.add(seg.baselines["constant_velocity"], Y, t, N,
-                 [&](int k, Eigen::Index d) { return Y(t, d) + (has_prev ? k * (Y(t, d) - Y(t - 1, d)) : 0.0); });
+      // Velocity from the last two fed frames, within the segment, per model step.
+      const double per_step = feed_rate / rate;
+      scorer.add(seg.baselines["constant_velocity"], Y, t, N, [&](int k, Eigen::Index d) {
+        return Y(t, d) + (j > 0 ? k * per_step * (F(j, d) - F(j - 1, d)) : 0.0);
+      });
       const double e_avg =
           scorer.add(seg.baselines["average_model"], Y, t, N, [&](int k, Eigen::Index d) { return fa.mean(d, k - 1); });
       if (opt.keep_series) {

@@ -192,7 +192,7 @@ std::shared_ptr<const Model> trained(const std::vector<std::string>& names, int 
 std::vector<Segment> segments(const Model& m, const std::vector<std::string>& names) {
   std::vector<Segment> out;
   for (const auto& c : load(names))
-    out.push_back({c.name, resample(joints_in_layout(c, m.channels), c.rate_hz, m.rate_hz)});
+    out.push_back({c.name, resample(joints_in_layout(c, m.channels), c.rate_hz, m.rate_hz), {}});
   return out;
 }
 

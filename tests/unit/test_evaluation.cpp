@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include "model_fixture.h"
+#include "phasecast/error.h"
 #include "phasecast/evaluation.h"
 
 namespace phasecast {
@@ -10,7 +11,7 @@ using test::kTwoPi;
 
 Segment generated(const std::shared_ptr<const Model>& m, const std::string& name, const Eigen::VectorXd& w,
                   double period_s, double seconds) {
-  Segment s{name, Eigen::MatrixXd(static_cast<Eigen::Index>(seconds * 60), m->channel_count())};
+  Segment s{name, Eigen::MatrixXd(static_cast<Eigen::Index>(seconds * 60), m->channel_count()), {}};
   for (Eigen::Index t = 0; t < s.frames.rows(); ++t) s.frames.row(t) = m->mean(kTwoPi * t / (60 * period_s), w).transpose();
   return s;
 }
@@ -46,6 +47,40 @@ TEST(Evaluation, SegmentsArePlayedBackToBackAndPooled) {
                                   (r.overall.scored * static_cast<double>(model->channel_count())));
   EXPECT_NEAR(r.overall.model.rmse_all(30), pooled, 1e-12);
   EXPECT_LT(r.segments[1].model.rmse_all(30), 0.4 * r.segments[1].baselines.at("zero_velocity").rmse_all(30));
+}
+
+TEST(Evaluation, FeedsAtTheStreamRateAndScoresOnTheModelsGrid) {
+  // The same 2 s walk fed at 30 and at 120 frames per second: forecasts keep the model's
+  // 1/60 s step and are scored where a fed frame falls on the model's grid, against the
+  // 60 Hz truth (all of the 30 Hz frames, every other 120 Hz one).
+  const auto model = test::synthetic_model();
+  Segment seg = generated(model, "a", model->training[0].style, 1.0, 2.0);  // 120 frames at 60 Hz
+  auto at_rate = [&](double hz) {
+    Segment s = seg;
+    s.feed.resize(static_cast<Eigen::Index>(2.0 * hz), model->channel_count());
+    for (Eigen::Index j = 0; j < s.feed.rows(); ++j)
+      s.feed.row(j) = model->mean(kTwoPi * static_cast<double>(j) / hz, model->training[0].style).transpose();
+    EvalOptions opt;
+    opt.stream_rate_hz = hz;
+    return evaluate_online(model, {s}, EstimatorConfig{}, opt);
+  };
+  const EvalResult at60 = evaluate_online(model, {seg}, EstimatorConfig{});
+  const EvalResult slow = at_rate(30.0), fast = at_rate(120.0);
+  EXPECT_EQ(fast.segments[0].scored, at60.segments[0].scored) << "each 60 Hz frame has a 120 Hz one on it";
+  EXPECT_EQ(slow.segments[0].scored, (at60.segments[0].scored + 1) / 2) << "every other 60 Hz frame is fed";
+  // Zero velocity at 30 Hz, by hand: the fed frames on the grid are the even 60 Hz ones.
+  double sse = 0;
+  int n = 0;
+  for (int t = 12; t < 90; t += 2, ++n) sse += (seg.frames.row(t + 30) - seg.frames.row(t)).squaredNorm();
+  EXPECT_NEAR(slow.segments[0].baselines.at("zero_velocity").rmse_all(30),
+              std::sqrt(sse / (n * static_cast<double>(model->channel_count()))), 1e-9);
+  for (const EvalResult* r : {&slow, &fast})
+    EXPECT_LT(r->segments[0].model.rmse_all(30), 0.2 * r->segments[0].baselines.at("zero_velocity").rmse_all(30))
+        << "a noise-free stream of the model is forecast at any frame rate";
+  Segment empty = seg;
+  EvalOptions opt;
+  opt.stream_rate_hz = 120.0;
+  EXPECT_THROW(evaluate_online(model, {empty}, EstimatorConfig{}, opt), Error) << "no frames at the stream rate";
 }
 
 TEST(Evaluation, BodyMaskLeavesOutHandsFingersAndThumbs) {

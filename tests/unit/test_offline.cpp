@@ -50,7 +50,7 @@ TEST(OfflineEm, RecoversStateAndStyleAndTheLikelihoodImproves) {
 
 TEST(OfflineEm, ProtocolScoresEachSegmentsOpenLoopPrediction) {
   const auto model = test::synthetic_model();
-  const Segment s{"clip", generated(*model, model->training[1].style, kTwoPi / 0.95, 0.4, 140, 0.3)};
+  const Segment s{"clip", generated(*model, model->training[1].style, kTwoPi / 0.95, 0.4, 140, 0.3), {}};
   const EvalResult r = evaluate_offline(model, {s}, EstimatorConfig{}, 1.67);
   ASSERT_EQ(r.segments.size(), 1u);
   EXPECT_EQ(r.protocol, "offline");

@@ -27,6 +27,7 @@ struct EvalArgs {
   std::optional<double> lambda;
   double adapt_s = 1.67;
   double input_rate_hz = 120.0;
+  std::optional<double> stream_rate_hz;
   std::optional<std::filesystem::path> asf, json, csv, plot;
   std::vector<std::filesystem::path> files;
 };
@@ -106,6 +107,10 @@ void add_eval(CLI::App& app) {
   cmd->add_option("--input-rate", args->input_rate_hz, "capture rate of the AMC files, Hz")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
+  cmd->add_option("--stream-rate", args->stream_rate_hz,
+                  "online: feed the files at this many frames per second (a mocap system's rate; default the "
+                  "model's); forecasts keep the model's step and are scored on the frames that fall on its grid")
+      ->check(CLI::Range(1.0, 1000.0));
   cmd->add_option("--asf", args->asf, "skeleton for every file (default <subject>.asf beside each)")->check(CLI::ExistingFile);
   cmd->add_option("--json", args->json, "write the results as JSON");
   cmd->add_option("--csv", args->csv, "write per-frame 0.5 s errors as CSV (for plots)");
@@ -116,11 +121,17 @@ void add_eval(CLI::App& app) {
     auto model = std::make_shared<const Model>(load_model(args->model));
     EstimatorConfig cfg = EstimatorConfig::preset(parse_preset(args->preset));
     if (args->lambda) cfg.forgetting = *args->lambda;
+    if (args->stream_rate_hz && args->protocol != "online")
+      throw Error("eval: --stream-rate applies to the online protocol only");
     std::vector<Segment> segments;
-    for (const auto& clip : load_trials(args->files, args->asf, args->input_rate_hz))
-      segments.push_back({clip.name, resample(joints_in_layout(clip, model->channels), clip.rate_hz, model->rate_hz)});
+    for (const auto& clip : load_trials(args->files, args->asf, args->input_rate_hz)) {
+      const Eigen::MatrixXd joints = joints_in_layout(clip, model->channels);
+      segments.push_back({clip.name, resample(joints, clip.rate_hz, model->rate_hz),
+                          args->stream_rate_hz ? resample(joints, clip.rate_hz, *args->stream_rate_hz) : Eigen::MatrixXd()});
+    }
     EvalOptions opt;
     opt.horizon_s = args->horizon_s;
+    if (args->stream_rate_hz) opt.stream_rate_hz = *args->stream_rate_hz;
     spdlog::info("evaluating {} segments ({} protocol, preset {})", segments.size(), args->protocol, args->preset);
     const EvalResult r = args->protocol == "offline" ? evaluate_offline(model, segments, cfg, args->adapt_s)
                                                      : evaluate_online(model, segments, cfg, opt);
@@ -129,6 +140,7 @@ void add_eval(CLI::App& app) {
       nlohmann::ordered_json j;
       j["horizon_s"] = r.horizon_s;
       j["rate_hz"] = r.rate_hz;
+      j["stream_rate_hz"] = opt.stream_rate_hz > 0.0 ? opt.stream_rate_hz : r.rate_hz;
       j["protocol"] = r.protocol;
       j["preset"] = args->preset;
       j["model"] = args->model.string();

@@ -21,12 +21,17 @@ namespace phasecast {
 /// One recorded clip at the model's rate, in the model's channel order (T x D, degrees).
 struct Segment {
   std::string name;
-  Eigen::MatrixXd frames;
+  Eigen::MatrixXd frames;  ///< T x D at the model's rate, degrees: the truth (and what is fed, unless `feed`)
+  Eigen::MatrixXd feed;    ///< optional: the same span at EvalOptions::stream_rate_hz, fed to the estimators
 };
 
 struct EvalOptions {
   double horizon_s = 0.5;
   double skip_s = 0.2;              ///< not scored: the first seconds of each segment
+  /// Frames per second the segments' `feed` is played at (0: `frames` at the model's rate).
+  /// Forecasts stay at the model's step; those made on a fed frame that falls on the
+  /// model's grid are scored against `frames` (every other one at 120 Hz, all at 30).
+  double stream_rate_hz = 0.0;
   std::vector<int> report_steps = {6, 12, 24, 30};
   bool keep_series = true;          ///< keep per-frame errors and forecasts for plots
   /// Channels whose horizon forecast and truth are kept per frame (the paper's Fig. 3);
