@@ -776,7 +776,7 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double frames
   const double frame_info = (lm_.array() * M_.array()).sum() / J_;  // per style component
   const auto& target = cfg_.style_prior_at_mean ? model_->mean_style : zero_style_;
   G_ *= lambda;
-  const double scale = u / std::min(1.0, u);  // L holds the filter's min(u, 1) already
+  const double scale = std::max(1.0, u);  // L holds the filter's min(u, 1): times this is u
   G_.noalias() += scale * M_.transpose() * lm_;
   g_ *= lambda;
   g_.noalias() += scale * M_.transpose() * e_;

@@ -118,13 +118,15 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
 
   const bool fed = opt.stream_rate_hz > 0.0;
   const double feed_rate = fed ? opt.stream_rate_hz : rate;
+  const double per_step = feed_rate / rate;  // fed frames per model step
   Eigen::Index total = 0;
   for (const auto& s : segments) {
-    if (s.frames.cols() != D || (fed && s.feed.cols() != D))
+    if (s.frames.cols() != D)
       throw Error("eval: segment " + s.name + " has " + std::to_string(s.frames.cols()) + " channels, the model " +
                   std::to_string(D));
-    if (fed && s.feed.rows() < 1)
-      throw Error("eval: segment " + s.name + " has no frames at the stream rate " + std::to_string(feed_rate) + " Hz");
+    if (fed && (s.feed.rows() < 1 || s.feed.cols() != D))
+      throw Error("eval: segment " + s.name + " has no " + std::to_string(D) + "-channel frames at the stream rate " +
+                  std::to_string(feed_rate) + " Hz");
     total += s.frames.rows();
   }
   Eigen::MatrixXd Y(total, D);
@@ -187,7 +189,6 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
       const double e_zero =
           scorer.add(seg.baselines["zero_velocity"], Y, t, N, [&](int, Eigen::Index d) { return Y(t, d); });
       // Velocity from the last two fed frames, within the segment, per model step.
-      const double per_step = feed_rate / rate;
       scorer.add(seg.baselines["constant_velocity"], Y, t, N, [&](int k, Eigen::Index d) {
         return Y(t, d) + (j > 0 ? k * per_step * (F(j, d) - F(j - 1, d)) : 0.0);
       });
