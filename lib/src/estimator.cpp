@@ -139,6 +139,7 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   hist_t_.resize(H);
   hist_phi_ = Eigen::VectorXd::Constant(H, kNaN);
   recent_levels_.resize(std::max(1, cfg_.change_frames));
+  sorted_levels_.resize(recent_levels_.size());
   if (cfg_.unstable_reinits < 1 || !(cfg_.unstable_window_s >= 0.0) || !(cfg_.unstable_hold_s >= 0.0))
     throw Error("Estimator: unstable_reinits must be >= 1, unstable_window_s and unstable_hold_s >= 0");
   reinit_times_.resize(cfg_.unstable_reinits);
@@ -431,9 +432,9 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     recent_levels_(recent_count_ % F) = change_level_;
     ++recent_count_;
     if (recent_count_ >= F) {
-      sorted_.head(F) = recent_levels_;
-      std::nth_element(sorted_.data(), sorted_.data() + F / 2, sorted_.data() + F);
-      const double short_level = sorted_(F / 2);
+      sorted_levels_ = recent_levels_;  // (not sorted_: change_frames may exceed D)
+      std::nth_element(sorted_levels_.data(), sorted_levels_.data() + F / 2, sorted_levels_.data() + F);
+      const double short_level = sorted_levels_(F / 2);
       if (short_level > change_floor_ && short_level > cfg_.change_ratio * long_level_) {
         forget_the_person();
         initialise(t_s, y, cfg_.change_frames);  // the frames since the change

@@ -455,6 +455,18 @@ TEST_F(EstimatorTest, BadCallsThrowAndLeaveTheStateAlone) {
   EXPECT_EQ(est.frames(), 30u);
 }
 
+TEST_F(EstimatorTest, AChangeWindowLongerThanTheFrameIsSafe) {
+  // change_frames beyond the channel count (12 here): its median once sorted the frame's
+  // work space, past its end (an Eigen assertion in Debug, a heap overflow under ASan).
+  Generator gen{model, model->training[0].style, kTwoPi / 1.0, 0.5, 0.3};
+  EstimatorConfig c;
+  c.change_frames = 3 * model->channel_count();
+  Estimator est = make(c);
+  for (int k = 0; k < 180; ++k) est.update(k * dt, gen.frame(k * dt));
+  EXPECT_EQ(est.status(), TrackStatus::kTracking);
+  EXPECT_LT(phase_error(est.phase(), gen.phase(179 * dt)), 0.1);
+}
+
 TEST_F(EstimatorTest, AGapReinitialisesAndResetForgetsEverything) {
   Generator gen{model, model->training[0].style, kTwoPi / 1.0, 0.5, 0.3};
   EstimatorConfig c;

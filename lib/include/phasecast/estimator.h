@@ -260,7 +260,7 @@ class Estimator {
   void note_reinit(double t_s);
   bool unstable() const;  // re-initialised unstable_reinits times within the window, lately
   // Change detection.
-  Eigen::VectorXd recent_levels_;  // ring of the last change_frames levels
+  Eigen::VectorXd recent_levels_, sorted_levels_;  // ring of the last change_frames levels; work space
   int recent_count_ = 0;
   double long_level_ = 1.0;
   double change_level_ = 0.0;  // change_quantile of |z| of the last frame
