@@ -270,10 +270,9 @@ double Estimator::robust_cost(double phi, const Eigen::Ref<const Eigen::VectorXd
 }
 
 double Estimator::track_cost(double t_s, double phi, double omega, int frames, bool as_run) {
-  const int H = static_cast<int>(hist_t_.size());
   double cost = 0.0;
   for (int back = 1; back <= frames; ++back) {  // the most recent frames
-    const int k = (hist_next_ - back + H) % H;
+    const int k = hist_back(back);
     const bool ran = as_run && std::isfinite(hist_phi_(k)) && hist_t_(k) >= t_init_;
     cost += robust_cost(ran ? hist_phi_(k) : phi - omega * (t_s - hist_t_(k)), hist_y_.col(k));
   }
@@ -281,9 +280,8 @@ double Estimator::track_cost(double t_s, double phi, double omega, int frames, b
 }
 
 int Estimator::frames_within(double t_s, double seconds) const {
-  const int H = static_cast<int>(hist_t_.size());
   int n = 0;
-  while (n < hist_count_ && t_s - hist_t_((hist_next_ - 1 - n + 2 * H) % H) <= seconds) ++n;
+  while (n < hist_count_ && t_s - hist_t_(hist_back(n + 1)) <= seconds) ++n;
   return n;
 }
 
@@ -326,8 +324,7 @@ void Estimator::start_track(double t_s, double phi, double omega) {
   ekf_.reset(omega, phi, Eigen::Vector2d(sd_omega * sd_omega, sd_phi * sd_phi).asDiagonal());
   initialised_ = true;
   t_init_ = t_s;
-  const int latest = (hist_next_ - 1 + static_cast<int>(hist_t_.size())) % static_cast<int>(hist_t_.size());
-  if (hist_count_ > 0 && hist_t_(latest) == t_s) hist_phi_(latest) = phi;  // this frame is the new track's
+  if (hist_count_ > 0 && hist_t_(hist_back(1)) == t_s) hist_phi_(hist_back(1)) = phi;  // this frame is the new track's
   resid_count_ = 0;  // residuals from before are not this track's
   clear_cycle_memory();
   recent_count_ = 0;
@@ -454,7 +451,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
   ekf_.correct(r_, dmu_, rinv_);
   if (cfg_.clamp_omega) ekf_.clamp_omega(omega_lo_, omega_hi_);
   res.accepted = true;
-  hist_phi_((hist_next_ - 1 + hist_phi_.size()) % hist_phi_.size()) = ekf_.phase();  // the frame went in
+  hist_phi_(hist_back(1)) = ekf_.phase();  // the frame went in
   // A track whose speed leaves the range seen in training has lost lock (a plateau of
   // poorly modelled poses dragged omega away): re-acquire phase and speed on the
   // recent frames, keeping the style and the offsets.
@@ -734,14 +731,13 @@ const float* Estimator::latest_residual() const {
   return resid_hist_.col((resid_next_ - 1 + H) % H).data();
 }
 
-void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double frames) {
+void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   // On-line EM (eq. 14-16, 25-28, Sato & Ishii) as discounted sums: with
   // eta_t = (1 + lambda / eta_{t-1})^-1 the normalised statistics <<.>>_t are
   // S_t / sum_s lambda^(t-s) with S_t = lambda S_{t-1} + x_t, and the M-step solution
   // w = <<M^T M>>^-1 <<M^T y>> is the same for either; the sums make the priors
   // pseudo-frames that are forgotten like data. A frame that counts u frames (at the
   // model's rate) forgets lambda^u and adds u times its terms.
-  const double u = frames;
   const double lambda = std::abs(u - 1.0) < 1e-6 ? cfg_.forgetting : std::pow(cfg_.forgetting, u);
   table_->basis(ekf_.phase(), M_);  // M(x_t) at the posterior mean, D x J
   mw_.noalias() = M_ * w_;

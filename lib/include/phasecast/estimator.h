@@ -159,8 +159,8 @@ class Estimator {
   /// Before a re-initialisation that may be another person (or motion): restart the style
   /// statistics and, with reset_offsets_on_change, the offsets and the adapted R.
   void forget_the_person();
-  /// The M-step on frame y, which counts `frames` frames at the model's rate (dt rate).
-  void m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double frames);
+  /// The M-step on frame y, which counts u frames at the model's rate (dt rate).
+  void m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u);
   void update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, double dt);
   const float* latest_residual() const;  // nullptr if none
   void clear_cycle_memory();
@@ -271,6 +271,10 @@ class Estimator {
   Eigen::VectorXd hist_t_;  // H
   Eigen::VectorXd hist_phi_;  // H: the filter's phase after each frame, rad (NaN: not updated)
   int hist_count_ = 0, hist_next_ = 0;
+  int hist_back(int back) const {  // ring index of the frame `back` frames ago (1: the latest)
+    const int H = static_cast<int>(hist_t_.size());
+    return (hist_next_ - back % H + H) % H;
+  }
   // Work space (no per-frame allocation).
   mutable Eigen::MatrixXd M_;  // D x J
   mutable Eigen::VectorXd mu_, dmu_, r_, rinv_, weight_, z_, sorted_;
