@@ -173,6 +173,7 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   b_sum_.resize(D_);
   b_count_.resize(D_);
   snap_run_ = Eigen::VectorXi::Zero(D_);
+  spike_run_ = Eigen::VectorXi::Zero(D_);
   const int B = std::max(4, cfg_.cycle_bins);
   cyc_mean_.resize(D_, B);
   cyc_gain_.resize(D_, B);
@@ -192,6 +193,7 @@ void Estimator::reset() {
   w_ = model_->mean_style;
   b_ = Eigen::VectorXd::Zero(D_);
   snap_run_.setZero();
+  spike_run_.setZero();
   b_count_ = Eigen::VectorXd::Constant(D_, cfg_.offset_prior_frames);
   // The carry's lags at up to 120 frames per second (at 60 the latest 30 are learned).
   const int L = std::max(1, static_cast<int>(std::ceil(cfg_.residual_horizon_s * 120.0)));
@@ -751,12 +753,18 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
     for (int d = 0; d < D_; ++d) {
       if (!std::isfinite(y(d))) continue;
       const double e = y(d) - mw_(d);
+      snap_run_(d) = std::abs(e - b_(d)) > cfg_.snap_deg ? snap_run_(d) + 1 : 0;
+      // A lone value beyond the gate (an Euler flip: 08_09's rthumb.rz has one frame at
+      // +105 deg among -70s) waits for the next frame to tell a spike from a shift; the
+      // flip moved the offset 4.8 deg for half a second. From its second frame on a
+      // shift goes in as usual.
+      spike_run_(d) = std::abs(z_(d)) > cfg_.gate_level ? spike_run_(d) + 1 : 0;
+      if (spike_run_(d) == 1) continue;
       // One frame moves the offset by at most snap_deg's worth: a single wild value
       // (1e6 deg) must not throw the channel's forecasts off for the frames it takes
       // the sum to forget it; a real jump that large is taken by the snap below.
       b_sum_(d) = lambda * b_sum_(d) + u * std::clamp(e, b_(d) - cfg_.snap_deg, b_(d) + cfg_.snap_deg);
       b_count_(d) = lambda * b_count_(d) + u;
-      snap_run_(d) = std::abs(e - b_(d)) > cfg_.snap_deg ? snap_run_(d) + 1 : 0;
       if (snap_run_(d) >= cfg_.snap_frames) {
         b_sum_(d) = e * b_count_(d);
         snap_run_(d) = 0;

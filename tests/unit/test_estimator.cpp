@@ -371,29 +371,63 @@ TEST_F(EstimatorTest, MotionThatKeepsReinitialisingIsLost) {
 
 TEST_F(EstimatorTest, OneWildValueMovesTheNextForecastsLittle) {
   // One frame with one channel at 1e6 deg (a corrupt value that is still finite, so
-  // the frame is valid): the next forecasts of that channel stay within a few degrees
-  // of those of the clean stream (it was 2e4 deg when the offset took the whole value),
-  // and within one degree half a second later.
+  // the frame is valid), or 175 deg out (an Euler flip, as 08_09's rthumb.rz has one
+  // frame of): the channel's offset does not take it (a lone value beyond the gate waits
+  // for the next frame to tell a spike from a shift; the flip moved it 4.8 deg, the 1e6
+  // the clamp's 90 / N, 2e4 deg before the clamp), so the next forecasts of that channel
+  // stay within a degree of those of the clean stream, and half a second later too.
   const int wild = 4, at = 150;
-  auto run = [&](bool corrupt, int after) {
+  struct Run {
+    Forecast f;
+    double offset;
+  };
+  auto run = [&](double corrupt, int after) {
     Generator gen{model, model->training[0].style, kTwoPi / 1.0, 0.2, 0.3};
     Estimator est = make();
-    Forecast f;
+    Run r;
     for (int k = 0; k <= at + after; ++k) {
       Eigen::VectorXd y = gen.frame(k * dt);
-      if (corrupt && k == at) y(wild) = 1e6;
+      if (k == at) y(wild) += corrupt;
       est.update(k * dt, y);
     }
-    est.forecast(30, dt, f);
-    return f;
+    est.forecast(30, dt, r.f);
+    r.offset = est.offset()(wild);
+    return r;
   };
-  for (int after : {1, 30}) {
-    const Forecast clean = run(false, after), hit = run(true, after);
-    const float worst = (hit.mean.row(wild) - clean.mean.row(wild)).cwiseAbs().maxCoeff();
-    EXPECT_LT(worst, after == 1 ? 6.0f : 1.0f)
-        << "deg, " << after << " frame(s) after the wild value";
-    EXPECT_TRUE(hit.mean.allFinite() && hit.std.allFinite());
+  for (double corrupt : {1e6, 175.0}) {
+    for (int after : {1, 30}) {
+      const Run clean = run(0.0, after), hit = run(corrupt, after);
+      const float worst = (hit.f.mean.row(wild) - clean.f.mean.row(wild)).cwiseAbs().maxCoeff();
+      EXPECT_LT(worst, 1.0f) << "deg, " << after << " frame(s) after a value " << corrupt << " deg out";
+      EXPECT_NEAR(hit.offset, clean.offset, 0.2) << "deg, " << after << " frame(s) after";
+      EXPECT_TRUE(hit.f.mean.allFinite() && hit.f.std.allFinite());
+    }
   }
+}
+
+TEST_F(EstimatorTest, AShiftBeyondTheGateIsStillTakenByTheOffset) {
+  // The other side of the spike rule: a channel that moves 40 deg and stays there (a
+  // re-fitted marker; beyond the gate, short of the snap) is taken into its offset from
+  // its second frame on, and forecast within a few degrees of its new level 0.5 s later.
+  const int moved = 5, at = 150;
+  Generator gen{model, model->training[0].style, kTwoPi / 1.0, 0.2, 0.3};
+  Estimator est = make();
+  for (int k = 0; k < at; ++k) est.update(k * dt, gen.frame(k * dt));
+  const double before = est.offset()(moved);
+  Eigen::VectorXd y = gen.frame(at * dt);
+  y(moved) += 40.0;
+  est.update(at * dt, y);
+  EXPECT_NEAR(est.offset()(moved), before, 0.2) << "one frame: not yet";
+  for (int k = at + 1; k <= at + 30; ++k) {
+    y = gen.frame(k * dt);
+    y(moved) += 40.0;
+    est.update(k * dt, y);
+  }
+  EXPECT_GT(est.offset()(moved) - before, 30.0) << "deg, 0.5 s into the shift";
+  Forecast f;
+  est.forecast(6, dt, f);
+  const double truth = gen.frame((at + 36) * dt)(moved) + 40.0;
+  EXPECT_NEAR(f.mean(moved, 5), truth, 5.0) << "deg, 0.1 s ahead on the new level";
 }
 
 TEST_F(EstimatorTest, TheClocksOriginDoesNotMatter) {

@@ -212,6 +212,7 @@ class Estimator {
   Eigen::VectorXd b_sum_;     // D: forgetting sum of y_d - M_d w (plus the prior's zeros)
   Eigen::VectorXd b_count_;   // D: forgetting count of frames (plus the prior's pseudo-frames)
   Eigen::VectorXi snap_run_;  // D:     consecutive frames a channel was off by more than snap_deg
+  Eigen::VectorXi spike_run_;  // D:    consecutive frames a channel's |z| exceeded gate_level
   // Residual carry (beyond the paper): the model's error at the current phase persists
   // for a while, so the forecast at t + tau adds beta(tau) e_t, with beta_k the regression
   // of e_{t+k} on e_t pooled over channels at lag k frames, learned on-line from the
