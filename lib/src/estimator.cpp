@@ -27,32 +27,6 @@ constexpr double kTwoPi = 2.0 * std::numbers::pi;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kMedianAbsNormal = 0.6744897501960817;  // median of |z|, z ~ N(0, 1)
-
-/// Solve (A) x = rhs in place for a small SPD A (J x J) by Cholesky, no allocation.
-/// A is overwritten by its factor. Returns false if A is not positive definite.
-bool cholesky_solve(Eigen::MatrixXd& A, Eigen::VectorXd& x) {
-  const Eigen::Index n = A.rows();
-  for (Eigen::Index j = 0; j < n; ++j) {
-    double d = A(j, j);
-    for (Eigen::Index k = 0; k < j; ++k) d -= A(j, k) * A(j, k);
-    if (!(d > 0.0)) return false;
-    A(j, j) = std::sqrt(d);
-    for (Eigen::Index i = j + 1; i < n; ++i) {
-      double v = A(i, j);
-      for (Eigen::Index k = 0; k < j; ++k) v -= A(i, k) * A(j, k);
-      A(i, j) = v / A(j, j);
-    }
-  }
-  for (Eigen::Index i = 0; i < n; ++i) {  // L y = b
-    for (Eigen::Index k = 0; k < i; ++k) x(i) -= A(i, k) * x(k);
-    x(i) /= A(i, i);
-  }
-  for (Eigen::Index i = n - 1; i >= 0; --i) {  // L^T x = y
-    for (Eigen::Index k = i + 1; k < n; ++k) x(i) -= A(k, i) * x(k);
-    x(i) /= A(i, i);
-  }
-  return true;
-}
 }  // namespace
 
 Preset parse_preset(const std::string& name) {
@@ -172,6 +146,10 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   g_.resize(J_);
   b_sum_.resize(D_);
   b_count_.resize(D_);
+  b_basis_.resize(J_, D_);
+  b_weighted_.resize(J_, D_);
+  lu_ = Eigen::PartialPivLU<Eigen::MatrixXd>(J_);
+  w_next_.resize(J_);
   snap_run_ = Eigen::VectorXi::Zero(D_);
   spike_run_ = Eigen::VectorXi::Zero(D_);
   const int B = std::max(4, cfg_.cycle_bins);
@@ -227,6 +205,8 @@ void Estimator::restart_statistics() {
   g_.setZero();
   b_count_ = Eigen::VectorXd::Constant(D_, cfg_.offset_prior_frames);
   b_sum_ = b_.cwiseProduct(b_count_);  // the offsets carry over (a person's calibration)
+  b_basis_.setZero();
+  b_weighted_.setZero();
   w_ = model_->mean_style;
 }
 
@@ -744,54 +724,70 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   table_->basis(ekf_.phase(), M_);  // M(x_t) at the posterior mean, D x J
   mw_.noalias() = M_ * w_;
 
-  // Offsets b = S / N, S <- lambda S + u (y - M w), N <- lambda N + u, N starting at K
-  // pseudo-frames of 0 (the ridge towards 0, ALGORITHM.md 5). Unweighted, so that a
-  // channel far off can still be absorbed. One that stays grossly off (08_10's rhand.rx
-  // sits at +176 deg, an equivalent Euler solution of the training trials' -18) takes
-  // the difference at once.
-  if (cfg_.offsets) {
-    for (int d = 0; d < D_; ++d) {
-      if (!std::isfinite(y(d))) continue;
-      const double e = y(d) - mw_(d);
-      snap_run_(d) = std::abs(e - b_(d)) > cfg_.snap_deg ? snap_run_(d) + 1 : 0;
-      // A lone value beyond the gate (an Euler flip: 08_09's rthumb.rz has one frame at
-      // +105 deg among -70s) waits for the next frame to tell a spike from a shift; the
-      // flip moved the offset 4.8 deg for half a second. From its second frame on a
-      // shift goes in as usual.
-      spike_run_(d) = std::abs(z_(d)) > cfg_.gate_level ? spike_run_(d) + 1 : 0;
-      if (spike_run_(d) == 1) continue;
-      // One frame moves the offset by at most snap_deg's worth: a single wild value
-      // (1e6 deg) must not throw the channel's forecasts off for the frames it takes
-      // the sum to forget it; a real jump that large is taken by the snap below.
-      b_sum_(d) = lambda * b_sum_(d) + u * std::clamp(e, b_(d) - cfg_.snap_deg, b_(d) + cfg_.snap_deg);
-      b_count_(d) = lambda * b_count_(d) + u;
-      if (snap_run_(d) >= cfg_.snap_frames) {
-        b_sum_(d) = e * b_count_(d);
-        snap_run_(d) = 0;
-        clear_cycle_memory(d);  // the channel jumped: what it did before is no guide
-      }
-      b_(d) = b_sum_(d) / b_count_(d);
-    }
-  }
-
-  // Style: weighted normal equations (sum M^T L M) w = sum M^T L (y - b), L = robust / R
-  // (zero for unobserved channels).
-  for (int d = 0; d < D_; ++d) e_(d) = rinv_(d) > 0.0 ? rinv_(d) * (y(d) - b_(d)) : 0.0;
+  // Style: weighted normal equations, L = robust / R (zero for unobserved channels).
+  const double scale = std::max(1.0, u);  // L holds the filter's min(u, 1): times this is u
   lm_.noalias() = rinv_.asDiagonal() * M_;
   const double frame_info = (lm_.array() * M_.array()).sum() / J_;  // per style component
-  const auto& target = cfg_.style_prior_at_mean ? model_->mean_style : zero_style_;
+  for (int d = 0; d < D_; ++d) e_(d) = rinv_(d) > 0.0 ? rinv_(d) * y(d) : 0.0;
   G_ *= lambda;
-  const double scale = std::max(1.0, u);  // L holds the filter's min(u, 1): times this is u
   G_.noalias() += scale * M_.transpose() * lm_;
   g_ *= lambda;
   g_.noalias() += scale * M_.transpose() * e_;
+
+  // Offsets, solved jointly with the style. Per channel, b_d = (S_d - C_d w) / N_d with
+  // S <- lambda S + u y_d, C_d <- lambda C_d + u M_d, N <- lambda N + u, N starting at K
+  // pseudo-frames of 0 (the ridge towards 0, ALGORITHM.md 5). Unweighted, so that a
+  // channel far off can still be absorbed. Substituted into the style's equations
+  // (sum M^T L (y - M w - b) = ridge) they leave a J x J system; so every past frame's
+  // offset evidence is read with the current style, not the style of its time. With
+  // the offsets fitted frame by frame on y - M w_then, a new person's first frames, read
+  // with the training's mean style, put the style's error into the offsets, and kept it
+  // there for the offsets' memory (its low-motion channels: trunk lean, arm twist).
+  solve_ = G_;
+  wsol_ = g_;
+  if (cfg_.offsets) {
+    for (int d = 0; d < D_; ++d) {
+      if (std::isfinite(y(d))) {
+        const double e = y(d) - mw_(d);
+        snap_run_(d) = std::abs(e - b_(d)) > cfg_.snap_deg ? snap_run_(d) + 1 : 0;
+        // A lone value beyond the gate (an Euler flip: 08_09's rthumb.rz has one frame at
+        // +105 deg among -70s) waits for the next frame to tell a spike from a shift; the
+        // flip moved the offset 4.8 deg for half a second. From its second frame on a
+        // shift goes in as usual.
+        spike_run_(d) = std::abs(z_(d)) > cfg_.gate_level ? spike_run_(d) + 1 : 0;
+        if (spike_run_(d) != 1) {
+          // One frame moves the offset by at most snap_deg's worth: a single wild value
+          // (1e6 deg) must not throw the channel's forecasts off for the frames it takes
+          // the sum to forget it; a real jump that large is taken by the snap below.
+          const double yc = mw_(d) + std::clamp(e, b_(d) - cfg_.snap_deg, b_(d) + cfg_.snap_deg);
+          b_sum_(d) = lambda * b_sum_(d) + u * yc;
+          b_basis_.col(d) = lambda * b_basis_.col(d) + u * M_.row(d).transpose();
+          b_count_(d) = lambda * b_count_(d) + u;
+          b_weighted_.col(d) = lambda * b_weighted_.col(d) + scale * lm_.row(d).transpose();
+        }
+        if (snap_run_(d) >= cfg_.snap_frames) {  // the whole difference at once
+          b_sum_(d) = e * b_count_(d) + b_basis_.col(d).dot(w_);
+          snap_run_(d) = 0;
+          clear_cycle_memory(d);  // the channel jumped: what it did before is no guide
+        }
+      }
+      // Eliminate b_d: G -= H_d C_d^T / N_d, g -= H_d S_d / N_d (H_d = sum L_d M_d^T).
+      const double n = b_count_(d);
+      solve_.noalias() -= (b_weighted_.col(d) / n) * b_basis_.col(d).transpose();
+      wsol_.noalias() -= b_weighted_.col(d) * (b_sum_(d) / n);
+    }
+  }
   // A weak ridge towards the target style, in frames' worth of the current frame: it
   // keeps the first frames after a (re)start well posed without slowing adaptation.
+  const auto& target = cfg_.style_prior_at_mean ? model_->mean_style : zero_style_;
   const double gamma = cfg_.style_prior_frames * frame_info;
-  solve_ = G_;
   solve_.diagonal().array() += gamma;
-  wsol_ = g_ + gamma * target;
-  if (cholesky_solve(solve_, wsol_)) w_ = wsol_;
+  wsol_ += gamma * target;
+  lu_.compute(solve_);
+  w_next_.noalias() = lu_.solve(wsol_);
+  if (w_next_.allFinite()) w_ = w_next_;
+  if (cfg_.offsets)
+    for (int d = 0; d < D_; ++d) b_(d) = (b_sum_(d) - b_basis_.col(d).dot(w_)) / b_count_(d);
 }
 
 float Estimator::carry(double tau_s) const {

@@ -56,6 +56,24 @@ TEST_F(EstimatorTest, RecoversPhaseSpeedAndStyleOfAGeneratedStream) {
   EXPECT_LT((est.style() - gen.style).norm() / gen.style.norm(), 0.15);
 }
 
+TEST_F(EstimatorTest, OffsetsAndStyleAreSolvedTogether) {
+  // Every training style, with 10 deg offsets on a third of the channels. The offsets'
+  // sums hold the first frames, read when the style was still the training mean; solved
+  // jointly with the style they are read with the current style, so after 2 s the
+  // offsets are within 0.25 deg RMS and the style within 1.5 %. Fitted frame by frame
+  // on y - M w_then they kept the style's early error: up to 0.55 deg and 2.7 %.
+  for (std::size_t s = 0; s < model->training.size(); ++s) {
+    Generator gen{model, model->training[s].style, kTwoPi / 1.0, 0.3, 0.3};
+    Estimator est = make();
+    Eigen::VectorXd truth = Eigen::VectorXd::Zero(model->channel_count());
+    for (Eigen::Index d = 0; d < truth.size(); d += 3) truth(d) = 10.0;
+    for (int k = 0; k < 120; ++k) est.update(k * dt, gen.frame(k * dt) + truth);
+    EXPECT_LT((est.offset() - truth).norm() / std::sqrt(static_cast<double>(truth.size())), 0.25)
+        << "deg RMS, style " << s;
+    EXPECT_LT((est.style() - gen.style).norm() / gen.style.norm(), 0.015) << "style " << s;
+  }
+}
+
 TEST_F(EstimatorTest, ReconvergesAfterASuddenStyleAndSpeedSwitch) {
   Generator walk{model, model->training[0].style, kTwoPi / 1.05, 0.3, 0.5};
   Generator run{model, model->training[4].style, kTwoPi / 0.7, 4.0, 0.5};
@@ -323,7 +341,9 @@ TEST_F(EstimatorTest, APersonWhoStopsIsForecastToStayWhereTheyAre) {
   std::vector<float> with_walking, without_walking;
   const double with = run(true, &with_walking), without = run(false, &without_walking);
   EXPECT_LT(with, 1.0) << "deg RMS of the 0.5 s forecast of a person standing still";
-  EXPECT_GT(without, 3.0) << "the model alone goes on walking";
+  // The model alone goes on walking (2.1 deg; its offsets and style absorb part of the
+  // stand; 25 deg before they were solved jointly).
+  EXPECT_GT(without, 4.0 * with) << "deg, the model alone against the fallback's " << with;
   ASSERT_EQ(with_walking.size(), without_walking.size());
   float walking_difference = 0.0f;
   for (std::size_t i = 0; i < with_walking.size(); ++i)

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/LU>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -36,8 +37,9 @@ struct EstimatorConfig {
   double style_prior_frames = 0.01;     ///< ridge on the style, in frames' worth of the current frame
   bool style_prior_at_mean = true;      ///< shrink w towards the training mean (else towards 0)
   bool offsets = true;                  ///< adapt a per-channel offset b: y = M(phi) w + b
-  double offset_prior_frames = 30.0;    ///< ridge of b towards 0: pseudo-frames of 0 at the start (frames at the
-                                        ///< model's rate, as are the statistics), forgotten like data
+  double offset_prior_frames = 20.0;    ///< ridge of b towards 0: pseudo-frames of 0 at the start (frames at the
+                                        ///< model's rate, as are the statistics), forgotten like data (README:
+                                        ///< chosen by leave-one-subject-out evaluation)
   double snap_deg = 90.0;               ///< a channel off by more than this for snap_frames frames...
   int snap_frames = 3;                  ///< ...takes the whole difference into its offset at once
   bool robust = true;                   ///< Cauchy weights on normalised per-channel residuals
@@ -209,7 +211,9 @@ class Estimator {
   Eigen::MatrixXd G_;  // J x J: sum lambda^(t-s) M^T L M
   Eigen::VectorXd g_;  // J:     sum lambda^(t-s) M^T L (y - b)
   Eigen::VectorXd zero_style_;
-  Eigen::VectorXd b_sum_;     // D: forgetting sum of y_d - M_d w (plus the prior's zeros)
+  Eigen::VectorXd b_sum_;     // D: forgetting sum of u y_d (plus the prior's zeros; see m_step)
+  Eigen::MatrixXd b_basis_;   // J x D: column d the forgetting sum of u M_d^T
+  Eigen::MatrixXd b_weighted_;  // J x D: column d the forgetting sum of u L_d M_d^T (the style's weights)
   Eigen::VectorXd b_count_;   // D: forgetting count of frames (plus the prior's pseudo-frames)
   Eigen::VectorXi snap_run_;  // D:     consecutive frames a channel was off by more than snap_deg
   Eigen::VectorXi spike_run_;  // D:    consecutive frames a channel's |z| exceeded gate_level
@@ -282,10 +286,11 @@ class Estimator {
   mutable Eigen::VectorXf dmu_f_, b_f_, r_eff_f_,
       resid_f_;                     // forecast work space (single precision)
   mutable Eigen::MatrixXd solve_;   // J x J
+  Eigen::PartialPivLU<Eigen::MatrixXd> lu_;  // of solve_ (J x J, not symmetric: see m_step)
   mutable Eigen::VectorXd mw_, e_;  // D: M w; weighted y - b
   Eigen::VectorXd inlier_;          // D: the frame without its outlying channels (NaN there)
   mutable Eigen::MatrixXd lm_;      // D x J: L M
-  mutable Eigen::VectorXd wsol_;    // J
+  mutable Eigen::VectorXd wsol_, w_next_;  // J
 };
 
 }  // namespace phasecast
