@@ -27,6 +27,33 @@ constexpr double kTwoPi = 2.0 * std::numbers::pi;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kMedianAbsNormal = 0.6744897501960817;  // median of |z|, z ~ N(0, 1)
+
+/// Solve A x = rhs in place for a small square A (J x J) by Gaussian elimination with
+/// partial pivoting; A is overwritten. No allocation, and at J = 4 a tenth of the cost
+/// of Eigen's dynamic-size LU. Returns false if A is singular.
+bool lu_solve(Eigen::MatrixXd& A, Eigen::VectorXd& x) {
+  const Eigen::Index n = A.rows();
+  for (Eigen::Index k = 0; k < n; ++k) {
+    Eigen::Index p = k;
+    for (Eigen::Index i = k + 1; i < n; ++i)
+      if (std::abs(A(i, k)) > std::abs(A(p, k))) p = i;
+    if (!(std::abs(A(p, k)) > 0.0)) return false;
+    if (p != k) {
+      A.row(p).swap(A.row(k));
+      std::swap(x(p), x(k));
+    }
+    for (Eigen::Index i = k + 1; i < n; ++i) {
+      const double f = A(i, k) / A(k, k);
+      for (Eigen::Index j = k + 1; j < n; ++j) A(i, j) -= f * A(k, j);
+      x(i) -= f * x(k);
+    }
+  }
+  for (Eigen::Index i = n - 1; i >= 0; --i) {
+    for (Eigen::Index j = i + 1; j < n; ++j) x(i) -= A(i, j) * x(j);
+    x(i) /= A(i, i);
+  }
+  return true;
+}
 }  // namespace
 
 Preset parse_preset(const std::string& name) {
@@ -146,10 +173,12 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   g_.resize(J_);
   b_sum_.resize(D_);
   b_count_.resize(D_);
-  b_basis_.resize(J_, D_);
-  b_weighted_.resize(J_, D_);
-  lu_ = Eigen::PartialPivLU<Eigen::MatrixXd>(J_);
-  w_next_.resize(J_);
+  b_basis_.resize(D_, J_);
+  b_weighted_.resize(D_, J_);
+  b_scaled_.resize(D_, J_);
+  b_keep_.resize(D_);
+  b_add_.resize(D_);
+  b_y_.resize(D_);
   snap_run_ = Eigen::VectorXi::Zero(D_);
   spike_run_ = Eigen::VectorXi::Zero(D_);
   const int B = std::max(4, cfg_.cycle_bins);
@@ -713,6 +742,29 @@ const float* Estimator::latest_residual() const {
   return resid_hist_.col((resid_next_ - 1 + H) % H).data();
 }
 
+/// The offsets' per-frame sums, one pass per style component over the D channels (all
+/// D x J column-major; see m_step): their sums C of u M (keep: a channel's decay, add:
+/// its count this frame), the style's H of u L M (the terms of G that involve b_d,
+/// forgotten as G is: every frame decays, every observed one adds) and C / N.
+PHASECAST_HOT_KERNEL void Estimator::offset_sums(int D, int J, double lambda, double scale,
+                                                 const double* __restrict keep, const double* __restrict add,
+                                                 const double* __restrict inv_n, const double* __restrict rinv,
+                                                 const double* __restrict M, double* __restrict C, double* __restrict H,
+                                                 double* __restrict C_by_n) {
+  for (int j = 0; j < J; ++j) {
+    const double* __restrict m = M + static_cast<std::ptrdiff_t>(j) * D;
+    double* __restrict c = C + static_cast<std::ptrdiff_t>(j) * D;
+    double* __restrict h = H + static_cast<std::ptrdiff_t>(j) * D;
+    double* __restrict cn = C_by_n + static_cast<std::ptrdiff_t>(j) * D;
+    for (int d = 0; d < D; ++d) {
+      const double cv = keep[d] * c[d] + add[d] * m[d];
+      c[d] = cv;
+      cn[d] = cv * inv_n[d];
+      h[d] = lambda * h[d] + scale * rinv[d] * m[d];
+    }
+  }
+}
+
 void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   // On-line EM (eq. 14-16, 25-28, Sato & Ishii) as discounted sums: with
   // eta_t = (1 + lambda / eta_{t-1})^-1 the normalised statistics <<.>>_t are
@@ -730,7 +782,7 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   const double frame_info = (lm_.array() * M_.array()).sum() / J_;  // per style component
   for (int d = 0; d < D_; ++d) e_(d) = rinv_(d) > 0.0 ? rinv_(d) * y(d) : 0.0;
   G_ *= lambda;
-  G_.noalias() += scale * M_.transpose() * lm_;
+  G_.noalias() += scale * M_.transpose().lazyProduct(lm_);
   g_ *= lambda;
   g_.noalias() += scale * M_.transpose() * e_;
 
@@ -746,36 +798,43 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   solve_ = G_;
   wsol_ = g_;
   if (cfg_.offsets) {
+    // Which channels go in this frame (keep: their decay, add: their count), then the
+    // sums as whole-matrix operations (D x J: one row per channel).
     for (int d = 0; d < D_; ++d) {
-      if (std::isfinite(y(d))) {
-        const double e = y(d) - mw_(d);
-        snap_run_(d) = std::abs(e - b_(d)) > cfg_.snap_deg ? snap_run_(d) + 1 : 0;
-        // A lone value beyond the gate (an Euler flip: 08_09's rthumb.rz has one frame at
-        // +105 deg among -70s) waits for the next frame to tell a spike from a shift; the
-        // flip moved the offset 4.8 deg for half a second. From its second frame on a
-        // shift goes in as usual.
-        spike_run_(d) = std::abs(z_(d)) > cfg_.gate_level ? spike_run_(d) + 1 : 0;
-        if (spike_run_(d) != 1) {
-          // One frame moves the offset by at most snap_deg's worth: a single wild value
-          // (1e6 deg) must not throw the channel's forecasts off for the frames it takes
-          // the sum to forget it; a real jump that large is taken by the snap below.
-          const double yc = mw_(d) + std::clamp(e, b_(d) - cfg_.snap_deg, b_(d) + cfg_.snap_deg);
-          b_sum_(d) = lambda * b_sum_(d) + u * yc;
-          b_basis_.col(d) = lambda * b_basis_.col(d) + u * M_.row(d).transpose();
-          b_count_(d) = lambda * b_count_(d) + u;
-          b_weighted_.col(d) = lambda * b_weighted_.col(d) + scale * lm_.row(d).transpose();
-        }
-        if (snap_run_(d) >= cfg_.snap_frames) {  // the whole difference at once
-          b_sum_(d) = e * b_count_(d) + b_basis_.col(d).dot(w_);
-          snap_run_(d) = 0;
-          clear_cycle_memory(d);  // the channel jumped: what it did before is no guide
-        }
-      }
-      // Eliminate b_d: G -= H_d C_d^T / N_d, g -= H_d S_d / N_d (H_d = sum L_d M_d^T).
-      const double n = b_count_(d);
-      solve_.noalias() -= (b_weighted_.col(d) / n) * b_basis_.col(d).transpose();
-      wsol_.noalias() -= b_weighted_.col(d) * (b_sum_(d) / n);
+      b_keep_(d) = 1.0;
+      b_add_(d) = 0.0;
+      if (!std::isfinite(y(d))) continue;
+      const double e = y(d) - mw_(d);
+      snap_run_(d) = std::abs(e - b_(d)) > cfg_.snap_deg ? snap_run_(d) + 1 : 0;
+      // A lone value beyond the gate (an Euler flip: 08_09's rthumb.rz has one frame at
+      // +105 deg among -70s) waits for the next frame to tell a spike from a shift; the
+      // flip moved the offset 4.8 deg for half a second. From its second frame on a
+      // shift goes in as usual.
+      spike_run_(d) = std::abs(z_(d)) > cfg_.gate_level ? spike_run_(d) + 1 : 0;
+      if (spike_run_(d) == 1) continue;
+      b_keep_(d) = lambda;
+      b_add_(d) = u;
+      // One frame moves the offset by at most snap_deg's worth: a single wild value
+      // (1e6 deg) must not throw the channel's forecasts off for the frames it takes
+      // the sum to forget it; a real jump that large is taken by the snap below.
+      b_y_(d) = mw_(d) + std::clamp(e, b_(d) - cfg_.snap_deg, b_(d) + cfg_.snap_deg);
     }
+    b_sum_.array() = b_keep_.array() * b_sum_.array() + b_add_.array() * b_y_.array();
+    b_count_.array() = b_keep_.array() * b_count_.array() + b_add_.array();
+    b_y_ = b_count_.cwiseInverse();  // (work space: 1 / N)
+    offset_sums(D_, J_, lambda, scale, b_keep_.data(), b_add_.data(), b_y_.data(), rinv_.data(), M_.data(),
+                b_basis_.data(), b_weighted_.data(), b_scaled_.data());
+    for (int d = 0; d < D_; ++d) {
+      if (snap_run_(d) < cfg_.snap_frames) continue;
+      // The whole difference at once: b_d = y_d - M_d w with the statistics kept.
+      b_sum_(d) = (y(d) - mw_(d)) * b_count_(d) + b_basis_.row(d).dot(w_);
+      snap_run_(d) = 0;
+      clear_cycle_memory(d);  // the channel jumped: what it did before is no guide
+    }
+    // Eliminate b: G -= H^T N^-1 C, g -= H^T N^-1 S (H = sum L M, rows per channel).
+    solve_.noalias() -= b_weighted_.transpose().lazyProduct(b_scaled_);  // J x J: no GEMM packing
+    b_y_.array() *= b_sum_.array();
+    wsol_.noalias() -= b_weighted_.transpose() * b_y_;
   }
   // A weak ridge towards the target style, in frames' worth of the current frame: it
   // keeps the first frames after a (re)start well posed without slowing adaptation.
@@ -783,11 +842,12 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   const double gamma = cfg_.style_prior_frames * frame_info;
   solve_.diagonal().array() += gamma;
   wsol_ += gamma * target;
-  lu_.compute(solve_);
-  w_next_.noalias() = lu_.solve(wsol_);
-  if (w_next_.allFinite()) w_ = w_next_;
-  if (cfg_.offsets)
-    for (int d = 0; d < D_; ++d) b_(d) = (b_sum_(d) - b_basis_.col(d).dot(w_)) / b_count_(d);
+  if (lu_solve(solve_, wsol_) && wsol_.allFinite()) w_ = wsol_;
+  if (cfg_.offsets) {
+    b_ = b_sum_;
+    b_.noalias() -= b_basis_ * w_;
+    b_.array() /= b_count_.array();
+  }
 }
 
 float Estimator::carry(double tau_s) const {

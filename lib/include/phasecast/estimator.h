@@ -9,7 +9,6 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <Eigen/LU>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -182,6 +181,9 @@ class Estimator {
     }
   };
   CycleCell cycle_cell(double phi) const;
+  static void offset_sums(int D, int J, double lambda, double scale, const double* keep, const double* add,
+                          const double* inv_n, const double* rinv, const double* M, double* C, double* H,
+                          double* C_by_n);  // the M-step's hot loop (see estimator.cpp)
   /// One forecast step over the D channels (the hot loop; see estimator.cpp).
   static void forecast_step(int D, const float* b, const CycleCell& cell, float beta, const float* res, const float* r,
                             float latent, const float* dmu, float p_phi, float* mu, float* sd);
@@ -212,8 +214,10 @@ class Estimator {
   Eigen::VectorXd g_;  // J:     sum lambda^(t-s) M^T L (y - b)
   Eigen::VectorXd zero_style_;
   Eigen::VectorXd b_sum_;     // D: forgetting sum of u y_d (plus the prior's zeros; see m_step)
-  Eigen::MatrixXd b_basis_;   // J x D: column d the forgetting sum of u M_d^T
-  Eigen::MatrixXd b_weighted_;  // J x D: column d the forgetting sum of u L_d M_d^T (the style's weights)
+  Eigen::MatrixXd b_basis_;     // D x J: row d the forgetting sum of u M_d
+  Eigen::MatrixXd b_weighted_;  // D x J: row d the forgetting sum of u L_d M_d (the style's weights)
+  Eigen::MatrixXd b_scaled_;    // D x J: work space
+  Eigen::VectorXd b_keep_, b_add_, b_y_;  // D: a frame's decay and count per channel, its clamped y; work space
   Eigen::VectorXd b_count_;   // D: forgetting count of frames (plus the prior's pseudo-frames)
   Eigen::VectorXi snap_run_;  // D:     consecutive frames a channel was off by more than snap_deg
   Eigen::VectorXi spike_run_;  // D:    consecutive frames a channel's |z| exceeded gate_level
@@ -285,12 +289,11 @@ class Estimator {
   mutable Eigen::VectorXd mu_, dmu_, r_, rinv_, weight_, z_, sorted_;
   mutable Eigen::VectorXf dmu_f_, b_f_, r_eff_f_,
       resid_f_;                     // forecast work space (single precision)
-  mutable Eigen::MatrixXd solve_;   // J x J
-  Eigen::PartialPivLU<Eigen::MatrixXd> lu_;  // of solve_ (J x J, not symmetric: see m_step)
+  mutable Eigen::MatrixXd solve_;   // J x J (not symmetric: see m_step)
   mutable Eigen::VectorXd mw_, e_;  // D: M w; weighted y - b
   Eigen::VectorXd inlier_;          // D: the frame without its outlying channels (NaN there)
   mutable Eigen::MatrixXd lm_;      // D x J: L M
-  mutable Eigen::VectorXd wsol_, w_next_;  // J
+  mutable Eigen::VectorXd wsol_;    // J
 };
 
 }  // namespace phasecast
