@@ -132,8 +132,8 @@ TEST_F(EstimatorTest, CycleMemoryCountsVisitsNotFrames) {
 TEST_F(EstimatorTest, LearnsAsFastInSecondsAtAnyFrameRate) {
   // A person whose channel 0 sits 6 deg off the model: the offset learned after 0.3 s is
   // the same at 30, 60 and 120 frames per second (the statistics count frames at the
-  // model's rate). Counted per frame, the prior of 30 pseudo-frames weighed 1 s at 30
-  // fps and 0.25 s at 120: 1.8 and 4.8 deg against 3.2 at 60.
+  // model's rate). Counted per frame, the prior (then 30 pseudo-frames) weighed 1 s at
+  // 30 fps and 0.25 s at 120: 1.8 and 4.8 deg against 3.2 at 60.
   Generator gen{model, model->training[1].style, kTwoPi / 1.0, 0.4, 0.0};
   auto offset_after = [&](double fps) {
     EstimatorConfig c;
