@@ -155,6 +155,7 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   dmu_.resize(D_);
   r_.resize(D_);
   rinv_.resize(D_);
+  filter_rinv_.resize(D_);
   weight_.resize(D_);
   z_.resize(D_);
   sorted_.resize(D_);
@@ -422,8 +423,9 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     for (int d = 0; d < D_; ++d) {
       const bool seen = std::isfinite(y(d));
       weight_(d) = !seen ? 0.0 : cfg_.robust ? 1.0 / (1.0 + z_(d) * z_(d) / c2) : 1.0;
-      rinv_(d) = seen ? info * weight_(d) / r_eff_(d) : 0.0;
+      rinv_(d) = seen ? weight_(d) / r_eff_(d) : 0.0;  // the frame's precision; the filter's is info times it
     }
+    if (info < 1.0) filter_rinv_.noalias() = info * rinv_;
     // The change statistic: a higher quantile, which sees a change confined to a subset
     // of the channels (walk -> run moves mostly the legs) yet ignores a few bad ones.
     const int q = std::clamp(static_cast<int>(cfg_.change_quantile * n), n / 2, n - 1);
@@ -459,7 +461,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     return res;
   }
   rejected_run_ = 0;
-  ekf_.correct(r_, dmu_, rinv_);
+  ekf_.correct(r_, dmu_, info < 1.0 ? filter_rinv_ : rinv_);
   if (cfg_.clamp_omega) ekf_.clamp_omega(omega_lo_, omega_hi_);
   res.accepted = true;
   hist_phi_(hist_back(1)) = ekf_.phase();  // the frame went in
@@ -746,7 +748,7 @@ const float* Estimator::latest_residual() const {
 /// D x J column-major; see m_step): their sums C of u M (keep: a channel's decay, add:
 /// its count this frame), the style's H of u L M (the terms of G that involve b_d,
 /// forgotten as G is: every frame decays, every observed one adds) and C / N.
-PHASECAST_HOT_KERNEL void Estimator::offset_sums(int D, int J, double lambda, double scale,
+PHASECAST_HOT_KERNEL void Estimator::offset_sums(int D, int J, double lambda, double u,
                                                  const double* __restrict keep, const double* __restrict add,
                                                  const double* __restrict inv_n, const double* __restrict rinv,
                                                  const double* __restrict M, double* __restrict C, double* __restrict H,
@@ -760,7 +762,7 @@ PHASECAST_HOT_KERNEL void Estimator::offset_sums(int D, int J, double lambda, do
       const double cv = keep[d] * c[d] + add[d] * m[d];
       c[d] = cv;
       cn[d] = cv * inv_n[d];
-      h[d] = lambda * h[d] + scale * rinv[d] * m[d];
+      h[d] = lambda * h[d] + u * rinv[d] * m[d];
     }
   }
 }
@@ -776,15 +778,14 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   table_->basis(ekf_.phase(), M_);  // M(x_t) at the posterior mean, D x J
   mw_.noalias() = M_ * w_;
 
-  // Style: weighted normal equations, L = robust / R (zero for unobserved channels).
-  const double scale = std::max(1.0, u);  // L holds the filter's min(u, 1): times this is u
+  // Style: weighted normal equations, L = u robust / R (zero for unobserved channels).
   lm_.noalias() = rinv_.asDiagonal() * M_;
   const double frame_info = (lm_.array() * M_.array()).sum() / J_;  // per style component
   for (int d = 0; d < D_; ++d) e_(d) = rinv_(d) > 0.0 ? rinv_(d) * y(d) : 0.0;
   G_ *= lambda;
-  G_.noalias() += scale * M_.transpose().lazyProduct(lm_);
+  G_.noalias() += u * M_.transpose().lazyProduct(lm_);
   g_ *= lambda;
-  g_.noalias() += scale * M_.transpose() * e_;
+  g_.noalias() += u * M_.transpose() * e_;
 
   // Offsets, solved jointly with the style. Per channel, b_d = (S_d - C_d w) / N_d with
   // S <- lambda S + u y_d, C_d <- lambda C_d + u M_d, N <- lambda N + u, N starting at K
@@ -822,7 +823,7 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
     b_sum_.array() = b_keep_.array() * b_sum_.array() + b_add_.array() * b_y_.array();
     b_count_.array() = b_keep_.array() * b_count_.array() + b_add_.array();
     b_y_ = b_count_.cwiseInverse();  // (work space: 1 / N)
-    offset_sums(D_, J_, lambda, scale, b_keep_.data(), b_add_.data(), b_y_.data(), rinv_.data(), M_.data(),
+    offset_sums(D_, J_, lambda, u, b_keep_.data(), b_add_.data(), b_y_.data(), rinv_.data(), M_.data(),
                 b_basis_.data(), b_weighted_.data(), b_scaled_.data());
     for (int d = 0; d < D_; ++d) {
       if (snap_run_(d) < cfg_.snap_frames) continue;

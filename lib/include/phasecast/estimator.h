@@ -181,7 +181,7 @@ class Estimator {
     }
   };
   CycleCell cycle_cell(double phi) const;
-  static void offset_sums(int D, int J, double lambda, double scale, const double* keep, const double* add,
+  static void offset_sums(int D, int J, double lambda, double u, const double* keep, const double* add,
                           const double* inv_n, const double* rinv, const double* M, double* C, double* H,
                           double* C_by_n);  // the M-step's hot loop (see estimator.cpp)
   /// One forecast step over the D channels (the hot loop; see estimator.cpp).
@@ -286,7 +286,11 @@ class Estimator {
   }
   // Work space (no per-frame allocation).
   mutable Eigen::MatrixXd M_;  // D x J
-  mutable Eigen::VectorXd mu_, dmu_, r_, rinv_, weight_, z_, sorted_;
+  mutable Eigen::VectorXd mu_, dmu_, r_, weight_, z_, sorted_;
+  // The frame's per-channel precision, robust weight / R (1/deg^2; 0: unobserved). The
+  // filter takes it times min(u, 1) (filter_rinv_, when that is below 1), the M-step
+  // times u.
+  mutable Eigen::VectorXd rinv_, filter_rinv_;
   mutable Eigen::VectorXf dmu_f_, b_f_, r_eff_f_,
       resid_f_;                     // forecast work space (single precision)
   mutable Eigen::MatrixXd solve_;   // J x J (not symmetric: see m_step)
