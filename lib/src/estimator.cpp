@@ -180,6 +180,7 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   b_keep_.resize(D_);
   b_add_.resize(D_);
   b_y_.resize(D_);
+  b_inv_n_.resize(D_);
   snap_run_ = Eigen::VectorXi::Zero(D_);
   spike_run_ = Eigen::VectorXi::Zero(D_);
   const int B = std::max(4, cfg_.cycle_bins);
@@ -799,8 +800,8 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   solve_ = G_;
   wsol_ = g_;
   if (cfg_.offsets) {
-    // Which channels go in this frame (keep: their decay, add: their count), then the
-    // sums as whole-matrix operations (D x J: one row per channel).
+    // Which channels go in this frame (keep: their decay, add: their count, and their
+    // clamped y), then their sums (offset_sums: D x J, one row per channel).
     for (int d = 0; d < D_; ++d) {
       b_keep_(d) = 1.0;
       b_add_(d) = 0.0;
@@ -822,19 +823,21 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
     }
     b_sum_.array() = b_keep_.array() * b_sum_.array() + b_add_.array() * b_y_.array();
     b_count_.array() = b_keep_.array() * b_count_.array() + b_add_.array();
-    b_y_ = b_count_.cwiseInverse();  // (work space: 1 / N)
-    offset_sums(D_, J_, lambda, u, b_keep_.data(), b_add_.data(), b_y_.data(), rinv_.data(), M_.data(),
+    b_inv_n_ = b_count_.cwiseInverse();
+    offset_sums(D_, J_, lambda, u, b_keep_.data(), b_add_.data(), b_inv_n_.data(), rinv_.data(), M_.data(),
                 b_basis_.data(), b_weighted_.data(), b_scaled_.data());
     for (int d = 0; d < D_; ++d) {
       if (snap_run_(d) < cfg_.snap_frames) continue;
-      // The whole difference at once: b_d = y_d - M_d w with the statistics kept.
+      // Grossly off for snap_frames (08_10's rhand.rx sits at +176 deg, an equivalent
+      // Euler solution of the training trials' -18): the whole difference at once,
+      // b_d = y_d - M_d w, with the channel's sums of M and its count kept.
       b_sum_(d) = (y(d) - mw_(d)) * b_count_(d) + b_basis_.row(d).dot(w_);
       snap_run_(d) = 0;
       clear_cycle_memory(d);  // the channel jumped: what it did before is no guide
     }
     // Eliminate b: G -= H^T N^-1 C, g -= H^T N^-1 S (H = sum L M, rows per channel).
     solve_.noalias() -= b_weighted_.transpose().lazyProduct(b_scaled_);  // J x J: no GEMM packing
-    b_y_.array() *= b_sum_.array();
+    b_y_ = b_sum_.cwiseProduct(b_inv_n_);  // S / N (b_y_ is free again)
     wsol_.noalias() -= b_weighted_.transpose() * b_y_;
   }
   // A weak ridge towards the target style, in frames' worth of the current frame: it

@@ -217,7 +217,7 @@ class Estimator {
   Eigen::MatrixXd b_basis_;     // D x J: row d the forgetting sum of u M_d
   Eigen::MatrixXd b_weighted_;  // D x J: row d the forgetting sum of u L_d M_d (the style's weights)
   Eigen::MatrixXd b_scaled_;    // D x J: work space
-  Eigen::VectorXd b_keep_, b_add_, b_y_;  // D: a frame's decay and count per channel, its clamped y; work space
+  Eigen::VectorXd b_keep_, b_add_, b_y_, b_inv_n_;  // D, work space: a frame's decay, count and clamped y; 1 / N
   Eigen::VectorXd b_count_;   // D: forgetting count of frames (plus the prior's pseudo-frames)
   Eigen::VectorXi snap_run_;  // D:     consecutive frames a channel was off by more than snap_deg
   Eigen::VectorXi spike_run_;  // D:    consecutive frames a channel's |z| exceeded gate_level
