@@ -748,14 +748,16 @@ const float* Estimator::latest_residual() const {
 /// The offsets' per-frame sums, one pass per style component over the D channels (all
 /// D x J column-major; see m_step): their sums C of u M (keep: a channel's decay, add:
 /// its count this frame), the style's H of u L M (the terms of G that involve b_d,
-/// forgotten as G is: every frame decays, every observed one adds) and C / N.
+/// forgotten as G is: every frame decays, every observed one adds; LM is the frame's
+/// L M, as G takes it) and C / N.
 PHASECAST_HOT_KERNEL void Estimator::offset_sums(int D, int J, double lambda, double u,
                                                  const double* __restrict keep, const double* __restrict add,
-                                                 const double* __restrict inv_n, const double* __restrict rinv,
-                                                 const double* __restrict M, double* __restrict C, double* __restrict H,
-                                                 double* __restrict C_by_n) {
+                                                 const double* __restrict inv_n, const double* __restrict M,
+                                                 const double* __restrict LM, double* __restrict C,
+                                                 double* __restrict H, double* __restrict C_by_n) {
   for (int j = 0; j < J; ++j) {
     const double* __restrict m = M + static_cast<std::ptrdiff_t>(j) * D;
+    const double* __restrict lm = LM + static_cast<std::ptrdiff_t>(j) * D;
     double* __restrict c = C + static_cast<std::ptrdiff_t>(j) * D;
     double* __restrict h = H + static_cast<std::ptrdiff_t>(j) * D;
     double* __restrict cn = C_by_n + static_cast<std::ptrdiff_t>(j) * D;
@@ -763,7 +765,7 @@ PHASECAST_HOT_KERNEL void Estimator::offset_sums(int D, int J, double lambda, do
       const double cv = keep[d] * c[d] + add[d] * m[d];
       c[d] = cv;
       cn[d] = cv * inv_n[d];
-      h[d] = lambda * h[d] + u * rinv[d] * m[d];
+      h[d] = lambda * h[d] + u * lm[d];
     }
   }
 }
@@ -824,7 +826,7 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
     b_sum_.array() = b_keep_.array() * b_sum_.array() + b_add_.array() * b_y_.array();
     b_count_.array() = b_keep_.array() * b_count_.array() + b_add_.array();
     b_inv_n_ = b_count_.cwiseInverse();
-    offset_sums(D_, J_, lambda, u, b_keep_.data(), b_add_.data(), b_inv_n_.data(), rinv_.data(), M_.data(),
+    offset_sums(D_, J_, lambda, u, b_keep_.data(), b_add_.data(), b_inv_n_.data(), M_.data(), lm_.data(),
                 b_basis_.data(), b_weighted_.data(), b_scaled_.data());
     for (int d = 0; d < D_; ++d) {
       if (snap_run_(d) < cfg_.snap_frames) continue;

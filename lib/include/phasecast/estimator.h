@@ -182,7 +182,7 @@ class Estimator {
   };
   CycleCell cycle_cell(double phi) const;
   static void offset_sums(int D, int J, double lambda, double u, const double* keep, const double* add,
-                          const double* inv_n, const double* rinv, const double* M, double* C, double* H,
+                          const double* inv_n, const double* M, const double* LM, double* C, double* H,
                           double* C_by_n);  // the M-step's hot loop (see estimator.cpp)
   /// One forecast step over the D channels (the hot loop; see estimator.cpp).
   static void forecast_step(int D, const float* b, const CycleCell& cell, float beta, const float* res, const float* r,
