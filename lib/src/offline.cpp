@@ -1,6 +1,5 @@
 #include "phasecast/offline.h"
 
-#include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include <cmath>
 #include <limits>
@@ -143,30 +142,13 @@ OfflineFit fit_offline(const std::shared_ptr<const Model>& model, const BasisTab
     phi0 = xs[0](1);
     omega0 = xs[0](0);
 
-    // M-step (eq. 13, 24): batch normal equations at the smoothed phases; offsets and
-    // style alternate twice (each is a closed-form least-squares step).
+    // M-step (eq. 13, 24): batch normal equations at the smoothed phases, offsets and
+    // style solved together as on-line (Estimator::m_step with lambda = 1): per channel
+    // b_d = (S_d - C_d w) / N_d, eliminated from the style's robustly weighted equations.
+    // Twice, so that the robust weights see the new fit.
     for (int round = 0; round < 2; ++round) {
-      if (cfg.offsets) {
-        Eigen::VectorXd sum = Eigen::VectorXd::Zero(D), count = Eigen::VectorXd::Constant(D, cfg.offset_prior_frames);
-        for (Eigen::Index t = 0; t < T; ++t) {
-          table.basis(smoothed[static_cast<size_t>(t)], M);
-          const Eigen::VectorXd mw = M * fit.style;
-          for (Eigen::Index d = 0; d < D; ++d)
-            if (std::isfinite(Y(t, d))) {
-              sum(d) += Y(t, d) - mw(d);
-              count(d) += 1.0;
-            }
-        }
-        // The ridge as in the on-line estimator; a channel grossly off on average (an
-        // Euler flip, ALGORITHM.md 5) takes its whole mean difference.
-        for (Eigen::Index d = 0; d < D; ++d) {
-          const double n = count(d) - cfg.offset_prior_frames;
-          const double mean = n > 0 ? sum(d) / n : 0.0;
-          fit.offset(d) = std::abs(mean) > cfg.snap_deg ? mean : sum(d) / count(d);
-        }
-      }
-      Eigen::MatrixXd G = Eigen::MatrixXd::Zero(J, J);
-      Eigen::VectorXd g = Eigen::VectorXd::Zero(J);
+      Eigen::MatrixXd G = Eigen::MatrixXd::Zero(J, J), C = Eigen::MatrixXd::Zero(D, J), H = C;
+      Eigen::VectorXd g = Eigen::VectorXd::Zero(J), S = Eigen::VectorXd::Zero(D), n = S;
       double info = 0.0;
       for (Eigen::Index t = 0; t < T; ++t) {
         table.basis(smoothed[static_cast<size_t>(t)], M);
@@ -175,14 +157,30 @@ OfflineFit fit_offline(const std::shared_ptr<const Model>& model, const BasisTab
           if (!std::isfinite(Y(t, d))) continue;
           const double l = weight_of(resid(d), fit.r_deg2(d), cfg) / fit.r_deg2(d);
           G += l * M.row(d).transpose() * M.row(d);
-          g += l * M.row(d).transpose() * (Y(t, d) - fit.offset(d));
+          g += l * M.row(d).transpose() * Y(t, d);
           info += l * M.row(d).squaredNorm() / J;
+          if (!cfg.offsets) continue;
+          H.row(d) += l * M.row(d);
+          C.row(d) += M.row(d);
+          S(d) += Y(t, d);
+          n(d) += 1.0;
         }
+      }
+      Eigen::VectorXd N = n.array() + cfg.offset_prior_frames;
+      if (cfg.offsets) {
+        // The ridge as on-line; a channel grossly off on average (an Euler flip,
+        // ALGORITHM.md 5) takes its whole mean difference.
+        for (Eigen::Index d = 0; d < D; ++d)
+          if (n(d) > 0 && std::abs((S(d) - C.row(d).dot(fit.style)) / n(d)) > cfg.snap_deg) N(d) = n(d);
+        const Eigen::VectorXd inv_n = N.cwiseInverse();
+        G.noalias() -= H.transpose() * inv_n.asDiagonal() * C;
+        g.noalias() -= H.transpose() * S.cwiseProduct(inv_n);
       }
       const double gamma = cfg.style_prior_frames * info / static_cast<double>(T);
       G.diagonal().array() += gamma;
       g += gamma * target;
-      fit.style = G.llt().solve(g);
+      fit.style = G.partialPivLu().solve(g);
+      if (cfg.offsets) fit.offset = (S - C * fit.style).cwiseQuotient(N);
     }
   }
   fit.smoothed_phase = smoothed;

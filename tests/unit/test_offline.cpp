@@ -48,6 +48,29 @@ TEST(OfflineEm, RecoversStateAndStyleAndTheLikelihoodImproves) {
   EXPECT_LT(std::sqrt(se / (30.0 * model->channel_count())), 1.0);
 }
 
+TEST(OfflineEm, RecoversOffsetsWithTheStyle) {
+  // Every training style, with 10 deg offsets on a third of the channels, over 1.67 s
+  // (what the paper's offline protocol adapts on). The offsets are the ridge's: 100
+  // frames of 10 deg against offset_prior_frames of 0 (a batch fit does not forget the
+  // prior as the on-line sums do), up to what the style takes of the ridge's pull.
+  const auto model = test::synthetic_model();
+  const BasisTable table(*model);
+  const EstimatorConfig cfg;
+  const int frames = 100;
+  for (std::size_t s = 0; s < model->training.size(); ++s) {
+    const Eigen::VectorXd w = model->training[s].style;
+    Eigen::MatrixXd y = generated(*model, w, kTwoPi / 1.0, 0.3, frames, 0.3, 11 + static_cast<unsigned>(s));
+    Eigen::VectorXd truth = Eigen::VectorXd::Zero(model->channel_count());
+    for (Eigen::Index d = 0; d < truth.size(); d += 3) truth(d) = 10.0;
+    y.rowwise() += truth.transpose();
+    const OfflineFit fit = fit_offline(model, table, y, 60.0, cfg);
+    const Eigen::VectorXd ridged = truth * frames / (frames + cfg.offset_prior_frames);
+    EXPECT_LT((fit.offset - ridged).norm() / std::sqrt(static_cast<double>(truth.size())), 0.25)
+        << "deg RMS, style " << s;
+    EXPECT_LT((fit.style - w).norm() / w.norm(), 0.02) << "style " << s;
+  }
+}
+
 TEST(OfflineEm, ProtocolScoresEachSegmentsOpenLoopPrediction) {
   const auto model = test::synthetic_model();
   const Segment s{"clip", generated(*model, model->training[1].style, kTwoPi / 0.95, 0.4, 140, 0.3), {}};
