@@ -1,6 +1,7 @@
 # phasecast: multi-stage Debian 12 image running phasecastd on the shipped model.
-# Untested here (no Docker engine on our build machines); it uses the same packages and
-# commands as tools/setup.sh, which CI runs.
+# Not run under Docker here (no engine on our build machines); its instructions were run
+# stage by stage in fresh debootstrap Debian 12 roots (README, Dependencies). The build
+# stage uses the same packages and commands as tools/setup.sh, which CI runs.
 #
 #   docker build -t phasecast .
 #   docker run --rm -p 5555-5557:5555-5557 phasecast            # phasecastd, all interfaces
