@@ -76,3 +76,8 @@ add_executable(phasecast_bench bench/bench_estimator.cpp)
 target_link_libraries(phasecast_bench PRIVATE phasecast benchmark::benchmark phasecast_warnings)
 target_include_directories(phasecast_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 set_target_properties(phasecast_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/bench)
+
+# The developer scripts (tools/*.sh): they parse, crossval.sh answers --help, bench.sh runs.
+add_test(NAME Tools.DeveloperScripts
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_scripts.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+set_tests_properties(Tools.DeveloperScripts PROPERTIES LABELS integration TIMEOUT 120)
