@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <numbers>
 
@@ -81,6 +82,49 @@ EstimatorConfig EstimatorConfig::preset(Preset p) {
   return c;
 }
 
+void EstimatorConfig::validate() const {
+  auto require = [](bool ok, const char* setting, const char* range, double value) {
+    if (ok) return;
+    char got[32];
+    std::snprintf(got, sizeof got, "%g", value);
+    throw Error(std::string("estimator setting ") + setting + " must be " + range + ", got " + got);
+  };
+  require(forgetting > 0.0 && forgetting <= 1.0, "forgetting", "in (0, 1]", forgetting);
+  require(style_prior_frames >= 0.0, "style_prior_frames", ">= 0", style_prior_frames);
+  if (offsets) {
+    require(offset_prior_frames > 0.0, "offset_prior_frames", "> 0 (an unobserved channel's count)", offset_prior_frames);
+    require(snap_deg > 0.0, "snap_deg", "> 0", snap_deg);
+    require(snap_frames >= 1, "snap_frames", ">= 1", snap_frames);
+  }
+  if (robust) require(robust_scale > 0.0, "robust_scale", "> 0", robust_scale);
+  require(gate_level > 0.0, "gate_level", "> 0", gate_level);
+  if (change_detection) {
+    require(change_frames >= 1, "change_frames", ">= 1", change_frames);
+    require(change_quantile > 0.0 && change_quantile < 1.0, "change_quantile", "in (0, 1)", change_quantile);
+  }
+  require(q_scale > 0.0, "q_scale", "> 0", q_scale);
+  require(forecast_q_scale > 0.0, "forecast_q_scale", "> 0", forecast_q_scale);
+  require(r_floor_scale > 0.0, "r_floor_scale", "> 0 (R is a divisor)", r_floor_scale);
+  require(r_adapt_s >= 0.0, "r_adapt_s", ">= 0 (0: off)", r_adapt_s);
+  if (cycle_memory) {
+    require(cycle_bins >= 4, "cycle_bins", ">= 4", cycle_bins);
+    require(cycle_memory_s > 0.0, "cycle_memory_s", "> 0", cycle_memory_s);
+    require(cycle_prior_cycles > 0.0, "cycle_prior_cycles", "> 0", cycle_prior_cycles);
+  }
+  if (residual_ar) require(residual_horizon_s > 0.0, "residual_horizon_s", "> 0", residual_horizon_s);
+  require(max_gap_s > 0.0, "max_gap_s", "> 0", max_gap_s);
+  require(speed_check_s >= 0.0, "speed_check_s", ">= 0", speed_check_s);
+  require(history_frames >= 1, "history_frames", ">= 1", history_frames);
+  require(unstable_reinits >= 1, "unstable_reinits", ">= 1", unstable_reinits);
+  require(unstable_window_s >= 0.0, "unstable_window_s", ">= 0", unstable_window_s);
+  require(unstable_hold_s >= 0.0, "unstable_hold_s", ">= 0", unstable_hold_s);
+  if (hold_fallback) {
+    require(hold_score_s > 0.0, "hold_score_s", "> 0", hold_score_s);
+    require(hold_memory_s > 0.0, "hold_memory_s", "> 0", hold_memory_s);
+    require(hold_still_deg > 0.0, "hold_still_deg", "> 0", hold_still_deg);
+  }
+}
+
 const char* to_string(TrackStatus s) {
   switch (s) {
     case TrackStatus::kWarming:
@@ -101,14 +145,7 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   J_ = model_->style_count();
   if (table_->channels() != D_ || table_->styles() != J_)
     throw Error("Estimator: basis table does not match the model");
-  if (!(cfg_.forgetting > 0.0 && cfg_.forgetting <= 1.0))
-    throw Error("Estimator: forgetting factor must be in (0, 1], got " + std::to_string(cfg_.forgetting));
-  if (cfg_.cycle_memory && !(cfg_.cycle_memory_s > 0.0 && cfg_.cycle_prior_cycles > 0.0 && cfg_.cycle_bins >= 4))
-    throw Error(
-        "Estimator: the cycle memory needs cycle_memory_s > 0, cycle_prior_cycles > 0 and "
-        "cycle_bins >= 4");
-  if (!(cfg_.q_scale > 0.0 && cfg_.forecast_q_scale > 0.0))
-    throw Error("Estimator: q_scale and forecast_q_scale must be > 0");
+  cfg_.validate();
   q_ = {model_->q_omega * cfg_.q_scale, model_->q_phase * cfg_.q_scale};
   q_forecast_ = {model_->q_omega * cfg_.forecast_q_scale, model_->q_phase * cfg_.forecast_q_scale};
   omega_lo_ = cfg_.clamp_omega ? 0.5 * model_->omega_min : -kInf;
@@ -129,10 +166,6 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   change_floor_ = cfg_.change_floor * scale;
   change_cap_ = cfg_.gate_level * scale;
   change_start_ = scale;
-  if (cfg_.residual_ar && !(cfg_.residual_horizon_s > 0.0))
-    throw Error("Estimator: residual_horizon_s must be > 0");
-  if (!(cfg_.speed_check_s >= 0.0) || cfg_.history_frames < 1)
-    throw Error("Estimator: speed_check_s must be >= 0 and history_frames >= 1");
   // The ring also holds speed_check_s of frames at up to 120 frames per second (faster
   // streams check a shorter past: 0.3 s at 240).
   const int H = std::max({1, cfg_.history_frames, static_cast<int>(std::ceil(120.0 * cfg_.speed_check_s))});
@@ -141,11 +174,7 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   hist_phi_ = Eigen::VectorXd::Constant(H, kNaN);
   recent_levels_.resize(std::max(1, cfg_.change_frames));
   sorted_levels_.resize(recent_levels_.size());
-  if (cfg_.unstable_reinits < 1 || !(cfg_.unstable_window_s >= 0.0) || !(cfg_.unstable_hold_s >= 0.0))
-    throw Error("Estimator: unstable_reinits must be >= 1, unstable_window_s and unstable_hold_s >= 0");
   reinit_times_.resize(cfg_.unstable_reinits);
-  if (cfg_.hold_fallback && !(cfg_.hold_score_s > 0.0 && cfg_.hold_memory_s > 0.0 && cfg_.hold_still_deg > 0.0))
-    throw Error("Estimator: hold_score_s, hold_memory_s and hold_still_deg must be > 0");
   constexpr int kHeld = 32;  // predictions kept: h = 0.2 s at up to 150 frames per second
   held_model_.resize(D_, kHeld);
   held_frame_.resize(D_, kHeld);

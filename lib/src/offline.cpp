@@ -34,6 +34,7 @@ OfflineFit fit_offline(const std::shared_ptr<const Model>& model, const BasisTab
   const int J = model->style_count();
   if (D != model->channel_count()) throw Error("fit_offline: frames have the wrong number of channels");
   if (T < 3) throw Error("fit_offline: need at least 3 frames");
+  cfg.validate();
   const double dt = 1.0 / rate_hz;
   const ProcessNoise q{model->q_omega * cfg.q_scale, model->q_phase * cfg.q_scale};
   const Eigen::VectorXd target = cfg.style_prior_at_mean ? model->mean_style : Eigen::VectorXd::Zero(J);

@@ -492,20 +492,45 @@ TEST_F(EstimatorTest, BadCallsThrowAndLeaveTheStateAlone) {
   EXPECT_THROW(est.update(31 * dt, Eigen::VectorXd::Zero(3)), Error);
   EXPECT_THROW(est.update(NAN, gen.frame(0)), Error);
   EXPECT_EQ(est.phase(), phi);
-  for (auto broken : {+[](EstimatorConfig& c) { c.forgetting = 0.0; },
-                      +[](EstimatorConfig& c) { c.cycle_memory_s = 0.0; },
-                      +[](EstimatorConfig& c) { c.cycle_prior_cycles = 0.0; },
-                      +[](EstimatorConfig& c) { c.cycle_bins = 2; },
-                      +[](EstimatorConfig& c) { c.speed_check_s = -1.0; },
-                      +[](EstimatorConfig& c) { c.history_frames = 0; },
-                      +[](EstimatorConfig& c) { c.q_scale = 0.0; },
-                      +[](EstimatorConfig& c) { c.forecast_q_scale = -1.0; },
-                      +[](EstimatorConfig& c) { c.residual_horizon_s = 0.0; }}) {
+  // A configuration that would divide by zero, size a buffer below nothing or never
+  // decay is refused, and the message names the setting.
+  const std::pair<void (*)(EstimatorConfig&), const char*> broken[] = {
+      {[](EstimatorConfig& c) { c.forgetting = 0.0; }, "forgetting"},
+      {[](EstimatorConfig& c) { c.cycle_memory_s = 0.0; }, "cycle_memory_s"},
+      {[](EstimatorConfig& c) { c.cycle_prior_cycles = 0.0; }, "cycle_prior_cycles"},
+      {[](EstimatorConfig& c) { c.cycle_bins = 2; }, "cycle_bins"},
+      {[](EstimatorConfig& c) { c.speed_check_s = -1.0; }, "speed_check_s"},
+      {[](EstimatorConfig& c) { c.history_frames = 0; }, "history_frames"},
+      {[](EstimatorConfig& c) { c.q_scale = 0.0; }, "q_scale"},
+      {[](EstimatorConfig& c) { c.forecast_q_scale = -1.0; }, "forecast_q_scale"},
+      {[](EstimatorConfig& c) { c.residual_horizon_s = 0.0; }, "residual_horizon_s"},
+      {[](EstimatorConfig& c) { c.offset_prior_frames = 0.0; }, "offset_prior_frames"},
+      {[](EstimatorConfig& c) { c.snap_frames = 0; }, "snap_frames"},
+      {[](EstimatorConfig& c) { c.robust_scale = 0.0; }, "robust_scale"},
+      {[](EstimatorConfig& c) { c.r_floor_scale = 0.0; }, "r_floor_scale"},
+      {[](EstimatorConfig& c) { c.gate_level = -1.0; }, "gate_level"},
+      {[](EstimatorConfig& c) { c.max_gap_s = 0.0; }, "max_gap_s"},
+      {[](EstimatorConfig& c) { c.change_quantile = 1.0; }, "change_quantile"},
+      {[](EstimatorConfig& c) { c.unstable_reinits = 0; }, "unstable_reinits"},
+      {[](EstimatorConfig& c) { c.hold_memory_s = 0.0; }, "hold_memory_s"},
+  };
+  for (const auto& [breaks, setting] : broken) {
     EstimatorConfig c;
-    broken(c);
-    EXPECT_THROW(make(c), Error)
-        << "a configuration that would divide by zero or look back less than nothing is refused";
+    breaks(c);
+    try {
+      make(c);
+      ADD_FAILURE() << setting << " out of range was accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(setting), std::string::npos) << e.what();
+    }
   }
+  // What a switched-off feature does not use is not checked.
+  EstimatorConfig off;
+  off.offsets = false;
+  off.offset_prior_frames = 0.0;
+  off.robust = false;
+  off.robust_scale = 0.0;
+  EXPECT_NO_THROW(make(off));
   EXPECT_EQ(est.frames(), 30u);
 }
 

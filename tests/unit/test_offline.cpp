@@ -71,6 +71,20 @@ TEST(OfflineEm, RecoversOffsetsWithTheStyle) {
   }
 }
 
+TEST(OfflineEm, RefusesASettingOutOfRangeByName) {
+  const auto model = test::synthetic_model();
+  const BasisTable table(*model);
+  const Eigen::MatrixXd y = generated(*model, model->training[0].style, kTwoPi, 0.3, 30, 0.3);
+  EstimatorConfig cfg;
+  cfg.offset_prior_frames = 0.0;  // a channel never observed would divide by zero
+  try {
+    fit_offline(model, table, y, 60.0, cfg);
+    ADD_FAILURE() << "accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("offset_prior_frames"), std::string::npos) << e.what();
+  }
+}
+
 TEST(OfflineEm, ProtocolScoresEachSegmentsOpenLoopPrediction) {
   const auto model = test::synthetic_model();
   const Segment s{"clip", generated(*model, model->training[1].style, kTwoPi / 0.95, 0.4, 140, 0.3), {}};

@@ -86,6 +86,10 @@ struct EstimatorConfig {
   double unstable_hold_s = 0.5;     ///< ...until this long has passed without another
 
   static EstimatorConfig preset(Preset p);
+  /// Throws Error naming the first setting out of its range (a value that would make the
+  /// estimator divide by zero, size a buffer negatively or never forget). The Estimator
+  /// and fit_offline call it; a caller may too, before it builds many estimators.
+  void validate() const;
 };
 
 enum class TrackStatus { kWarming, kTracking, kLost };
