@@ -204,8 +204,8 @@ TEST(CmuForecast, PaperOnlineProtocolBeatsZeroVelocityAndRecoversAfterEachSwitch
   const EstimatorConfig cfg = EstimatorConfig::preset(Preset::kProduct);
   const EvalResult r = evaluate_online(model, segments(*model, kOnlineTest), cfg);
   const auto& all = r.overall;
-  EXPECT_LT(all.model.rmse_all(30), 5.0) << "pooled 0.5 s RMSE (README: 4.32)";
-  EXPECT_LT(all.model.rmse_all(6), 4.0) << "pooled 0.1 s RMSE (README: 3.52)";
+  EXPECT_LT(all.model.rmse_all(30), 5.0) << "pooled 0.5 s RMSE (README: 4.36)";
+  EXPECT_LT(all.model.rmse_all(6), 4.0) << "pooled 0.1 s RMSE (README: 3.54)";
   EXPECT_GT(all.coverage_2std, 0.90);
   EXPECT_LT(all.coverage_2std, 0.98);
   for (const auto& s : r.segments) {
@@ -227,11 +227,11 @@ TEST(CmuForecast, PaperOfflineProtocolPredictsOpenLoopWithin3Point5Degrees) {
                                         EstimatorConfig::preset(Preset::kProduct), 1.67);
   ASSERT_EQ(r.segments.size(), 2u);
   for (const auto& s : r.segments) {
-    EXPECT_LT(s.model.mean_rmse_body(), 3.5) << s.name << " (README: 3.32, 3.13)";
+    EXPECT_LT(s.model.mean_rmse_body(), 3.5) << s.name << " (README: 3.21, 3.13)";
     EXPECT_GT(s.coverage_2std, 0.90) << s.name;
     EXPECT_LT(s.coverage_2std, 0.98) << s.name;
   }
-  EXPECT_LT(r.segments[1].model.mean_rmse_all(), 3.5) << "08_10 on all 56 channels (README: 3.40)";
+  EXPECT_LT(r.segments[1].model.mean_rmse_all(), 3.5) << "08_10 on all 56 channels (README: 3.28)";
 }
 
 TEST(CmuForecast, PaperPresetRunsThroughTheSameEvaluation) {
@@ -263,10 +263,10 @@ TEST(CmuForecast, UnseenPeopleAreForecastWellBelowZeroVelocity) {
         evaluate_online(model, segments(*model, {name}), EstimatorConfig::preset(Preset::kProduct));
     const double ratio =
         r.overall.baselines.at("zero_velocity").rmse_all(30) / r.overall.model.rmse_all(30);
-    EXPECT_GT(ratio, 2.0) << name << " (README: 2.28-4.28; target 2.5)";
+    EXPECT_GT(ratio, 2.0) << name << " (README: 2.33-4.30; target 2.5)";
     ratio_sum += ratio;
   }
-  EXPECT_GT(ratio_sum / static_cast<double>(held_out.size()), 2.6) << "mean ratio (README: 3.10)";
+  EXPECT_GT(ratio_sum / static_cast<double>(held_out.size()), 2.6) << "mean ratio (README: 3.18)";
 }
 
 // Needs no data: the shipped model is in the repository.
@@ -306,7 +306,7 @@ TEST(CmuForecast, APersonWhoStopsIsHeldAndWalkingAgainIsReacquired) {
   const double still = std::sqrt(se_still / n_still), again = std::sqrt(se_again / n_again),
                again_zero = std::sqrt(se_again_zero / n_again);
   EXPECT_LT(still, 0.5) << "deg, standing (README: 0.0; the forecasts walked on at 8-9 deg)";
-  EXPECT_LT(again, 8.0) << "deg, 0.2-1.0 s after walking again (README: 5.5; 14.6 when the relock "
+  EXPECT_LT(again, 8.0) << "deg, 0.2-1.0 s after walking again (README: 5.2; 14.6 when the relock "
                            "kept the stand's style)";
   EXPECT_LT(again, 0.6 * again_zero) << "zero velocity " << again_zero;
 }
@@ -338,10 +338,10 @@ TEST(CmuForecast, APersonSlowerThanAnyoneInTrainingKeepsLock) {
     lost += est.status() == TrackStatus::kLost ? 1 : 0;
     ++n;
   }
-  EXPECT_LE(reinits, 6) << "(README: 3)";
-  EXPECT_LT(lost, n / 4) << "frames lost of " << n << " (README: 8 %)";
+  EXPECT_LE(reinits, 6) << "(README: 4)";
+  EXPECT_LT(lost, n / 4) << "frames lost of " << n << " (README: 9 %)";
   EXPECT_LT(std::sqrt(se / n), 0.5 * std::sqrt(se_zero / n))
-      << "deg at 0.5 s (README: 3.88, zero velocity 10.99)";
+      << "deg at 0.5 s (README: 3.86, zero velocity 10.99)";
 }
 
 TEST(Cli, InspectJsonHoldsTheWholeShippedModel) {
