@@ -92,7 +92,8 @@ void EstimatorConfig::validate() const {
   require(forgetting > 0.0 && forgetting <= 1.0, "forgetting", "in (0, 1]", forgetting);
   require(style_prior_frames >= 0.0, "style_prior_frames", ">= 0", style_prior_frames);
   if (offsets) {
-    require(offset_prior_frames > 0.0, "offset_prior_frames", "> 0 (an unobserved channel's count)", offset_prior_frames);
+    require(offset_prior_frames > 0.0, "offset_prior_frames", "> 0 (an unobserved channel's count)",
+            offset_prior_frames);
     require(snap_deg > 0.0, "snap_deg", "> 0", snap_deg);
     require(snap_frames >= 1, "snap_frames", ">= 1", snap_frames);
   }
