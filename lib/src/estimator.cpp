@@ -82,6 +82,10 @@ EstimatorConfig EstimatorConfig::preset(Preset p) {
   return c;
 }
 
+Eigen::VectorXd noise_floor_deg2(const Model& model, const EstimatorConfig& config) {
+  return (model.r_deg2 * config.r_floor_scale).cwiseMax(config.r_min_deg * config.r_min_deg);
+}
+
 void EstimatorConfig::validate() const {
   auto require = [](bool ok, const char* setting, const char* range, double value) {
     if (ok) return;
@@ -106,6 +110,7 @@ void EstimatorConfig::validate() const {
   require(q_scale > 0.0, "q_scale", "> 0", q_scale);
   require(forecast_q_scale > 0.0, "forecast_q_scale", "> 0", forecast_q_scale);
   require(r_floor_scale > 0.0, "r_floor_scale", "> 0 (R is a divisor)", r_floor_scale);
+  require(r_min_deg > 0.0, "r_min_deg", "> 0 (R is a divisor)", r_min_deg);
   require(r_adapt_s >= 0.0, "r_adapt_s", ">= 0 (0: off)", r_adapt_s);
   if (cycle_memory) {
     require(cycle_bins >= 4, "cycle_bins", ">= 4", cycle_bins);
@@ -206,7 +211,15 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   b_count_.resize(D_);
   b_basis_.resize(D_, J_);
   b_weighted_.resize(D_, J_);
+  r_floor_ = noise_floor_deg2(*model_, cfg_);
   b_scaled_.resize(D_, J_);
+  b_wsum_.resize(D_);
+  b_wcount_.resize(D_);
+  b_wysum_.resize(D_);
+  b_prior_.resize(D_);
+  b_cross_.resize(D_, J_);
+  b_rhs_.resize(D_);
+  cross_.resize(J_, J_);
   b_keep_.resize(D_);
   b_add_.resize(D_);
   b_y_.resize(D_);
@@ -242,7 +255,7 @@ void Estimator::reset() {
   resid_count_ = resid_next_ = 0;
   dt_count_ = 0;
   note_interval(1.0 / model_->rate_hz);  // until the stream shows its own
-  r_eff_ = model_->r_deg2 * cfg_.r_floor_scale;
+  r_eff_ = r_floor_;
   fit_rms_ = last_level_ = 0.0;
   rejected_run_ = 0;
   implausible_run_ = 0;
@@ -268,13 +281,17 @@ void Estimator::restart_statistics() {
   b_sum_ = b_.cwiseProduct(b_count_);  // the offsets carry over (a person's calibration)
   b_basis_.setZero();
   b_weighted_.setZero();
+  b_wsum_.setZero();
+  b_wcount_.setZero();
+  b_wysum_.setZero();
+  b_prior_.setConstant(cfg_.offset_prior_frames);
   w_ = model_->mean_style;
 }
 
 void Estimator::forget_the_person() {
   if (cfg_.reset_offsets_on_change) {  // it may be a new person: offsets and noise differ
     b_.setZero();
-    r_eff_ = model_->r_deg2 * cfg_.r_floor_scale;
+    r_eff_ = r_floor_;
   }
   restart_statistics();
 }
@@ -510,9 +527,8 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     const double a = std::min(1.0, dt / cfg_.r_adapt_s);
     for (int d = 0; d < D_; ++d) {
       if (!std::isfinite(y(d))) continue;
-      const double floor = model_->r_deg2(d) * cfg_.r_floor_scale;
       const double target = std::min(r_(d) * r_(d), 100.0 * r_eff_(d));  // one wild frame moves it little
-      r_eff_(d) = std::max(floor, r_eff_(d) + a * (target - r_eff_(d)));
+      r_eff_(d) = std::max(r_floor_(d), r_eff_(d) + a * (target - r_eff_(d)));
     }
   }
   if (dt > 0.0) note_interval(dt);
@@ -823,8 +839,8 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   // Offsets, solved jointly with the style. Per channel, b_d = (S_d - C_d w) / N_d with
   // S <- lambda S + u y_d, C_d <- lambda C_d + u M_d, N <- lambda N + u, N starting at K
   // pseudo-frames of 0 (the ridge towards 0, ALGORITHM.md 5). Unweighted, so that a
-  // channel far off can still be absorbed. Substituted into the style's equations
-  // (sum M^T L (y - M w - b) = ridge) they leave a J x J system; so every past frame's
+  // channel far off can still be absorbed. Projected out of the style's weighted least
+  // squares (below) they leave a J x J system; so every past frame's
   // offset evidence is read with the current style, not the style of its time. With
   // the offsets fitted frame by frame on y - M w_then, a new person's first frames, read
   // with the training's mean style, put the style's error into the offsets, and kept it
@@ -867,10 +883,28 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
       snap_run_(d) = 0;
       clear_cycle_memory(d);  // the channel jumped: what it did before is no guide
     }
-    // Eliminate b: G -= H^T N^-1 C, g -= H^T N^-1 S (H = sum L M, rows per channel).
-    solve_.noalias() -= b_weighted_.transpose().lazyProduct(b_scaled_);  // J x J: no GEMM packing
-    b_y_ = b_sum_.cwiseProduct(b_inv_n_);  // S / N (b_y_ is free again)
+    // Eliminate b by variable projection: with b_d(w) = s_d - c_d^T w (s = S / N, c_d = C_d / N),
+    // minimise sum_t sum_d L_td (y_td - s_d - (M_td - c_d)^T w)^2 + K_d Lbar_d (s_d - c_d^T w)^2:
+    // the prior's K_d pseudo-frames (y = 0, M = 0) weigh the channel's mean weight Lbar_d. Its
+    // J x J matrix G - H^T c - c^T H + c^T Lambda c (H_d = sum L_d M_d, Lambda_d = sum L_d +
+    // K_d Lbar_d) is a sum of squares: positive semi-definite whatever the weights do over
+    // time. For weights constant in time it is G - H^T N^-1 C, b substituted into the style's
+    // stationarity equations, which is what this used to solve; that system is not symmetric,
+    // and under the robust weights and adapted R of a motion no style describes (49_06, the
+    // cartwheel) it went indefinite: |w| ran away to 1e10 and the forecasts to 1e8 deg.
+    b_prior_.array() *= b_keep_.array();
+    b_wsum_ = lambda * b_wsum_ + u * rinv_;
+    b_wysum_ = lambda * b_wysum_ + u * e_;
+    b_wcount_ = lambda * b_wcount_ + u * (rinv_.array() > 0.0).cast<double>().matrix();
+    // Lambda = sum L (1 + K / n), Lbar = sum L / n (b_rhs_ is work space)
+    b_rhs_ = b_wsum_.array() * (1.0 + b_prior_.array() / b_wcount_.array().max(1e-9));
+    b_y_ = b_sum_.cwiseProduct(b_inv_n_);  // s = S / N (b_y_ is free again)
+    b_cross_ = b_weighted_ - 0.5 * (b_scaled_.array().colwise() * b_rhs_.array()).matrix();
+    cross_.noalias() = b_cross_.transpose().lazyProduct(b_scaled_);  // J x J: no GEMM packing
+    solve_ -= cross_ + cross_.transpose();
+    b_rhs_ = b_wysum_ - b_rhs_.cwiseProduct(b_y_);
     wsol_.noalias() -= b_weighted_.transpose() * b_y_;
+    wsol_.noalias() -= b_scaled_.transpose() * b_rhs_;
   }
   // A weak ridge towards the target style, in frames' worth of the current frame: it
   // keeps the first frames after a (re)start well posed without slowing adaptation.

@@ -42,7 +42,7 @@ OfflineFit fit_offline(const std::shared_ptr<const Model>& model, const BasisTab
   OfflineFit fit;
   fit.style = model->mean_style;
   fit.offset = Eigen::VectorXd::Zero(D);
-  fit.r_deg2 = model->r_deg2 * cfg.r_floor_scale;
+  fit.r_deg2 = noise_floor_deg2(*model, cfg);
   Eigen::VectorXd mu(D), dmu(D);
 
   // Initial state: a phase x speed grid over the whole clip (robust cost).
@@ -145,11 +145,11 @@ OfflineFit fit_offline(const std::shared_ptr<const Model>& model, const BasisTab
 
     // M-step (eq. 13, 24): batch normal equations at the smoothed phases, offsets and
     // style solved together as on-line (Estimator::m_step with lambda = 1): per channel
-    // b_d = (S_d - C_d w) / N_d, eliminated from the style's robustly weighted equations.
-    // Twice, so that the robust weights see the new fit.
+    // b_d = (S_d - C_d w) / N_d, projected out of the style's robustly weighted least
+    // squares. Twice, so that the robust weights see the new fit.
     for (int round = 0; round < 2; ++round) {
       Eigen::MatrixXd G = Eigen::MatrixXd::Zero(J, J), C = Eigen::MatrixXd::Zero(D, J), H = C;
-      Eigen::VectorXd g = Eigen::VectorXd::Zero(J), S = Eigen::VectorXd::Zero(D), n = S;
+      Eigen::VectorXd g = Eigen::VectorXd::Zero(J), S = Eigen::VectorXd::Zero(D), n = S, L = S, LY = S;
       double info = 0.0;
       for (Eigen::Index t = 0; t < T; ++t) {
         table.basis(smoothed[static_cast<size_t>(t)], M);
@@ -162,6 +162,8 @@ OfflineFit fit_offline(const std::shared_ptr<const Model>& model, const BasisTab
           info += l * M.row(d).squaredNorm() / J;
           if (!cfg.offsets) continue;
           H.row(d) += l * M.row(d);
+          L(d) += l;
+          LY(d) += l * Y(t, d);
           C.row(d) += M.row(d);
           S(d) += Y(t, d);
           n(d) += 1.0;
@@ -173,9 +175,15 @@ OfflineFit fit_offline(const std::shared_ptr<const Model>& model, const BasisTab
         // ALGORITHM.md 5) takes its whole mean difference.
         for (Eigen::Index d = 0; d < D; ++d)
           if (n(d) > 0 && std::abs((S(d) - C.row(d).dot(fit.style)) / n(d)) > cfg.snap_deg) N(d) = n(d);
-        const Eigen::VectorXd inv_n = N.cwiseInverse();
-        G.noalias() -= H.transpose() * inv_n.asDiagonal() * C;
-        g.noalias() -= H.transpose() * S.cwiseProduct(inv_n);
+        // With c_d = C_d / N_d, s = S / N and Lambda_d = sum L_d N_d / n_d (the prior's
+        // pseudo-frames at the channel's mean weight): G - H^T c - c^T H + c^T Lambda c and
+        // g - H^T s - c^T (sum L y - Lambda s), as Estimator::m_step explains.
+        const Eigen::MatrixXd c = N.cwiseInverse().asDiagonal() * C;
+        const Eigen::VectorXd s = S.cwiseQuotient(N);
+        L.array() *= N.array() / n.array().max(1e-9);
+        const Eigen::MatrixXd cross = (H - 0.5 * L.asDiagonal() * c).transpose() * c;
+        G -= cross + cross.transpose();
+        g.noalias() -= H.transpose() * s + c.transpose() * (LY - L.cwiseProduct(s));
       }
       const double gamma = cfg.style_prior_frames * info / static_cast<double>(T);
       G.diagonal().array() += gamma;

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <map>
 #include <memory>
+#include <random>
 #include <nlohmann/json.hpp>
 
 #include "data_support.h"
@@ -342,6 +343,55 @@ TEST(CmuForecast, APersonSlowerThanAnyoneInTrainingKeepsLock) {
   EXPECT_LT(lost, n / 4) << "frames lost of " << n << " (README: 9 %)";
   EXPECT_LT(std::sqrt(se / n), 0.5 * std::sqrt(se_zero / n))
       << "deg at 0.5 s (README: 3.86, zero velocity 10.99)";
+}
+
+TEST(CmuForecast, MotionsNoStyleDescribesKeepTheirForecastsBounded) {
+  // The cartwheel 49_06, the kick 10_01, and the walk 08_09 with every joint drifting (a
+  // random walk of 3 deg per frame), on the shipped model. The robust weights and the
+  // adapted R change from frame to frame there; the offsets' elimination has to stay a
+  // least-squares problem whatever they do. Solved as b substituted into the style's
+  // equations (not symmetric), the cartwheel ran |w| up to 1e6 and its 0.5 s error to
+  // 2344 deg (on the paper's on-line split's model, |w| to 1e10; the drifting walk to
+  // 1e19). The forecasts may be poor on these; they must stay near zero velocity's error
+  // and in the range of the angles seen.
+  PHASECAST_REQUIRE_DATA();
+  const auto model = std::make_shared<const Model>(
+      load_model(std::filesystem::path(PHASECAST_SOURCE_DIR) / "config" / "default.pcm"));
+  const auto table = std::make_shared<const BasisTable>(*model);
+  std::vector<Segment> cases = segments(*model, {"49_06", "10_01", "08_09"});
+  std::mt19937 rng(1);
+  std::normal_distribution<double> step(0.0, 3.0);
+  Eigen::RowVectorXd drift = Eigen::RowVectorXd::Zero(cases[2].frames.cols());
+  for (Eigen::Index t = 0; t < cases[2].frames.rows(); ++t) {
+    for (Eigen::Index d = 0; d < drift.size(); ++d) drift(d) += step(rng);
+    cases[2].frames.row(t) += drift;
+  }
+  const double max_ratio[] = {1.5, 1.2, 2.0};  // against zero velocity (README: 1.07, 0.99)
+  const int N = 30;
+  for (std::size_t c = 0; c < cases.size(); ++c) {
+    const Eigen::MatrixXd& y = cases[c].frames;
+    Estimator est(model, table, EstimatorConfig::preset(Preset::kProduct));
+    Forecast f;
+    double se = 0, se_zero = 0, seen = 0, worst = 0, style = 0;
+    int n = 0;
+    for (int t = 0; t + N < y.rows(); ++t) {
+      est.update(t / model->rate_hz, y.row(t).transpose());
+      est.forecast(N, 1.0 / model->rate_hz, f);
+      ASSERT_TRUE(f.mean.allFinite() && f.std.allFinite()) << cases[c].name << " frame " << t;
+      seen = std::max(seen, y.topRows(t + 1).cwiseAbs().maxCoeff());
+      worst = std::max(worst, static_cast<double>(f.mean.cwiseAbs().maxCoeff()));
+      style = std::max(style, est.style().norm());
+      if (t < 12) continue;
+      const Eigen::VectorXd truth = y.row(t + N).transpose();
+      se += (f.mean.col(N - 1).cast<double>() - truth).squaredNorm() / truth.size();
+      se_zero += (y.row(t).transpose() - truth).squaredNorm() / truth.size();
+      ++n;
+    }
+    EXPECT_LT(std::sqrt(se / n), max_ratio[c] * std::sqrt(se_zero / n))
+        << cases[c].name << ": 0.5 s RMSE against zero velocity's " << std::sqrt(se_zero / n) << " deg";
+    EXPECT_LT(worst, 2.0 * seen) << cases[c].name << ": largest forecast, deg";
+    EXPECT_LT(style, 10.0 * model->mean_style.norm()) << cases[c].name << ": largest |w|";
+  }
 }
 
 TEST(Cli, InspectJsonHoldsTheWholeShippedModel) {

@@ -508,6 +508,7 @@ TEST_F(EstimatorTest, BadCallsThrowAndLeaveTheStateAlone) {
       {[](EstimatorConfig& c) { c.snap_frames = 0; }, "snap_frames"},
       {[](EstimatorConfig& c) { c.robust_scale = 0.0; }, "robust_scale"},
       {[](EstimatorConfig& c) { c.r_floor_scale = 0.0; }, "r_floor_scale"},
+      {[](EstimatorConfig& c) { c.r_min_deg = 0.0; }, "r_min_deg"},
       {[](EstimatorConfig& c) { c.gate_level = -1.0; }, "gate_level"},
       {[](EstimatorConfig& c) { c.max_gap_s = 0.0; }, "max_gap_s"},
       {[](EstimatorConfig& c) { c.change_quantile = 1.0; }, "change_quantile"},

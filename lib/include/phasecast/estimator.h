@@ -58,6 +58,9 @@ struct EstimatorConfig {
   double forecast_q_scale = 0.1;        ///< multiplies it in the forecast's spread: how far the phase may wander
                                         ///< over the horizon, which the filter's smoothing choice does not say
   double r_floor_scale = 1.0;           ///< multiplies the model's R as the floor of the adapted R
+  double r_min_deg = 0.1;               ///< and no channel's noise sd below this, degrees: a channel constant
+                                        ///< in training (CMU's clavicle ry and rz) has R ~ 1e-28 deg^2 and
+                                        ///< would weigh 1e28 times the others in every sum
   double r_adapt_s = 2.0;               ///< time constant of the on-line R estimate, seconds (0: off)
   bool cycle_memory = true;             ///< learn the person's own mean pose per phase, move forecasts towards it
   int cycle_bins = 16;                  ///< phase bins of that memory (linear interpolation between them)
@@ -91,6 +94,10 @@ struct EstimatorConfig {
   /// and fit_offline call it; a caller may too, before it builds many estimators.
   void validate() const;
 };
+
+/// The floor of the adapted R per channel, degrees^2 (D): the model's R times
+/// r_floor_scale, and at least r_min_deg^2.
+Eigen::VectorXd noise_floor_deg2(const Model& model, const EstimatorConfig& config);
 
 enum class TrackStatus { kWarming, kTracking, kLost };
 const char* to_string(TrackStatus s);
@@ -205,6 +212,7 @@ class Estimator {
   std::uint64_t frames_ = 0;
   PhaseEkf ekf_;
   Eigen::VectorXd w_, b_, r_eff_;  // style J; offset D; adapted R (deg^2) D
+  Eigen::VectorXd r_floor_;        // D: its floor, deg^2 (noise_floor_deg2)
   double fit_rms_ = 0.0;
   double last_level_ = 0.0;    // median |normalised residual| of the last frame
   int rejected_run_ = 0;       // consecutive gated frames
@@ -220,7 +228,14 @@ class Estimator {
   Eigen::VectorXd b_sum_;     // D: forgetting sum of u y_d (plus the prior's zeros; see m_step)
   Eigen::MatrixXd b_basis_;     // D x J: row d the forgetting sum of u M_d
   Eigen::MatrixXd b_weighted_;  // D x J: row d the forgetting sum of u L_d M_d (the style's weights)
-  Eigen::MatrixXd b_scaled_;    // D x J: work space
+  Eigen::MatrixXd b_scaled_;    // D x J: C / N, row d the channel's mean of M (work space)
+  Eigen::VectorXd b_wsum_;      // D: forgetting sum of u L_d (the style's weight of channel d)
+  Eigen::VectorXd b_wysum_;     // D: forgetting sum of u L_d y_d
+  Eigen::VectorXd b_wcount_;    // D: forgetting count of the frames in those sums
+  Eigen::VectorXd b_prior_;     // D: the prior's pseudo-frames left in b_count_ (forgotten with it)
+  Eigen::MatrixXd b_cross_;     // D x J: work space, H - Lambda c / 2 (see m_step)
+  Eigen::VectorXd b_rhs_;       // D: work space
+  Eigen::MatrixXd cross_;       // J x J: work space
   Eigen::VectorXd b_keep_, b_add_, b_y_, b_inv_n_;  // D, work space: a frame's decay, count and clamped y; 1 / N
   Eigen::VectorXd b_count_;   // D: forgetting count of frames (plus the prior's pseudo-frames)
   Eigen::VectorXi snap_run_;  // D:     consecutive frames a channel was off by more than snap_deg
