@@ -215,6 +215,7 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   b_scaled_.resize(D_, J_);
   b_wsum_.resize(D_);
   b_wcount_.resize(D_);
+  b_lambda_.resize(D_);
   b_wysum_.resize(D_);
   b_prior_.resize(D_);
   b_cross_.resize(D_, J_);
@@ -795,23 +796,27 @@ const float* Estimator::latest_residual() const {
 /// D x J column-major; see m_step): their sums C of u M (keep: a channel's decay, add:
 /// its count this frame), the style's H of u L M (the terms of G that involve b_d,
 /// forgotten as G is: every frame decays, every observed one adds; LM is the frame's
-/// L M, as G takes it) and C / N.
+/// L M, as G takes it), C / N and A = H - Lambda C / (2 N) for the elimination.
 PHASECAST_HOT_KERNEL void Estimator::offset_sums(int D, int J, double lambda, double u,
                                                  const double* __restrict keep, const double* __restrict add,
                                                  const double* __restrict inv_n, const double* __restrict M,
-                                                 const double* __restrict LM, double* __restrict C,
-                                                 double* __restrict H, double* __restrict C_by_n) {
+                                                 const double* __restrict LM, const double* __restrict Lambda,
+                                                 double* __restrict C, double* __restrict H,
+                                                 double* __restrict C_by_n, double* __restrict A) {
   for (int j = 0; j < J; ++j) {
     const double* __restrict m = M + static_cast<std::ptrdiff_t>(j) * D;
     const double* __restrict lm = LM + static_cast<std::ptrdiff_t>(j) * D;
     double* __restrict c = C + static_cast<std::ptrdiff_t>(j) * D;
     double* __restrict h = H + static_cast<std::ptrdiff_t>(j) * D;
     double* __restrict cn = C_by_n + static_cast<std::ptrdiff_t>(j) * D;
+    double* __restrict a = A + static_cast<std::ptrdiff_t>(j) * D;
     for (int d = 0; d < D; ++d) {
       const double cv = keep[d] * c[d] + add[d] * m[d];
+      const double hv = lambda * h[d] + u * lm[d];
       c[d] = cv;
       cn[d] = cv * inv_n[d];
-      h[d] = lambda * h[d] + u * lm[d];
+      h[d] = hv;
+      a[d] = hv - 0.5 * Lambda[d] * cn[d];
     }
   }
 }
@@ -872,8 +877,17 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
     b_sum_.array() = b_keep_.array() * b_sum_.array() + b_add_.array() * b_y_.array();
     b_count_.array() = b_keep_.array() * b_count_.array() + b_add_.array();
     b_inv_n_ = b_count_.cwiseInverse();
+    // The style's weights per channel for the elimination below: Lambda = sum L (1 + K / n),
+    // the prior's K pseudo-frames at the channel's mean weight sum L / n.
+    for (int d = 0; d < D_; ++d) {
+      b_prior_(d) *= b_keep_(d);
+      b_wsum_(d) = lambda * b_wsum_(d) + u * rinv_(d);
+      b_wysum_(d) = lambda * b_wysum_(d) + u * e_(d);
+      b_wcount_(d) = lambda * b_wcount_(d) + (rinv_(d) > 0.0 ? u : 0.0);
+      b_lambda_(d) = b_wsum_(d) * (1.0 + b_prior_(d) / std::max(b_wcount_(d), 1e-9));
+    }
     offset_sums(D_, J_, lambda, u, b_keep_.data(), b_add_.data(), b_inv_n_.data(), M_.data(), lm_.data(),
-                b_basis_.data(), b_weighted_.data(), b_scaled_.data());
+                b_lambda_.data(), b_basis_.data(), b_weighted_.data(), b_scaled_.data(), b_cross_.data());
     for (int d = 0; d < D_; ++d) {
       if (snap_run_(d) < cfg_.snap_frames) continue;
       // Grossly off for snap_frames (08_10's rhand.rx sits at +176 deg, an equivalent
@@ -892,17 +906,11 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
     // stationarity equations, which is what this used to solve; that system is not symmetric,
     // and under the robust weights and adapted R of a motion no style describes (49_06, the
     // cartwheel) it went indefinite: |w| ran away to 1e10 and the forecasts to 1e8 deg.
-    b_prior_.array() *= b_keep_.array();
-    b_wsum_ = lambda * b_wsum_ + u * rinv_;
-    b_wysum_ = lambda * b_wysum_ + u * e_;
-    b_wcount_ = lambda * b_wcount_ + u * (rinv_.array() > 0.0).cast<double>().matrix();
-    // Lambda = sum L (1 + K / n), Lbar = sum L / n (b_rhs_ is work space)
-    b_rhs_ = b_wsum_.array() * (1.0 + b_prior_.array() / b_wcount_.array().max(1e-9));
-    b_y_ = b_sum_.cwiseProduct(b_inv_n_);  // s = S / N (b_y_ is free again)
-    b_cross_ = b_weighted_ - 0.5 * (b_scaled_.array().colwise() * b_rhs_.array()).matrix();
+    // With A = H - Lambda c / 2 (offset_sums), the matrix is G - A^T c - c^T A.
     cross_.noalias() = b_cross_.transpose().lazyProduct(b_scaled_);  // J x J: no GEMM packing
     solve_ -= cross_ + cross_.transpose();
-    b_rhs_ = b_wysum_ - b_rhs_.cwiseProduct(b_y_);
+    b_y_ = b_sum_.cwiseProduct(b_inv_n_);  // s = S / N (b_y_ is free again)
+    b_rhs_ = b_wysum_ - b_lambda_.cwiseProduct(b_y_);
     wsol_.noalias() -= b_weighted_.transpose() * b_y_;
     wsol_.noalias() -= b_scaled_.transpose() * b_rhs_;
   }

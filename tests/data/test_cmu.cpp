@@ -228,7 +228,7 @@ TEST(CmuForecast, PaperOfflineProtocolPredictsOpenLoopWithin3Point5Degrees) {
                                         EstimatorConfig::preset(Preset::kProduct), 1.67);
   ASSERT_EQ(r.segments.size(), 2u);
   for (const auto& s : r.segments) {
-    EXPECT_LT(s.model.mean_rmse_body(), 3.5) << s.name << " (README: 3.21, 3.13)";
+    EXPECT_LT(s.model.mean_rmse_body(), 3.5) << s.name << " (README: 3.14, 3.13)";
     EXPECT_GT(s.coverage_2std, 0.90) << s.name;
     EXPECT_LT(s.coverage_2std, 0.98) << s.name;
   }
@@ -264,7 +264,7 @@ TEST(CmuForecast, UnseenPeopleAreForecastWellBelowZeroVelocity) {
         evaluate_online(model, segments(*model, {name}), EstimatorConfig::preset(Preset::kProduct));
     const double ratio =
         r.overall.baselines.at("zero_velocity").rmse_all(30) / r.overall.model.rmse_all(30);
-    EXPECT_GT(ratio, 2.0) << name << " (README: 2.33-4.30; target 2.5)";
+    EXPECT_GT(ratio, 2.0) << name << " (README: 2.34-4.32; target 2.5)";
     ratio_sum += ratio;
   }
   EXPECT_GT(ratio_sum / static_cast<double>(held_out.size()), 2.6) << "mean ratio (README: 3.18)";
@@ -307,7 +307,7 @@ TEST(CmuForecast, APersonWhoStopsIsHeldAndWalkingAgainIsReacquired) {
   const double still = std::sqrt(se_still / n_still), again = std::sqrt(se_again / n_again),
                again_zero = std::sqrt(se_again_zero / n_again);
   EXPECT_LT(still, 0.5) << "deg, standing (README: 0.0; the forecasts walked on at 8-9 deg)";
-  EXPECT_LT(again, 8.0) << "deg, 0.2-1.0 s after walking again (README: 5.2; 14.6 when the relock "
+  EXPECT_LT(again, 8.0) << "deg, 0.2-1.0 s after walking again (README: 5.1; 14.6 when the relock "
                            "kept the stand's style)";
   EXPECT_LT(again, 0.6 * again_zero) << "zero velocity " << again_zero;
 }
@@ -342,7 +342,7 @@ TEST(CmuForecast, APersonSlowerThanAnyoneInTrainingKeepsLock) {
   EXPECT_LE(reinits, 6) << "(README: 4)";
   EXPECT_LT(lost, n / 4) << "frames lost of " << n << " (README: 9 %)";
   EXPECT_LT(std::sqrt(se / n), 0.5 * std::sqrt(se_zero / n))
-      << "deg at 0.5 s (README: 3.86, zero velocity 10.99)";
+      << "deg at 0.5 s (README: 3.89, zero velocity 10.99)";
 }
 
 TEST(CmuForecast, MotionsNoStyleDescribesKeepTheirForecastsBounded) {

@@ -193,8 +193,8 @@ class Estimator {
   };
   CycleCell cycle_cell(double phi) const;
   static void offset_sums(int D, int J, double lambda, double u, const double* keep, const double* add,
-                          const double* inv_n, const double* M, const double* LM, double* C, double* H,
-                          double* C_by_n);  // the M-step's hot loop (see estimator.cpp)
+                          const double* inv_n, const double* M, const double* LM, const double* Lambda, double* C,
+                          double* H, double* C_by_n, double* A);  // the M-step's hot loop (see estimator.cpp)
   /// One forecast step over the D channels (the hot loop; see estimator.cpp).
   static void forecast_step(int D, const float* b, const CycleCell& cell, float beta, const float* res, const float* r,
                             float latent, const float* dmu, float p_phi, float* mu, float* sd);
@@ -233,7 +233,8 @@ class Estimator {
   Eigen::VectorXd b_wysum_;     // D: forgetting sum of u L_d y_d
   Eigen::VectorXd b_wcount_;    // D: forgetting count of the frames in those sums
   Eigen::VectorXd b_prior_;     // D: the prior's pseudo-frames left in b_count_ (forgotten with it)
-  Eigen::MatrixXd b_cross_;     // D x J: work space, H - Lambda c / 2 (see m_step)
+  Eigen::VectorXd b_lambda_;    // D: work space, Lambda (see m_step)
+  Eigen::MatrixXd b_cross_;     // D x J: work space, A = H - Lambda c / 2 (see m_step)
   Eigen::VectorXd b_rhs_;       // D: work space
   Eigen::MatrixXd cross_;       // J x J: work space
   Eigen::VectorXd b_keep_, b_add_, b_y_, b_inv_n_;  // D, work space: a frame's decay, count and clamped y; 1 / N
