@@ -211,7 +211,6 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   b_count_.resize(D_);
   b_basis_.resize(D_, J_);
   b_weighted_.resize(D_, J_);
-  r_floor_ = noise_floor_deg2(*model_, cfg_);
   b_scaled_.resize(D_, J_);
   b_wsum_.resize(D_);
   b_wcount_.resize(D_);
@@ -236,6 +235,7 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   cyc_seen_.resize(D_);
   cyc_pend_n_.resize(D_, 2);
   cyc_pend_s_.resize(D_, 2);
+  r_floor_ = noise_floor_deg2(*model_, cfg_);
   reset();
 }
 
