@@ -402,7 +402,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     throw Error("Estimator::update: time must increase (" + std::to_string(t_s) + " s after " + std::to_string(t_) +
                 " s)");
   UpdateResult res;
-  for (int d = 0; d < D_; ++d) res.observed += std::isfinite(y(d)) ? 1 : 0;
+  res.observed = static_cast<int>(y.array().isFinite().count());
 
   // Keep the frame for a later re-initialisation (only frames that observe something).
   if (res.observed > 0) {
@@ -658,7 +658,7 @@ void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, 
   mw_.noalias() = M_ * w_;
   const int H = static_cast<int>(resid_hist_.cols());
   auto e = resid_hist_.col(resid_next_);
-  for (int d = 0; d < D_; ++d) e(d) = std::isfinite(y(d)) ? static_cast<float>(y(d) - mw_(d) - b_(d)) : 0.0f;
+  e = y.array().isFinite().select((y - mw_ - b_).cast<float>().array(), 0.0f);
   if (cfg_.cycle_memory) {
     // The carry works on what the memory-pulled pose did not predict, read before this
     // frame goes in (else a young bin would explain the frame by itself).
@@ -821,6 +821,25 @@ PHASECAST_HOT_KERNEL void Estimator::offset_sums(int D, int J, double lambda, do
   }
 }
 
+/// The style's weights per channel for the offsets' elimination (see m_step), in one pass
+/// over the D channels: the forgetting sums of u L, u L y and of the frames in them, the
+/// prior's pseudo-frames left (keep: the offsets' decay), and Lambda = sum L (1 + K / n),
+/// the prior's K pseudo-frames at the channel's mean weight sum L / n.
+PHASECAST_HOT_KERNEL void Estimator::elimination_weights(int D, double lambda, double u,
+                                                         const double* __restrict keep,
+                                                         const double* __restrict L, const double* __restrict Ly,
+                                                         double* __restrict prior, double* __restrict wsum,
+                                                         double* __restrict wysum, double* __restrict wcount,
+                                                         double* __restrict Lambda) {
+  for (int d = 0; d < D; ++d) {
+    prior[d] *= keep[d];
+    wsum[d] = lambda * wsum[d] + u * L[d];
+    wysum[d] = lambda * wysum[d] + u * Ly[d];
+    wcount[d] = lambda * wcount[d] + (L[d] > 0.0 ? u : 0.0);
+    Lambda[d] = wsum[d] * (1.0 + prior[d] / std::max(wcount[d], 1e-9));
+  }
+}
+
 void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   // On-line EM (eq. 14-16, 25-28, Sato & Ishii) as discounted sums: with
   // eta_t = (1 + lambda / eta_{t-1})^-1 the normalised statistics <<.>>_t are
@@ -835,7 +854,7 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   // Style: weighted normal equations, L = u robust / R (zero for unobserved channels).
   lm_.noalias() = rinv_.asDiagonal() * M_;
   const double frame_info = (lm_.array() * M_.array()).sum() / J_;  // per style component
-  for (int d = 0; d < D_; ++d) e_(d) = rinv_(d) > 0.0 ? rinv_(d) * y(d) : 0.0;
+  e_ = (rinv_.array() > 0.0).select(rinv_.array() * y.array(), 0.0);  // L y, 0 where unobserved (y NaN)
   G_ *= lambda;
   G_.noalias() += u * M_.transpose().lazyProduct(lm_);
   g_ *= lambda;
@@ -877,15 +896,8 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
     b_sum_.array() = b_keep_.array() * b_sum_.array() + b_add_.array() * b_y_.array();
     b_count_.array() = b_keep_.array() * b_count_.array() + b_add_.array();
     b_inv_n_ = b_count_.cwiseInverse();
-    // The style's weights per channel for the elimination below: Lambda = sum L (1 + K / n),
-    // the prior's K pseudo-frames at the channel's mean weight sum L / n.
-    for (int d = 0; d < D_; ++d) {
-      b_prior_(d) *= b_keep_(d);
-      b_wsum_(d) = lambda * b_wsum_(d) + u * rinv_(d);
-      b_wysum_(d) = lambda * b_wysum_(d) + u * e_(d);
-      b_wcount_(d) = lambda * b_wcount_(d) + (rinv_(d) > 0.0 ? u : 0.0);
-      b_lambda_(d) = b_wsum_(d) * (1.0 + b_prior_(d) / std::max(b_wcount_(d), 1e-9));
-    }
+    elimination_weights(D_, lambda, u, b_keep_.data(), rinv_.data(), e_.data(), b_prior_.data(), b_wsum_.data(),
+                        b_wysum_.data(), b_wcount_.data(), b_lambda_.data());
     offset_sums(D_, J_, lambda, u, b_keep_.data(), b_add_.data(), b_inv_n_.data(), M_.data(), lm_.data(),
                 b_lambda_.data(), b_basis_.data(), b_weighted_.data(), b_scaled_.data(), b_cross_.data());
     for (int d = 0; d < D_; ++d) {

@@ -195,6 +195,9 @@ class Estimator {
   static void offset_sums(int D, int J, double lambda, double u, const double* keep, const double* add,
                           const double* inv_n, const double* M, const double* LM, const double* Lambda, double* C,
                           double* H, double* C_by_n, double* A);  // the M-step's hot loop (see estimator.cpp)
+  static void elimination_weights(int D, double lambda, double u, const double* keep, const double* L,
+                                  const double* Ly, double* prior, double* wsum, double* wysum, double* wcount,
+                                  double* Lambda);  // the M-step's per-channel weights (see estimator.cpp)
   /// One forecast step over the D channels (the hot loop; see estimator.cpp).
   static void forecast_step(int D, const float* b, const CycleCell& cell, float beta, const float* res, const float* r,
                             float latent, const float* dmu, float p_phi, float* mu, float* sd);
