@@ -61,14 +61,23 @@ case "$cmd" in
     cli=$dir/tools/phasecast
     daemon=$dir/daemon/phasecastd
     echo
+    if "$cli" ctl status --timeout 0.3 >/dev/null 2>&1; then  # the demo would talk to that one
+      echo "setup: a phasecastd already answers on 127.0.0.1:5557; stop it first ('phasecast ctl status' shows it)" >&2
+      exit 1
+    fi
     echo "== phasecastd: serving the shipped default model (config/default.pcm) on 127.0.0.1:5555-5557 =="
     "$daemon" --log-level info &
     daemon_pid=$!
     trap 'kill $daemon_pid 2>/dev/null || true' EXIT
     for _ in $(seq 50); do  # until its control socket answers (bounded: 5 s)
+      kill -0 $daemon_pid 2>/dev/null || break
       "$cli" ctl status --timeout 0.2 >/dev/null 2>&1 && break
       sleep 0.1
     done
+    if ! kill -0 $daemon_pid 2>/dev/null; then
+      echo "setup: phasecastd did not start (its message is above)" >&2
+      exit 1
+    fi
     if have_data; then
       cmu=$PHASECAST_DATA/cmu
       stream=("$cmu/08/08_09.amc" "$cmu/35/35_18.amc")
