@@ -821,6 +821,36 @@ PHASECAST_HOT_KERNEL void Estimator::offset_sums(int D, int J, double lambda, do
   }
 }
 
+/// Which channels go into the offsets' sums this frame, branch-free over the D channels:
+/// keep (their decay: lambda, or 1 for a channel left out), add (their count: u or 0) and
+/// y clamped to within snap_deg of the offset; snap_run and spike_run count the frames a
+/// channel has been off by more than snap_deg and beyond the gate (unobserved: unchanged).
+/// A lone value beyond the gate (an Euler flip: 08_09's rthumb.rz has one frame at +105
+/// deg among -70s) waits for the next frame to tell a spike from a shift (the flip moved
+/// the offset 4.8 deg for half a second); from its second frame on a shift goes in as
+/// usual. One frame moves the offset by at most snap_deg's worth: a single wild value
+/// (1e6 deg) must not throw the channel's forecasts off for the frames it takes the sum
+/// to forget it; a real jump that large is taken by the snap (m_step).
+PHASECAST_HOT_KERNEL void Estimator::offset_inputs(int D, double lambda, double u, double snap_deg, double gate,
+                                                   const double* __restrict y, const double* __restrict mw,
+                                                   const double* __restrict b, const double* __restrict z,
+                                                   int* __restrict snap_run, int* __restrict spike_run,
+                                                   double* __restrict keep, double* __restrict add,
+                                                   double* __restrict y_clamped) {
+  for (int d = 0; d < D; ++d) {
+    const bool seen = std::isfinite(y[d]);
+    const double e = seen ? y[d] - mw[d] : 0.0;
+    const int snap = std::abs(e - b[d]) > snap_deg ? snap_run[d] + 1 : 0;
+    const int spike = std::abs(z[d]) > gate ? spike_run[d] + 1 : 0;
+    snap_run[d] = seen ? snap : snap_run[d];
+    spike_run[d] = seen ? spike : spike_run[d];
+    const bool in = seen && spike != 1;
+    keep[d] = in ? lambda : 1.0;
+    add[d] = in ? u : 0.0;
+    y_clamped[d] = in ? mw[d] + std::clamp(e, b[d] - snap_deg, b[d] + snap_deg) : 0.0;
+  }
+}
+
 /// The style's weights per channel for the offsets' elimination (see m_step), in one pass
 /// over the D channels: the forgetting sums of u L, u L y and of the frames in them, the
 /// prior's pseudo-frames left (keep: the offsets' decay), and Lambda = sum L (1 + K / n),
@@ -874,25 +904,8 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   if (cfg_.offsets) {
     // Which channels go in this frame (keep: their decay, add: their count, and their
     // clamped y), then their sums (offset_sums: D x J, one row per channel).
-    for (int d = 0; d < D_; ++d) {
-      b_keep_(d) = 1.0;
-      b_add_(d) = 0.0;
-      if (!std::isfinite(y(d))) continue;
-      const double e = y(d) - mw_(d);
-      snap_run_(d) = std::abs(e - b_(d)) > cfg_.snap_deg ? snap_run_(d) + 1 : 0;
-      // A lone value beyond the gate (an Euler flip: 08_09's rthumb.rz has one frame at
-      // +105 deg among -70s) waits for the next frame to tell a spike from a shift; the
-      // flip moved the offset 4.8 deg for half a second. From its second frame on a
-      // shift goes in as usual.
-      spike_run_(d) = std::abs(z_(d)) > cfg_.gate_level ? spike_run_(d) + 1 : 0;
-      if (spike_run_(d) == 1) continue;
-      b_keep_(d) = lambda;
-      b_add_(d) = u;
-      // One frame moves the offset by at most snap_deg's worth: a single wild value
-      // (1e6 deg) must not throw the channel's forecasts off for the frames it takes
-      // the sum to forget it; a real jump that large is taken by the snap below.
-      b_y_(d) = mw_(d) + std::clamp(e, b_(d) - cfg_.snap_deg, b_(d) + cfg_.snap_deg);
-    }
+    offset_inputs(D_, lambda, u, cfg_.snap_deg, cfg_.gate_level, y.data(), mw_.data(), b_.data(), z_.data(),
+                  snap_run_.data(), spike_run_.data(), b_keep_.data(), b_add_.data(), b_y_.data());
     b_sum_.array() = b_keep_.array() * b_sum_.array() + b_add_.array() * b_y_.array();
     b_count_.array() = b_keep_.array() * b_count_.array() + b_add_.array();
     b_inv_n_ = b_count_.cwiseInverse();

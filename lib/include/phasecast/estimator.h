@@ -195,6 +195,9 @@ class Estimator {
   static void offset_sums(int D, int J, double lambda, double u, const double* keep, const double* add,
                           const double* inv_n, const double* M, const double* LM, const double* Lambda, double* C,
                           double* H, double* C_by_n, double* A);  // the M-step's hot loop (see estimator.cpp)
+  static void offset_inputs(int D, double lambda, double u, double snap_deg, double gate, const double* y,
+                            const double* mw, const double* b, const double* z, int* snap_run, int* spike_run,
+                            double* keep, double* add, double* y_clamped);  // the M-step's channel selection
   static void elimination_weights(int D, double lambda, double u, const double* keep, const double* L,
                                   const double* Ly, double* prior, double* wsum, double* wysum, double* wcount,
                                   double* Lambda);  // the M-step's per-channel weights (see estimator.cpp)
