@@ -469,11 +469,9 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     // exactly the channels that showed it and locked onto the wrong speed for seconds.
     const double scale = cfg_.robust_scale * std::max(1.0, median / kMedianAbsNormal);
     const double c2 = scale * scale;
-    for (int d = 0; d < D_; ++d) {
-      const bool seen = std::isfinite(y(d));
-      weight_(d) = !seen ? 0.0 : cfg_.robust ? 1.0 / (1.0 + z_(d) * z_(d) / c2) : 1.0;
-      rinv_(d) = seen ? weight_(d) / r_eff_(d) : 0.0;  // the frame's precision; the filter's is info times it
-    }
+    weight_ = y.array().isFinite().cast<double>();  // 0 for a channel not observed (its z is 0)
+    if (cfg_.robust) weight_.array() /= 1.0 + z_.array().square() / c2;
+    rinv_ = weight_.cwiseQuotient(r_eff_);  // the frame's precision; the filter's is info times it
     if (info < 1.0) filter_rinv_.noalias() = info * rinv_;
     // The change statistic: a higher quantile, which sees a change confined to a subset
     // of the channels (walk -> run moves mostly the legs) yet ignores a few bad ones.
@@ -526,11 +524,9 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     // On-line R (ALGORITHM.md 5, calibration): the training R is too small for new
     // people; follow the squared innovations, floored at the training R.
     const double a = std::min(1.0, dt / cfg_.r_adapt_s);
-    for (int d = 0; d < D_; ++d) {
-      if (!std::isfinite(y(d))) continue;
-      const double target = std::min(r_(d) * r_(d), 100.0 * r_eff_(d));  // one wild frame moves it little
-      r_eff_(d) = std::max(r_floor_(d), r_eff_(d) + a * (target - r_eff_(d)));
-    }
+    const auto target = r_.array().square().min(100.0 * r_eff_.array());  // one wild frame moves it little
+    r_eff_ = y.array().isFinite().select(r_floor_.array().max(r_eff_.array() + a * (target - r_eff_.array())),
+                                         r_eff_.array());
   }
   if (dt > 0.0) note_interval(dt);
   if (cfg_.adapt) m_step(y, u);
@@ -650,8 +646,7 @@ void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, 
   // A channel the robust weights have all but discarded (|z| beyond the gate: a flipped
   // or wrapped angle, a marker swap) is left out here too, as if unobserved: the carry
   // would add its jump to the next forecasts, and the memory would keep it for cycles.
-  for (int d = 0; d < D_; ++d)
-    inlier_(d) = std::isfinite(frame(d)) && std::abs(z_(d)) <= cfg_.gate_level ? frame(d) : kNaN;
+  inlier_ = (frame.array().isFinite() && z_.array().abs() <= cfg_.gate_level).select(frame, kNaN);
   const Eigen::VectorXd& y = inlier_;
   // M_ holds M(phi) at the posterior phase (the M-step computed it; else compute it).
   if (!cfg_.adapt) table_->basis(ekf_.phase(), M_);
@@ -665,8 +660,7 @@ void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, 
     const CycleCell cell = cycle_cell(ekf_.phase());
     for (int d = 0; d < D_; ++d) cyc_f_(d) = cell.pull(d, static_cast<float>(mw_(d) + b_(d)));
     update_cycle_memory(ekf_.phase(), dt, y);
-    for (int d = 0; d < D_; ++d)
-      if (std::isfinite(y(d))) e(d) = static_cast<float>(y(d)) - cyc_f_(d);
+    e = y.array().isFinite().select(y.cast<float>() - cyc_f_, e);
   }
   if (!cfg_.residual_ar) return;
   resid_norm2_(resid_next_) = e.cast<double>().squaredNorm();
