@@ -56,6 +56,21 @@ TEST_F(EstimatorTest, RecoversPhaseSpeedAndStyleOfAGeneratedStream) {
   EXPECT_LT((est.style() - gen.style).norm() / gen.style.norm(), 0.15);
 }
 
+TEST_F(EstimatorTest, AChannelConstantInTrainingDoesNotOutweighTheOthers) {
+  // CMU's clavicle ry and rz never move in training: their R is 1e-28 deg^2. Floored at
+  // r_min_deg^2 such a channel weighs like any quiet one. Unfloored (r_min_deg 1e-15) it
+  // weighed 1e28 times the others, and a stream where it moves by noise alone was tracked
+  // on that channel: 3 s in, the phase 2.8 rad off and omega 2.6 rad/s for 6.3.
+  auto quiet = std::make_shared<Model>(*model);
+  quiet->r_deg2(0) = 1e-28;
+  const auto quiet_table = std::make_shared<const BasisTable>(*quiet);
+  Generator gen{quiet, quiet->training[1].style, kTwoPi / 1.0, 0.7, 0.5};
+  Estimator est(quiet, quiet_table);
+  for (int k = 0; k < 180; ++k) est.update(k * dt, gen.frame(k * dt));
+  EXPECT_LT(phase_error(est.phase(), gen.phase(179 * dt)), 0.05) << "rad";
+  EXPECT_NEAR(est.omega(), gen.omega, 0.05 * gen.omega);
+}
+
 TEST_F(EstimatorTest, OffsetsAndStyleAreSolvedTogether) {
   // Every training style, with 10 deg offsets on a third of the channels. The offsets'
   // sums hold the first frames, read when the style was still the training mean; solved
