@@ -378,7 +378,7 @@ TEST(CmuForecast, MotionsNoStyleDescribesKeepTheirForecastsBounded) {
       est.update(t / model->rate_hz, y.row(t).transpose());
       est.forecast(N, 1.0 / model->rate_hz, f);
       ASSERT_TRUE(f.mean.allFinite() && f.std.allFinite()) << cases[c].name << " frame " << t;
-      seen = std::max(seen, y.topRows(t + 1).cwiseAbs().maxCoeff());
+      seen = std::max(seen, y.row(t).cwiseAbs().maxCoeff());  // the largest angle so far
       worst = std::max(worst, static_cast<double>(f.mean.cwiseAbs().maxCoeff()));
       style = std::max(style, est.style().norm());
       if (t < 12) continue;
