@@ -117,10 +117,11 @@ void DaemonConfig::validate() const {
     fail("model.preset", "must be 'default' or 'paper'");
   if (!(horizon_s > 0.0 && horizon_s <= 10.0))
     fail("forecast.horizon_s", "must be in (0, 10] seconds");
-  if (forgetting && !(*forgetting > 0.0 && *forgetting <= 1.0))
-    fail("estimator.forgetting", "must be in (0, 1]");
-  if (gate_level && !(*gate_level > 0.0)) fail("estimator.gate_level", "must be positive");
-  if (max_gap_s && !(*max_gap_s > 0.0)) fail("estimator.max_gap_s", "must be positive");
+  try {  // the [estimator] keys: the engine's own range checks, one place for them
+    estimator().validate();
+  } catch (const Error& e) {
+    throw Error(fmt::format("invalid configuration: [estimator] {}", e.what()));
+  }
   if (!(idle_timeout_s > 0.0)) fail("streams.idle_timeout_s", "must be positive");
   if (max_streams < 1) fail("streams.max_streams", "must be at least 1");
   if (max_payload_bytes < 64) fail("streams.max_payload_bytes", "must be at least 64");

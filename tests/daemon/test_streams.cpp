@@ -381,7 +381,8 @@ TEST(DaemonConfig, ErrorsNameTheFileLineAndKey) {
       EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
     }
   };
-  expect_error("[estimator]\nforgetting = 1.5\n", "estimator.forgetting");
+  expect_error("[estimator]\nforgetting = 1.5\n", "[estimator] estimator setting forgetting must be in (0, 1], got 1.5");
+  expect_error("[estimator]\ngate_level = 0\n", "gate_level must be > 0");
   expect_error("[estimator]\n\nforgeting = 0.9\n", "bad.toml:3: unknown key 'forgeting'");
   expect_error("[streams]\nmax_streams = \"many\"\n",
                "bad.toml:2: streams.max_streams must be an integer");

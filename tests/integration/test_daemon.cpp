@@ -259,7 +259,7 @@ TEST(Daemon, StartUpErrorsAreClearAndExitNonZero) {
   EXPECT_EQ(run({PHASECASTD, "--config", bad.string()}, dir / "bad.log"), 1);
   std::ifstream in(dir / "bad.log");
   const std::string log((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  EXPECT_NE(log.find("estimator.forgetting"), std::string::npos) << log;
+  EXPECT_NE(log.find("estimator setting forgetting must be in (0, 1]"), std::string::npos) << log;
 
   DaemonProcess d(dir);  // its ports are taken now
   EXPECT_EQ(run({PHASECASTD, "--pose-endpoint", d.pose, "--forecast-endpoint",
