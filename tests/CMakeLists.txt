@@ -81,3 +81,11 @@ set_target_properties(phasecast_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAK
 add_test(NAME Tools.DeveloperScripts
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_scripts.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
 set_tests_properties(Tools.DeveloperScripts PROPERTIES LABELS integration TIMEOUT 120)
+
+# The README's main command, minus its install and build: tools/setup.sh demo-run on this
+# build, phasecastd on the shipped default model with a replayed stream (the synthetic
+# walk that turns into a run, so that it takes seconds), listened to and stopped cleanly.
+# RUN_SERIAL: the demo uses the daemon's default ports, 127.0.0.1:5555-5557.
+add_test(NAME Tools.DemoRunsEndToEndOnTheShippedModel
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_demo.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+set_tests_properties(Tools.DemoRunsEndToEndOnTheShippedModel PROPERTIES LABELS integration TIMEOUT 120 RUN_SERIAL TRUE)
