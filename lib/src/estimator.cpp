@@ -393,6 +393,56 @@ void Estimator::start_track(double t_s, double phi, double omega) {
   speed_kept_t_ = -kInf;
 }
 
+double Estimator::linearise(const Eigen::Ref<const Eigen::VectorXd>& y, double info) {
+  table_->mean(ekf_.phase(), w_, mu_, dmu_);
+  mu_ += b_;
+  const double p_phi = ekf_.covariance()(1, 1);
+  int n = 0;
+  double ss = 0.0;
+  for (int d = 0; d < D_; ++d) {
+    if (!std::isfinite(y(d))) {
+      r_(d) = 0.0;
+      z_(d) = 0.0;
+      continue;
+    }
+    r_(d) = y(d) - mu_(d);
+    ss += r_(d) * r_(d);
+    z_(d) = r_(d) / std::sqrt(r_eff_(d) + dmu_(d) * dmu_(d) * p_phi);
+    sorted_(n++) = std::abs(z_(d));
+  }
+  std::nth_element(sorted_.data(), sorted_.data() + n / 2, sorted_.data() + n);
+  fit_rms_ = std::sqrt(ss / n);
+  const double median = sorted_(n / 2);
+  // The Cauchy scale is in standard deviations of the frame's own spread when that is
+  // wider than R says (median |z| / 0.6745, the MAD's: 1 for N(0, 1)): a channel is
+  // an outlier among the others, not merely far from a state still far off. Against R
+  // alone, a track that starts off (a new person, the phase 0.4 rad out) down-weighted
+  // exactly the channels that showed it and locked onto the wrong speed for seconds.
+  const double scale = cfg_.robust_scale * std::max(1.0, median / kMedianAbsNormal);
+  const double c2 = scale * scale;
+  weight_ = y.array().isFinite().cast<double>();  // 0 for a channel not observed (its z is 0)
+  if (cfg_.robust) weight_.array() /= 1.0 + z_.array().square() / c2;
+  rinv_ = weight_.cwiseQuotient(r_eff_);  // the frame's precision; the filter's is info times it
+  if (info < 1.0) filter_rinv_.noalias() = info * rinv_;
+  // The change statistic: a higher quantile, which sees a change confined to a subset
+  // of the channels (walk -> run moves mostly the legs) yet ignores a few bad ones.
+  const int q = std::clamp(static_cast<int>(cfg_.change_quantile * n), n / 2, n - 1);
+  std::nth_element(sorted_.data() + n / 2, sorted_.data() + q, sorted_.data() + n);
+  change_level_ = sorted_(q);
+  return median;
+}
+
+bool Estimator::change_detected() {
+  const int F = static_cast<int>(recent_levels_.size());
+  recent_levels_(recent_count_ % F) = change_level_;
+  ++recent_count_;
+  if (recent_count_ < F) return false;
+  sorted_levels_ = recent_levels_;  // (not sorted_: change_frames may exceed D)
+  std::nth_element(sorted_levels_.data(), sorted_levels_.data() + F / 2, sorted_levels_.data() + F);
+  const double short_level = sorted_levels_(F / 2);
+  return short_level > change_floor_ && short_level > cfg_.change_ratio * long_level_;
+}
+
 UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y) {
   if (y.size() != D_)
     throw Error("Estimator::update: frame has " + std::to_string(y.size()) + " channels, the model " +
@@ -441,65 +491,16 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
   ++frames_;
   if (res.observed == 0) return res;  // prediction only
 
-  // Innovation, normalised residuals and robust weights at the predicted state.
-  auto linearise = [&] {
-    table_->mean(ekf_.phase(), w_, mu_, dmu_);
-    mu_ += b_;
-    const double p_phi = ekf_.covariance()(1, 1);
-    int n = 0;
-    double ss = 0.0;
-    for (int d = 0; d < D_; ++d) {
-      if (!std::isfinite(y(d))) {
-        r_(d) = 0.0;
-        z_(d) = 0.0;
-        continue;
-      }
-      r_(d) = y(d) - mu_(d);
-      ss += r_(d) * r_(d);
-      z_(d) = r_(d) / std::sqrt(r_eff_(d) + dmu_(d) * dmu_(d) * p_phi);
-      sorted_(n++) = std::abs(z_(d));
-    }
-    std::nth_element(sorted_.data(), sorted_.data() + n / 2, sorted_.data() + n);
-    fit_rms_ = std::sqrt(ss / n);
-    const double median = sorted_(n / 2);
-    // The Cauchy scale is in standard deviations of the frame's own spread when that is
-    // wider than R says (median |z| / 0.6745, the MAD's: 1 for N(0, 1)): a channel is
-    // an outlier among the others, not merely far from a state still far off. Against R
-    // alone, a track that starts off (a new person, the phase 0.4 rad out) down-weighted
-    // exactly the channels that showed it and locked onto the wrong speed for seconds.
-    const double scale = cfg_.robust_scale * std::max(1.0, median / kMedianAbsNormal);
-    const double c2 = scale * scale;
-    weight_ = y.array().isFinite().cast<double>();  // 0 for a channel not observed (its z is 0)
-    if (cfg_.robust) weight_.array() /= 1.0 + z_.array().square() / c2;
-    rinv_ = weight_.cwiseQuotient(r_eff_);  // the frame's precision; the filter's is info times it
-    if (info < 1.0) filter_rinv_.noalias() = info * rinv_;
-    // The change statistic: a higher quantile, which sees a change confined to a subset
-    // of the channels (walk -> run moves mostly the legs) yet ignores a few bad ones.
-    const int q = std::clamp(static_cast<int>(cfg_.change_quantile * n), n / 2, n - 1);
-    std::nth_element(sorted_.data() + n / 2, sorted_.data() + q, sorted_.data() + n);
-    change_level_ = sorted_(q);
-    return median;
-  };
-  double level = linearise();
+  double level = linearise(y, info);
 
   // Change detection (ALGORITHM.md 5): short-term median level against its long-run value.
   // Not while warming up: the level is still settling from the initialisation.
-  if (cfg_.change_detection && !res.initialised && t_s - t_init_ >= cfg_.warmup_s) {
-    const int F = static_cast<int>(recent_levels_.size());
-    recent_levels_(recent_count_ % F) = change_level_;
-    ++recent_count_;
-    if (recent_count_ >= F) {
-      sorted_levels_ = recent_levels_;  // (not sorted_: change_frames may exceed D)
-      std::nth_element(sorted_levels_.data(), sorted_levels_.data() + F / 2, sorted_levels_.data() + F);
-      const double short_level = sorted_levels_(F / 2);
-      if (short_level > change_floor_ && short_level > cfg_.change_ratio * long_level_) {
-        forget_the_person();
-        initialise(t_s, y, cfg_.change_frames);  // the frames since the change
-        note_reinit(t_s);
-        res.change = res.initialised = true;
-        level = linearise();
-      }
-    }
+  if (cfg_.change_detection && !res.initialised && t_s - t_init_ >= cfg_.warmup_s && change_detected()) {
+    forget_the_person();
+    initialise(t_s, y, cfg_.change_frames);  // the frames since the change
+    note_reinit(t_s);
+    res.change = res.initialised = true;
+    level = linearise(y, info);
   }
   res.level = last_level_ = level;
 

@@ -167,6 +167,12 @@ class Estimator {
   /// The lost-lock check after the update: true if the track was re-acquired.
   bool relock(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y);
   double robust_cost(double phi, const Eigen::Ref<const Eigen::VectorXd>& y);
+  /// Innovation r_, normalised residuals z_, robust weights and the frame's precision
+  /// rinv_ (filter_rinv_ = info x it) at the predicted state; returns the median |z|.
+  double linearise(const Eigen::Ref<const Eigen::VectorXd>& y, double info);
+  /// Pushes the frame's change level; true when the short-term level has risen over
+  /// change_ratio x its long-run value and above the floor (a walk -> run, a new person).
+  bool change_detected();
   void restart_statistics();
   /// Before a re-initialisation that may be another person (or motion): restart the style
   /// statistics and, with reset_offsets_on_change, the offsets and the adapted R.
