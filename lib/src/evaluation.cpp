@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 
 #include "phasecast/basis.h"
 #include "phasecast/error.h"
@@ -98,12 +99,56 @@ void pool_overall(EvalResult& result) {
     all.scored += s.scored;
     all.model.add(s.model);
     for (const auto& [k, v] : s.baselines) all.baselines[k].add(v);
+    for (const auto& [k, v] : s.bounds) all.bounds[k].add(v);
     all.covered += s.covered;
     all.counted += s.counted;
   }
   all.coverage_2std = all.counted > 0 ? all.covered / all.counted : 0.0;
   all.convergence_s = std::numeric_limits<double>::quiet_NaN();
 }
+
+/// A segment's mean cycle: per channel, the mean of its frames in each of B phase bins
+/// (at the filter's phases), read by linear interpolation between bin centres. A bin no
+/// frame fell in takes the nearest filled one's values.
+class MeanCycle {
+ public:
+  MeanCycle(const Eigen::MatrixXd& frames, const std::vector<double>& phase, int bins) : bins_(bins) {
+    const Eigen::Index D = frames.cols();
+    Eigen::MatrixXd sum = Eigen::MatrixXd::Zero(bins, D), count = Eigen::MatrixXd::Zero(bins, D);
+    for (Eigen::Index t = 0; t < frames.rows(); ++t) {
+      if (!std::isfinite(phase[static_cast<size_t>(t)])) continue;
+      const int b = std::min(bins - 1, static_cast<int>(position(phase[static_cast<size_t>(t)])));
+      for (Eigen::Index d = 0; d < D; ++d)
+        if (std::isfinite(frames(t, d))) {
+          sum(b, d) += frames(t, d);
+          count(b, d) += 1;
+        }
+    }
+    mean_ = Eigen::MatrixXd::Constant(bins, D, std::numeric_limits<double>::quiet_NaN());
+    for (Eigen::Index d = 0; d < D; ++d)
+      for (int b = 0; b < bins; ++b)
+        for (int off = 0; off <= bins / 2; ++off) {  // the nearest filled bin, either side
+          const int lo = ((b - off) % bins + bins) % bins, hi = (b + off) % bins;
+          const int src = count(lo, d) > 0 ? lo : count(hi, d) > 0 ? hi : -1;
+          if (src >= 0) {
+            mean_(b, d) = sum(src, d) / count(src, d);
+            break;
+          }
+        }
+  }
+  /// Degrees, channel d at phase phi (rad, any value).
+  double at(double phi, Eigen::Index d) const {
+    const double u = position(phi) - 0.5;  // bin b's centre is at b + 0.5
+    const double f = std::floor(u), a = u - f;
+    const int b0 = ((static_cast<int>(f) % bins_) + bins_) % bins_, b1 = (b0 + 1) % bins_;
+    return (1.0 - a) * mean_(b0, d) + a * mean_(b1, d);
+  }
+
+ private:
+  double position(double phi) const { return wrap_phase(phi) / (2.0 * std::numbers::pi) * bins_; }
+  int bins_;
+  Eigen::MatrixXd mean_;  // bins x D, degrees
+};
 
 }  // namespace
 
@@ -117,6 +162,8 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
   const int n_body = static_cast<int>(std::count(body.begin(), body.end(), true));
 
   const bool fed = opt.stream_rate_hz > 0.0;
+  if (opt.hindsight_bounds && (fed || opt.bound_bins < 4))
+    throw Error("eval: the hindsight bounds need the model's rate and at least 4 phase bins");
   const double feed_rate = fed ? opt.stream_rate_hz : rate;
   const double per_step = feed_rate / rate;  // fed frames per model step
   Eigen::Index total = 0;
@@ -151,6 +198,8 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
   result.steps = N;
   result.protocol = "online";
   const char* kBaselines[] = {"zero_velocity", "constant_velocity", "average_model"};
+  const char* kBounds[] = {"own_cycle_reached_phase", "own_cycle_forecast_phase"};
+  std::vector<double> phase_at, omega_at;  // per fed frame of the segment: the filter's, after it
   Forecast fc, fa;
   Scorer scorer{body};
   const auto skip = static_cast<Eigen::Index>(std::lround(opt.skip_s * rate));
@@ -168,9 +217,16 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
       for (const auto& [name, c] : traced) seg.traces.push_back(ChannelTrace{name, {}, {}, {}});
     const Eigen::Index s0 = start[si], s1 = s0 + segments[si].frames.rows();
     const Eigen::MatrixXd& F = fed ? segments[si].feed : segments[si].frames;  // what is fed, at feed_rate
+    phase_at.assign(static_cast<size_t>(F.rows()), std::numeric_limits<double>::quiet_NaN());
+    omega_at = phase_at;
+    std::vector<Eigen::Index> scored_at;
     for (Eigen::Index j = 0; j < F.rows(); ++j) {
       const double time = static_cast<double>(s0) * dt + static_cast<double>(j) / feed_rate;
       est.update(time, F.row(j).transpose());
+      if (est.initialised()) {
+        phase_at[static_cast<size_t>(j)] = est.phase();
+        omega_at[static_cast<size_t>(j)] = est.omega();
+      }
       average.update(time, F.row(j).transpose());
       // Scored where the frame falls on the model's grid (frame t of the truth).
       const double x = time * rate;
@@ -178,6 +234,7 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
       if (std::abs(x - static_cast<double>(t)) > 1e-6 || t >= s1) continue;
       if (t - s0 < skip || t + N >= s1) continue;
       ++seg.scored;
+      scored_at.push_back(t);
       est.forecast(N, dt, fc);
       average.forecast(N, dt, fa);
       const double e_model = scorer.add(seg.model, Y, t, N, [&](int k, Eigen::Index d) { return fc.mean(d, k - 1); });
@@ -204,6 +261,17 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
           seg.traces[i].predicted.push_back(fc.mean(traced[i].second, N - 1));
           seg.traces[i].observed.push_back(Y(t + N, traced[i].second));
         }
+      }
+    }
+    if (opt.hindsight_bounds) {  // at the model's rate: fed frame j is frame s0 + j
+      const MeanCycle cycle(segments[si].frames, phase_at, opt.bound_bins);
+      for (const char* b : kBounds) seg.bounds[b].resize(N, D, n_body);
+      for (const Eigen::Index t : scored_at) {
+        const auto j = static_cast<size_t>(t - s0);
+        scorer.add(seg.bounds["own_cycle_reached_phase"], Y, t, N,
+                   [&](int k, Eigen::Index d) { return cycle.at(phase_at[j + static_cast<size_t>(k)], d); });
+        scorer.add(seg.bounds["own_cycle_forecast_phase"], Y, t, N,
+                   [&](int k, Eigen::Index d) { return cycle.at(phase_at[j] + omega_at[j] * k * dt, d); });
       }
     }
     seg.coverage_2std = seg.counted > 0 ? seg.covered / seg.counted : 0.0;

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "model_fixture.h"
 #include "phasecast/error.h"
 #include "phasecast/evaluation.h"
@@ -81,6 +83,53 @@ TEST(Evaluation, FeedsAtTheStreamRateAndScoresOnTheModelsGrid) {
   EvalOptions opt;
   opt.stream_rate_hz = 120.0;
   EXPECT_THROW(evaluate_online(model, {empty}, EstimatorConfig{}, opt), Error) << "no frames at the stream rate";
+}
+
+TEST(Evaluation, HindsightBoundsKnowThePersonsCycleButNotTheSpeedAhead) {
+  // The bounds read each segment's own mean cycle at the filter's phases. A person with a
+  // shape of their own (10 deg of second harmonic on every channel, which no style makes):
+  // at the phase the filter reached, their cycle is known from the first frame, far
+  // better than the model, which must learn it. A stream of the model whose speed steps
+  // up halfway (period 1.0 -> 0.85 s, the phase continuous): at the phase the filter
+  // forecast, the bound pays for the speed it did not see coming; at a constant speed the
+  // two agree.
+  const auto model = test::synthetic_model();
+  const Eigen::VectorXd& w = model->training[0].style;
+  auto stream = [&](const std::vector<double>& periods_s, double seconds_each, double harmonic_deg) {
+    const auto per = static_cast<Eigen::Index>(seconds_each * 60);
+    Segment s{"person", Eigen::MatrixXd(static_cast<Eigen::Index>(periods_s.size()) * per, model->channel_count()), {}};
+    double phi = 0.0;
+    for (Eigen::Index t = 0; t < s.frames.rows(); ++t) {
+      s.frames.row(t) = (model->mean(phi, w).array() + harmonic_deg * std::sin(2.0 * phi + 1.0)).transpose();
+      phi += kTwoPi / (60.0 * periods_s[static_cast<size_t>(t / per)]);
+    }
+    return s;
+  };
+  EvalOptions opt;
+  opt.hindsight_bounds = true;
+  auto bound = [](const EvalResult& r, const char* name) { return r.segments[0].bounds.at(name).rmse_all(30); };
+  const EvalResult own = evaluate_online(model, {stream({1.0}, 4.0, 10.0)}, EstimatorConfig{}, opt);
+  ASSERT_EQ(own.segments[0].bounds.size(), 2u);
+  EXPECT_EQ(own.segments[0].bounds.at("own_cycle_reached_phase").frames, own.segments[0].scored);
+  EXPECT_LT(bound(own, "own_cycle_reached_phase"), 1.0) << "the person's own cycle at the filter's phase";
+  EXPECT_LT(bound(own, "own_cycle_reached_phase"), 0.5 * own.segments[0].model.rmse_all(30))
+      << "the model has to learn the shape first";
+  EXPECT_NEAR(own.overall.bounds.at("own_cycle_reached_phase").rmse_all(30), bound(own, "own_cycle_reached_phase"),
+              1e-12);
+
+  const EvalResult steady = evaluate_online(model, {stream({1.0}, 4.0, 0.0)}, EstimatorConfig{}, opt);
+  const EvalResult stepped = evaluate_online(model, {stream({1.0, 0.85}, 2.0, 0.0)}, EstimatorConfig{}, opt);
+  EXPECT_LT(bound(steady, "own_cycle_forecast_phase"), bound(steady, "own_cycle_reached_phase") + 0.2)
+      << "at a constant speed the forecast phase is the reached one";
+  EXPECT_GT(bound(stepped, "own_cycle_forecast_phase"), 2.0 * bound(stepped, "own_cycle_reached_phase"))
+      << "the speed step is not in the phase forecast half a second before it";
+
+  opt.stream_rate_hz = 120.0;
+  Segment fed = stream({1.0}, 2.0, 0.0);
+  fed.feed = fed.frames;
+  EXPECT_THROW(evaluate_online(model, {fed}, EstimatorConfig{}, opt), Error) << "only at the model's rate";
+  EXPECT_TRUE(evaluate_online(model, {stream({1.0}, 2.0, 0.0)}, EstimatorConfig{}).segments[0].bounds.empty())
+      << "only when asked for";
 }
 
 TEST(Evaluation, BodyMaskLeavesOutHandsFingersAndThumbs) {

@@ -28,6 +28,7 @@ struct EvalArgs {
   double adapt_s = 1.67;
   double input_rate_hz = 120.0;
   std::optional<double> stream_rate_hz;
+  bool bounds = false;
   std::optional<std::filesystem::path> asf, json, csv, plot;
   std::vector<std::filesystem::path> files;
 };
@@ -53,6 +54,9 @@ nlohmann::ordered_json segment_json(const SegmentResult& s, const std::vector<in
   j["coverage_2std"] = s.coverage_2std;
   for (const auto& [name, table] : s.baselines)
     j["baselines"][name] = {{"rmse_deg", rmse_json(table, steps, false)}, {"rmse_deg_body", rmse_json(table, steps, true)}};
+  for (const auto& [name, table] : s.bounds)
+    j["hindsight_bounds"][name] = {{"rmse_deg", rmse_json(table, steps, false)},
+                                   {"rmse_deg_body", rmse_json(table, steps, true)}};
   return j;
 }
 
@@ -75,6 +79,17 @@ void print_table(const EvalResult& r, const std::vector<int>& steps, const std::
   };
   for (const auto& s : r.segments) row(s);
   row(r.overall);
+  if (r.overall.bounds.empty()) return;
+  fmt::print("Hindsight bounds at 0.5 s (not predictors: each segment's own mean cycle, from all its frames,\n"
+             "read at the phase the filter reached / at the phase it forecast), all channels [body]\n");
+  auto bound_row = [](const SegmentResult& s) {
+    const int n = s.model.steps();
+    const ErrorTable &reached = s.bounds.at("own_cycle_reached_phase"), &forecast = s.bounds.at("own_cycle_forecast_phase");
+    fmt::print("  {:<10} reached {:6.2f} [{:6.2f}]  forecast {:6.2f} [{:6.2f}]  model {:6.2f}\n", s.name,
+               reached.rmse_all(n), reached.rmse_body(n), forecast.rmse_all(n), forecast.rmse_body(n), s.model.rmse_all(n));
+  };
+  for (const auto& s : r.segments) bound_row(s);
+  bound_row(r.overall);
 }
 
 }  // namespace
@@ -111,6 +126,9 @@ void add_eval(CLI::App& app) {
                   "online: feed the files at this many frames per second (a mocap system's rate; default the "
                   "model's); forecasts keep the model's step and are scored on the frames that fall on its grid")
       ->check(CLI::Range(1.0, 1000.0));
+  cmd->add_flag("--bounds", args->bounds,
+                "online: also score hindsight bounds, each segment's own mean cycle (from all its frames) at the "
+                "phase the filter reached and at the phase it forecast: what knowing the person's cycle would give");
   cmd->add_option("--asf", args->asf, "skeleton for every file (default <subject>.asf beside each)")->check(CLI::ExistingFile);
   cmd->add_option("--json", args->json, "write the results as JSON");
   cmd->add_option("--csv", args->csv, "write per-frame 0.5 s errors as CSV (for plots)");
@@ -132,6 +150,9 @@ void add_eval(CLI::App& app) {
     EvalOptions opt;
     opt.horizon_s = args->horizon_s;
     if (args->stream_rate_hz) opt.stream_rate_hz = *args->stream_rate_hz;
+    if (args->bounds && (args->protocol != "online" || args->stream_rate_hz))
+      throw Error("eval: --bounds applies to the online protocol at the model's rate (no --stream-rate)");
+    opt.hindsight_bounds = args->bounds;
     spdlog::info("evaluating {} segments ({} protocol, preset {})", segments.size(), args->protocol, args->preset);
     const EvalResult r = args->protocol == "offline" ? evaluate_offline(model, segments, cfg, args->adapt_s)
                                                      : evaluate_online(model, segments, cfg, opt);

@@ -37,6 +37,11 @@ struct EvalOptions {
   /// Channels whose horizon forecast and truth are kept per frame (the paper's Fig. 3);
   /// names absent from the model are skipped.
   std::vector<std::string> trace_channels = {"rfemur.rx", "rtibia.rx", "lhumerus.rz"};
+  /// Also score two hindsight bounds (SegmentResult::bounds; on-line protocol at the
+  /// model's rate only). They are not predictors: each reads its segment's own mean cycle,
+  /// made from all of its frames, the scored ones included.
+  bool hindsight_bounds = false;
+  int bound_bins = 32;  ///< phase bins of that mean cycle
 };
 
 /// One channel's forecast at the horizon against the truth, per scored frame.
@@ -67,6 +72,12 @@ struct SegmentResult {
   int frames = 0, scored = 0;
   ErrorTable model;
   std::map<std::string, ErrorTable> baselines;  ///< zero_velocity, constant_velocity, average_model
+  /// With EvalOptions::hindsight_bounds: the segment's own mean cycle per channel, at the
+  /// phases the filter had, read at the phase the filter reached at t + k
+  /// (own_cycle_reached_phase) and at the phase it forecast at t, phi_t + omega_t k dt
+  /// (own_cycle_forecast_phase): what a forecaster that already knew this person's cycle
+  /// would reach with the filter's phase, and with its forecast of the phase.
+  std::map<std::string, ErrorTable> bounds;
   double convergence_s = 0.0;  ///< NaN if the error never settles
   double coverage_2std = 0.0;  ///< fraction of true values inside mean +- 2 std
   double covered = 0, counted = 0;
