@@ -80,8 +80,9 @@ void print_table(const EvalResult& r, const std::vector<int>& steps, const std::
   for (const auto& s : r.segments) row(s);
   row(r.overall);
   if (r.overall.bounds.empty()) return;
-  fmt::print("Hindsight bounds at 0.5 s (not predictors: each segment's own mean cycle, from all its frames,\n"
-             "read at the phase the filter reached / at the phase it forecast), all channels [body]\n");
+  fmt::print("Hindsight bounds at {:.2f} s (not predictors: each segment's own mean cycle, from all its frames,\n"
+             "read at the phase the filter reached / at the phase it forecast), all channels [body]\n",
+             r.horizon_s);
   auto bound_row = [](const SegmentResult& s) {
     const int n = s.model.steps();
     const ErrorTable &reached = s.bounds.at("own_cycle_reached_phase"), &forecast = s.bounds.at("own_cycle_forecast_phase");
