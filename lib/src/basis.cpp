@@ -28,12 +28,24 @@ BasisTable::BasisTable(const Model& model, int nodes)
   }
 }
 
-BasisTable::Cell BasisTable::locate(double phi) const {
-  const double u = wrap_phase(phi) / step_;
+namespace {
+/// The interpolation cell of phi on a table of `nodes` nodes `step` rad apart: the two
+/// nodes' indices and the position between them, [0, 1).
+struct Node {
+  Eigen::Index left, right;
+  double t;
+};
+inline Node node_at(double phi, double step, Eigen::Index nodes) {
+  const double u = wrap_phase(phi) / step;
   auto g = static_cast<Eigen::Index>(u);
-  if (g >= nodes_) g = nodes_ - 1;  // phi rounding to 2 pi
-  const Eigen::Index next = g + 1 == nodes_ ? 0 : g + 1;
-  return {g * styles_, next * styles_, u - static_cast<double>(g)};
+  if (g >= nodes) g = nodes - 1;  // phi rounding to 2 pi
+  return {g, g + 1 == nodes ? 0 : g + 1, u - static_cast<double>(g)};
+}
+}  // namespace
+
+BasisTable::Cell BasisTable::locate(double phi) const {
+  const Node n = node_at(phi, step_, nodes_);
+  return {n.left * styles_, n.right * styles_, n.t};
 }
 
 void BasisTable::basis(double phi, Eigen::Ref<Eigen::MatrixXd> M, Eigen::MatrixXd* dM) const {
@@ -63,6 +75,49 @@ PHASECAST_HOT_KERNEL void combine(const float* __restrict v0, const float* __res
     m[d] = mv;
     dm[d] = dv;
   }
+}
+
+/// The forecast's steps (BasisTable::mean_steps) for J <= kUnrolled styles, the step loop
+/// inside the kernel: per step the cell, the coefficients and combine<J>'s channel loop,
+/// with exactly mean<float>'s arithmetic.
+template <int J>
+PHASECAST_HOT_KERNEL void combine_steps(const float* __restrict values, const double* __restrict variance,
+                                        Eigen::Index D, Eigen::Index nodes, double step, double phi0, double dphi,
+                                        int steps, const double* __restrict w, float* __restrict m,
+                                        float* __restrict dm, double* __restrict latent) {
+  for (int k = 0; k < steps; ++k) {
+    const Node c = node_at(phi0 + dphi * (k + 1), step, nodes);
+    float a0[J], a1[J], s[J];
+    double v = 0.0;
+    for (int j = 0; j < J; ++j) {
+      a0[j] = static_cast<float>((1.0 - c.t) * w[j]);
+      a1[j] = static_cast<float>(c.t * w[j]);
+      s[j] = static_cast<float>(w[j] / step);
+      v += w[j] * w[j] * ((1.0 - c.t) * variance[c.left * J + j] + c.t * variance[c.right * J + j]);
+    }
+    latent[k] = v;
+    const float* __restrict v0 = values + c.left * J * D;
+    const float* __restrict v1 = values + c.right * J * D;
+    float* __restrict mk = m + static_cast<Eigen::Index>(k) * D;
+    float* __restrict dk = dm + static_cast<Eigen::Index>(k) * D;
+    for (Eigen::Index d = 0; d < D; ++d) {
+      float mv = 0.0f, dv = 0.0f;
+      for (int j = 0; j < J; ++j) {
+        const float x0 = v0[j * D + d], x1 = v1[j * D + d];
+        mv += a0[j] * x0 + a1[j] * x1;
+        dv += s[j] * (x1 - x0);
+      }
+      mk[d] = mv;
+      dk[d] = dv;
+    }
+  }
+}
+
+using CombineSteps = void (*)(const float*, const double*, Eigen::Index, Eigen::Index, double, double, double, int,
+                              const double*, float*, float*, double*);
+template <int... I>
+constexpr std::array<CombineSteps, sizeof...(I)> combine_steps_table(std::integer_sequence<int, I...>) {
+  return {&combine_steps<I + 1>...};
 }
 
 template <typename T>
@@ -103,6 +158,19 @@ void BasisTable::mean(double phi, const Eigen::Ref<const Eigen::VectorXd>& style
 template void BasisTable::mean<double>(double, const Eigen::Ref<const Eigen::VectorXd>&, double*, double*,
                                        double*) const;
 template void BasisTable::mean<float>(double, const Eigen::Ref<const Eigen::VectorXd>&, float*, float*, double*) const;
+
+void BasisTable::mean_steps(double phi0, double dphi, int steps, const Eigen::Ref<const Eigen::VectorXd>& style,
+                            float* mean, float* dmean, double* latent) const {
+  const Eigen::Index D = values_.rows();
+  if (styles_ <= kUnrolled) {
+    static constexpr auto kSteps = combine_steps_table(std::make_integer_sequence<int, kUnrolled>());
+    kSteps[static_cast<size_t>(styles_ - 1)](values_.data(), variance_.data(), D, nodes_, step_, phi0, dphi, steps,
+                                             style.data(), mean, dmean, latent);
+    return;
+  }
+  for (int k = 0; k < steps; ++k)
+    this->mean<float>(phi0 + dphi * (k + 1), style, mean + k * D, dmean + k * D, latent + k);
+}
 
 double BasisTable::latent_at(const Cell& c, const Eigen::Ref<const Eigen::VectorXd>& style) const {
   const Eigen::Index g0 = c.left / styles_, g1 = c.right / styles_;

@@ -200,7 +200,6 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   e_.resize(D_);
   inlier_.resize(D_);
   lm_.resize(D_, J_);
-  dmu_f_.resize(D_);
   resid_f_.resize(D_);
   b_f_.resize(D_);
   r_eff_f_.resize(D_);
@@ -998,21 +997,24 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
                           : nullptr;  // the latest frame (arbitrate() stored it last)
   const Eigen::Matrix2d& P0 = ekf_.covariance();
   double p_ww = P0(0, 0), p_wp = P0(0, 1), p_pp = P0(1, 1);
-  const double omega = ekf_.omega();
+  const double dphi = ekf_.omega() * dt_s;
+  if (dmu_steps_.cols() < steps) {  // grows once for a caller's horizon, then is reused
+    dmu_steps_.resize(D_, steps);
+    latent_steps_.resize(steps);
+  }
+  table_->mean_steps(ekf_.phase(), dphi, steps, w_, out.mean.data(), dmu_steps_.data(), latent_steps_.data());
   for (int k = 0; k < steps; ++k) {
     p_pp += dt_s * (2.0 * p_wp + dt_s * p_ww) + q_forecast_.q_phase * dt_s;
     p_wp += dt_s * p_ww;
     p_ww += q_forecast_.q_omega * dt_s;
-    const double phi = ekf_.phase() + omega * dt_s * (k + 1);
+    const double phi = ekf_.phase() + dphi * (k + 1);
     float* mean = out.mean.col(k).data();
-    double latent_d = 0.0;
-    table_->mean(phi, w_, mean, dmu_f_.data(), &latent_d);
-    const auto latent = static_cast<float>(latent_d);
+    const auto latent = static_cast<float>(latent_steps_(k));
     const auto p_phi = static_cast<float>(p_pp);
     float* sd = out.std.col(k).data();
     const float beta = carry((k + 1) * dt_s);
-    forecast_step(D_, b_f_.data(), cycle_cell(phi), beta, resid_f_.data(), r_eff_f_.data(), latent, dmu_f_.data(),
-                  p_phi, mean, sd);
+    forecast_step(D_, b_f_.data(), cycle_cell(phi), beta, resid_f_.data(), r_eff_f_.data(), latent,
+                  dmu_steps_.col(k).data(), p_phi, mean, sd);
     if (hold_weight_ > 0.0f && held) {  // towards the pose held now (observed channels)
       for (int d = 0; d < D_; ++d)
         if (std::isfinite(held[d])) mean[d] += hold_weight_ * (held[d] - mean[d]);

@@ -63,6 +63,34 @@ TEST(BasisTable, TheUnrolledCombinationHoldsForEveryStyleCount) {
   }
 }
 
+TEST(BasisTable, TheForecastsStepsAreExactlyTheSingleEvaluations) {
+  // mean_steps (the forecast's 30 steps in one call) must give bit for bit the mean and
+  // slope a call of mean<float> per step gives, for every style count (J = 1..11: the
+  // one-pass kernels and the multi-pass fallback) and across the wrap at 2 pi.
+  const auto base = test::synthetic_model();
+  for (int J = 1; J <= 11; ++J) {
+    Model m = *base;
+    m.bases.clear();
+    for (int j = 0; j < J; ++j) m.bases.push_back(base->bases[static_cast<size_t>(j % base->style_count())]);
+    const BasisTable table(m);
+    Eigen::VectorXd w(J);
+    for (int j = 0; j < J; ++j) w(j) = 1.0 / (j + 1) - 0.2 * (j % 3);
+    const int D = m.channel_count(), steps = 30;
+    const double phi0 = 5.9, dphi = 0.11;  // crosses 2 pi at step 4
+    Eigen::MatrixXf mean(D, steps), dmean(D, steps), one(D, 1), done(D, 1);
+    Eigen::VectorXd latent(steps);
+    table.mean_steps(phi0, dphi, steps, w, mean.data(), dmean.data(), latent.data());
+    for (int k = 0; k < steps; ++k) {
+      double l = 0.0;
+      table.mean<float>(phi0 + dphi * (k + 1), w, one.data(), done.data(), &l);
+      ASSERT_TRUE((mean.col(k).array() == one.col(0).array()).all()) << "J = " << J << ", step " << k + 1;
+      ASSERT_TRUE((dmean.col(k).array() == done.col(0).array()).all()) << "J = " << J << ", step " << k + 1;
+      // The latent sum may be contracted to FMA in the kernel's x86-64-v3 build: to rounding.
+      ASSERT_NEAR(latent(k), l, 1e-12 * l) << "J = " << J << ", step " << k + 1;
+    }
+  }
+}
+
 TEST(BasisTable, RejectsTooFewNodes) { EXPECT_THROW(BasisTable(*test::synthetic_model(), 4), Error); }
 
 }  // namespace

@@ -40,6 +40,14 @@ class BasisTable {
     this->mean<double>(phi, style, mean.data(), dmean_dphi.data());
   }
 
+  /// A forecast's steps in one call: mean(phi_k, style) and its phase derivative for
+  /// phi_k = phi0 + dphi k, k = 1..steps, into column k - 1 of D x steps column-major
+  /// arrays (degrees, degrees/rad), and latent[k - 1] = latent_variance(phi_k, style).
+  /// The same values as `steps` calls of mean<float> (the latent variance to rounding),
+  /// without their per-call overhead.
+  void mean_steps(double phi0, double dphi, int steps, const Eigen::Ref<const Eigen::VectorXd>& style, float* mean,
+                  float* dmean_dphi, double* latent) const;
+
   /// sum_j w_j^2 s_j(phi): the latent GP variance of eq. 12 (degrees^2, same for every channel).
   double latent_variance(double phi, const Eigen::Ref<const Eigen::VectorXd>& style) const;
 

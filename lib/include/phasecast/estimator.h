@@ -323,7 +323,9 @@ class Estimator {
   // filter takes it times min(u, 1) (filter_rinv_, when that is below 1), the M-step
   // times u.
   mutable Eigen::VectorXd rinv_, filter_rinv_;
-  mutable Eigen::VectorXf dmu_f_, b_f_, r_eff_f_,
+  mutable Eigen::MatrixXf dmu_steps_;  // D x steps: the forecast's d mu / d phi per step
+  mutable Eigen::VectorXd latent_steps_;  // steps: its latent GP variance per step
+  mutable Eigen::VectorXf b_f_, r_eff_f_,
       resid_f_;                     // forecast work space (single precision)
   mutable Eigen::MatrixXd solve_;   // J x J (not symmetric: see m_step)
   mutable Eigen::VectorXd mw_, e_;  // D: M w; weighted y - b
