@@ -62,9 +62,11 @@ constexpr int kUnrolled = 8;  // styles combined per pass over the channels
 /// channels, v0_j and v1_j column j of the two nodes' D x J blocks. With J known at
 /// compile time the channel loop runs once with the style sum unrolled inside (one
 /// store per output instead of J read-modify-write passes).
+/// (Inlined into each kernel, so that it is compiled for the kernel's target.)
 template <int J, bool kAccumulate, typename T>
-PHASECAST_HOT_KERNEL void combine(const float* __restrict v0, const float* __restrict v1, Eigen::Index D, const T* a0,
-                                  const T* a1, const T* s, T* __restrict m, T* __restrict dm) {
+[[gnu::always_inline]] inline void combine_channels(const float* __restrict v0, const float* __restrict v1,
+                                                    Eigen::Index D, const T* a0, const T* a1, const T* s,
+                                                    T* __restrict m, T* __restrict dm) {
   for (Eigen::Index d = 0; d < D; ++d) {
     T mv = kAccumulate ? m[d] : T(0), dv = kAccumulate ? dm[d] : T(0);
     for (int j = 0; j < J; ++j) {
@@ -75,6 +77,28 @@ PHASECAST_HOT_KERNEL void combine(const float* __restrict v0, const float* __res
     m[d] = mv;
     dm[d] = dv;
   }
+}
+
+template <int J, bool kAccumulate, typename T>
+PHASECAST_HOT_KERNEL void combine(const float* __restrict v0, const float* __restrict v1, Eigen::Index D, const T* a0,
+                                  const T* a1, const T* s, T* __restrict m, T* __restrict dm) {
+  combine_channels<J, kAccumulate, T>(v0, v1, D, a0, a1, s, m, dm);
+}
+
+/// Style j's weights on the cell's two nodes (value) and on their difference (slope).
+template <typename T>
+[[gnu::always_inline]] inline void coefficients(double t, double w, double step, T& a0, T& a1, T& s) {
+  a0 = static_cast<T>((1.0 - t) * w);
+  a1 = static_cast<T>(t * w);
+  s = static_cast<T>(w / step);
+}
+
+/// sum_j w_j^2 s_j(phi) between nodes g0 and g1 of the J x G variance table.
+[[gnu::always_inline]] inline double latent_sum(const double* variance, int J, Eigen::Index g0, Eigen::Index g1,
+                                                double t, const double* w) {
+  double v = 0.0;
+  for (int j = 0; j < J; ++j) v += w[j] * w[j] * ((1.0 - t) * variance[g0 * J + j] + t * variance[g1 * J + j]);
+  return v;
 }
 
 /// The forecast's steps (BasisTable::mean_steps) for J <= kUnrolled styles, the step loop
@@ -88,28 +112,10 @@ PHASECAST_HOT_KERNEL void combine_steps(const float* __restrict values, const do
   for (int k = 0; k < steps; ++k) {
     const Node c = node_at(phi0 + dphi * (k + 1), step, nodes);
     float a0[J], a1[J], s[J];
-    double v = 0.0;
-    for (int j = 0; j < J; ++j) {
-      a0[j] = static_cast<float>((1.0 - c.t) * w[j]);
-      a1[j] = static_cast<float>(c.t * w[j]);
-      s[j] = static_cast<float>(w[j] / step);
-      v += w[j] * w[j] * ((1.0 - c.t) * variance[c.left * J + j] + c.t * variance[c.right * J + j]);
-    }
-    latent[k] = v;
-    const float* __restrict v0 = values + c.left * J * D;
-    const float* __restrict v1 = values + c.right * J * D;
-    float* __restrict mk = m + static_cast<Eigen::Index>(k) * D;
-    float* __restrict dk = dm + static_cast<Eigen::Index>(k) * D;
-    for (Eigen::Index d = 0; d < D; ++d) {
-      float mv = 0.0f, dv = 0.0f;
-      for (int j = 0; j < J; ++j) {
-        const float x0 = v0[j * D + d], x1 = v1[j * D + d];
-        mv += a0[j] * x0 + a1[j] * x1;
-        dv += s[j] * (x1 - x0);
-      }
-      mk[d] = mv;
-      dk[d] = dv;
-    }
+    for (int j = 0; j < J; ++j) coefficients(c.t, w[j], step, a0[j], a1[j], s[j]);
+    latent[k] = latent_sum(variance, J, c.left, c.right, c.t, w);
+    const Eigen::Index at = static_cast<Eigen::Index>(k) * D;
+    combine_channels<J, false, float>(values + c.left * J * D, values + c.right * J * D, D, a0, a1, s, m + at, dm + at);
   }
 }
 
@@ -142,12 +148,7 @@ void BasisTable::mean(double phi, const Eigen::Ref<const Eigen::VectorXd>& style
   for (int first = 0; first < styles_; first += kUnrolled) {
     const int n = std::min(kUnrolled, styles_ - first);
     T a0[kUnrolled], a1[kUnrolled], s[kUnrolled];
-    for (int j = 0; j < n; ++j) {
-      const double w = style(first + j);
-      a0[j] = static_cast<T>((1.0 - c.t) * w);
-      a1[j] = static_cast<T>(c.t * w);
-      s[j] = static_cast<T>(w / step_);
-    }
+    for (int j = 0; j < n; ++j) coefficients(c.t, style(first + j), step_, a0[j], a1[j], s[j]);
     const float* v0 = values_.data() + (c.left + first) * D;
     const float* v1 = values_.data() + (c.right + first) * D;
     (first == 0 ? kStore : kAdd)[static_cast<size_t>(n - 1)](v0, v1, D, a0, a1, s, m, dm);
@@ -173,11 +174,7 @@ void BasisTable::mean_steps(double phi0, double dphi, int steps, const Eigen::Re
 }
 
 double BasisTable::latent_at(const Cell& c, const Eigen::Ref<const Eigen::VectorXd>& style) const {
-  const Eigen::Index g0 = c.left / styles_, g1 = c.right / styles_;
-  double v = 0.0;
-  for (int j = 0; j < styles_; ++j)
-    v += style(j) * style(j) * ((1.0 - c.t) * variance_(j, g0) + c.t * variance_(j, g1));
-  return v;
+  return latent_sum(variance_.data(), styles_, c.left / styles_, c.right / styles_, c.t, style.data());
 }
 
 double BasisTable::latent_variance(double phi, const Eigen::Ref<const Eigen::VectorXd>& style) const {
