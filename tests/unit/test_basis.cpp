@@ -41,17 +41,29 @@ TEST(BasisTable, LatentVarianceFollowsTheGps) {
   }
 }
 
+/// The model with J style bases (the synthetic model's, repeated), for every unrolled size.
+Model with_styles(const Model& base, int J) {
+  Model m = base;
+  m.bases.clear();
+  for (int j = 0; j < J; ++j) m.bases.push_back(base.bases[static_cast<size_t>(j % base.style_count())]);
+  return m;
+}
+
+/// A style with weights of both signs and sizes.
+Eigen::VectorXd mixed_style(int J) {
+  Eigen::VectorXd w(J);
+  for (int j = 0; j < J; ++j) w(j) = 1.0 / (j + 1) - 0.2 * (j % 3);
+  return w;
+}
+
 TEST(BasisTable, TheUnrolledCombinationHoldsForEveryStyleCount) {
   // mean() combines up to 8 styles per pass with the style count fixed at compile time;
   // J = 1..11 covers every unrolled size and a second, accumulating pass.
   const auto base = test::synthetic_model();
   for (int J = 1; J <= 11; ++J) {
-    Model m = *base;
-    m.bases.clear();
-    for (int j = 0; j < J; ++j) m.bases.push_back(base->bases[static_cast<size_t>(j % base->style_count())]);
+    const Model m = with_styles(*base, J);
     const BasisTable table(m);
-    Eigen::VectorXd w(J);
-    for (int j = 0; j < J; ++j) w(j) = 1.0 / (j + 1) - 0.2 * (j % 3);
+    const Eigen::VectorXd w = mixed_style(J);
     Eigen::VectorXf mean(m.channel_count()), dmean(m.channel_count());
     Eigen::MatrixXd M(m.channel_count(), J), dM;
     for (double phi : {0.0, 0.4, 2.5, 6.1}) {
@@ -69,12 +81,9 @@ TEST(BasisTable, TheForecastsStepsAreExactlyTheSingleEvaluations) {
   // one-pass kernels and the multi-pass fallback) and across the wrap at 2 pi.
   const auto base = test::synthetic_model();
   for (int J = 1; J <= 11; ++J) {
-    Model m = *base;
-    m.bases.clear();
-    for (int j = 0; j < J; ++j) m.bases.push_back(base->bases[static_cast<size_t>(j % base->style_count())]);
+    const Model m = with_styles(*base, J);
     const BasisTable table(m);
-    Eigen::VectorXd w(J);
-    for (int j = 0; j < J; ++j) w(j) = 1.0 / (j + 1) - 0.2 * (j % 3);
+    const Eigen::VectorXd w = mixed_style(J);
     const int D = m.channel_count(), steps = 30;
     const double phi0 = 5.9, dphi = 0.11;  // crosses 2 pi at step 4
     Eigen::MatrixXf mean(D, steps), dmean(D, steps), one(D, 1), done(D, 1);
