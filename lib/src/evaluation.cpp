@@ -100,6 +100,8 @@ void pool_overall(EvalResult& result) {
     all.model.add(s.model);
     for (const auto& [k, v] : s.baselines) all.baselines[k].add(v);
     for (const auto& [k, v] : s.bounds) all.bounds[k].add(v);
+    if (s.channel_sse.size() > 0)
+      all.channel_sse = all.channel_sse.size() > 0 ? Eigen::VectorXd(all.channel_sse + s.channel_sse) : s.channel_sse;
     all.covered += s.covered;
     all.counted += s.counted;
   }
@@ -212,6 +214,7 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
     seg.name = segments[si].name;
     seg.frames = static_cast<int>(segments[si].frames.rows());
     seg.model.resize(N, D, n_body);
+    seg.channel_sse = Eigen::VectorXd::Zero(D);
     for (const char* b : kBaselines) seg.baselines[b].resize(N, D, n_body);
     if (opt.keep_series)
       for (const auto& [name, c] : traced) seg.traces.push_back(ChannelTrace{name, {}, {}, {}});
@@ -243,6 +246,7 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
           seg.covered += std::abs(fc.mean(d, k - 1) - Y(t + k, d)) <= 2.0 * fc.std(d, k - 1) ? 1 : 0;
           seg.counted += 1;
         }
+      seg.channel_sse += (fc.mean.col(N - 1).cast<double>() - Y.row(t + N).transpose()).array().square().matrix();
       const double e_zero =
           scorer.add(seg.baselines["zero_velocity"], Y, t, N, [&](int, Eigen::Index d) { return Y(t, d); });
       // Velocity from the last two fed frames, within the segment, per model step.

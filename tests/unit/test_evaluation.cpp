@@ -36,6 +36,11 @@ TEST(Evaluation, ScoresTheRightFramesAndComputesTheBaselinesExactly) {
   EXPECT_GE(s.coverage_2std, 0.9);
   EXPECT_EQ(r.overall.scored, s.scored);
   EXPECT_NEAR(r.overall.model.mean_rmse_all(), s.model.mean_rmse_all(), 1e-12);
+  // The per-channel errors at the horizon add up to the horizon's RMSE over the channels.
+  ASSERT_EQ(s.channel_sse.size(), model->channel_count());
+  EXPECT_NEAR(std::sqrt(s.channel_sse.sum() / (s.scored * static_cast<double>(model->channel_count()))),
+              s.model.rmse_all(30), 1e-9);
+  EXPECT_NEAR(r.overall.channel_sse.sum(), s.channel_sse.sum(), 1e-9);
 }
 
 TEST(Evaluation, SegmentsArePlayedBackToBackAndPooled) {
@@ -48,6 +53,7 @@ TEST(Evaluation, SegmentsArePlayedBackToBackAndPooled) {
   const double pooled = std::sqrt((r.segments[0].model.sse_all(29) + r.segments[1].model.sse_all(29)) /
                                   (r.overall.scored * static_cast<double>(model->channel_count())));
   EXPECT_NEAR(r.overall.model.rmse_all(30), pooled, 1e-12);
+  EXPECT_NEAR(r.overall.channel_sse.sum(), r.segments[0].channel_sse.sum() + r.segments[1].channel_sse.sum(), 1e-9);
   EXPECT_LT(r.segments[1].model.rmse_all(30), 0.4 * r.segments[1].baselines.at("zero_velocity").rmse_all(30));
 }
 

@@ -43,7 +43,8 @@ nlohmann::ordered_json rmse_json(const ErrorTable& t, const std::vector<int>& st
   return j;
 }
 
-nlohmann::ordered_json segment_json(const SegmentResult& s, const std::vector<int>& steps) {
+nlohmann::ordered_json segment_json(const SegmentResult& s, const std::vector<int>& steps,
+                                    const std::vector<std::string>& channels) {
   nlohmann::ordered_json j;
   j["file"] = s.name;
   j["frames"] = s.frames;
@@ -54,6 +55,9 @@ nlohmann::ordered_json segment_json(const SegmentResult& s, const std::vector<in
   j["coverage_2std"] = s.coverage_2std;
   for (const auto& [name, table] : s.baselines)
     j["baselines"][name] = {{"rmse_deg", rmse_json(table, steps, false)}, {"rmse_deg_body", rmse_json(table, steps, true)}};
+  if (s.channel_sse.size() == static_cast<Eigen::Index>(channels.size()) && s.scored > 0)
+    for (size_t d = 0; d < channels.size(); ++d)  // at the horizon, the order of the model's channels
+      j["rmse_deg_by_channel"][channels[d]] = std::sqrt(s.channel_sse(static_cast<Eigen::Index>(d)) / s.scored);
   for (const auto& [name, table] : s.bounds)
     j["hindsight_bounds"][name] = {{"rmse_deg", rmse_json(table, steps, false)},
                                    {"rmse_deg_body", rmse_json(table, steps, true)}};
@@ -167,8 +171,8 @@ void add_eval(CLI::App& app) {
       j["preset"] = args->preset;
       j["model"] = args->model.string();
       j["segments"] = nlohmann::ordered_json::array();
-      for (const auto& s : r.segments) j["segments"].push_back(segment_json(s, opt.report_steps));
-      j["overall"] = segment_json(r.overall, opt.report_steps);
+      for (const auto& s : r.segments) j["segments"].push_back(segment_json(s, opt.report_steps, model->channels));
+      j["overall"] = segment_json(r.overall, opt.report_steps, model->channels);
       std::ofstream(*args->json) << j.dump(2) << '\n';
       spdlog::info("wrote {}", args->json->string());
     }

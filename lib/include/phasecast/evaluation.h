@@ -81,6 +81,9 @@ struct SegmentResult {
   double convergence_s = 0.0;  ///< NaN if the error never settles
   double coverage_2std = 0.0;  ///< fraction of true values inside mean +- 2 std
   double covered = 0, counted = 0;
+  /// On-line protocol: per channel, the model's squared error at the horizon summed over
+  /// the scored frames (D, degrees^2; RMSE = sqrt(channel_sse / scored)). Empty offline.
+  Eigen::VectorXd channel_sse;
   // Per scored frame (keep_series): time (s), 0.5 s model and baseline RMSE (all channels).
   std::vector<double> t_s, horizon_rmse, horizon_rmse_zero, horizon_rmse_average;
   std::vector<ChannelTrace> traces;
