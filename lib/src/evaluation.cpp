@@ -100,8 +100,8 @@ void pool_overall(EvalResult& result) {
     all.model.add(s.model);
     for (const auto& [k, v] : s.baselines) all.baselines[k].add(v);
     for (const auto& [k, v] : s.bounds) all.bounds[k].add(v);
-    if (s.channel_sse.size() > 0)
-      all.channel_sse = all.channel_sse.size() > 0 ? Eigen::VectorXd(all.channel_sse + s.channel_sse) : s.channel_sse;
+    if (all.channel_sse.size() == 0) all.channel_sse = Eigen::VectorXd::Zero(s.channel_sse.size());
+    if (s.channel_sse.size() == all.channel_sse.size()) all.channel_sse += s.channel_sse;  // (empty offline)
     all.covered += s.covered;
     all.counted += s.counted;
   }
