@@ -15,9 +15,11 @@ add_executable(phasecast_unit_tests
   unit/test_estimator.cpp
   unit/test_evaluation.cpp
   unit/test_offline.cpp
+  unit/test_kernel.cpp
 )
 target_link_libraries(phasecast_unit_tests PRIVATE phasecast GTest::gtest_main phasecast_warnings)
-target_include_directories(phasecast_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+# lib/src for the white-box test of the kernels' internal helpers (test_kernel.cpp).
+target_include_directories(phasecast_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/lib/src)
 gtest_discover_tests(phasecast_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
 # The wire codecs (proto/).

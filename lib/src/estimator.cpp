@@ -218,7 +218,6 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   b_prior_.resize(D_);
   b_cross_.resize(D_, J_);
   b_rhs_.resize(D_);
-  cross_.resize(J_, J_);
   b_keep_.resize(D_);
   b_add_.resize(D_);
   b_y_.resize(D_);
@@ -630,6 +629,27 @@ void Estimator::arbitrate(double t_s, double dt, const Eigen::Ref<const Eigen::V
   held_next_ = (held_next_ + 1) % P;
 }
 
+namespace {
+/// The bins of phase phi (any phase) on a circle of B bins. Inline: every forecast step
+/// reads one.
+struct Bin {
+  int i, next;  //< the bins either side, next = i + 1 mod B
+  float frac;   //< from i to next, [0, 1)
+};
+[[gnu::always_inline]] inline Bin bin_of(double phi, int B) {
+  const double x = wrap_phase(phi) * (B / kTwoPi);
+  const int i = std::min(static_cast<int>(x), B - 1);
+  return {i, i + 1 == B ? 0 : i + 1, static_cast<float>(x - i)};
+}
+}  // namespace
+
+[[gnu::always_inline]] inline Estimator::CycleCell Estimator::cycle_cell(double phi) const {
+  const int B = static_cast<int>(cyc_time_.size());
+  const Bin c = bin_of(phi, B);
+  return {cyc_mean_.col(c.i).data(), cyc_mean_.col(c.next).data(), cyc_gain_.col(c.i).data(),
+          cyc_gain_.col(c.next).data(), c.frac};
+}
+
 void Estimator::note_interval(double dt) {
   const int n = static_cast<int>(recent_dt_.size());
   recent_dt_(dt_count_ % n) = dt;
@@ -648,9 +668,11 @@ void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, 
   // would add its jump to the next forecasts, and the memory would keep it for cycles.
   inlier_ = (frame.array().isFinite() && z_.array().abs() <= cfg_.gate_level).select(frame, kNaN);
   const Eigen::VectorXd& y = inlier_;
-  // M_ holds M(phi) at the posterior phase (the M-step computed it; else compute it).
-  if (!cfg_.adapt) table_->basis(ekf_.phase(), M_);
-  mw_.noalias() = M_ * w_;
+  // The M-step left mw_ = M(phi) w at the posterior phase and its new style; else compute it.
+  if (!cfg_.adapt) {
+    table_->basis(ekf_.phase(), M_);
+    mw_.noalias() = M_ * w_;
+  }
   const int H = static_cast<int>(resid_hist_.cols());
   auto e = resid_hist_.col(resid_next_);
   e = y.array().isFinite().select((y - mw_ - b_).cast<float>().array(), 0.0f);
@@ -691,17 +713,6 @@ void Estimator::clear_cycle_memory(int channel) {
   cyc_pend_s_.row(channel).setZero();
 }
 
-namespace {
-/// Bin i and weight t of phase phi on a circle of B bins: phi sits between bins i and
-/// (i + 1) mod B, at fraction t from i.
-std::pair<int, float> bin_of(double phi, int B) {
-  double x = phi / kTwoPi;
-  x = (x - std::floor(x)) * B;
-  const int i = std::min(static_cast<int>(x), B - 1);
-  return {i, static_cast<float>(x - i)};
-}
-}  // namespace
-
 void Estimator::update_cycle_memory(double phi, double dt, const Eigen::Ref<const Eigen::VectorXd>& y) {
   // The two bins around phi take the frame with the linear-interpolation weights, scaled
   // by the share of a bin the phase crossed since the last frame: a bin's count is then
@@ -716,12 +727,12 @@ void Estimator::update_cycle_memory(double phi, double dt, const Eigen::Ref<cons
     cyc_y_(d) = seen ? static_cast<float>(y(d)) : 0.0f;
   }
   const int B = static_cast<int>(cyc_time_.size());
-  const auto [i, frac] = bin_of(phi, B);
-  const int bins[2] = {i, (i + 1) % B};
+  const Bin c = bin_of(phi, B);
+  const int bins[2] = {c.i, c.next};
   for (int s = 0; s < 2; ++s)
     if (cyc_pend_bin_[s] >= 0 && cyc_pend_bin_[s] != bins[0] && cyc_pend_bin_[s] != bins[1]) commit_visit(s);
   const auto visit = static_cast<float>(std::min(1.0, std::abs(ekf_.omega()) * dt * B / kTwoPi));
-  const float weights[2] = {visit * (1.0f - frac), visit * frac};
+  const float weights[2] = {visit * (1.0f - c.frac), visit * c.frac};
   for (int k = 0; k < 2; ++k) {
     int s = cyc_pend_bin_[0] == bins[k] ? 0 : cyc_pend_bin_[1] == bins[k] ? 1 : cyc_pend_bin_[0] < 0 ? 0 : 1;
     if (cyc_pend_bin_[s] != bins[k]) {  // a free slot (the other holds the other bin)
@@ -764,13 +775,6 @@ void Estimator::commit_visit(int slot) {
     g[d] = new_count / (new_count + prior);  // trust in the bin's mean grows with its visits
     gm[d] = new_sum / (new_count + prior);
   }
-}
-
-Estimator::CycleCell Estimator::cycle_cell(double phi) const {
-  const int B = static_cast<int>(cyc_time_.size());
-  const auto [i, frac] = bin_of(phi, B);
-  return {cyc_mean_.col(i).data(), cyc_mean_.col((i + 1) % B).data(), cyc_gain_.col(i).data(),
-          cyc_gain_.col((i + 1) % B).data(), frac};
 }
 
 double Estimator::cycle_memory_weight(double phi, int channel) const {
@@ -864,6 +868,73 @@ PHASECAST_HOT_KERNEL void Estimator::elimination_weights(int D, double lambda, d
   }
 }
 
+/// The style's weighted normal equations for one frame, in one kernel over the D x J basis
+/// M (all column-major): mw = M w, LM = L M, Ly = L y (0 where unobserved: L is 0 there
+/// and y NaN), G <- lambda G + u M^T L M (symmetric, both halves written) and
+/// g <- lambda g + u M^T L y. Returns the frame's information per style component,
+/// sum L M^2 / J.
+PHASECAST_HOT_KERNEL double Estimator::style_sums(int D, int J, double lambda, double u, const double* __restrict M,
+                                                  const double* __restrict w, const double* __restrict L,
+                                                  const double* __restrict y, double* __restrict mw,
+                                                  double* __restrict LM, double* __restrict Ly, double* __restrict G,
+                                                  double* __restrict g) {
+  detail::columns_times(M, w, D, J, mw);
+  for (int d = 0; d < D; ++d) Ly[d] = L[d] > 0.0 ? L[d] * y[d] : 0.0;
+  double info = 0.0;
+  for (int j = 0; j < J; ++j) {
+    const double* __restrict m = M + static_cast<std::ptrdiff_t>(j) * D;
+    double* __restrict lm = LM + static_cast<std::ptrdiff_t>(j) * D;
+    for (int d = 0; d < D; ++d) lm[d] = L[d] * m[d];
+    info += detail::lanes_dot(lm, m, D);
+    g[j] = lambda * g[j] + u * detail::lanes_dot(m, Ly, D);
+    for (int k = 0; k <= j; ++k) {
+      const double v = lambda * G[j + k * J] + u * detail::lanes_dot(m, LM + static_cast<std::ptrdiff_t>(k) * D, D);
+      G[j + k * J] = v;
+      G[k + j * J] = v;
+    }
+  }
+  return info / J;
+}
+
+/// The offsets projected out of the style's system (see m_step), with A and c = C / N
+/// from offset_sums and H the style's offset terms: solve -= A^T c + c^T A; s = S / N;
+/// rhs = wysum - Lambda s; wsol -= H^T s + c^T rhs. (All D x J column-major, J x J solve.)
+PHASECAST_HOT_KERNEL void Estimator::eliminate_offsets(int D, int J, const double* __restrict A,
+                                                       const double* __restrict c, const double* __restrict H,
+                                                       const double* __restrict S, const double* __restrict inv_n,
+                                                       const double* __restrict wysum, const double* __restrict Lambda,
+                                                       double* __restrict s, double* __restrict rhs,
+                                                       double* __restrict solve, double* __restrict wsol) {
+  for (int d = 0; d < D; ++d) {
+    s[d] = S[d] * inv_n[d];
+    rhs[d] = wysum[d] - Lambda[d] * s[d];
+  }
+  for (int j = 0; j < J; ++j) {
+    const double* __restrict a_j = A + static_cast<std::ptrdiff_t>(j) * D;
+    const double* __restrict c_j = c + static_cast<std::ptrdiff_t>(j) * D;
+    for (int k = 0; k <= j; ++k) {
+      const double* __restrict a_k = A + static_cast<std::ptrdiff_t>(k) * D;
+      const double* __restrict c_k = c + static_cast<std::ptrdiff_t>(k) * D;
+      const double v = detail::lanes_dot(a_j, c_k, D) + detail::lanes_dot(a_k, c_j, D);
+      solve[j + k * J] -= v;
+      if (k != j) solve[k + j * J] -= v;
+    }
+    wsol[j] -= detail::lanes_dot(H + static_cast<std::ptrdiff_t>(j) * D, s, D) + detail::lanes_dot(c_j, rhs, D);
+  }
+}
+
+/// The M-step's result at the new style w: mw = M w and, with the offsets' sums (S null:
+/// no offsets), b = (S - C w) / N.
+PHASECAST_HOT_KERNEL void Estimator::offsets_and_mean(int D, int J, const double* __restrict S,
+                                                      const double* __restrict C, const double* __restrict N,
+                                                      const double* __restrict M, const double* __restrict w,
+                                                      double* __restrict b, double* __restrict mw) {
+  detail::columns_times(M, w, D, J, mw);
+  if (!S) return;
+  detail::columns_times(C, w, D, J, b);
+  for (int d = 0; d < D; ++d) b[d] = (S[d] - b[d]) / N[d];
+}
+
 void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   // On-line EM (eq. 14-16, 25-28, Sato & Ishii) as discounted sums: with
   // eta_t = (1 + lambda / eta_{t-1})^-1 the normalised statistics <<.>>_t are
@@ -873,16 +944,10 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   // model's rate) forgets lambda^u and adds u times its terms.
   const double lambda = std::abs(u - 1.0) < 1e-6 ? cfg_.forgetting : std::pow(cfg_.forgetting, u);
   table_->basis(ekf_.phase(), M_);  // M(x_t) at the posterior mean, D x J
-  mw_.noalias() = M_ * w_;
 
   // Style: weighted normal equations, L = u robust / R (zero for unobserved channels).
-  lm_.noalias() = rinv_.asDiagonal() * M_;
-  const double frame_info = (lm_.array() * M_.array()).sum() / J_;  // per style component
-  e_ = (rinv_.array() > 0.0).select(rinv_.array() * y.array(), 0.0);  // L y, 0 where unobserved (y NaN)
-  G_ *= lambda;
-  G_.noalias() += u * M_.transpose().lazyProduct(lm_);
-  g_ *= lambda;
-  g_.noalias() += u * M_.transpose() * e_;
+  const double frame_info = style_sums(D_, J_, lambda, u, M_.data(), w_.data(), rinv_.data(), y.data(), mw_.data(),
+                                       lm_.data(), e_.data(), G_.data(), g_.data());
 
   // Offsets, solved jointly with the style. Per channel, b_d = (S_d - C_d w) / N_d with
   // S <- lambda S + u y_d, C_d <- lambda C_d + u M_d, N <- lambda N + u, N starting at K
@@ -926,12 +991,8 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
     // and under the robust weights and adapted R of a motion no style describes (49_06, the
     // cartwheel) it went indefinite: |w| ran away to 1e10 and the forecasts to 1e8 deg.
     // With A = H - Lambda c / 2 (offset_sums), the matrix is G - A^T c - c^T A.
-    cross_.noalias() = b_cross_.transpose().lazyProduct(b_scaled_);  // J x J: no GEMM packing
-    solve_ -= cross_ + cross_.transpose();
-    b_y_ = b_sum_.cwiseProduct(b_inv_n_);  // s = S / N (b_y_ is free again)
-    b_rhs_ = b_wysum_ - b_lambda_.cwiseProduct(b_y_);
-    wsol_.noalias() -= b_weighted_.transpose() * b_y_;
-    wsol_.noalias() -= b_scaled_.transpose() * b_rhs_;
+    eliminate_offsets(D_, J_, b_cross_.data(), b_scaled_.data(), b_weighted_.data(), b_sum_.data(), b_inv_n_.data(),
+                      b_wysum_.data(), b_lambda_.data(), b_y_.data(), b_rhs_.data(), solve_.data(), wsol_.data());
   }
   // A weak ridge towards the target style, in frames' worth of the current frame: it
   // keeps the first frames after a (re)start well posed without slowing adaptation.
@@ -940,17 +1001,14 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   solve_.diagonal().array() += gamma;
   wsol_ += gamma * target;
   if (lu_solve(solve_, wsol_) && wsol_.allFinite()) w_ = wsol_;
-  if (cfg_.offsets) {
-    b_ = b_sum_;
-    b_.noalias() -= b_basis_ * w_;
-    b_.array() /= b_count_.array();
-  }
+  // b = (S - C w) / N and M w at the new style (update_residual reads both).
+  offsets_and_mean(D_, J_, cfg_.offsets ? b_sum_.data() : nullptr, b_basis_.data(), b_count_.data(), M_.data(),
+                   w_.data(), b_.data(), mw_.data());
 }
 
-float Estimator::carry(double tau_s) const {
-  // beta at lag tau / frame interval (in frames of the stream), linear between lags;
+float Estimator::carry(double lag) const {
+  // beta at a lag in frames of the stream (tau / frame interval), linear between lags;
   // beta_0 = 1 (the residual itself), 0 beyond the lags learned.
-  double lag = tau_s / frame_dt_;
   if (lag > resid_lags_ + 1e-6) return 0.0f;
   lag = std::min(lag, static_cast<double>(resid_lags_));
   const int i = static_cast<int>(lag);
@@ -998,6 +1056,7 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
   const Eigen::Matrix2d& P0 = ekf_.covariance();
   double p_ww = P0(0, 0), p_wp = P0(0, 1), p_pp = P0(1, 1);
   const double dphi = ekf_.omega() * dt_s;
+  const double lag_per_step = dt_s / frame_dt_;  // the carry's lag, in the stream's frames
   if (dmu_steps_.cols() < steps) {  // grows once for a caller's horizon, then is reused
     dmu_steps_.resize(D_, steps);
     latent_steps_.resize(steps);
@@ -1012,7 +1071,7 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
     const auto latent = static_cast<float>(latent_steps_(k));
     const auto p_phi = static_cast<float>(p_pp);
     float* sd = out.std.col(k).data();
-    const float beta = carry((k + 1) * dt_s);
+    const float beta = carry((k + 1) * lag_per_step);
     forecast_step(D_, b_f_.data(), cycle_cell(phi), beta, resid_f_.data(), r_eff_f_.data(), latent,
                   dmu_steps_.col(k).data(), p_phi, mean, sd);
     if (hold_weight_ > 0.0f && held) {  // towards the pose held now (observed channels)

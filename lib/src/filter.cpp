@@ -13,10 +13,7 @@ namespace {
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
 }
 
-double wrap_phase(double phi) {
-  // The usual case on the hot path: at most one turn out (a prediction step).
-  if (phi >= 0.0 && phi < kTwoPi) return phi;
-  if (phi >= kTwoPi && phi < 2.0 * kTwoPi) return phi - kTwoPi;
+double wrap_phase_far(double phi) {
   double w = std::fmod(phi, kTwoPi);
   if (w < 0.0) w += kTwoPi;
   return w >= kTwoPi ? 0.0 : w;  // fmod of a value just below 0 can round up to 2 pi

@@ -10,3 +10,30 @@
 #else
 #define PHASECAST_HOT_KERNEL
 #endif
+
+namespace phasecast::detail {
+
+/// sum_i a_i b_i over n values in four interleaved partial sums, added in a fixed order at
+/// the end: the compiler vectorises it (two SSE2 or one AVX2 register) without the
+/// reassociation of -ffast-math, so the per-frame reductions run at the kernels' width.
+/// (Inlined into each kernel, so that it is compiled for the kernel's target.)
+[[gnu::always_inline]] inline double lanes_dot(const double* __restrict a, const double* __restrict b, int n) {
+  double acc[4] = {0.0, 0.0, 0.0, 0.0};
+  int i = 0;
+  for (; i + 4 <= n; i += 4)
+    for (int l = 0; l < 4; ++l) acc[l] += a[i + l] * b[i + l];
+  for (int l = 0; i + l < n; ++l) acc[l] += a[i + l] * b[i + l];
+  return (acc[0] + acc[2]) + (acc[1] + acc[3]);
+}
+
+/// out = M w for an n x J column-major M (one pass per column, vectorised over the rows).
+[[gnu::always_inline]] inline void columns_times(const double* __restrict M, const double* __restrict w, int n, int J,
+                                                 double* __restrict out) {
+  for (int i = 0; i < n; ++i) out[i] = 0.0;
+  for (int j = 0; j < J; ++j) {
+    const double* __restrict m = M + static_cast<long>(j) * n;
+    for (int i = 0; i < n; ++i) out[i] += m[i] * w[j];
+  }
+}
+
+}  // namespace phasecast::detail

@@ -56,6 +56,40 @@ TEST_F(EstimatorTest, RecoversPhaseSpeedAndStyleOfAGeneratedStream) {
   EXPECT_LT((est.style() - gen.style).norm() / gen.style.norm(), 0.15);
 }
 
+// The per-frame kernels run over the channels in vector-width blocks; at 13 channels
+// (neither the CMU set's 56 nor the fixture's 12, both multiples of 4) every remainder
+// path is taken (under the sanitizers in the suite's Debug build: no read or write past
+// a channel array) and the estimator must track as it does on the fixture. That the
+// remainders are summed exactly is Kernel.LanesDotIsTheDotProductAtEveryLength's.
+TEST(EstimatorChannelCount, TracksWithAChannelCountOffTheVectorWidth) {
+  constexpr int D = 13;
+  std::vector<MotionClip> clips;
+  const auto styles = test::training_styles();
+  const double periods[] = {1.05, 0.95, 1.2, 0.75, 0.7, 0.88};
+  for (size_t s = 0; s < styles.size(); ++s)
+    clips.push_back(test::make_clip(std::string(1, 'c').append(std::to_string(s)), styles[s], periods[s], 0.5 * s, 3.0,
+                                    D, 120.0, 0.3, static_cast<unsigned>(s + 1)));
+  TrainOptions o;
+  o.styles = 2;
+  o.phases = 32;
+  o.map_iterations = 50;
+  const auto model = std::make_shared<const Model>(train_model(clips, o));
+  ASSERT_EQ(model->channel_count(), D);
+  Generator gen{model, model->training[2].style, kTwoPi / 1.1, 2.0, 0.5};
+  Estimator est(model, std::make_shared<const BasisTable>(*model));
+  for (int k = 0; k < 120; ++k) est.update(k / 60.0, gen.frame(k / 60.0));
+  const double t = 119 / 60.0;
+  EXPECT_LT(phase_error(est.phase(), gen.phase(t)), 0.05);
+  EXPECT_NEAR(est.omega(), gen.omega, 0.05 * gen.omega);
+  Forecast f;
+  est.forecast(30, 1.0 / 60.0, f);
+  double se = 0;
+  for (int k = 1; k <= 30; ++k)
+    se += (f.mean.col(k - 1).cast<double>() - model->mean(gen.phase(t + k / 60.0), gen.style)).squaredNorm();
+  EXPECT_LT(std::sqrt(se / (30.0 * D)), 1.0) << "0.5 s forecast RMSE, degrees";
+  EXPECT_LT((est.style() - gen.style).norm() / gen.style.norm(), 0.15);
+}
+
 TEST_F(EstimatorTest, AChannelConstantInTrainingDoesNotOutweighTheOthers) {
   // CMU's clavicle ry and rz never move in training: their R is 1e-28 deg^2. Floored at
   // r_min_deg^2 such a channel weighs like any quiet one. Unfloored (r_min_deg 1e-15) it

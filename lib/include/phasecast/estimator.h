@@ -198,6 +198,9 @@ class Estimator {
     }
   };
   CycleCell cycle_cell(double phi) const;
+  static double style_sums(int D, int J, double lambda, double u, const double* M, const double* w, const double* L,
+                           const double* y, double* mw, double* LM, double* Ly, double* G,
+                           double* g);  // the M-step's normal equations (see estimator.cpp)
   static void offset_sums(int D, int J, double lambda, double u, const double* keep, const double* add,
                           const double* inv_n, const double* M, const double* LM, const double* Lambda, double* C,
                           double* H, double* C_by_n, double* A);  // the M-step's hot loop (see estimator.cpp)
@@ -207,6 +210,11 @@ class Estimator {
   static void elimination_weights(int D, double lambda, double u, const double* keep, const double* L,
                                   const double* Ly, double* prior, double* wsum, double* wysum, double* wcount,
                                   double* Lambda);  // the M-step's per-channel weights (see estimator.cpp)
+  static void eliminate_offsets(int D, int J, const double* A, const double* c, const double* H, const double* S,
+                                const double* inv_n, const double* wysum, const double* Lambda, double* s, double* rhs,
+                                double* solve, double* wsol);  // (see estimator.cpp)
+  static void offsets_and_mean(int D, int J, const double* S, const double* C, const double* N, const double* M,
+                               const double* w, double* b, double* mw);  // the M-step's result (see estimator.cpp)
   /// One forecast step over the D channels (the hot loop; see estimator.cpp).
   static void forecast_step(int D, const float* b, const CycleCell& cell, float beta, const float* res, const float* r,
                             float latent, const float* dmu, float p_phi, float* mu, float* sd);
@@ -248,7 +256,6 @@ class Estimator {
   Eigen::VectorXd b_lambda_;    // D: work space, Lambda (see m_step)
   Eigen::MatrixXd b_cross_;     // D x J: work space, A = H - Lambda c / 2 (see m_step)
   Eigen::VectorXd b_rhs_;       // D: work space
-  Eigen::MatrixXd cross_;       // J x J: work space
   Eigen::VectorXd b_keep_, b_add_, b_y_, b_inv_n_;  // D, work space: a frame's decay, count and clamped y; 1 / N
   Eigen::VectorXd b_count_;   // D: forgetting count of frames (plus the prior's pseudo-frames)
   Eigen::VectorXi snap_run_;  // D:     consecutive frames a channel was off by more than snap_deg
@@ -266,7 +273,7 @@ class Estimator {
   Eigen::Matrix<double, 9, 1> recent_dt_, sorted_dt_;  // ring of the last intervals, s (a drop is an outlier)
   int dt_count_ = 0;
   void note_interval(double dt);
-  float carry(double tau_s) const;  // beta(tau), tau s ahead
+  float carry(double lag) const;  // beta(tau) at lag = tau / the stream's frame interval (frames)
   // Cycle memory (beyond the paper): a new person's shape differs from every style
   // combination in ways that repeat every cycle. Remember the person's own mean pose
   // T(phi) per phase bin (a discounted sum S of frames over a discounted count N of visits, decayed
@@ -328,7 +335,7 @@ class Estimator {
   mutable Eigen::VectorXf b_f_, r_eff_f_,
       resid_f_;                     // forecast work space (single precision)
   mutable Eigen::MatrixXd solve_;   // J x J (not symmetric: see m_step)
-  mutable Eigen::VectorXd mw_, e_;  // D: M w; weighted y - b
+  mutable Eigen::VectorXd mw_, e_;  // D: M w (after the M-step: at its new style); L y
   Eigen::VectorXd inlier_;          // D: the frame without its outlying channels (NaN there)
   mutable Eigen::MatrixXd lm_;      // D x J: L M
   mutable Eigen::VectorXd wsol_;    // J

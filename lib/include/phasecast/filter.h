@@ -11,6 +11,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <numbers>
 
 namespace phasecast {
 
@@ -61,7 +62,16 @@ class PhaseEkf {
   Eigen::Matrix2d P_ = Eigen::Matrix2d::Identity();
 };
 
-/// phi wrapped into [0, 2 pi).
-double wrap_phase(double phi);
+/// phi wrapped into [0, 2 pi) by fmod (any phase, however many turns out).
+double wrap_phase_far(double phi);
+
+/// phi wrapped into [0, 2 pi). Inline for the usual case on the hot paths (a prediction
+/// or forecast step: at most one turn out), which every forecast step takes.
+inline double wrap_phase(double phi) {
+  constexpr double kTurn = 2.0 * std::numbers::pi;
+  if (phi >= 0.0 && phi < kTurn) return phi;
+  if (phi >= kTurn && phi < 2.0 * kTurn) return phi - kTurn;
+  return wrap_phase_far(phi);
+}
 
 }  // namespace phasecast
