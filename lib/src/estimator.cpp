@@ -685,14 +685,9 @@ void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, 
     e = y.array().isFinite().select(y.cast<float>() - cyc_f_, e);
   }
   if (!cfg_.residual_ar) return;
-  resid_norm2_(resid_next_) = e.cast<double>().squaredNorm();
   const double keep = cfg_.residual_memory_s > 0.0 ? std::exp(-dt / cfg_.residual_memory_s) : 1.0;
-  for (int k = 1; k <= resid_lags_ && k < resid_count_ + 1; ++k) {
-    const int past = (resid_next_ - k + H) % H;
-    resid_xy_(k - 1) = keep * resid_xy_(k - 1) + static_cast<double>(resid_hist_.col(past).dot(e));
-    resid_xx_(k - 1) = keep * resid_xx_(k - 1) + resid_norm2_(past);
-    beta_(k - 1) = resid_xx_(k - 1) > 0.0 ? std::clamp(resid_xy_(k - 1) / resid_xx_(k - 1), -1.0, 1.0) : 0.0;
-  }
+  carry_sums(D_, std::min(resid_lags_, resid_count_), H, resid_next_, keep, resid_hist_.data(), resid_norm2_.data(),
+             resid_xy_.data(), resid_xx_.data(), beta_.data());
   resid_next_ = (resid_next_ + 1) % H;
   resid_count_ = std::min(resid_count_ + 1, H);
 }
@@ -1004,6 +999,24 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   // b = (S - C w) / N and M w at the new style (update_residual reads both).
   offsets_and_mean(D_, J_, cfg_.offsets ? b_sum_.data() : nullptr, b_basis_.data(), b_count_.data(), M_.data(),
                    w_.data(), b_.data(), mw_.data());
+}
+
+/// The carry's regression for a new residual e_t (column `next` of the D x H ring `hist`):
+/// its |e|^2 into norm2, and for lags k = 1..lags the discounted sums of e_{t-k} . e_t
+/// and |e_{t-k}|^2 and beta_k = xy / xx, clamped to [-1, 1]. The ring's lag dot products
+/// are most of the update's residual work, so they run at the kernels' width.
+PHASECAST_HOT_KERNEL void Estimator::carry_sums(int D, int lags, int H, int next, double keep,
+                                                const float* __restrict hist, double* __restrict norm2,
+                                                double* __restrict xy, double* __restrict xx, double* __restrict beta) {
+  const float* __restrict e = hist + static_cast<std::ptrdiff_t>(next) * D;
+  norm2[next] = static_cast<double>(detail::lanes_dot(e, e, D));
+  for (int k = 1; k <= lags; ++k) {
+    const int past = next - k < 0 ? next - k + H : next - k;
+    const float* __restrict then = hist + static_cast<std::ptrdiff_t>(past) * D;
+    xy[k - 1] = keep * xy[k - 1] + static_cast<double>(detail::lanes_dot(then, e, D));
+    xx[k - 1] = keep * xx[k - 1] + norm2[past];
+    beta[k - 1] = xx[k - 1] > 0.0 ? std::clamp(xy[k - 1] / xx[k - 1], -1.0, 1.0) : 0.0;
+  }
 }
 
 float Estimator::carry(double lag) const {

@@ -13,17 +13,22 @@
 
 namespace phasecast::detail {
 
-/// sum_i a_i b_i over n values in four interleaved partial sums, added in a fixed order at
-/// the end: the compiler vectorises it (two SSE2 or one AVX2 register) without the
-/// reassociation of -ffast-math, so the per-frame reductions run at the kernels' width.
-/// (Inlined into each kernel, so that it is compiled for the kernel's target.)
-[[gnu::always_inline]] inline double lanes_dot(const double* __restrict a, const double* __restrict b, int n) {
-  double acc[4] = {0.0, 0.0, 0.0, 0.0};
+/// sum_i a_i b_i over n values in interleaved partial sums (one AVX2 register's worth:
+/// 4 doubles, 8 floats), added pairwise in a fixed order at the end: the compiler
+/// vectorises it without the reassociation of -ffast-math, so the per-frame reductions
+/// run at the kernels' width. (Inlined into each kernel, so that it is compiled for the
+/// kernel's target.)
+template <typename T>
+[[gnu::always_inline]] inline T lanes_dot(const T* __restrict a, const T* __restrict b, int n) {
+  constexpr int kLanes = 32 / sizeof(T);
+  T acc[kLanes] = {};
   int i = 0;
-  for (; i + 4 <= n; i += 4)
-    for (int l = 0; l < 4; ++l) acc[l] += a[i + l] * b[i + l];
+  for (; i + kLanes <= n; i += kLanes)
+    for (int l = 0; l < kLanes; ++l) acc[l] += a[i + l] * b[i + l];
   for (int l = 0; i + l < n; ++l) acc[l] += a[i + l] * b[i + l];
-  return (acc[0] + acc[2]) + (acc[1] + acc[3]);
+  for (int width = kLanes / 2; width > 0; width /= 2)
+    for (int l = 0; l < width; ++l) acc[l] += acc[l + width];
+  return acc[0];
 }
 
 /// out = M w for an n x J column-major M (one pass per column, vectorised over the rows).

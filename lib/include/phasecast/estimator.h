@@ -215,6 +215,8 @@ class Estimator {
                                 double* solve, double* wsol);  // (see estimator.cpp)
   static void offsets_and_mean(int D, int J, const double* S, const double* C, const double* N, const double* M,
                                const double* w, double* b, double* mw);  // the M-step's result (see estimator.cpp)
+  static void carry_sums(int D, int lags, int H, int next, double keep, const float* hist, double* norm2, double* xy,
+                         double* xx, double* beta);  // the residual carry's regression (see estimator.cpp)
   /// One forecast step over the D channels (the hot loop; see estimator.cpp).
   static void forecast_step(int D, const float* b, const CycleCell& cell, float beta, const float* res, const float* r,
                             float latent, const float* dmu, float p_phi, float* mu, float* sd);
