@@ -391,23 +391,41 @@ void Estimator::start_track(double t_s, double phi, double omega) {
   speed_kept_t_ = -kInf;
 }
 
+/// The frame's residuals r = y - mu and normalised residuals z = r / sqrt(R + dmu^2 P_phiphi)
+/// (both 0 for a channel not observed, y NaN) over the D channels, branch-free so that the
+/// square roots and divisions run at the kernels' width. Returns sum r^2.
+PHASECAST_HOT_KERNEL double Estimator::residuals(int D, double p_phi, const double* __restrict y,
+                                                 const double* __restrict mu, const double* __restrict dmu,
+                                                 const double* __restrict r_eff, double* __restrict r,
+                                                 double* __restrict z) {
+  for (int d = 0; d < D; ++d) {
+    const double rv = std::isfinite(y[d]) ? y[d] - mu[d] : 0.0;
+    r[d] = rv;
+    z[d] = rv / std::sqrt(r_eff[d] + dmu[d] * dmu[d] * p_phi);
+  }
+  return detail::lanes_dot(r, r, D);
+}
+
+/// The Cauchy weights 1 / (1 + z^2 / c^2) (inv_c2 = 1 / c^2; 0: no down-weighting), 0 for
+/// a channel not observed, and the frame's precision weight / R.
+PHASECAST_HOT_KERNEL void Estimator::robust_precision(int D, double inv_c2, const double* __restrict y,
+                                                      const double* __restrict z, const double* __restrict r_eff,
+                                                      double* __restrict weight, double* __restrict rinv) {
+  for (int d = 0; d < D; ++d) {
+    const double w = std::isfinite(y[d]) ? 1.0 / (1.0 + z[d] * z[d] * inv_c2) : 0.0;
+    weight[d] = w;
+    rinv[d] = w / r_eff[d];
+  }
+}
+
 double Estimator::linearise(const Eigen::Ref<const Eigen::VectorXd>& y, double info) {
   table_->mean(ekf_.phase(), w_, mu_, dmu_);
   mu_ += b_;
-  const double p_phi = ekf_.covariance()(1, 1);
+  const double ss =
+      residuals(D_, ekf_.covariance()(1, 1), y.data(), mu_.data(), dmu_.data(), r_eff_.data(), r_.data(), z_.data());
   int n = 0;
-  double ss = 0.0;
-  for (int d = 0; d < D_; ++d) {
-    if (!std::isfinite(y(d))) {
-      r_(d) = 0.0;
-      z_(d) = 0.0;
-      continue;
-    }
-    r_(d) = y(d) - mu_(d);
-    ss += r_(d) * r_(d);
-    z_(d) = r_(d) / std::sqrt(r_eff_(d) + dmu_(d) * dmu_(d) * p_phi);
-    sorted_(n++) = std::abs(z_(d));
-  }
+  for (int d = 0; d < D_; ++d)
+    if (std::isfinite(y(d))) sorted_(n++) = std::abs(z_(d));
   std::nth_element(sorted_.data(), sorted_.data() + n / 2, sorted_.data() + n);
   fit_rms_ = std::sqrt(ss / n);
   const double median = sorted_(n / 2);
@@ -418,9 +436,8 @@ double Estimator::linearise(const Eigen::Ref<const Eigen::VectorXd>& y, double i
   // exactly the channels that showed it and locked onto the wrong speed for seconds.
   const double scale = cfg_.robust_scale * std::max(1.0, median / kMedianAbsNormal);
   const double c2 = scale * scale;
-  weight_ = y.array().isFinite().cast<double>();  // 0 for a channel not observed (its z is 0)
-  if (cfg_.robust) weight_.array() /= 1.0 + z_.array().square() / c2;
-  rinv_ = weight_.cwiseQuotient(r_eff_);  // the frame's precision; the filter's is info times it
+  // The frame's precision (the filter's is info times it): Cauchy weights / R, 0 unobserved.
+  robust_precision(D_, cfg_.robust ? 1.0 / c2 : 0.0, y.data(), z_.data(), r_eff_.data(), weight_.data(), rinv_.data());
   if (info < 1.0) filter_rinv_.noalias() = info * rinv_;
   // The change statistic: a higher quantile, which sees a change confined to a subset
   // of the channels (walk -> run moves mostly the legs) yet ignores a few bad ones.

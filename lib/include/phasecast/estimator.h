@@ -198,6 +198,10 @@ class Estimator {
     }
   };
   CycleCell cycle_cell(double phi) const;
+  static double residuals(int D, double p_phi, const double* y, const double* mu, const double* dmu,
+                          const double* r_eff, double* r, double* z);  // the filter's residuals (see estimator.cpp)
+  static void robust_precision(int D, double inv_c2, const double* y, const double* z, const double* r_eff,
+                               double* weight, double* rinv);  // the frame's robust weights (see estimator.cpp)
   static double style_sums(int D, int J, double lambda, double u, const double* M, const double* w, const double* L,
                            const double* y, double* mw, double* LM, double* Ly, double* G,
                            double* g);  // the M-step's normal equations (see estimator.cpp)
