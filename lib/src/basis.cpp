@@ -58,39 +58,33 @@ void BasisTable::basis(double phi, Eigen::Ref<Eigen::MatrixXd> M, Eigen::MatrixX
 namespace {
 constexpr int kUnrolled = 8;  // styles combined per pass over the channels
 
-/// m (+)= sum_j (a0_j v0_j + a1_j v1_j), dm (+)= sum_j s_j (v1_j - v0_j) over D
-/// channels, v0_j and v1_j column j of the two nodes' D x J blocks. With J known at
-/// compile time the channel loop runs once with the style sum unrolled inside (one
-/// store per output instead of J read-modify-write passes).
+/// m (+)= sum_j w_j (v0_j + t (v1_j - v0_j)), dm (+)= sum_j w_j (v1_j - v0_j) / step over
+/// D channels, v0_j and v1_j column j of the two nodes' D x J blocks. Summed as a + t b
+/// with a = sum_j w_j v0_j and b = sum_j w_j (v1_j - v0_j): three operations per style
+/// and channel (weights on each node took four). With J known at compile time the
+/// channel loop runs once with the style sum unrolled inside (one store per output
+/// instead of J read-modify-write passes).
 /// (Inlined into each kernel, so that it is compiled for the kernel's target.)
 template <int J, bool kAccumulate, typename T>
 [[gnu::always_inline]] inline void combine_channels(const float* __restrict v0, const float* __restrict v1,
-                                                    Eigen::Index D, const T* a0, const T* a1, const T* s,
-                                                    T* __restrict m, T* __restrict dm) {
+                                                    Eigen::Index D, const T* w, T t, T inv_step, T* __restrict m,
+                                                    T* __restrict dm) {
   for (Eigen::Index d = 0; d < D; ++d) {
-    T mv = kAccumulate ? m[d] : T(0), dv = kAccumulate ? dm[d] : T(0);
+    T a = T(0), b = T(0);
     for (int j = 0; j < J; ++j) {
       const T x0 = v0[j * D + d], x1 = v1[j * D + d];
-      mv += a0[j] * x0 + a1[j] * x1;
-      dv += s[j] * (x1 - x0);
+      a += w[j] * x0;
+      b += w[j] * (x1 - x0);
     }
-    m[d] = mv;
-    dm[d] = dv;
+    m[d] = (kAccumulate ? m[d] : T(0)) + (a + t * b);
+    dm[d] = (kAccumulate ? dm[d] : T(0)) + b * inv_step;
   }
 }
 
 template <int J, bool kAccumulate, typename T>
-PHASECAST_HOT_KERNEL void combine(const float* __restrict v0, const float* __restrict v1, Eigen::Index D, const T* a0,
-                                  const T* a1, const T* s, T* __restrict m, T* __restrict dm) {
-  combine_channels<J, kAccumulate, T>(v0, v1, D, a0, a1, s, m, dm);
-}
-
-/// Style j's weights on the cell's two nodes (value) and on their difference (slope).
-template <typename T>
-[[gnu::always_inline]] inline void coefficients(double t, double w, double step, T& a0, T& a1, T& s) {
-  a0 = static_cast<T>((1.0 - t) * w);
-  a1 = static_cast<T>(t * w);
-  s = static_cast<T>(w / step);
+PHASECAST_HOT_KERNEL void combine(const float* __restrict v0, const float* __restrict v1, Eigen::Index D, const T* w,
+                                  T t, T inv_step, T* __restrict m, T* __restrict dm) {
+  combine_channels<J, kAccumulate, T>(v0, v1, D, w, t, inv_step, m, dm);
 }
 
 /// sum_j w_j^2 s_j(phi) between nodes g0 and g1 of the J x G variance table.
@@ -102,20 +96,22 @@ template <typename T>
 }
 
 /// The forecast's steps (BasisTable::mean_steps) for J <= kUnrolled styles, the step loop
-/// inside the kernel: per step the cell, the coefficients and combine<J>'s channel loop,
+/// inside the kernel: per step the cell and combine<J>'s channel loop,
 /// with exactly mean<float>'s arithmetic.
 template <int J>
 PHASECAST_HOT_KERNEL void combine_steps(const float* __restrict values, const double* __restrict variance,
                                         Eigen::Index D, Eigen::Index nodes, double step, double phi0, double dphi,
                                         int steps, const double* __restrict w, float* __restrict m,
                                         float* __restrict dm, double* __restrict latent) {
+  float wf[J];
+  for (int j = 0; j < J; ++j) wf[j] = static_cast<float>(w[j]);
+  const auto inv_step = static_cast<float>(1.0 / step);
   for (int k = 0; k < steps; ++k) {
     const Node c = node_at(phi0 + dphi * (k + 1), step, nodes);
-    float a0[J], a1[J], s[J];
-    for (int j = 0; j < J; ++j) coefficients(c.t, w[j], step, a0[j], a1[j], s[j]);
     latent[k] = latent_sum(variance, J, c.left, c.right, c.t, w);
     const Eigen::Index at = static_cast<Eigen::Index>(k) * D;
-    combine_channels<J, false, float>(values + c.left * J * D, values + c.right * J * D, D, a0, a1, s, m + at, dm + at);
+    combine_channels<J, false, float>(values + c.left * J * D, values + c.right * J * D, D, wf, static_cast<float>(c.t),
+                                      inv_step, m + at, dm + at);
   }
 }
 
@@ -127,7 +123,7 @@ constexpr std::array<CombineSteps, sizeof...(I)> combine_steps_table(std::intege
 }
 
 template <typename T>
-using Combine = void (*)(const float*, const float*, Eigen::Index, const T*, const T*, const T*, T*, T*);
+using Combine = void (*)(const float*, const float*, Eigen::Index, const T*, T, T, T*, T*);
 
 /// combine<n, kAccumulate> for n = 1..kUnrolled, indexed by n - 1.
 template <bool kAccumulate, typename T, int... I>
@@ -147,11 +143,12 @@ void BasisTable::mean(double phi, const Eigen::Ref<const Eigen::VectorXd>& style
   const Eigen::Index D = values_.rows();
   for (int first = 0; first < styles_; first += kUnrolled) {
     const int n = std::min(kUnrolled, styles_ - first);
-    T a0[kUnrolled], a1[kUnrolled], s[kUnrolled];
-    for (int j = 0; j < n; ++j) coefficients(c.t, style(first + j), step_, a0[j], a1[j], s[j]);
+    T w[kUnrolled];
+    for (int j = 0; j < n; ++j) w[j] = static_cast<T>(style(first + j));
     const float* v0 = values_.data() + (c.left + first) * D;
     const float* v1 = values_.data() + (c.right + first) * D;
-    (first == 0 ? kStore : kAdd)[static_cast<size_t>(n - 1)](v0, v1, D, a0, a1, s, m, dm);
+    (first == 0 ? kStore : kAdd)[static_cast<size_t>(n - 1)](v0, v1, D, w, static_cast<T>(c.t),
+                                                             static_cast<T>(1.0 / step_), m, dm);
   }
   if (latent) *latent = latent_at(c, style);
 }
