@@ -391,13 +391,14 @@ void Estimator::start_track(double t_s, double phi, double omega) {
   speed_kept_t_ = -kInf;
 }
 
+namespace {
+
 /// The frame's residuals r = y - mu and normalised residuals z = r / sqrt(R + dmu^2 P_phiphi)
 /// (both 0 for a channel not observed, y NaN) over the D channels, branch-free so that the
 /// square roots and divisions run at the kernels' width. Returns sum r^2.
-PHASECAST_HOT_KERNEL double Estimator::residuals(int D, double p_phi, const double* __restrict y,
-                                                 const double* __restrict mu, const double* __restrict dmu,
-                                                 const double* __restrict r_eff, double* __restrict r,
-                                                 double* __restrict z) {
+PHASECAST_HOT_KERNEL double residuals(int D, double p_phi, const double* __restrict y, const double* __restrict mu,
+                                      const double* __restrict dmu, const double* __restrict r_eff,
+                                      double* __restrict r, double* __restrict z) {
   for (int d = 0; d < D; ++d) {
     const double rv = std::isfinite(y[d]) ? y[d] - mu[d] : 0.0;
     r[d] = rv;
@@ -408,15 +409,17 @@ PHASECAST_HOT_KERNEL double Estimator::residuals(int D, double p_phi, const doub
 
 /// The Cauchy weights 1 / (1 + z^2 / c^2) (inv_c2 = 1 / c^2; 0: no down-weighting), 0 for
 /// a channel not observed, and the frame's precision weight / R.
-PHASECAST_HOT_KERNEL void Estimator::robust_precision(int D, double inv_c2, const double* __restrict y,
-                                                      const double* __restrict z, const double* __restrict r_eff,
-                                                      double* __restrict weight, double* __restrict rinv) {
+PHASECAST_HOT_KERNEL void robust_precision(int D, double inv_c2, const double* __restrict y, const double* __restrict z,
+                                           const double* __restrict r_eff, double* __restrict weight,
+                                           double* __restrict rinv) {
   for (int d = 0; d < D; ++d) {
     const double w = std::isfinite(y[d]) ? 1.0 / (1.0 + z[d] * z[d] * inv_c2) : 0.0;
     weight[d] = w;
     rinv[d] = w / r_eff[d];
   }
 }
+
+}  // namespace
 
 double Estimator::linearise(const Eigen::Ref<const Eigen::VectorXd>& y, double info) {
   table_->mean(ekf_.phase(), w_, mu_, dmu_);
@@ -679,6 +682,28 @@ void Estimator::note_interval(double dt) {
                            static_cast<int>(beta_.size()));
 }
 
+namespace {
+
+/// The carry's regression for a new residual e_t (column `next` of the D x H ring `hist`):
+/// its |e|^2 into norm2, and for lags k = 1..lags the discounted sums of e_{t-k} . e_t
+/// and |e_{t-k}|^2 and beta_k = xy / xx, clamped to [-1, 1]. The ring's lag dot products
+/// are most of the update's residual work, so they run at the kernels' width.
+PHASECAST_HOT_KERNEL void carry_sums(int D, int lags, int H, int next, double keep, const float* __restrict hist,
+                                     double* __restrict norm2, double* __restrict xy, double* __restrict xx,
+                                     double* __restrict beta) {
+  const float* __restrict e = hist + static_cast<std::ptrdiff_t>(next) * D;
+  norm2[next] = static_cast<double>(detail::lanes_dot(e, e, D));
+  for (int k = 1; k <= lags; ++k) {
+    const int past = next - k < 0 ? next - k + H : next - k;
+    const float* __restrict then = hist + static_cast<std::ptrdiff_t>(past) * D;
+    xy[k - 1] = keep * xy[k - 1] + static_cast<double>(detail::lanes_dot(then, e, D));
+    xx[k - 1] = keep * xx[k - 1] + norm2[past];
+    beta[k - 1] = xx[k - 1] > 0.0 ? std::clamp(xy[k - 1] / xx[k - 1], -1.0, 1.0) : 0.0;
+  }
+}
+
+}  // namespace
+
 void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, double dt) {
   // A channel the robust weights have all but discarded (|z| beyond the gate: a flipped
   // or wrapped angle, a marker swap) is left out here too, as if unobserved: the carry
@@ -802,17 +827,18 @@ const float* Estimator::latest_residual() const {
   return resid_hist_.col((resid_next_ - 1 + H) % H).data();
 }
 
+namespace {
+
 /// The offsets' per-frame sums, one pass per style component over the D channels (all
 /// D x J column-major; see m_step): their sums C of u M (keep: a channel's decay, add:
 /// its count this frame), the style's H of u L M (the terms of G that involve b_d,
 /// forgotten as G is: every frame decays, every observed one adds; LM is the frame's
 /// L M, as G takes it), C / N and A = H - Lambda C / (2 N) for the elimination.
-PHASECAST_HOT_KERNEL void Estimator::offset_sums(int D, int J, double lambda, double u,
-                                                 const double* __restrict keep, const double* __restrict add,
-                                                 const double* __restrict inv_n, const double* __restrict M,
-                                                 const double* __restrict LM, const double* __restrict Lambda,
-                                                 double* __restrict C, double* __restrict H,
-                                                 double* __restrict C_by_n, double* __restrict A) {
+PHASECAST_HOT_KERNEL void offset_sums(int D, int J, double lambda, double u, const double* __restrict keep,
+                                      const double* __restrict add, const double* __restrict inv_n,
+                                      const double* __restrict M, const double* __restrict LM,
+                                      const double* __restrict Lambda, double* __restrict C, double* __restrict H,
+                                      double* __restrict C_by_n, double* __restrict A) {
   for (int j = 0; j < J; ++j) {
     const double* __restrict m = M + static_cast<std::ptrdiff_t>(j) * D;
     const double* __restrict lm = LM + static_cast<std::ptrdiff_t>(j) * D;
@@ -841,12 +867,11 @@ PHASECAST_HOT_KERNEL void Estimator::offset_sums(int D, int J, double lambda, do
 /// usual. One frame moves the offset by at most snap_deg's worth: a single wild value
 /// (1e6 deg) must not throw the channel's forecasts off for the frames it takes the sum
 /// to forget it; a real jump that large is taken by the snap (m_step).
-PHASECAST_HOT_KERNEL void Estimator::offset_inputs(int D, double lambda, double u, double snap_deg, double gate,
-                                                   const double* __restrict y, const double* __restrict mw,
-                                                   const double* __restrict b, const double* __restrict z,
-                                                   int* __restrict snap_run, int* __restrict spike_run,
-                                                   double* __restrict keep, double* __restrict add,
-                                                   double* __restrict y_clamped) {
+PHASECAST_HOT_KERNEL void offset_inputs(int D, double lambda, double u, double snap_deg, double gate,
+                                        const double* __restrict y, const double* __restrict mw,
+                                        const double* __restrict b, const double* __restrict z,
+                                        int* __restrict snap_run, int* __restrict spike_run, double* __restrict keep,
+                                        double* __restrict add, double* __restrict y_clamped) {
   for (int d = 0; d < D; ++d) {
     const bool seen = std::isfinite(y[d]);
     const double e = seen ? y[d] - mw[d] : 0.0;
@@ -865,12 +890,11 @@ PHASECAST_HOT_KERNEL void Estimator::offset_inputs(int D, double lambda, double 
 /// over the D channels: the forgetting sums of u L, u L y and of the frames in them, the
 /// prior's pseudo-frames left (keep: the offsets' decay), and Lambda = sum L (1 + K / n),
 /// the prior's K pseudo-frames at the channel's mean weight sum L / n.
-PHASECAST_HOT_KERNEL void Estimator::elimination_weights(int D, double lambda, double u,
-                                                         const double* __restrict keep,
-                                                         const double* __restrict L, const double* __restrict Ly,
-                                                         double* __restrict prior, double* __restrict wsum,
-                                                         double* __restrict wysum, double* __restrict wcount,
-                                                         double* __restrict Lambda) {
+PHASECAST_HOT_KERNEL void elimination_weights(int D, double lambda, double u, const double* __restrict keep,
+                                              const double* __restrict L, const double* __restrict Ly,
+                                              double* __restrict prior, double* __restrict wsum,
+                                              double* __restrict wysum, double* __restrict wcount,
+                                              double* __restrict Lambda) {
   for (int d = 0; d < D; ++d) {
     prior[d] *= keep[d];
     wsum[d] = lambda * wsum[d] + u * L[d];
@@ -885,11 +909,10 @@ PHASECAST_HOT_KERNEL void Estimator::elimination_weights(int D, double lambda, d
 /// and y NaN), G <- lambda G + u M^T L M (symmetric, both halves written) and
 /// g <- lambda g + u M^T L y. Returns the frame's information per style component,
 /// sum L M^2 / J.
-PHASECAST_HOT_KERNEL double Estimator::style_sums(int D, int J, double lambda, double u, const double* __restrict M,
-                                                  const double* __restrict w, const double* __restrict L,
-                                                  const double* __restrict y, double* __restrict mw,
-                                                  double* __restrict LM, double* __restrict Ly, double* __restrict G,
-                                                  double* __restrict g) {
+PHASECAST_HOT_KERNEL double style_sums(int D, int J, double lambda, double u, const double* __restrict M,
+                                       const double* __restrict w, const double* __restrict L,
+                                       const double* __restrict y, double* __restrict mw, double* __restrict LM,
+                                       double* __restrict Ly, double* __restrict G, double* __restrict g) {
   detail::columns_times(M, w, D, J, mw);
   for (int d = 0; d < D; ++d) Ly[d] = L[d] > 0.0 ? L[d] * y[d] : 0.0;
   double info = 0.0;
@@ -911,12 +934,11 @@ PHASECAST_HOT_KERNEL double Estimator::style_sums(int D, int J, double lambda, d
 /// The offsets projected out of the style's system (see m_step), with A and c = C / N
 /// from offset_sums and H the style's offset terms: solve -= A^T c + c^T A; s = S / N;
 /// rhs = wysum - Lambda s; wsol -= H^T s + c^T rhs. (All D x J column-major, J x J solve.)
-PHASECAST_HOT_KERNEL void Estimator::eliminate_offsets(int D, int J, const double* __restrict A,
-                                                       const double* __restrict c, const double* __restrict H,
-                                                       const double* __restrict S, const double* __restrict inv_n,
-                                                       const double* __restrict wysum, const double* __restrict Lambda,
-                                                       double* __restrict s, double* __restrict rhs,
-                                                       double* __restrict solve, double* __restrict wsol) {
+PHASECAST_HOT_KERNEL void eliminate_offsets(int D, int J, const double* __restrict A, const double* __restrict c,
+                                            const double* __restrict H, const double* __restrict S,
+                                            const double* __restrict inv_n, const double* __restrict wysum,
+                                            const double* __restrict Lambda, double* __restrict s,
+                                            double* __restrict rhs, double* __restrict solve, double* __restrict wsol) {
   for (int d = 0; d < D; ++d) {
     s[d] = S[d] * inv_n[d];
     rhs[d] = wysum[d] - Lambda[d] * s[d];
@@ -937,15 +959,16 @@ PHASECAST_HOT_KERNEL void Estimator::eliminate_offsets(int D, int J, const doubl
 
 /// The M-step's result at the new style w: mw = M w and, with the offsets' sums (S null:
 /// no offsets), b = (S - C w) / N.
-PHASECAST_HOT_KERNEL void Estimator::offsets_and_mean(int D, int J, const double* __restrict S,
-                                                      const double* __restrict C, const double* __restrict N,
-                                                      const double* __restrict M, const double* __restrict w,
-                                                      double* __restrict b, double* __restrict mw) {
+PHASECAST_HOT_KERNEL void offsets_and_mean(int D, int J, const double* __restrict S, const double* __restrict C,
+                                           const double* __restrict N, const double* __restrict M,
+                                           const double* __restrict w, double* __restrict b, double* __restrict mw) {
   detail::columns_times(M, w, D, J, mw);
   if (!S) return;
   detail::columns_times(C, w, D, J, b);
   for (int d = 0; d < D; ++d) b[d] = (S[d] - b[d]) / N[d];
 }
+
+}  // namespace
 
 void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   // On-line EM (eq. 14-16, 25-28, Sato & Ishii) as discounted sums: with
@@ -1016,24 +1039,6 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   // b = (S - C w) / N and M w at the new style (update_residual reads both).
   offsets_and_mean(D_, J_, cfg_.offsets ? b_sum_.data() : nullptr, b_basis_.data(), b_count_.data(), M_.data(),
                    w_.data(), b_.data(), mw_.data());
-}
-
-/// The carry's regression for a new residual e_t (column `next` of the D x H ring `hist`):
-/// its |e|^2 into norm2, and for lags k = 1..lags the discounted sums of e_{t-k} . e_t
-/// and |e_{t-k}|^2 and beta_k = xy / xx, clamped to [-1, 1]. The ring's lag dot products
-/// are most of the update's residual work, so they run at the kernels' width.
-PHASECAST_HOT_KERNEL void Estimator::carry_sums(int D, int lags, int H, int next, double keep,
-                                                const float* __restrict hist, double* __restrict norm2,
-                                                double* __restrict xy, double* __restrict xx, double* __restrict beta) {
-  const float* __restrict e = hist + static_cast<std::ptrdiff_t>(next) * D;
-  norm2[next] = static_cast<double>(detail::lanes_dot(e, e, D));
-  for (int k = 1; k <= lags; ++k) {
-    const int past = next - k < 0 ? next - k + H : next - k;
-    const float* __restrict then = hist + static_cast<std::ptrdiff_t>(past) * D;
-    xy[k - 1] = keep * xy[k - 1] + static_cast<double>(detail::lanes_dot(then, e, D));
-    xx[k - 1] = keep * xx[k - 1] + norm2[past];
-    beta[k - 1] = xx[k - 1] > 0.0 ? std::clamp(xy[k - 1] / xx[k - 1], -1.0, 1.0) : 0.0;
-  }
 }
 
 float Estimator::carry(double lag) const {

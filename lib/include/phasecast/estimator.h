@@ -198,30 +198,8 @@ class Estimator {
     }
   };
   CycleCell cycle_cell(double phi) const;
-  static double residuals(int D, double p_phi, const double* y, const double* mu, const double* dmu,
-                          const double* r_eff, double* r, double* z);  // the filter's residuals (see estimator.cpp)
-  static void robust_precision(int D, double inv_c2, const double* y, const double* z, const double* r_eff,
-                               double* weight, double* rinv);  // the frame's robust weights (see estimator.cpp)
-  static double style_sums(int D, int J, double lambda, double u, const double* M, const double* w, const double* L,
-                           const double* y, double* mw, double* LM, double* Ly, double* G,
-                           double* g);  // the M-step's normal equations (see estimator.cpp)
-  static void offset_sums(int D, int J, double lambda, double u, const double* keep, const double* add,
-                          const double* inv_n, const double* M, const double* LM, const double* Lambda, double* C,
-                          double* H, double* C_by_n, double* A);  // the M-step's hot loop (see estimator.cpp)
-  static void offset_inputs(int D, double lambda, double u, double snap_deg, double gate, const double* y,
-                            const double* mw, const double* b, const double* z, int* snap_run, int* spike_run,
-                            double* keep, double* add, double* y_clamped);  // the M-step's channel selection
-  static void elimination_weights(int D, double lambda, double u, const double* keep, const double* L,
-                                  const double* Ly, double* prior, double* wsum, double* wysum, double* wcount,
-                                  double* Lambda);  // the M-step's per-channel weights (see estimator.cpp)
-  static void eliminate_offsets(int D, int J, const double* A, const double* c, const double* H, const double* S,
-                                const double* inv_n, const double* wysum, const double* Lambda, double* s, double* rhs,
-                                double* solve, double* wsol);  // (see estimator.cpp)
-  static void offsets_and_mean(int D, int J, const double* S, const double* C, const double* N, const double* M,
-                               const double* w, double* b, double* mw);  // the M-step's result (see estimator.cpp)
-  static void carry_sums(int D, int lags, int H, int next, double keep, const float* hist, double* norm2, double* xy,
-                         double* xx, double* beta);  // the residual carry's regression (see estimator.cpp)
-  /// One forecast step over the D channels (the hot loop; see estimator.cpp).
+  /// One forecast step over the D channels (the hot loop; see estimator.cpp; the other
+  /// per-frame kernels are free functions there).
   static void forecast_step(int D, const float* b, const CycleCell& cell, float beta, const float* res, const float* r,
                             float latent, const float* dmu, float p_phi, float* mu, float* sd);
 
