@@ -684,6 +684,12 @@ void Estimator::note_interval(double dt) {
 
 namespace {
 
+/// The style's mean pose mw = M w over the D channels (M D x J column-major).
+PHASECAST_HOT_KERNEL void style_mean(int D, int J, const double* __restrict M, const double* __restrict w,
+                                     double* __restrict mw) {
+  detail::columns_times(M, w, D, J, mw);
+}
+
 /// The carry's regression for a new residual e_t (column `next` of the D x H ring `hist`):
 /// its |e|^2 into norm2, and for lags k = 1..lags the discounted sums of e_{t-k} . e_t
 /// and |e_{t-k}|^2 and beta_k = xy / xx, clamped to [-1, 1]. The ring's lag dot products
@@ -713,7 +719,7 @@ void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, 
   // The M-step left mw_ = M(phi) w at the posterior phase and its new style; else compute it.
   if (!cfg_.adapt) {
     table_->basis(ekf_.phase(), M_);
-    mw_.noalias() = M_ * w_;
+    style_mean(D_, J_, M_.data(), w_.data(), mw_.data());
   }
   const int H = static_cast<int>(resid_hist_.cols());
   auto e = resid_hist_.col(resid_next_);
@@ -957,13 +963,10 @@ PHASECAST_HOT_KERNEL void eliminate_offsets(int D, int J, const double* __restri
   }
 }
 
-/// The M-step's result at the new style w: mw = M w and, with the offsets' sums (S null:
-/// no offsets), b = (S - C w) / N.
-PHASECAST_HOT_KERNEL void offsets_and_mean(int D, int J, const double* __restrict S, const double* __restrict C,
-                                           const double* __restrict N, const double* __restrict M,
-                                           const double* __restrict w, double* __restrict b, double* __restrict mw) {
-  detail::columns_times(M, w, D, J, mw);
-  if (!S) return;
+/// The offsets from their sums at the style w: b = (S - C w) / N (C D x J column-major).
+PHASECAST_HOT_KERNEL void offsets_from_sums(int D, int J, const double* __restrict S, const double* __restrict C,
+                                            const double* __restrict N, const double* __restrict w,
+                                            double* __restrict b) {
   detail::columns_times(C, w, D, J, b);
   for (int d = 0; d < D; ++d) b[d] = (S[d] - b[d]) / N[d];
 }
@@ -1036,9 +1039,9 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   solve_.diagonal().array() += gamma;
   wsol_ += gamma * target;
   if (lu_solve(solve_, wsol_) && wsol_.allFinite()) w_ = wsol_;
-  // b = (S - C w) / N and M w at the new style (update_residual reads both).
-  offsets_and_mean(D_, J_, cfg_.offsets ? b_sum_.data() : nullptr, b_basis_.data(), b_count_.data(), M_.data(),
-                   w_.data(), b_.data(), mw_.data());
+  // The offsets and the mean pose at the new style (update_residual reads both).
+  if (cfg_.offsets) offsets_from_sums(D_, J_, b_sum_.data(), b_basis_.data(), b_count_.data(), w_.data(), b_.data());
+  style_mean(D_, J_, M_.data(), w_.data(), mw_.data());
 }
 
 float Estimator::carry(double lag) const {
