@@ -72,9 +72,12 @@ def main() -> int:
         "zero velocity": [float(r["zero_velocity_rmse_deg"]) for r in rows],
         "average model": [float(r["average_model_rmse_deg"]) for r in rows],
     }
+    if "model_sd_rms_deg" in rows[0]:  # the spread phasecast states for its own error (older CSVs lack it)
+        series["phasecast's stated sd"] = [float(r["model_sd_rms_deg"]) for r in rows]
     fig, ax = plt.subplots(figsize=(10, 4))
     styles = {"phasecast": dict(color="C0", lw=2), "zero velocity": dict(color="C3", lw=1, ls="--"),
-              "average model": dict(color="C2", lw=1, ls=":")}
+              "average model": dict(color="C2", lw=1, ls=":"),
+              "phasecast's stated sd": dict(color="C0", lw=1, alpha=0.6, ls="-.")}
     top = max(max(v) for v in series.values())
     # One line per segment (frames between segments are not scored), shaded alternately.
     bounds, start = [], 0
@@ -92,7 +95,7 @@ def main() -> int:
     ax.set_xlabel("time (s)")
     ax.set_ylabel("RMSE over channels (deg)")
     ax.set_title(args.title or "phasecast: 0.5 s forecast error (on-line protocol)")
-    ax.legend(loc="upper center", ncol=3, bbox_to_anchor=(0.5, -0.15), frameon=False)
+    ax.legend(loc="upper center", ncol=len(series), bbox_to_anchor=(0.5, -0.15), frameon=False)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(args.out, dpi=120)

@@ -260,6 +260,11 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
         seg.horizon_rmse.push_back(e_model);
         seg.horizon_rmse_zero.push_back(e_zero);
         seg.horizon_rmse_average.push_back(e_avg);
+        const auto sd = fc.std.col(N - 1).cast<double>();
+        const auto miss = (fc.mean.col(N - 1).cast<double>() - Y.row(t + N).transpose()).array().abs();
+        seg.horizon_sd_rms.push_back(std::sqrt(sd.squaredNorm() / static_cast<double>(D)));
+        seg.horizon_coverage.push_back(static_cast<double>((miss <= 2.0 * sd.array()).count()) /
+                                       static_cast<double>(D));
         for (size_t i = 0; i < traced.size(); ++i) {
           seg.traces[i].t_s.push_back(time + N * dt);
           seg.traces[i].predicted.push_back(fc.mean(traced[i].second, N - 1));

@@ -34,6 +34,19 @@ TEST(Evaluation, ScoresTheRightFramesAndComputesTheBaselinesExactly) {
   // A noise-free stream from the model itself is forecast far better than zero velocity.
   EXPECT_LT(s.model.rmse_all(30), 0.2 * s.baselines.at("zero_velocity").rmse_all(30));
   EXPECT_GE(s.coverage_2std, 0.9);
+  // Per frame at the horizon: the stated spread and the share of channels inside +-2 std.
+  ASSERT_EQ(s.horizon_sd_rms.size(), static_cast<size_t>(s.scored));
+  ASSERT_EQ(s.horizon_coverage.size(), static_cast<size_t>(s.scored));
+  {  // the first scored frame's, recomputed from an estimator fed the same frames
+    Estimator est(model, std::make_shared<const BasisTable>(*model), EstimatorConfig{});
+    for (int t = 0; t <= 12; ++t) est.update(t / 60.0, seg.frames.row(t).transpose());
+    Forecast f;
+    est.forecast(30, 1.0 / 60.0, f);
+    const Eigen::ArrayXd sd = f.std.col(29).cast<double>().array();
+    const Eigen::ArrayXd miss = (f.mean.col(29).cast<double>() - seg.frames.row(42).transpose()).array().abs();
+    EXPECT_NEAR(s.horizon_sd_rms[0], std::sqrt(sd.square().mean()), 1e-9);
+    EXPECT_DOUBLE_EQ(s.horizon_coverage[0], static_cast<double>((miss <= 2.0 * sd).count()) / model->channel_count());
+  }
   EXPECT_EQ(r.overall.scored, s.scored);
   EXPECT_NEAR(r.overall.model.mean_rmse_all(), s.model.mean_rmse_all(), 1e-12);
   // The per-channel errors at the horizon add up to the horizon's RMSE over the channels.

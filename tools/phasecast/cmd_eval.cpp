@@ -136,7 +136,9 @@ void add_eval(CLI::App& app) {
                 "phase the filter reached and at the phase it forecast: what knowing the person's cycle would give");
   cmd->add_option("--asf", args->asf, "skeleton for every file (default <subject>.asf beside each)")->check(CLI::ExistingFile);
   cmd->add_option("--json", args->json, "write the results as JSON");
-  cmd->add_option("--csv", args->csv, "write per-frame 0.5 s errors as CSV (for plots)");
+  cmd->add_option("--csv", args->csv,
+                  "write per-frame horizon errors as CSV (for plots): the model's and the baselines' RMSE, the "
+                  "model's stated sd and its +-2 std coverage; joint traces beside it in <stem>-joints.csv");
   cmd->add_option("--plot", args->plot, "draw the 0.5 s error over time (like the paper's Fig. 4) to a PNG "
                                         "(tools/plot_eval.py, matplotlib)");
   cmd->add_option("files", args->files, "AMC files")->required()->check(CLI::ExistingFile);
@@ -182,11 +184,12 @@ void add_eval(CLI::App& app) {
     if (!csv.empty()) {
       std::ofstream out(csv);
       if (!out) throw Error(csv.string() + ": cannot open for writing");
-      out << "segment,t_s,model_rmse_deg,zero_velocity_rmse_deg,average_model_rmse_deg\n";
+      out << "segment,t_s,model_rmse_deg,zero_velocity_rmse_deg,average_model_rmse_deg,model_sd_rms_deg,"
+             "coverage_2std\n";
       for (const auto& s : r.segments)
         for (size_t i = 0; i < s.t_s.size(); ++i)
           out << s.name << ',' << s.t_s[i] << ',' << s.horizon_rmse[i] << ',' << s.horizon_rmse_zero[i] << ','
-              << s.horizon_rmse_average[i] << '\n';
+              << s.horizon_rmse_average[i] << ',' << s.horizon_sd_rms[i] << ',' << s.horizon_coverage[i] << '\n';
       spdlog::info("wrote {}", csv.string());
     }
     std::filesystem::path joints_csv;

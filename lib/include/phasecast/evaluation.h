@@ -86,6 +86,10 @@ struct SegmentResult {
   Eigen::VectorXd channel_sse;
   // Per scored frame (keep_series): time (s), 0.5 s model and baseline RMSE (all channels).
   std::vector<double> t_s, horizon_rmse, horizon_rmse_zero, horizon_rmse_average;
+  // ... and at the horizon the model's own stated error, sqrt(mean_d std_d^2) (degrees),
+  // and the share of channels inside mean +- 2 std: whether the stated spread is honest
+  // frame by frame (in a stream's first second as well as later).
+  std::vector<double> horizon_sd_rms, horizon_coverage;
   std::vector<ChannelTrace> traces;
 };
 
