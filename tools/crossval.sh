@@ -11,8 +11,10 @@
 #   --skip    leave a trial out of the scores (repeatable; e.g. 08_01, whose rthumb.rz
 #             wraps through -787 deg so that every predictor is at 75 deg on it)
 #   after --, arguments for `phasecast eval` (e.g. --preset paper, --horizon 0.4)
-# Prints one line per trial (0.5 s RMSE, zero velocity, ratio, scored frames) and the
-# geometric means. Needs build/tools/phasecast (cmake --build build) and python3.
+# Prints one line per trial (0.5 s RMSE, zero velocity, ratio, scored frames), the
+# geometric means, and how well the +-2 std band covers (per trial, and at 0.5 s by
+# time into the trial, with the RMSE and the stated sd). Needs build/tools/phasecast
+# (cmake --build build) and python3.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 list=config/default-model.list
@@ -45,8 +47,8 @@ for s in $subjects; do
   for f in $(echo "$trials" | grep "^$s/"); do
     name=$(basename "$f" .amc)
     [[ " ${skip[*]-} " == *" $name "* ]] && continue
-    "$phasecast" eval --model "$work/m$s.pcm" --json "$work/e.json" "$@" "$data/$f" >/dev/null
-    python3 - "$work/e.json" "$name" <<'PY'
+    "$phasecast" eval --model "$work/m$s.pcm" --json "$work/$name.json" --csv "$work/$name.csv" "$@" "$data/$f" >/dev/null
+    python3 - "$work/$name.json" "$name" <<'PY'
 import json, sys
 o = json.load(open(sys.argv[1]))["overall"]
 e, z = o["rmse_deg"]["0.5"], o["baselines"]["zero_velocity"]["rmse_deg"]["0.5"]
@@ -56,3 +58,30 @@ PY
 done | awk 'BEGIN { print "trial    0.5s_deg zero_v ratio scored" }
   { print; n++; le += log($2); lr += log($4); if (min == "" || $4 < min) min = $4; if ($4 < 2.5) below++ }
   END { if (n) printf "%d trials: geometric mean 0.5 s RMSE %.3f deg, ratio to zero velocity %.3f (min %.2f, %d below 2.5)\n", n, exp(le / n), exp(lr / n), min, below }'
+# Is the stated spread honest for people the model never saw, early and late in a trial?
+python3 - "$work" <<'PY'
+import csv, glob, json, math, sys
+windows = [(0.2, 0.4), (0.4, 0.8), (0.8, 1.2), (1.2, 2.0), (2.0, math.inf)]
+sums = {w: [0.0, 0.0, 0.0, 0] for w in windows}  # squared error, squared stated sd, coverage, frames
+for path in glob.glob(sys.argv[1] + "/*.csv"):
+    if path.endswith("-joints.csv"):
+        continue
+    for r in csv.DictReader(open(path)):
+        t = float(r["t_s"])
+        for w in windows:
+            if w[0] <= t < w[1]:
+                a = sums[w]
+                a[0] += float(r["model_rmse_deg"]) ** 2
+                a[1] += float(r["model_sd_rms_deg"]) ** 2
+                a[2] += float(r["coverage_2std"])
+                a[3] += 1
+cover = [json.load(open(p))["overall"]["coverage_2std"] for p in glob.glob(sys.argv[1] + "/*.json")]
+if cover:
+    print("+-2 std coverage over every step, per trial: %.1f-%.1f %%, mean %.1f %%"
+          % (100 * min(cover), 100 * max(cover), 100 * sum(cover) / len(cover)))
+    print("at 0.5 s by time into the trial: window, RMSE, stated sd (deg), coverage")
+    for w, (se, sv, c, n) in sums.items():
+        if n:
+            print("  %.1f-%s s  %5.2f  %5.2f  %5.1f %%" % (w[0], "%.1f" % w[1] if w[1] < math.inf else "end", math.sqrt(se / n),
+                                                        math.sqrt(sv / n), 100 * c / n))
+PY

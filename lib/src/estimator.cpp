@@ -74,7 +74,7 @@ EstimatorConfig EstimatorConfig::preset(Preset p) {
     c.change_detection = false;
     c.clamp_omega = false;
     c.q_scale = c.forecast_q_scale = 1.0;
-    c.r_adapt_s = 0.0;
+    c.r_adapt_s = c.forecast_r_s = 0.0;
     c.residual_ar = false;
     c.cycle_memory = false;
     c.hold_fallback = false;
@@ -112,6 +112,7 @@ void EstimatorConfig::validate() const {
   require(r_floor_scale > 0.0, "r_floor_scale", "> 0 (R is a divisor)", r_floor_scale);
   require(r_min_deg > 0.0, "r_min_deg", "> 0 (R is a divisor)", r_min_deg);
   require(r_adapt_s >= 0.0, "r_adapt_s", ">= 0 (0: off)", r_adapt_s);
+  require(forecast_r_s >= 0.0, "forecast_r_s", ">= 0 (0: the filter's R)", forecast_r_s);
   if (cycle_memory) {
     require(cycle_bins >= 4, "cycle_bins", ">= 4", cycle_bins);
     require(cycle_memory_s > 0.0, "cycle_memory_s", "> 0", cycle_memory_s);
@@ -203,6 +204,7 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   resid_f_.resize(D_);
   b_f_.resize(D_);
   r_eff_f_.resize(D_);
+  forecast_noise_work_.resize(D_, 4);
   wsol_.resize(J_);
   G_.resize(J_, J_);
   g_.resize(J_);
@@ -255,6 +257,7 @@ void Estimator::reset() {
   dt_count_ = 0;
   note_interval(1.0 / model_->rate_hz);  // until the stream shows its own
   r_eff_ = r_floor_;
+  restart_forecast_noise();
   fit_rms_ = last_level_ = 0.0;
   rejected_run_ = 0;
   implausible_run_ = 0;
@@ -291,6 +294,7 @@ void Estimator::forget_the_person() {
   if (cfg_.reset_offsets_on_change) {  // it may be a new person: offsets and noise differ
     b_.setZero();
     r_eff_ = r_floor_;
+    restart_forecast_noise();
   }
   restart_statistics();
 }
@@ -527,6 +531,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     return res;
   }
   rejected_run_ = 0;
+  const double phi_prior = ekf_.phase();
   ekf_.correct(r_, dmu_, info < 1.0 ? filter_rinv_ : rinv_);
   if (cfg_.clamp_omega) ekf_.clamp_omega(omega_lo_, omega_hi_);
   res.accepted = true;
@@ -547,6 +552,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     r_eff_ = y.array().isFinite().select(r_floor_.array().max(r_eff_.array() + a * (target - r_eff_.array())),
                                          r_eff_.array());
   }
+  if (cfg_.forecast_r_s > 0.0 && dt > 0.0 && !res.initialised) update_forecast_noise(y, phi_prior, dt);
   if (dt > 0.0) note_interval(dt);
   if (cfg_.adapt) m_step(y, u);
   if (cfg_.residual_ar || cfg_.cycle_memory) update_residual(y, dt);
@@ -738,6 +744,74 @@ void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, 
              resid_xy_.data(), resid_xx_.data(), beta_.data());
   resid_next_ = (resid_next_ + 1) % H;
   resid_count_ = std::min(resid_count_ + 1, H);
+}
+
+void Estimator::restart_forecast_noise() {
+  // The model's R, worth one frame at the model's rate: the first frames' own misses
+  // replace it at once (a person unlike anyone in training misses by far more).
+  r_forecast_ = r_floor_.cast<float>();
+  r_forecast_n_.setConstant(
+      D_, cfg_.forecast_r_s > 0.0 ? static_cast<float>(1.0 / (model_->rate_hz * cfg_.forecast_r_s)) : 1.0f);
+}
+
+namespace {
+
+/// The forecast's noise r (D, deg^2; n its weight) after frame y: each observed channel's
+/// miss by p = mu + (gm - g mu) (the memory's pull: gm = gm0 + frac (gm1 - gm0), g alike),
+/// moved hold of the way to the held pose where that is known, enters a discounted mean
+/// of time constant dt / a (capped at 100 r: one wild frame moves it little). work: D x 4.
+/// The masks go first into work, as 0 / 1 weights and zeroed values: GCC vectorises
+/// neither loop with the selects inside the arithmetic (IEEE traps forbid speculating it).
+PHASECAST_HOT_KERNEL void forecast_noise(int D, float a, float floor, const double* __restrict y,
+                                         const double* __restrict mu, const float* __restrict gm0,
+                                         const float* __restrict gm1, const float* __restrict g0,
+                                         const float* __restrict g1, float frac, const float* __restrict held,
+                                         float hold, float* __restrict r, float* __restrict n, float* __restrict work) {
+  float* __restrict seen = work;
+  float* __restrict value = work + D;
+  float* __restrict hold_w = work + 2 * D;
+  float* __restrict hold_v = work + 3 * D;
+  for (int d = 0; d < D; ++d) {
+    const auto yd = static_cast<float>(y[d]);
+    seen[d] = std::isfinite(yd) ? 1.0f : 0.0f;
+    value[d] = std::isfinite(yd) ? yd : 0.0f;
+    hold_w[d] = std::isfinite(held[d]) ? hold : 0.0f;
+    hold_v[d] = std::isfinite(held[d]) ? held[d] : 0.0f;
+  }
+  for (int d = 0; d < D; ++d) {
+    const auto m = static_cast<float>(mu[d]);
+    float p = m + ((gm0[d] + frac * (gm1[d] - gm0[d])) - (g0[d] + frac * (g1[d] - g0[d])) * m);
+    p += hold_w[d] * (hold_v[d] - p);
+    const float e = (value[d] - p) * seen[d];
+    const float target = std::min(e * e, 100.0f * r[d]);
+    // A discounted mean: a / n is the frame's share while fewer than a time constant's
+    // frames are in, a after; an unobserved channel's share is 0.
+    const float share = a * seen[d];
+    const float weight = n[d] + share * (1.0f - n[d]);
+    n[d] = weight;
+    r[d] = std::max(floor, r[d] + share / weight * (target - r[d]));
+  }
+}
+
+}  // namespace
+
+void Estimator::update_forecast_noise(const Eigen::Ref<const Eigen::VectorXd>& y, double phi_prior, double dt) {
+  // The forecast's spread, unlike the filter's weights, must say how far off what is
+  // forecast is: the memory-pulled pose, moved towards the held pose as the forecast is.
+  // Once the memory has this person's cycle that misses by far less than the model's
+  // pose alone. With the filter's R the held-out people's 0.5 s band covered 91 % in
+  // their first 0.4 s and 99 % after 2 s (stated sd 5.1 deg against 2.8 deg of error);
+  // with this, 95-97 % throughout (README). Read at the predicted phase with the state
+  // before this frame: the frame is in neither the style nor the memory yet. The carry
+  // is left out here and accounted per step in forecast().
+  const CycleCell cell = cycle_cell(phi_prior);  // all zero without the memory: no pull
+  const int P = static_cast<int>(held_frame_.cols());
+  const bool holding = cfg_.hold_fallback && hold_weight_ > 0.0f;
+  forecast_noise(D_, static_cast<float>(std::min(1.0, dt / cfg_.forecast_r_s)),
+                 static_cast<float>(cfg_.r_min_deg * cfg_.r_min_deg), y.data(), mu_.data(), cell.gm0, cell.gm1, cell.g0,
+                 cell.g1, cell.frac,
+                 held_frame_.col((held_next_ - 1 + P) % P).data(),  // the frame before this one
+                 holding ? hold_weight_ : 0.0f, r_forecast_.data(), r_forecast_n_.data(), forecast_noise_work_.data());
 }
 
 void Estimator::clear_cycle_memory() {
@@ -1056,9 +1130,12 @@ float Estimator::carry(double lag) const {
 
 /// One forecast step in one pass over the channels: mu (the style mean M w on entry)
 /// gets the offset b, the cycle memory's pull and the carried residual beta e;
-/// sd = sqrt(R + latent + dmu^2 P_phiphi).
+/// sd = sqrt(noise + latent + dmu^2 P_phiphi), the noise r_keep r (what the carry leaves
+/// of the forecast's own noise) but at least (1 - g) r_young (the model-only R, where the
+/// memory's trust g in this phase is low).
 PHASECAST_HOT_KERNEL void Estimator::forecast_step(int D, const float* __restrict b, const CycleCell& cell, float beta,
-                                                   const float* __restrict res, const float* __restrict r, float latent,
+                                                   const float* __restrict res, const float* __restrict r, float r_keep,
+                                                   const float* __restrict r_young, float latent,
                                                    const float* __restrict dmu, float p_phi, float* __restrict mu,
                                                    float* __restrict sd) {
   const float* __restrict gm0 = cell.gm0;  // restrict copies: the loop vectorises
@@ -1071,7 +1148,10 @@ PHASECAST_HOT_KERNEL void Estimator::forecast_step(int D, const float* __restric
     const float gm = gm0[d] + f * (gm1[d] - gm0[d]);
     const float g = g0[d] + f * (g1[d] - g0[d]);
     mu[d] = p + (gm - g * p) + beta * res[d];  // CycleCell::pull, inlined for the vectoriser
-    sd[d] = std::sqrt(r[d] + latent + dmu[d] * dmu[d] * p_phi);
+    // Where the memory does not know this phase yet the forecast is the model's own pose
+    // (a new person's first cycle), so its noise is the model-only R there.
+    const float noise = std::max(r_keep * r[d], (1.0f - g) * r_young[d]);
+    sd[d] = std::sqrt(noise + latent + dmu[d] * dmu[d] * p_phi);
   }
 }
 
@@ -1082,6 +1162,7 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
   out.mean.resize(D_, steps);
   out.std.resize(D_, steps);
   b_f_ = b_.cast<float>();
+  const bool own_noise = cfg_.forecast_r_s > 0.0;
   r_eff_f_ = r_eff_.cast<float>();
   const float* e = cfg_.residual_ar ? latest_residual() : nullptr;
   for (int d = 0; d < D_; ++d) resid_f_(d) = e ? e[d] : 0.0f;
@@ -1110,7 +1191,11 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
     const auto p_phi = static_cast<float>(p_pp);
     float* sd = out.std.col(k).data();
     const float beta = carry((k + 1) * lag_per_step);
-    forecast_step(D_, b_f_.data(), cycle_cell(phi), beta, resid_f_.data(), r_eff_f_.data(), latent,
+    // The carry forecasts beta_k of the residual k steps on, so 1 - beta_k^2 of its
+    // variance is left (beta_k is its lag-k correlation: the carry's regression).
+    const float keep = own_noise && e ? 1.0f - beta * beta : 1.0f;
+    forecast_step(D_, b_f_.data(), cycle_cell(phi), beta, resid_f_.data(),
+                  own_noise ? r_forecast_.data() : r_eff_f_.data(), keep, r_eff_f_.data(), latent,
                   dmu_steps_.col(k).data(), p_phi, mean, sd);
     if (hold_weight_ > 0.0f && held) {  // towards the pose held now (observed channels)
       for (int d = 0; d < D_; ++d)

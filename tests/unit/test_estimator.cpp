@@ -316,6 +316,56 @@ TEST_F(EstimatorTest, CycleMemoryLearnsAPersonalShapeNoStyleCanMake) {
       << " deg with the memory, " << ch3_without << " without";
 }
 
+TEST_F(EstimatorTest, TheForecastsSpreadFollowsItsOwnErrorOnceTheMemoryKnowsThePerson) {
+  // A person with a 4 deg wobble no style can make, and 1 deg of noise. Until the memory
+  // has their cycle the forecast is the model's pose and misses by the wobble; once it
+  // has it, by little more than the noise. The stated spread must follow the misses down.
+  // With the filter's R (model-only innovations, forecast_r_s = 0) it stayed wide: the
+  // band covered 100 % of the last 3 s, and 54 % of the first second.
+  Generator gen{model, model->training[2].style, kTwoPi / 1.0, 0.4, 1.0};
+  Eigen::MatrixXd y(model->channel_count(), 480);  // 8 s
+  for (int k = 0; k < y.cols(); ++k) {
+    const double t = k * dt;
+    y.col(k) = gen.frame(t);
+    for (Eigen::Index d = 0; d < y.rows(); ++d) y(d, k) += 4.0 * std::sin(3.0 * gen.phase(t) + 0.7 * d);
+  }
+  struct Band {
+    double coverage, sd_rms, err_rms;  // over every step; the last two at 0.5 s, degrees
+  };
+  auto band = [&](double forecast_r_s, double from_s, double to_s) {
+    EstimatorConfig c;
+    c.forecast_r_s = forecast_r_s;
+    Estimator est = make(c);
+    Forecast f;
+    double in = 0, n = 0, var = 0, se = 0, frames = 0;
+    for (int k = 0; k + 30 < y.cols(); ++k) {
+      est.update(k * dt, y.col(k));
+      if (k * dt < from_s || k * dt >= to_s) continue;
+      est.forecast(30, dt, f);
+      frames += 1;
+      for (int s = 0; s < 30; ++s)
+        for (Eigen::Index d = 0; d < y.rows(); ++d) {
+          const double e = f.mean(d, s) - y(d, k + s + 1);
+          in += std::abs(e) <= 2.0 * f.std(d, s) ? 1 : 0;
+          n += 1;
+          if (s == 29) var += f.std(d, s) * f.std(d, s), se += e * e;
+        }
+    }
+    const double cells = frames * static_cast<double>(y.rows());
+    return Band{in / n, std::sqrt(var / cells), std::sqrt(se / cells)};
+  };
+  const Band early = band(0.5, 0.2, 1.0), late = band(0.5, 5.0, 8.0);
+  const Band early_filter_r = band(0.0, 0.2, 1.0), late_filter_r = band(0.0, 5.0, 8.0);
+  EXPECT_LT(late.err_rms, 0.6 * early.err_rms) << "deg at 0.5 s: the memory has learned the wobble";
+  EXPECT_LT(late.sd_rms, 0.6 * early.sd_rms) << "deg at 0.5 s: the stated spread came down with the misses";
+  EXPECT_NEAR(late.sd_rms, late.err_rms, 0.25 * late.err_rms) << "deg at 0.5 s";
+  EXPECT_GT(late.coverage, 0.90);
+  EXPECT_LT(late.coverage, 0.98);
+  EXPECT_GT(early.coverage, early_filter_r.coverage + 0.15) << "the first second: its own misses, at once";
+  EXPECT_DOUBLE_EQ(late_filter_r.err_rms, late.err_rms) << "the spread's source moves no forecast";
+  EXPECT_GT(late_filter_r.coverage, 0.98) << "the filter's R: too wide a band once the memory knows the person";
+}
+
 TEST_F(EstimatorTest, GateRejectsACorruptFrameWithoutMovingThePhase) {
   Generator gen{model, model->training[3].style, kTwoPi / 1.0, 0.5, 0.5};
   Estimator est = make();

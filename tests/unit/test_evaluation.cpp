@@ -33,19 +33,32 @@ TEST(Evaluation, ScoresTheRightFramesAndComputesTheBaselinesExactly) {
   EXPECT_NEAR(s.baselines.at("zero_velocity").rmse_all(30), std::sqrt(sse / (78.0 * model->channel_count())), 1e-9);
   // A noise-free stream from the model itself is forecast far better than zero velocity.
   EXPECT_LT(s.model.rmse_all(30), 0.2 * s.baselines.at("zero_velocity").rmse_all(30));
-  EXPECT_GE(s.coverage_2std, 0.9);
   // Per frame at the horizon: the stated spread and the share of channels inside +-2 std.
   ASSERT_EQ(s.horizon_sd_rms.size(), static_cast<size_t>(s.scored));
   ASSERT_EQ(s.horizon_coverage.size(), static_cast<size_t>(s.scored));
-  {  // the first scored frame's, recomputed from an estimator fed the same frames
+  {  // The band's coverage, recomputed from an estimator fed the same frames: over every
+     // step and channel, and per frame at the horizon (with the stated spread there).
     Estimator est(model, std::make_shared<const BasisTable>(*model), EstimatorConfig{});
-    for (int t = 0; t <= 12; ++t) est.update(t / 60.0, seg.frames.row(t).transpose());
     Forecast f;
-    est.forecast(30, 1.0 / 60.0, f);
-    const Eigen::ArrayXd sd = f.std.col(29).cast<double>().array();
-    const Eigen::ArrayXd miss = (f.mean.col(29).cast<double>() - seg.frames.row(42).transpose()).array().abs();
-    EXPECT_NEAR(s.horizon_sd_rms[0], std::sqrt(sd.square().mean()), 1e-9);
-    EXPECT_DOUBLE_EQ(s.horizon_coverage[0], static_cast<double>((miss <= 2.0 * sd).count()) / model->channel_count());
+    double covered = 0;
+    for (int t = 0; t < 90; ++t) {
+      est.update(t / 60.0, seg.frames.row(t).transpose());
+      if (t < 12) continue;
+      est.forecast(30, 1.0 / 60.0, f);
+      for (int k = 1; k <= 30; ++k)
+        for (Eigen::Index d = 0; d < model->channel_count(); ++d)
+          covered += std::abs(f.mean(d, k - 1) - seg.frames(t + k, d)) <= 2.0 * f.std(d, k - 1) ? 1 : 0;
+      const Eigen::ArrayXd sd = f.std.col(29).cast<double>().array();
+      const Eigen::ArrayXd miss = (f.mean.col(29).cast<double>() - seg.frames.row(t + 30).transpose()).array().abs();
+      const auto i = static_cast<size_t>(t - 12);
+      EXPECT_NEAR(s.horizon_sd_rms[i], std::sqrt(sd.square().mean()), 1e-9) << t;
+      EXPECT_DOUBLE_EQ(s.horizon_coverage[i], static_cast<double>((miss <= 2.0 * sd).count()) / model->channel_count())
+          << t;
+    }
+    EXPECT_DOUBLE_EQ(s.coverage_2std, covered / (78.0 * 30 * model->channel_count()));
+    // A noise-free stream from the model: what the band misses is the filter's lock-in in
+    // the first second, which no noise estimate covers (README: 0.87 here, 0.94 over 6 s).
+    EXPECT_GT(s.coverage_2std, 0.8);
   }
   EXPECT_EQ(r.overall.scored, s.scored);
   EXPECT_NEAR(r.overall.model.mean_rmse_all(), s.model.mean_rmse_all(), 1e-12);

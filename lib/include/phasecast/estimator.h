@@ -62,6 +62,11 @@ struct EstimatorConfig {
                                         ///< in training (CMU's clavicle ry and rz) has R ~ 1e-28 deg^2 and
                                         ///< would weigh 1e28 times the others in every sum
   double r_adapt_s = 2.0;               ///< time constant of the on-line R estimate, seconds (0: off)
+  double forecast_r_s = 0.5;  ///< time constant of the forecast's own noise per channel, seconds: the variance of
+                              ///< what the forecast would have said for each frame (the memory-pulled pose at the
+                              ///< predicted phase, the hold applied), floored at r_min_deg^2; 0: the filter's R
+                              ///< (model-only innovations), as the paper (README: chosen on the coverage of
+                              ///< leave-one-subject-out evaluation)
   bool cycle_memory = true;             ///< learn the person's own mean pose per phase, move forecasts towards it
   int cycle_bins = 16;                  ///< phase bins of that memory (linear interpolation between them)
   double cycle_memory_s = 3.0;          ///< its time constant, seconds (a few cycles of the same person)
@@ -180,6 +185,9 @@ class Estimator {
   /// The M-step on frame y, which counts u frames at the model's rate (dt rate).
   void m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u);
   void update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, double dt);
+  /// Frame y against what the forecast would have said for it at the predicted phase
+  /// phi_prior (mu_: the model's pose there), dt s after the last frame.
+  void update_forecast_noise(const Eigen::Ref<const Eigen::VectorXd>& y, double phi_prior, double dt);
   const float* latest_residual() const;  // nullptr if none
   void clear_cycle_memory();
   void clear_cycle_memory(int channel);
@@ -201,7 +209,8 @@ class Estimator {
   /// One forecast step over the D channels (the hot loop; see estimator.cpp; the other
   /// per-frame kernels are free functions there).
   static void forecast_step(int D, const float* b, const CycleCell& cell, float beta, const float* res, const float* r,
-                            float latent, const float* dmu, float p_phi, float* mu, float* sd);
+                            float r_keep, const float* r_young, float latent, const float* dmu, float p_phi, float* mu,
+                            float* sd);
 
   std::shared_ptr<const Model> model_;
   std::shared_ptr<const BasisTable> table_;
@@ -217,6 +226,10 @@ class Estimator {
   PhaseEkf ekf_;
   Eigen::VectorXd w_, b_, r_eff_;  // style J; offset D; adapted R (deg^2) D
   Eigen::VectorXd r_floor_;        // D: its floor, deg^2 (noise_floor_deg2)
+  Eigen::VectorXf r_forecast_;     // D: the forecast's own noise, deg^2 (EstimatorConfig::forecast_r_s)
+  Eigen::VectorXf r_forecast_n_;   // D: the weight behind it, 1 = a full time constant of frames
+  Eigen::MatrixXf forecast_noise_work_;  // D x 4: work space of its update
+  void restart_forecast_noise();
   double fit_rms_ = 0.0;
   double last_level_ = 0.0;    // median |normalised residual| of the last frame
   int rejected_run_ = 0;       // consecutive gated frames
