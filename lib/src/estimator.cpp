@@ -204,6 +204,8 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   resid_f_.resize(D_);
   b_f_.resize(D_);
   r_eff_f_.resize(D_);
+  seen_.resize(D_);
+  y0_.resize(D_);
   forecast_noise_work_.resize(D_, 4);
   wsol_.resize(J_);
   G_.resize(J_, J_);
@@ -400,11 +402,23 @@ namespace {
 /// The frame's residuals r = y - mu and normalised residuals z = r / sqrt(R + dmu^2 P_phiphi)
 /// (both 0 for a channel not observed, y NaN) over the D channels, branch-free so that the
 /// square roots and divisions run at the kernels' width. Returns sum r^2.
-PHASECAST_HOT_KERNEL double residuals(int D, double p_phi, const double* __restrict y, const double* __restrict mu,
-                                      const double* __restrict dmu, const double* __restrict r_eff,
-                                      double* __restrict r, double* __restrict z) {
+/// The frame y as 0 / 1 weights (seen) and values with the unobserved ones at 0 (y0): the
+/// kernels below take these, not y, because GCC vectorises a loop that selects on
+/// isfinite only when the selected values are stored, not computed with (it turns such a
+/// select into a branch, and IEEE traps forbid speculating arithmetic across it).
+PHASECAST_HOT_KERNEL void observed(int D, const double* __restrict y, double* __restrict seen, double* __restrict y0) {
   for (int d = 0; d < D; ++d) {
-    const double rv = std::isfinite(y[d]) ? y[d] - mu[d] : 0.0;
+    seen[d] = std::isfinite(y[d]) ? 1.0 : 0.0;
+    y0[d] = std::isfinite(y[d]) ? y[d] : 0.0;
+  }
+}
+
+/// Residuals r = y - mu (0 where unobserved) and z = r / sqrt(R + dmu^2 P_phiphi); returns |r|^2.
+PHASECAST_HOT_KERNEL double residuals(int D, double p_phi, const double* __restrict seen, const double* __restrict y0,
+                                      const double* __restrict mu, const double* __restrict dmu,
+                                      const double* __restrict r_eff, double* __restrict r, double* __restrict z) {
+  for (int d = 0; d < D; ++d) {
+    const double rv = (y0[d] - mu[d]) * seen[d];
     r[d] = rv;
     z[d] = rv / std::sqrt(r_eff[d] + dmu[d] * dmu[d] * p_phi);
   }
@@ -413,11 +427,11 @@ PHASECAST_HOT_KERNEL double residuals(int D, double p_phi, const double* __restr
 
 /// The Cauchy weights 1 / (1 + z^2 / c^2) (inv_c2 = 1 / c^2; 0: no down-weighting), 0 for
 /// a channel not observed, and the frame's precision weight / R.
-PHASECAST_HOT_KERNEL void robust_precision(int D, double inv_c2, const double* __restrict y, const double* __restrict z,
-                                           const double* __restrict r_eff, double* __restrict weight,
-                                           double* __restrict rinv) {
+PHASECAST_HOT_KERNEL void robust_precision(int D, double inv_c2, const double* __restrict seen,
+                                           const double* __restrict z, const double* __restrict r_eff,
+                                           double* __restrict weight, double* __restrict rinv) {
   for (int d = 0; d < D; ++d) {
-    const double w = std::isfinite(y[d]) ? 1.0 / (1.0 + z[d] * z[d] * inv_c2) : 0.0;
+    const double w = seen[d] / (1.0 + z[d] * z[d] * inv_c2);
     weight[d] = w;
     rinv[d] = w / r_eff[d];
   }
@@ -426,10 +440,11 @@ PHASECAST_HOT_KERNEL void robust_precision(int D, double inv_c2, const double* _
 }  // namespace
 
 double Estimator::linearise(const Eigen::Ref<const Eigen::VectorXd>& y, double info) {
+  observed(D_, y.data(), seen_.data(), y0_.data());  // the M-step reads them too
   table_->mean(ekf_.phase(), w_, mu_, dmu_);
   mu_ += b_;
-  const double ss =
-      residuals(D_, ekf_.covariance()(1, 1), y.data(), mu_.data(), dmu_.data(), r_eff_.data(), r_.data(), z_.data());
+  const double ss = residuals(D_, ekf_.covariance()(1, 1), seen_.data(), y0_.data(), mu_.data(), dmu_.data(),
+                              r_eff_.data(), r_.data(), z_.data());
   int n = 0;
   for (int d = 0; d < D_; ++d)
     if (std::isfinite(y(d))) sorted_(n++) = std::abs(z_(d));
@@ -444,7 +459,8 @@ double Estimator::linearise(const Eigen::Ref<const Eigen::VectorXd>& y, double i
   const double scale = cfg_.robust_scale * std::max(1.0, median / kMedianAbsNormal);
   const double c2 = scale * scale;
   // The frame's precision (the filter's is info times it): Cauchy weights / R, 0 unobserved.
-  robust_precision(D_, cfg_.robust ? 1.0 / c2 : 0.0, y.data(), z_.data(), r_eff_.data(), weight_.data(), rinv_.data());
+  robust_precision(D_, cfg_.robust ? 1.0 / c2 : 0.0, seen_.data(), z_.data(), r_eff_.data(), weight_.data(),
+                   rinv_.data());
   if (info < 1.0) filter_rinv_.noalias() = info * rinv_;
   // The change statistic: a higher quantile, which sees a change confined to a subset
   // of the channels (walk -> run moves mostly the legs) yet ignores a few bad ones.
@@ -985,16 +1001,16 @@ PHASECAST_HOT_KERNEL void elimination_weights(int D, double lambda, double u, co
 }
 
 /// The style's weighted normal equations for one frame, in one kernel over the D x J basis
-/// M (all column-major): mw = M w, LM = L M, Ly = L y (0 where unobserved: L is 0 there
-/// and y NaN), G <- lambda G + u M^T L M (symmetric, both halves written) and
+/// M (all column-major): mw = M w, LM = L M, Ly = L y0 (y0: the frame with 0 where
+/// unobserved, where L is 0), G <- lambda G + u M^T L M (symmetric, both halves written) and
 /// g <- lambda g + u M^T L y. Returns the frame's information per style component,
 /// sum L M^2 / J.
 PHASECAST_HOT_KERNEL double style_sums(int D, int J, double lambda, double u, const double* __restrict M,
                                        const double* __restrict w, const double* __restrict L,
-                                       const double* __restrict y, double* __restrict mw, double* __restrict LM,
+                                       const double* __restrict y0, double* __restrict mw, double* __restrict LM,
                                        double* __restrict Ly, double* __restrict G, double* __restrict g) {
   detail::columns_times(M, w, D, J, mw);
-  for (int d = 0; d < D; ++d) Ly[d] = L[d] > 0.0 ? L[d] * y[d] : 0.0;
+  for (int d = 0; d < D; ++d) Ly[d] = L[d] * y0[d];  // L = 0 where unobserved
   double info = 0.0;
   for (int j = 0; j < J; ++j) {
     const double* __restrict m = M + static_cast<std::ptrdiff_t>(j) * D;
@@ -1058,7 +1074,7 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   table_->basis(ekf_.phase(), M_);  // M(x_t) at the posterior mean, D x J
 
   // Style: weighted normal equations, L = u robust / R (zero for unobserved channels).
-  const double frame_info = style_sums(D_, J_, lambda, u, M_.data(), w_.data(), rinv_.data(), y.data(), mw_.data(),
+  const double frame_info = style_sums(D_, J_, lambda, u, M_.data(), w_.data(), rinv_.data(), y0_.data(), mw_.data(),
                                        lm_.data(), e_.data(), G_.data(), g_.data());
 
   // Offsets, solved jointly with the style. Per channel, b_d = (S_d - C_d w) / N_d with

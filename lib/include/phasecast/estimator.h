@@ -334,6 +334,7 @@ class Estimator {
   mutable Eigen::MatrixXd solve_;   // J x J (not symmetric: see m_step)
   mutable Eigen::VectorXd mw_, e_;  // D: M w (after the M-step: at its new style); L y
   Eigen::VectorXd inlier_;          // D: the frame without its outlying channels (NaN there)
+  Eigen::VectorXd seen_, y0_;       // D: the frame's 0 / 1 observed weights, and its values with 0 where unobserved
   mutable Eigen::MatrixXd lm_;      // D x J: L M
   mutable Eigen::VectorXd wsol_;    // J
 };
