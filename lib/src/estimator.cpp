@@ -206,7 +206,7 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   r_eff_f_.resize(D_);
   seen_.resize(D_);
   y0_.resize(D_);
-  forecast_noise_work_.resize(D_, 4);
+  forecast_noise_work_.resize(D_, 2);
   wsol_.resize(J_);
   G_.resize(J_, J_);
   g_.resize(J_);
@@ -568,7 +568,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
     r_eff_ = y.array().isFinite().select(r_floor_.array().max(r_eff_.array() + a * (target - r_eff_.array())),
                                          r_eff_.array());
   }
-  if (cfg_.forecast_r_s > 0.0 && dt > 0.0 && !res.initialised) update_forecast_noise(y, phi_prior, dt);
+  if (cfg_.forecast_r_s > 0.0 && dt > 0.0 && !res.initialised) update_forecast_noise(phi_prior, dt);
   if (dt > 0.0) note_interval(dt);
   if (cfg_.adapt) m_step(y, u);
   if (cfg_.residual_ar || cfg_.cycle_memory) update_residual(y, dt);
@@ -772,25 +772,20 @@ void Estimator::restart_forecast_noise() {
 
 namespace {
 
-/// The forecast's noise r (D, deg^2; n its weight) after frame y: each observed channel's
-/// miss by p = mu + (gm - g mu) (the memory's pull: gm = gm0 + frac (gm1 - gm0), g alike),
-/// moved hold of the way to the held pose where that is known, enters a discounted mean
-/// of time constant dt / a (capped at 100 r: one wild frame moves it little). work: D x 4.
-/// The masks go first into work, as 0 / 1 weights and zeroed values: GCC vectorises
-/// neither loop with the selects inside the arithmetic (IEEE traps forbid speculating it).
-PHASECAST_HOT_KERNEL void forecast_noise(int D, float a, float floor, const double* __restrict y,
-                                         const double* __restrict mu, const float* __restrict gm0,
-                                         const float* __restrict gm1, const float* __restrict g0,
-                                         const float* __restrict g1, float frac, const float* __restrict held,
-                                         float hold, float* __restrict r, float* __restrict n, float* __restrict work) {
-  float* __restrict seen = work;
-  float* __restrict value = work + D;
-  float* __restrict hold_w = work + 2 * D;
-  float* __restrict hold_v = work + 3 * D;
+/// The forecast's noise r (D, deg^2; n its weight) after a frame (seen, y0: see observed):
+/// each observed channel's miss by p = mu + (gm - g mu) (the memory's pull: gm = gm0 +
+/// frac (gm1 - gm0), g alike), moved hold of the way to the held pose where that is known,
+/// enters a discounted mean of time constant dt / a (capped at 100 r: one wild frame moves
+/// it little). work: D x 2, the held pose's mask first (as observed does for the frame).
+PHASECAST_HOT_KERNEL void forecast_noise(int D, float a, float floor, const double* __restrict seen,
+                                         const double* __restrict y0, const double* __restrict mu,
+                                         const float* __restrict gm0, const float* __restrict gm1,
+                                         const float* __restrict g0, const float* __restrict g1, float frac,
+                                         const float* __restrict held, float hold, float* __restrict r,
+                                         float* __restrict n, float* __restrict work) {
+  float* __restrict hold_w = work;
+  float* __restrict hold_v = work + D;
   for (int d = 0; d < D; ++d) {
-    const auto yd = static_cast<float>(y[d]);
-    seen[d] = std::isfinite(yd) ? 1.0f : 0.0f;
-    value[d] = std::isfinite(yd) ? yd : 0.0f;
     hold_w[d] = std::isfinite(held[d]) ? hold : 0.0f;
     hold_v[d] = std::isfinite(held[d]) ? held[d] : 0.0f;
   }
@@ -798,11 +793,12 @@ PHASECAST_HOT_KERNEL void forecast_noise(int D, float a, float floor, const doub
     const auto m = static_cast<float>(mu[d]);
     float p = m + ((gm0[d] + frac * (gm1[d] - gm0[d])) - (g0[d] + frac * (g1[d] - g0[d])) * m);
     p += hold_w[d] * (hold_v[d] - p);
-    const float e = (value[d] - p) * seen[d];
+    const auto s = static_cast<float>(seen[d]);
+    const float e = (static_cast<float>(y0[d]) - p) * s;
     const float target = std::min(e * e, 100.0f * r[d]);
     // A discounted mean: a / n is the frame's share while fewer than a time constant's
     // frames are in, a after; an unobserved channel's share is 0.
-    const float share = a * seen[d];
+    const float share = a * s;
     const float weight = n[d] + share * (1.0f - n[d]);
     n[d] = weight;
     r[d] = std::max(floor, r[d] + share / weight * (target - r[d]));
@@ -811,7 +807,7 @@ PHASECAST_HOT_KERNEL void forecast_noise(int D, float a, float floor, const doub
 
 }  // namespace
 
-void Estimator::update_forecast_noise(const Eigen::Ref<const Eigen::VectorXd>& y, double phi_prior, double dt) {
+void Estimator::update_forecast_noise(double phi_prior, double dt) {
   // The forecast's spread, unlike the filter's weights, must say how far off what is
   // forecast is: the memory-pulled pose, moved towards the held pose as the forecast is.
   // Once the memory has this person's cycle that misses by far less than the model's
@@ -824,8 +820,8 @@ void Estimator::update_forecast_noise(const Eigen::Ref<const Eigen::VectorXd>& y
   const int P = static_cast<int>(held_frame_.cols());
   const bool holding = cfg_.hold_fallback && hold_weight_ > 0.0f;
   forecast_noise(D_, static_cast<float>(std::min(1.0, dt / cfg_.forecast_r_s)),
-                 static_cast<float>(cfg_.r_min_deg * cfg_.r_min_deg), y.data(), mu_.data(), cell.gm0, cell.gm1, cell.g0,
-                 cell.g1, cell.frac,
+                 static_cast<float>(cfg_.r_min_deg * cfg_.r_min_deg), seen_.data(), y0_.data(), mu_.data(), cell.gm0,
+                 cell.gm1, cell.g0, cell.g1, cell.frac,
                  held_frame_.col((held_next_ - 1 + P) % P).data(),  // the frame before this one
                  holding ? hold_weight_ : 0.0f, r_forecast_.data(), r_forecast_n_.data(), forecast_noise_work_.data());
 }

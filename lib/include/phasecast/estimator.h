@@ -185,9 +185,9 @@ class Estimator {
   /// The M-step on frame y, which counts u frames at the model's rate (dt rate).
   void m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u);
   void update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, double dt);
-  /// Frame y against what the forecast would have said for it at the predicted phase
-  /// phi_prior (mu_: the model's pose there), dt s after the last frame.
-  void update_forecast_noise(const Eigen::Ref<const Eigen::VectorXd>& y, double phi_prior, double dt);
+  /// The frame (seen_, y0_) against what the forecast would have said for it at the
+  /// predicted phase phi_prior (mu_: the model's pose there), dt s after the last frame.
+  void update_forecast_noise(double phi_prior, double dt);
   void restart_forecast_noise();         // back to the model's R, worth one frame
   const float* latest_residual() const;  // nullptr if none
   void clear_cycle_memory();
@@ -229,7 +229,7 @@ class Estimator {
   Eigen::VectorXd r_floor_;        // D: its floor, deg^2 (noise_floor_deg2)
   Eigen::VectorXf r_forecast_;     // D: the forecast's own noise, deg^2 (EstimatorConfig::forecast_r_s)
   Eigen::VectorXf r_forecast_n_;   // D: the weight behind it, 1 = a full time constant of frames
-  Eigen::MatrixXf forecast_noise_work_;  // D x 4: work space of its update
+  Eigen::MatrixXf forecast_noise_work_;  // D x 2: work space of its update
   double fit_rms_ = 0.0;
   double last_level_ = 0.0;    // median |normalised residual| of the last frame
   int rejected_run_ = 0;       // consecutive gated frames
