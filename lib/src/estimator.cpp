@@ -29,6 +29,15 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kMedianAbsNormal = 0.6744897501960817;  // median of |z|, z ~ N(0, 1)
 
+/// Pose p (degrees) pulled towards the cycle memory between two bins: p + g (T - p), with
+/// g T and g linear from bin 0 (gm0, g0) to bin 1 (gm1, g1) at frac. By value, so the
+/// kernels that call it on restrict-qualified rows still vectorise.
+[[gnu::always_inline]] inline float pulled(float p, float gm0, float gm1, float g0, float g1, float frac) {
+  const float gm = gm0 + frac * (gm1 - gm0);
+  const float g = g0 + frac * (g1 - g0);
+  return p + (gm - g * p);
+}
+
 /// Solve A x = rhs in place for a small square A (J x J) by Gaussian elimination with
 /// partial pivoting; A is overwritten. No allocation, and at J = 4 a tenth of the cost
 /// of Eigen's dynamic-size LU. Returns false if A is singular.
@@ -56,6 +65,8 @@ bool lu_solve(Eigen::MatrixXd& A, Eigen::VectorXd& x) {
   return true;
 }
 }  // namespace
+
+inline float Estimator::CycleCell::pull(int d, float p) const { return pulled(p, gm0[d], gm1[d], g0[d], g1[d], frac); }
 
 Preset parse_preset(const std::string& name) {
   if (name == "paper") return Preset::kPaper;
@@ -790,8 +801,7 @@ PHASECAST_HOT_KERNEL void forecast_noise(int D, float a, float floor, const doub
     hold_v[d] = std::isfinite(held[d]) ? held[d] : 0.0f;
   }
   for (int d = 0; d < D; ++d) {
-    const auto m = static_cast<float>(mu[d]);
-    float p = m + ((gm0[d] + frac * (gm1[d] - gm0[d])) - (g0[d] + frac * (g1[d] - g0[d])) * m);
+    float p = pulled(static_cast<float>(mu[d]), gm0[d], gm1[d], g0[d], g1[d], frac);
     p += hold_w[d] * (hold_v[d] - p);
     const auto s = static_cast<float>(seen[d]);
     const float e = (static_cast<float>(y0[d]) - p) * s;
@@ -1156,10 +1166,8 @@ PHASECAST_HOT_KERNEL void Estimator::forecast_step(int D, const float* __restric
   const float* __restrict g1 = cell.g1;
   const float f = cell.frac;
   for (int d = 0; d < D; ++d) {
-    const float p = mu[d] + b[d];
-    const float gm = gm0[d] + f * (gm1[d] - gm0[d]);
-    const float g = g0[d] + f * (g1[d] - g0[d]);
-    mu[d] = p + (gm - g * p) + beta * res[d];  // CycleCell::pull, inlined for the vectoriser
+    const float g = g0[d] + f * (g1[d] - g0[d]);  // the memory's trust in this phase (pulled's, after CSE)
+    mu[d] = pulled(mu[d] + b[d], gm0[d], gm1[d], g0[d], g1[d], f) + beta * res[d];
     // Where the memory does not know this phase yet the forecast is the model's own pose
     // (a new person's first cycle), so its noise is the model-only R there.
     const float noise = std::max(r_keep * r[d], (1.0f - g) * r_young[d]);

@@ -200,11 +200,7 @@ class Estimator {
     const float *g0, *g1;    //< g of the two bins (D each)
     float frac;              //< position from bin 0 to bin 1, [0, 1)
     // Pose p of channel d (the model's, degrees) pulled towards the remembered one: p + g (T - p).
-    float pull(int d, float p) const {
-      const float gm = gm0[d] + frac * (gm1[d] - gm0[d]);
-      const float g = g0[d] + frac * (g1[d] - g0[d]);
-      return p + (gm - g * p);
-    }
+    float pull(int d, float p) const;
   };
   CycleCell cycle_cell(double phi) const;
   /// One forecast step over the D channels (the hot loop; see estimator.cpp; the other
