@@ -10,7 +10,9 @@
 #   --styles  J of the models (default 4)
 #   --skip    leave a trial out of the scores (repeatable; e.g. 08_01, whose rthumb.rz
 #             wraps through -787 deg so that every predictor is at 75 deg on it)
-#   after --, arguments for `phasecast eval` (e.g. --preset paper, --horizon 0.4)
+#   after --, arguments for `phasecast eval` (e.g. --preset paper, --horizon 0.4; --bounds
+#             adds each trial's hindsight bound from its own other cycles and the estimator's
+#             geometric ratio to it)
 # Prints one line per trial (0.5 s RMSE, zero velocity, ratio, scored frames), the
 # geometric means, and how well the +-2 std band covers (per trial, and at 0.5 s by
 # time into the trial, with the RMSE and the stated sd). Needs build/tools/phasecast
@@ -36,6 +38,8 @@ phasecast=build/tools/phasecast
 [[ -x $phasecast ]] || { echo "crossval.sh: $phasecast not built (cmake --build build)" >&2; exit 1; }
 [[ -f $list ]] || { echo "crossval.sh: no trial list '$list'" >&2; exit 1; }
 [[ -d $data ]] || { echo "crossval.sh: no data folder '$data' (set PHASECAST_DATA or --data)" >&2; exit 1; }
+bounds=0  # with `-- --bounds`, each trial's hindsight bound from its own other cycles beside it
+for a in "$@"; do [[ $a == --bounds ]] && bounds=1; done
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 trials=$(grep -v -E '^\s*(#|$)' "$list")
@@ -52,12 +56,16 @@ for s in $subjects; do
 import json, sys
 o = json.load(open(sys.argv[1]))["overall"]
 e, z = o["rmse_deg"]["0.5"], o["baselines"]["zero_velocity"]["rmse_deg"]["0.5"]
-print("%-8s %6.2f %6.2f %5.2f %5d" % (sys.argv[2], e, z, z / e, o["scored_frames"]))
+b = o.get("hindsight_bounds", {}).get("own_other_cycles_reached_phase")
+print("%-8s %6.2f %6.2f %5.2f %5d" % (sys.argv[2], e, z, z / e, o["scored_frames"])
+      + (" %6.2f" % b["rmse_deg"]["0.5"] if b else ""))
 PY
   done
-done | awk 'BEGIN { print "trial    0.5s_deg zero_v ratio scored" }
-  { print; n++; le += log($2); lr += log($4); if (min == "" || $4 < min) min = $4; if ($4 < 2.5) below++ }
-  END { if (n) printf "%d trials: geometric mean 0.5 s RMSE %.3f deg, ratio to zero velocity %.3f (min %.2f, %d below 2.5)\n", n, exp(le / n), exp(lr / n), min, below }'
+done | awk -v bounds="$bounds" 'BEGIN { print "trial    0.5s_deg zero_v ratio scored" (bounds ? " other_cycles_bound" : "") }
+  { print; n++; le += log($2); lr += log($4); if (min == "" || $4 < min) min = $4; if ($4 < 2.5) below++
+    if (NF >= 6) { nb++; lb += log($6); lq += log($2 / $6) } }
+  END { if (n) printf "%d trials: geometric mean 0.5 s RMSE %.3f deg, ratio to zero velocity %.3f (min %.2f, %d below 2.5)\n", n, exp(le / n), exp(lr / n), min, below
+        if (nb) printf "hindsight bound from each trial'"'"'s other cycles: geometric mean %.3f deg, the estimator at %.2fx it\n", exp(lb / nb), exp(lq / nb) }'
 # Is the stated spread honest for people the model never saw, early and late in a trial?
 python3 - "$work" <<'PY'
 import csv, glob, json, math, sys

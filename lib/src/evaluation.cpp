@@ -111,14 +111,17 @@ void pool_overall(EvalResult& result) {
 
 /// A segment's mean cycle: per channel, the mean of its frames in each of B phase bins
 /// (at the filter's phases), read by linear interpolation between bin centres. A bin no
-/// frame fell in takes the nearest filled one's values.
+/// frame fell in takes the nearest filled one's values. Frames [skip_lo, skip_hi) are
+/// left out (a target's own cycle, for the bound from the other cycles).
 class MeanCycle {
  public:
-  MeanCycle(const Eigen::MatrixXd& frames, const std::vector<double>& phase, int bins) : bins_(bins) {
+  MeanCycle(const Eigen::MatrixXd& frames, const std::vector<double>& phase, int bins, Eigen::Index skip_lo = 0,
+            Eigen::Index skip_hi = 0)
+      : bins_(bins) {
     const Eigen::Index D = frames.cols();
     Eigen::MatrixXd sum = Eigen::MatrixXd::Zero(bins, D), count = Eigen::MatrixXd::Zero(bins, D);
     for (Eigen::Index t = 0; t < frames.rows(); ++t) {
-      if (!std::isfinite(phase[static_cast<size_t>(t)])) continue;
+      if (!std::isfinite(phase[static_cast<size_t>(t)]) || (t >= skip_lo && t < skip_hi)) continue;
       const int b = std::min(bins - 1, static_cast<int>(position(phase[static_cast<size_t>(t)])));
       for (Eigen::Index d = 0; d < D; ++d)
         if (std::isfinite(frames(t, d))) {
@@ -151,6 +154,31 @@ class MeanCycle {
   int bins_;
   Eigen::MatrixXd mean_;  // bins x D, degrees
 };
+
+/// Per frame, the frames [lo, hi) whose phase lies within half a cycle of its own (the
+/// phase unwrapped along the segment; frames before the filter started are never in).
+std::vector<std::pair<Eigen::Index, Eigen::Index>> own_cycles(const std::vector<double>& phase) {
+  const auto T = static_cast<Eigen::Index>(phase.size());
+  std::vector<double> u(phase.size(), std::numeric_limits<double>::quiet_NaN());
+  double prev = std::numeric_limits<double>::quiet_NaN();
+  for (size_t t = 0; t < phase.size(); ++t) {
+    if (!std::isfinite(phase[t])) continue;
+    u[t] = std::isfinite(prev)
+               ? prev + std::remainder(phase[t] - std::fmod(prev, 2.0 * std::numbers::pi), 2.0 * std::numbers::pi)
+               : phase[t];
+    prev = u[t];
+  }
+  std::vector<std::pair<Eigen::Index, Eigen::Index>> own(phase.size(), {0, 0});
+  for (Eigen::Index t = 0; t < T; ++t) {
+    const double c = u[static_cast<size_t>(t)];
+    if (!std::isfinite(c)) continue;
+    Eigen::Index lo = t, hi = t + 1;
+    while (lo > 0 && std::abs(u[static_cast<size_t>(lo - 1)] - c) < std::numbers::pi) --lo;
+    while (hi < T && std::abs(u[static_cast<size_t>(hi)] - c) < std::numbers::pi) ++hi;
+    own[static_cast<size_t>(t)] = {lo, hi};
+  }
+  return own;
+}
 
 }  // namespace
 
@@ -200,7 +228,7 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
   result.steps = N;
   result.protocol = "online";
   const char* kBaselines[] = {"zero_velocity", "constant_velocity", "average_model"};
-  const char* kBounds[] = {"own_cycle_reached_phase", "own_cycle_forecast_phase"};
+  const char* kBounds[] = {"own_cycle_reached_phase", "own_cycle_forecast_phase", "own_other_cycles_reached_phase"};
   std::vector<double> phase_at, omega_at;  // per fed frame of the segment: the filter's, after it
   Forecast fc, fa;
   Scorer scorer{body};
@@ -273,7 +301,18 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
       }
     }
     if (opt.hindsight_bounds) {  // at the model's rate: fed frame j is frame s0 + j
-      const MeanCycle cycle(segments[si].frames, phase_at, opt.bound_bins);
+      const Eigen::MatrixXd& X = segments[si].frames;
+      const MeanCycle cycle(X, phase_at, opt.bound_bins);
+      // Each frame from the mean of the segment's other cycles: its own half-cycle either
+      // side left out, so a trial with two or three cycles is not read back to itself.
+      const auto own = own_cycles(phase_at);
+      Eigen::MatrixXd others = Eigen::MatrixXd::Constant(X.rows(), D, std::numeric_limits<double>::quiet_NaN());
+      for (Eigen::Index i = skip + 1; i < X.rows(); ++i) {
+        const auto [lo, hi] = own[static_cast<size_t>(i)];
+        if (hi <= lo) continue;
+        const MeanCycle rest(X, phase_at, opt.bound_bins, lo, hi);
+        for (Eigen::Index d = 0; d < D; ++d) others(i, d) = rest.at(phase_at[static_cast<size_t>(i)], d);
+      }
       for (const char* b : kBounds) seg.bounds[b].resize(N, D, n_body);
       for (const Eigen::Index t : scored_at) {
         const auto j = static_cast<size_t>(t - s0);
@@ -281,6 +320,8 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
                    [&](int k, Eigen::Index d) { return cycle.at(phase_at[j + static_cast<size_t>(k)], d); });
         scorer.add(seg.bounds["own_cycle_forecast_phase"], Y, t, N,
                    [&](int k, Eigen::Index d) { return cycle.at(phase_at[j] + omega_at[j] * k * dt, d); });
+        scorer.add(seg.bounds["own_other_cycles_reached_phase"], Y, t, N,
+                   [&](int k, Eigen::Index d) { return others(static_cast<Eigen::Index>(j) + k, d); });
       }
     }
     seg.coverage_2std = seg.counted > 0 ? seg.covered / seg.counted : 0.0;

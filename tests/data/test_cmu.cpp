@@ -219,6 +219,15 @@ TEST(CmuForecast, PaperOnlineProtocolBeatsZeroVelocityAndRecoversAfterEachSwitch
     EXPECT_LT(r.segments[i].model.rmse_all(30), 1.1 * alone.segments[0].model.rmse_all(30))
         << kOnlineTest[i];
   }
+  // 08_09 alone misses the 5.0 (README: 5.66). Its own other cycles, read in
+  // hindsight at the phase the filter reached, foretell it no better than 5.0 either
+  // (README: 5.08): its arms change from one cycle to the next.
+  EvalOptions bounds;
+  bounds.hindsight_bounds = true;
+  const EvalResult first = evaluate_online(model, segments(*model, {kOnlineTest[0]}), cfg, bounds);
+  const double others = first.overall.bounds.at("own_other_cycles_reached_phase").rmse_all(30);
+  EXPECT_GT(others, 4.8) << "08_09's other cycles (README: 5.08)";
+  EXPECT_LT(first.overall.model.rmse_all(30), 1.2 * others) << "08_09 alone (README: 5.66)";
 }
 
 TEST(CmuForecast, PaperOfflineProtocolPredictsOpenLoopWithin3Point5Degrees) {

@@ -141,13 +141,16 @@ TEST(Evaluation, HindsightBoundsKnowThePersonsCycleButNotTheSpeedAhead) {
   opt.hindsight_bounds = true;
   auto bound = [](const EvalResult& r, const char* name) { return r.segments[0].bounds.at(name).rmse_all(30); };
   const EvalResult own = evaluate_online(model, {stream({1.0}, 4.0, 10.0)}, EstimatorConfig{}, opt);
-  ASSERT_EQ(own.segments[0].bounds.size(), 2u);
+  ASSERT_EQ(own.segments[0].bounds.size(), 3u);
   EXPECT_EQ(own.segments[0].bounds.at("own_cycle_reached_phase").frames, own.segments[0].scored);
   EXPECT_LT(bound(own, "own_cycle_reached_phase"), 1.0) << "the person's own cycle at the filter's phase";
   EXPECT_LT(bound(own, "own_cycle_reached_phase"), 0.5 * own.segments[0].model.rmse_all(30))
       << "the model has to learn the shape first";
   EXPECT_NEAR(own.overall.bounds.at("own_cycle_reached_phase").rmse_all(30), bound(own, "own_cycle_reached_phase"),
               1e-12);
+  EXPECT_LT(bound(own, "own_other_cycles_reached_phase"), 0.25 * own.segments[0].model.rmse_all(30))
+      << "every cycle the same: the others tell it (1.18 deg against 6.14; the filter's phase errors of its first "
+         "second are no longer read back to themselves)";
 
   const EvalResult steady = evaluate_online(model, {stream({1.0}, 4.0, 0.0)}, EstimatorConfig{}, opt);
   const EvalResult stepped = evaluate_online(model, {stream({1.0, 0.85}, 2.0, 0.0)}, EstimatorConfig{}, opt);
@@ -162,6 +165,33 @@ TEST(Evaluation, HindsightBoundsKnowThePersonsCycleButNotTheSpeedAhead) {
   EXPECT_THROW(evaluate_online(model, {fed}, EstimatorConfig{}, opt), Error) << "only at the model's rate";
   EXPECT_TRUE(evaluate_online(model, {stream({1.0}, 2.0, 0.0)}, EstimatorConfig{}).segments[0].bounds.empty())
       << "only when asked for";
+}
+
+TEST(Evaluation, TheOtherCyclesBoundDoesNotReadACycleBackToItself) {
+  // Four cycles of the model's pose (1 s each), the third with 10 deg of second harmonic
+  // on one channel that the others lack (one channel, so that the filter's phase, which
+  // both bounds read, stays the same). From all frames, the mean cycle holds a quarter
+  // of it (7.5 deg missed in the third cycle, 2.5 in the others); from the other cycles,
+  // none of it for the third (10 deg) and a third for the rest (3.3 deg): on that
+  // channel, RMS over the scored targets (0.7-4 s) sqrt((7.07^2 + 2.3 x 2.36^2) / 3.3) =
+  // 4.36 deg against sqrt((5.30^2 + 2.3 x 1.77^2) / 3.3) = 3.27 deg.
+  const auto model = test::synthetic_model();
+  const Eigen::VectorXd& w = model->training[0].style;
+  Segment s{"changing", Eigen::MatrixXd(240, model->channel_count()), {}};
+  for (Eigen::Index t = 0; t < s.frames.rows(); ++t) {
+    const double phi = kTwoPi * static_cast<double>(t) / 60.0;
+    s.frames.row(t) = model->mean(phi, w).transpose();
+    if (t / 60 == 2) s.frames(t, 0) += 10.0 * std::sin(2.0 * phi);
+  }
+  EvalOptions opt;
+  opt.hindsight_bounds = true;
+  const EvalResult r = evaluate_online(model, {s}, EstimatorConfig{}, opt);
+  const double channels = std::sqrt(static_cast<double>(model->channel_count()));  // RMS over them
+  const double all = r.segments[0].bounds.at("own_cycle_reached_phase").rmse_all(30) * channels;
+  const double others = r.segments[0].bounds.at("own_other_cycles_reached_phase").rmse_all(30) * channels;
+  EXPECT_NEAR(all, 3.27, 0.3);  // 3.46: the filter's phase errors and the bins' smoothing on top
+  EXPECT_NEAR(others, 4.36, 0.3);  // 4.46
+  EXPECT_EQ(r.segments[0].bounds.at("own_other_cycles_reached_phase").frames, r.segments[0].scored);
 }
 
 TEST(Evaluation, BodyMaskLeavesOutHandsFingersAndThumbs) {

@@ -85,13 +85,18 @@ void print_table(const EvalResult& r, const std::vector<int>& steps, const std::
   row(r.overall);
   if (r.overall.bounds.empty()) return;
   fmt::print("Hindsight bounds at {:.2f} s (not predictors: each segment's own mean cycle, from all its frames,\n"
-             "read at the phase the filter reached / at the phase it forecast), all channels [body]\n",
+             "read at the phase the filter reached / at the phase it forecast; and from its other cycles only,\n"
+             "the target's own half-cycle either side left out, at the phase reached), all channels [body]\n",
              r.horizon_s);
   auto bound_row = [](const SegmentResult& s) {
     const int n = s.model.steps();
-    const ErrorTable &reached = s.bounds.at("own_cycle_reached_phase"), &forecast = s.bounds.at("own_cycle_forecast_phase");
-    fmt::print("  {:<10} reached {:6.2f} [{:6.2f}]  forecast {:6.2f} [{:6.2f}]  model {:6.2f}\n", s.name,
-               reached.rmse_all(n), reached.rmse_body(n), forecast.rmse_all(n), forecast.rmse_body(n), s.model.rmse_all(n));
+    auto cell = [&](const char* name) {
+      const ErrorTable& b = s.bounds.at(name);
+      return fmt::format("{:6.2f} [{:6.2f}]", b.rmse_all(n), b.rmse_body(n));
+    };
+    fmt::print("  {:<10} reached {}  forecast {}  other cycles {}  model {:6.2f}\n", s.name,
+               cell("own_cycle_reached_phase"), cell("own_cycle_forecast_phase"),
+               cell("own_other_cycles_reached_phase"), s.model.rmse_all(n));
   };
   for (const auto& s : r.segments) bound_row(s);
   bound_row(r.overall);
@@ -133,7 +138,9 @@ void add_eval(CLI::App& app) {
       ->check(CLI::Range(1.0, 1000.0));
   cmd->add_flag("--bounds", args->bounds,
                 "online: also score hindsight bounds, each segment's own mean cycle (from all its frames) at the "
-                "phase the filter reached and at the phase it forecast: what knowing the person's cycle would give");
+                "phase the filter reached and at the phase it forecast, and from its other cycles only (each true "
+                "frame's own half-cycle either side left out) at the phase reached: what knowing the person's "
+                "cycle would give");
   cmd->add_option("--asf", args->asf, "skeleton for every file (default <subject>.asf beside each)")->check(CLI::ExistingFile);
   cmd->add_option("--json", args->json, "write the results as JSON");
   cmd->add_option("--csv", args->csv,

@@ -37,9 +37,9 @@ struct EvalOptions {
   /// Channels whose horizon forecast and truth are kept per frame (the paper's Fig. 3);
   /// names absent from the model are skipped.
   std::vector<std::string> trace_channels = {"rfemur.rx", "rtibia.rx", "lhumerus.rz"};
-  /// Also score two hindsight bounds (SegmentResult::bounds; on-line protocol at the
+  /// Also score three hindsight bounds (SegmentResult::bounds; on-line protocol at the
   /// model's rate only). They are not predictors: each reads its segment's own mean cycle,
-  /// made from all of its frames, the scored ones included.
+  /// made from all of its frames (the scored ones included) or from its other cycles.
   bool hindsight_bounds = false;
   int bound_bins = 32;  ///< phase bins of that mean cycle
 };
@@ -76,7 +76,11 @@ struct SegmentResult {
   /// phases the filter had, read at the phase the filter reached at t + k
   /// (own_cycle_reached_phase) and at the phase it forecast at t, phi_t + omega_t k dt
   /// (own_cycle_forecast_phase): what a forecaster that already knew this person's cycle
-  /// would reach with the filter's phase, and with its forecast of the phase.
+  /// would reach with the filter's phase, and with its forecast of the phase. And
+  /// own_other_cycles_reached_phase: each true frame from the mean of the segment's
+  /// frames more than half a cycle from it (the filter's phase unwrapped), at the phase
+  /// reached; the first bound reads a trial of two or three cycles back to itself, this
+  /// one says how well the person's other cycles, before and after, foretell this one.
   std::map<std::string, ErrorTable> bounds;
   double convergence_s = 0.0;  ///< NaN if the error never settles
   double coverage_2std = 0.0;  ///< fraction of true values inside mean +- 2 std
