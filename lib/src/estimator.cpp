@@ -87,6 +87,7 @@ EstimatorConfig EstimatorConfig::preset(Preset p) {
     c.q_scale = c.forecast_q_scale = 1.0;
     c.r_adapt_s = c.forecast_r_s = 0.0;
     c.residual_ar = false;
+    c.unseen_shrink = 0.0;
     c.cycle_memory = false;
     c.hold_fallback = false;
   }
@@ -124,6 +125,7 @@ void EstimatorConfig::validate() const {
   require(r_min_deg > 0.0, "r_min_deg", "> 0 (R is a divisor)", r_min_deg);
   require(r_adapt_s >= 0.0, "r_adapt_s", ">= 0 (0: off)", r_adapt_s);
   require(forecast_r_s >= 0.0, "forecast_r_s", ">= 0 (0: the filter's R)", forecast_r_s);
+  require(unseen_shrink >= 0.0 && unseen_shrink <= 1.0, "unseen_shrink", "in [0, 1] (0: off)", unseen_shrink);
   if (cycle_memory) {
     require(cycle_bins >= 4, "cycle_bins", ">= 4", cycle_bins);
     require(cycle_memory_s > 0.0, "cycle_memory_s", "> 0", cycle_memory_s);
@@ -214,6 +216,8 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   lm_.resize(D_, J_);
   resid_f_.resize(D_);
   b_f_.resize(D_);
+  now_f_.resize(D_);
+  shrink_f_.resize(D_);
   r_eff_f_.resize(D_);
   seen_.resize(D_);
   y0_.resize(D_);
@@ -1154,12 +1158,15 @@ float Estimator::carry(double lag) const {
 /// gets the offset b, the cycle memory's pull and the carried residual beta e;
 /// sd = sqrt(noise + latent + dmu^2 P_phiphi), the noise r_keep r (what the carry leaves
 /// of the forecast's own noise) but at least (1 - g) r_young (the model-only R, where the
-/// memory's trust g in this phase is low).
+/// memory's trust g in this phase is low). Then the move from the current pose `now`,
+/// m = mu - now, is taken back by shrink (1 - g) sd^2 / (sd^2 + m^2) (shrink 0 where the
+/// channel is not observed: EstimatorConfig::unseen_shrink).
 PHASECAST_HOT_KERNEL void Estimator::forecast_step(int D, const float* __restrict b, const CycleCell& cell, float beta,
                                                    const float* __restrict res, const float* __restrict r, float r_keep,
                                                    const float* __restrict r_young, float latent,
-                                                   const float* __restrict dmu, float p_phi, float* __restrict mu,
-                                                   float* __restrict sd) {
+                                                   const float* __restrict dmu, float p_phi,
+                                                   const float* __restrict now, const float* __restrict shrink,
+                                                   float* __restrict mu, float* __restrict sd) {
   const float* __restrict gm0 = cell.gm0;  // restrict copies: the loop vectorises
   const float* __restrict gm1 = cell.gm1;
   const float* __restrict g0 = cell.g0;
@@ -1167,11 +1174,16 @@ PHASECAST_HOT_KERNEL void Estimator::forecast_step(int D, const float* __restric
   const float f = cell.frac;
   for (int d = 0; d < D; ++d) {
     const float g = g0[d] + f * (g1[d] - g0[d]);  // the memory's trust in this phase (pulled's, after CSE)
-    mu[d] = pulled(mu[d] + b[d], gm0[d], gm1[d], g0[d], g1[d], f) + beta * res[d];
+    const float m = pulled(mu[d] + b[d], gm0[d], gm1[d], g0[d], g1[d], f) + beta * res[d];
     // Where the memory does not know this phase yet the forecast is the model's own pose
     // (a new person's first cycle), so its noise is the model-only R there.
     const float noise = std::max(r_keep * r[d], (1.0f - g) * r_young[d]);
-    sd[d] = std::sqrt(noise + latent + dmu[d] * dmu[d] * p_phi);
+    const float var = noise + latent + dmu[d] * dmu[d] * p_phi;
+    // That pose is a guess: the move it makes, stated with a wide spread, is partly no
+    // move (a shrinkage of the move towards 0 as its signal-to-noise ratio falls).
+    const float move = m - now[d];
+    mu[d] = m - shrink[d] * (1.0f - g) * move * var / (var + move * move);
+    sd[d] = std::sqrt(var);
   }
 }
 
@@ -1186,6 +1198,14 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
   r_eff_f_ = r_eff_.cast<float>();
   const float* e = cfg_.residual_ar ? latest_residual() : nullptr;
   for (int d = 0; d < D_; ++d) resid_f_(d) = e ? e[d] : 0.0f;
+  // The current pose: the latest frame that observed anything (hist_count_ >= 1 once
+  // initialised); a channel it does not observe is not shrunk.
+  const auto latest = hist_y_.col(hist_back(1));
+  for (int d = 0; d < D_; ++d) {
+    const bool seen = std::isfinite(latest(d)) && cfg_.unseen_shrink > 0.0;
+    now_f_(d) = seen ? static_cast<float>(latest(d)) : 0.0f;
+    shrink_f_(d) = seen ? static_cast<float>(cfg_.unseen_shrink) : 0.0f;
+  }
   // x_{t+k|t} = A^k x_t (section 3.3) with its covariance, propagated in scalars (the
   // same recursion as PhaseEkf::predict); the std adds the phase uncertainty through
   // d mu / d phi, the GP variance and R (eq. 12).
@@ -1216,7 +1236,7 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
     const float keep = own_noise && e ? 1.0f - beta * beta : 1.0f;
     forecast_step(D_, b_f_.data(), cycle_cell(phi), beta, resid_f_.data(),
                   own_noise ? r_forecast_.data() : r_eff_f_.data(), keep, r_eff_f_.data(), latent,
-                  dmu_steps_.col(k).data(), p_phi, mean, sd);
+                  dmu_steps_.col(k).data(), p_phi, now_f_.data(), shrink_f_.data(), mean, sd);
     if (hold_weight_ > 0.0f && held) {  // towards the pose held now (observed channels)
       for (int d = 0; d < D_; ++d)
         if (std::isfinite(held[d])) mean[d] += hold_weight_ * (held[d] - mean[d]);

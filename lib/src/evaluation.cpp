@@ -220,6 +220,7 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
   fixed.offsets = false;
   fixed.cycle_memory = false;  // learns the person too
   fixed.hold_fallback = false;  // a baseline of its own (zero velocity)
+  fixed.unseen_shrink = 0.0;    // with no memory every phase is unseen: a blend with zero velocity
   Estimator average(model, table, fixed);
 
   EvalResult result;

@@ -332,9 +332,10 @@ TEST_F(EstimatorTest, TheForecastsSpreadFollowsItsOwnErrorOnceTheMemoryKnowsTheP
   struct Band {
     double coverage, sd_rms, err_rms;  // over every step; the last two at 0.5 s, degrees
   };
-  auto band = [&](double forecast_r_s, double from_s, double to_s) {
+  auto band = [&](double forecast_r_s, double from_s, double to_s, double shrink = EstimatorConfig{}.unseen_shrink) {
     EstimatorConfig c;
     c.forecast_r_s = forecast_r_s;
+    c.unseen_shrink = shrink;
     Estimator est = make(c);
     Forecast f;
     double in = 0, n = 0, var = 0, se = 0, frames = 0;
@@ -362,8 +363,60 @@ TEST_F(EstimatorTest, TheForecastsSpreadFollowsItsOwnErrorOnceTheMemoryKnowsTheP
   EXPECT_GT(late.coverage, 0.90);
   EXPECT_LT(late.coverage, 0.98);
   EXPECT_GT(early.coverage, early_filter_r.coverage + 0.15) << "the first second: its own misses, at once";
-  EXPECT_DOUBLE_EQ(late_filter_r.err_rms, late.err_rms) << "the spread's source moves no forecast";
+  // What the spread is made of moves a forecast only through the first cycle's shrinkage
+  // (unseen_shrink), which reads it; without that, not at all.
+  EXPECT_DOUBLE_EQ(band(0.0, 5.0, 8.0, 0.0).err_rms, band(0.5, 5.0, 8.0, 0.0).err_rms);
   EXPECT_GT(late_filter_r.coverage, 0.98) << "the filter's R: too wide a band once the memory knows the person";
+}
+
+TEST_F(EstimatorTest, AnUnseenPhasesMoveIsShrunkByItsSignalToNoiseRatio) {
+  // Where the cycle memory has not seen a phase (the first cycle: trust g = 0), the move
+  // from the current pose, m = mu - y_t, is taken back by unseen_shrink var / (var + m^2):
+  // a move stated with a wide spread is partly no move (on CMU's 39 held-out trials the
+  // true 0.5 s move regressed on the forecast one has a median slope of 0.89 in the first
+  // 0.5 s, 0.98 from 0.5 to 1 s and 1.01 after; lib/README.md). The shrinkage reads the
+  // state and never changes it, so an estimator without it, fed the same frames, gives the
+  // unshrunk forecast.
+  Generator gen{model, model->training[2].style, kTwoPi / 1.0, 0.4, 0.5};
+  EstimatorConfig with, without;
+  with.unseen_shrink = 0.5;
+  without.unseen_shrink = 0.0;
+  Estimator a = make(with), b = make(without);
+  Forecast fa, fb;
+  Eigen::VectorXd y;
+  auto feed = [&](int from, int to) {
+    for (int k = from; k < to; ++k) {
+      y = gen.frame(k * dt);
+      a.update(k * dt, y);
+      b.update(k * dt, y);
+    }
+    a.forecast(30, dt, fa);
+    b.forecast(30, dt, fb);
+  };
+  feed(0, 6);  // a tenth of a second: no bin has been left yet, g = 0 everywhere
+  double moved = 0.0;
+  for (int s = 0; s < 30; ++s)
+    for (Eigen::Index d = 0; d < y.size(); ++d) {
+      const double m = fb.mean(d, s) - y(d), var = fb.std(d, s) * fb.std(d, s);
+      ASSERT_NEAR(fa.mean(d, s), fb.mean(d, s) - 0.5 * m * var / (var + m * m), 1e-3) << "channel " << d << " step " << s;
+      ASSERT_FLOAT_EQ(fa.std(d, s), fb.std(d, s)) << "the spread is the same";
+      moved = std::max(moved, static_cast<double>(std::abs(fa.mean(d, s) - fb.mean(d, s))));
+    }
+  EXPECT_GT(moved, 0.2) << "deg: the first forecasts are shrunk (by at most sd / 4: m = sd)";
+  feed(6, 300);  // 5 s: the memory trusts every phase (g about 0.9)
+  double late = 0.0;
+  for (int s = 0; s < 30; ++s)
+    for (Eigen::Index d = 0; d < y.size(); ++d) {
+      const double m = fb.mean(d, s) - y(d), var = fb.std(d, s) * fb.std(d, s);
+      late = std::max(late, std::abs(fa.mean(d, s) - fb.mean(d, s)) / (0.5 * std::abs(m) * var / (var + m * m) + 1e-9));
+    }
+  EXPECT_LT(late, 0.2) << "once the memory knows the phases, (1 - g) of the first cycle's shrinkage at most";
+  y(0) = std::numeric_limits<double>::quiet_NaN();  // a channel this frame does not observe is not shrunk
+  a.update(300 * dt, y);
+  b.update(300 * dt, y);
+  a.forecast(30, dt, fa);
+  b.forecast(30, dt, fb);
+  EXPECT_FLOAT_EQ(fa.mean(0, 29), fb.mean(0, 29));
 }
 
 TEST_F(EstimatorTest, GateRejectsACorruptFrameWithoutMovingThePhase) {

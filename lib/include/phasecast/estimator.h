@@ -72,6 +72,11 @@ struct EstimatorConfig {
   double cycle_memory_s = 3.0;          ///< its time constant, seconds (a few cycles of the same person)
   double cycle_prior_cycles = 0.25;  ///< a bin seen in N cycles moves the forecast N / (N + this) of the way to its
                                      ///< mean (README: chosen by leave-one-subject-out evaluation)
+  double unseen_shrink = 0.5;        ///< where the cycle memory does not know a phase yet (trust g < 1), the forecast's
+                               ///< move from the current pose, m = mu - y_t, is taken back by unseen_shrink (1 - g)
+                               ///< var / (var + m^2), var its stated variance: a new person's first cycle is the
+                               ///< model's guess, and a large move stated with a wide spread is partly no move
+                               ///< (README: chosen by leave-one-subject-out evaluation); 0: off, as the paper
   bool residual_ar = true;          ///< carry the last residual into the forecast, by regression per lag
   double residual_horizon_s = 0.5;  ///< the carry's reach: lags up to this are learned (per frame of the stream,
                                     ///< up to 120 frames per second; a faster stream's reach is shorter)
@@ -206,8 +211,8 @@ class Estimator {
   /// One forecast step over the D channels (the hot loop; see estimator.cpp; the other
   /// per-frame kernels are free functions there).
   static void forecast_step(int D, const float* b, const CycleCell& cell, float beta, const float* res, const float* r,
-                            float r_keep, const float* r_young, float latent, const float* dmu, float p_phi, float* mu,
-                            float* sd);
+                            float r_keep, const float* r_young, float latent, const float* dmu, float p_phi,
+                            const float* now, const float* shrink, float* mu, float* sd);
 
   std::shared_ptr<const Model> model_;
   std::shared_ptr<const BasisTable> table_;
@@ -325,8 +330,7 @@ class Estimator {
   mutable Eigen::VectorXd rinv_, filter_rinv_;
   mutable Eigen::MatrixXf dmu_steps_;  // D x steps: the forecast's d mu / d phi per step
   mutable Eigen::VectorXd latent_steps_;  // steps: its latent GP variance per step
-  mutable Eigen::VectorXf b_f_, r_eff_f_,
-      resid_f_;                     // forecast work space (single precision)
+  mutable Eigen::VectorXf b_f_, r_eff_f_, resid_f_, now_f_, shrink_f_;  // forecast work space (single precision)
   mutable Eigen::MatrixXd solve_;   // J x J (not symmetric: see m_step)
   mutable Eigen::VectorXd mw_, e_;  // D: M w (after the M-step: at its new style); L y
   Eigen::VectorXd inlier_;          // D: the frame without its outlying channels (NaN there)
