@@ -205,8 +205,8 @@ TEST(CmuForecast, PaperOnlineProtocolBeatsZeroVelocityAndRecoversAfterEachSwitch
   const EstimatorConfig cfg = EstimatorConfig::preset(Preset::kProduct);
   const EvalResult r = evaluate_online(model, segments(*model, kOnlineTest), cfg);
   const auto& all = r.overall;
-  EXPECT_LT(all.model.rmse_all(30), 5.0) << "pooled 0.5 s RMSE (README: 4.36)";
-  EXPECT_LT(all.model.rmse_all(6), 4.0) << "pooled 0.1 s RMSE (README: 3.54)";
+  EXPECT_LT(all.model.rmse_all(30), 5.0) << "pooled 0.5 s RMSE (README: 4.34)";
+  EXPECT_LT(all.model.rmse_all(6), 4.0) << "pooled 0.1 s RMSE (README: 3.52)";
   EXPECT_GT(all.coverage_2std, 0.90);
   EXPECT_LT(all.coverage_2std, 0.98);
   for (const auto& s : r.segments) {
@@ -219,7 +219,7 @@ TEST(CmuForecast, PaperOnlineProtocolBeatsZeroVelocityAndRecoversAfterEachSwitch
     EXPECT_LT(r.segments[i].model.rmse_all(30), 1.1 * alone.segments[0].model.rmse_all(30))
         << kOnlineTest[i];
   }
-  // 08_09 alone misses the 5.0 (README: 5.66). Its own other cycles, read in
+  // 08_09 alone misses the 5.0 (README: 5.67). Its own other cycles, read in
   // hindsight at the phase the filter reached, foretell it no better than 5.0 either
   // (README: 5.08): its arms change from one cycle to the next.
   EvalOptions bounds;
@@ -227,7 +227,7 @@ TEST(CmuForecast, PaperOnlineProtocolBeatsZeroVelocityAndRecoversAfterEachSwitch
   const EvalResult first = evaluate_online(model, segments(*model, {kOnlineTest[0]}), cfg, bounds);
   const double others = first.overall.bounds.at("own_other_cycles_reached_phase").rmse_all(30);
   EXPECT_GT(others, 4.8) << "08_09's other cycles (README: 5.08)";
-  EXPECT_LT(first.overall.model.rmse_all(30), 1.2 * others) << "08_09 alone (README: 5.66)";
+  EXPECT_LT(first.overall.model.rmse_all(30), 1.2 * others) << "08_09 alone (README: 5.67)";
 }
 
 TEST(CmuForecast, PaperOfflineProtocolPredictsOpenLoopWithin3Point5Degrees) {
@@ -273,7 +273,7 @@ TEST(CmuForecast, UnseenPeopleAreForecastWellBelowZeroVelocity) {
         evaluate_online(model, segments(*model, {name}), EstimatorConfig::preset(Preset::kProduct));
     const double ratio =
         r.overall.baselines.at("zero_velocity").rmse_all(30) / r.overall.model.rmse_all(30);
-    EXPECT_GT(ratio, 2.0) << name << " (README: 2.34-4.32; target 2.5)";
+    EXPECT_GT(ratio, 2.0) << name << " (README: 2.40-4.21; target 2.5)";
     ratio_sum += ratio;
   }
   EXPECT_GT(ratio_sum / static_cast<double>(held_out.size()), 2.6) << "mean ratio (README: 3.18)";
@@ -316,7 +316,7 @@ TEST(CmuForecast, APersonWhoStopsIsHeldAndWalkingAgainIsReacquired) {
   const double still = std::sqrt(se_still / n_still), again = std::sqrt(se_again / n_again),
                again_zero = std::sqrt(se_again_zero / n_again);
   EXPECT_LT(still, 0.5) << "deg, standing (README: 0.0; the forecasts walked on at 8-9 deg)";
-  EXPECT_LT(again, 8.0) << "deg, 0.2-1.0 s after walking again (README: 5.1; 14.6 when the relock "
+  EXPECT_LT(again, 8.0) << "deg, 0.2-1.0 s after walking again (README: 5.3; 14.6 when the relock "
                            "kept the stand's style)";
   EXPECT_LT(again, 0.6 * again_zero) << "zero velocity " << again_zero;
 }
@@ -351,7 +351,7 @@ TEST(CmuForecast, APersonSlowerThanAnyoneInTrainingKeepsLock) {
   EXPECT_LE(reinits, 6) << "(README: 4)";
   EXPECT_LT(lost, n / 4) << "frames lost of " << n << " (README: 9 %)";
   EXPECT_LT(std::sqrt(se / n), 0.5 * std::sqrt(se_zero / n))
-      << "deg at 0.5 s (README: 3.89, zero velocity 10.99)";
+      << "deg at 0.5 s (README: 3.93, zero velocity 10.99)";
 }
 
 TEST(CmuForecast, MotionsNoStyleDescribesKeepTheirForecastsBounded) {
@@ -375,7 +375,7 @@ TEST(CmuForecast, MotionsNoStyleDescribesKeepTheirForecastsBounded) {
     for (Eigen::Index d = 0; d < drift.size(); ++d) drift(d) += step(rng);
     cases[2].frames.row(t) += drift;
   }
-  const double max_ratio[] = {1.5, 1.2, 2.0};  // against zero velocity (README: 1.07, 0.99)
+  const double max_ratio[] = {1.5, 1.2, 2.0};  // against zero velocity (README: 1.06, 0.99)
   const int N = 30;
   for (std::size_t c = 0; c < cases.size(); ++c) {
     const Eigen::MatrixXd& y = cases[c].frames;
