@@ -241,8 +241,8 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   b_add_.resize(D_);
   b_y_.resize(D_);
   b_inv_n_.resize(D_);
-  snap_run_ = Eigen::VectorXi::Zero(D_);
-  spike_run_ = Eigen::VectorXi::Zero(D_);
+  snap_run_ = Eigen::VectorXd::Zero(D_);
+  spike_run_ = Eigen::VectorXd::Zero(D_);
   const int B = std::max(4, cfg_.cycle_bins);
   cyc_mean_.resize(D_, B);
   cyc_gain_.resize(D_, B);
@@ -974,21 +974,28 @@ PHASECAST_HOT_KERNEL void offset_sums(int D, int J, double lambda, double u, con
 /// (1e6 deg) must not throw the channel's forecasts off for the frames it takes the sum
 /// to forget it; a real jump that large is taken by the snap (m_step).
 PHASECAST_HOT_KERNEL void offset_inputs(int D, double lambda, double u, double snap_deg, double gate,
-                                        const double* __restrict y, const double* __restrict mw,
-                                        const double* __restrict b, const double* __restrict z,
-                                        int* __restrict snap_run, int* __restrict spike_run, double* __restrict keep,
-                                        double* __restrict add, double* __restrict y_clamped) {
+                                        const double* __restrict seen, const double* __restrict y0,
+                                        const double* __restrict mw, const double* __restrict b,
+                                        const double* __restrict z, double* __restrict snap_run,
+                                        double* __restrict spike_run, double* __restrict keep, double* __restrict add,
+                                        double* __restrict y_clamped) {
+  // On the frame's 0 / 1 mask and its values with 0 where unobserved (observed()), every
+  // value computed for every channel and only then selected: GCC turns a select whose
+  // arm computes into a branch (IEEE traps), and then leaves the loop scalar. The run
+  // counters are doubles for the same reason (whole numbers, exact).
   for (int d = 0; d < D; ++d) {
-    const bool seen = std::isfinite(y[d]);
-    const double e = seen ? y[d] - mw[d] : 0.0;
-    const int snap = std::abs(e - b[d]) > snap_deg ? snap_run[d] + 1 : 0;
-    const int spike = std::abs(z[d]) > gate ? spike_run[d] + 1 : 0;
-    snap_run[d] = seen ? snap : snap_run[d];
-    spike_run[d] = seen ? spike : spike_run[d];
-    const bool in = seen && spike != 1;
+    const bool on = seen[d] > 0.0;
+    const double e = y0[d] - seen[d] * mw[d];  // y - M w where observed, 0 where not
+    const double snap_next = snap_run[d] + 1.0, spike_next = spike_run[d] + 1.0;
+    const double clamped = mw[d] + std::min(std::max(e, b[d] - snap_deg), b[d] + snap_deg);
+    const double snap = std::abs(e - b[d]) > snap_deg ? snap_next : 0.0;
+    const double spike = std::abs(z[d]) > gate ? spike_next : 0.0;
+    snap_run[d] = on ? snap : snap_run[d];
+    spike_run[d] = on ? spike : spike_run[d];
+    const bool in = on & (spike != 1.0);  // & not &&: no branch
     keep[d] = in ? lambda : 1.0;
     add[d] = in ? u : 0.0;
-    y_clamped[d] = in ? mw[d] + std::clamp(e, b[d] - snap_deg, b[d] + snap_deg) : 0.0;
+    y_clamped[d] = in ? clamped : 0.0;
   }
 }
 
@@ -1101,8 +1108,8 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   if (cfg_.offsets) {
     // Which channels go in this frame (keep: their decay, add: their count, and their
     // clamped y), then their sums (offset_sums: D x J, one row per channel).
-    offset_inputs(D_, lambda, u, cfg_.snap_deg, cfg_.gate_level, y.data(), mw_.data(), b_.data(), z_.data(),
-                  snap_run_.data(), spike_run_.data(), b_keep_.data(), b_add_.data(), b_y_.data());
+    offset_inputs(D_, lambda, u, cfg_.snap_deg, cfg_.gate_level, seen_.data(), y0_.data(), mw_.data(), b_.data(),
+                  z_.data(), snap_run_.data(), spike_run_.data(), b_keep_.data(), b_add_.data(), b_y_.data());
     b_sum_.array() = b_keep_.array() * b_sum_.array() + b_add_.array() * b_y_.array();
     b_count_.array() = b_keep_.array() * b_count_.array() + b_add_.array();
     b_inv_n_ = b_count_.cwiseInverse();
@@ -1116,7 +1123,7 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
       // Euler solution of the training trials' -18): the whole difference at once,
       // b_d = y_d - M_d w, with the channel's sums of M and its count kept.
       b_sum_(d) = (y(d) - mw_(d)) * b_count_(d) + b_basis_.row(d).dot(w_);
-      snap_run_(d) = 0;
+      snap_run_(d) = 0.0;
       clear_cycle_memory(d);  // the channel jumped: what it did before is no guide
     }
     // Eliminate b by variable projection: with b_d(w) = s_d - c_d^T w (s = S / N, c_d = C_d / N),
@@ -1200,11 +1207,12 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
   for (int d = 0; d < D_; ++d) resid_f_(d) = e ? e[d] : 0.0f;
   // The current pose: the latest frame that observed anything (hist_count_ >= 1 once
   // initialised); a channel it does not observe is not shrunk.
-  const auto latest = hist_y_.col(hist_back(1));
+  const double* latest = hist_y_.col(hist_back(1)).data();
+  const auto shrink = static_cast<float>(cfg_.unseen_shrink);
   for (int d = 0; d < D_; ++d) {
-    const bool seen = std::isfinite(latest(d)) && cfg_.unseen_shrink > 0.0;
-    now_f_(d) = seen ? static_cast<float>(latest(d)) : 0.0f;
-    shrink_f_(d) = seen ? static_cast<float>(cfg_.unseen_shrink) : 0.0f;
+    const bool seen = std::isfinite(latest[d]);
+    now_f_(d) = seen ? static_cast<float>(latest[d]) : 0.0f;
+    shrink_f_(d) = seen ? shrink : 0.0f;
   }
   // x_{t+k|t} = A^k x_t (section 3.3) with its covariance, propagated in scalars (the
   // same recursion as PhaseEkf::predict); the std adds the phase uncertainty through

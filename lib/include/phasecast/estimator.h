@@ -256,8 +256,8 @@ class Estimator {
   Eigen::VectorXd b_rhs_;       // D: work space
   Eigen::VectorXd b_keep_, b_add_, b_y_, b_inv_n_;  // D, work space: a frame's decay, count and clamped y; 1 / N
   Eigen::VectorXd b_count_;   // D: forgetting count of frames (plus the prior's pseudo-frames)
-  Eigen::VectorXi snap_run_;  // D:     consecutive frames a channel was off by more than snap_deg
-  Eigen::VectorXi spike_run_;  // D:    consecutive frames a channel's |z| exceeded gate_level
+  Eigen::VectorXd snap_run_;  // D:     consecutive frames a channel was off by more than snap_deg
+  Eigen::VectorXd spike_run_;  // D:    consecutive frames a channel's |z| exceeded gate_level
   // Residual carry (beyond the paper): the model's error at the current phase persists
   // for a while, so the forecast at t + tau adds beta(tau) e_t, with beta_k the regression
   // of e_{t+k} on e_t pooled over channels at lag k frames, learned on-line from the
