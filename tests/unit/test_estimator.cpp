@@ -666,6 +666,8 @@ TEST_F(EstimatorTest, BadCallsThrowAndLeaveTheStateAlone) {
       {[](EstimatorConfig& c) { c.change_quantile = 1.0; }, "change_quantile"},
       {[](EstimatorConfig& c) { c.unstable_reinits = 0; }, "unstable_reinits"},
       {[](EstimatorConfig& c) { c.hold_memory_s = 0.0; }, "hold_memory_s"},
+      {[](EstimatorConfig& c) { c.unseen_shrink = 1.5; }, "unseen_shrink"},
+      {[](EstimatorConfig& c) { c.forecast_r_s = -1.0; }, "forecast_r_s"},
   };
   for (const auto& [breaks, setting] : broken) {
     EstimatorConfig c;
