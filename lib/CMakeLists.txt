@@ -21,9 +21,9 @@ target_include_directories(phasecast SYSTEM PRIVATE ${LBFGSPP_INCLUDE_DIR})
 target_compile_definitions(phasecast PUBLIC MSGPACK_NO_BOOST PRIVATE PHASECAST_VERSION="${PROJECT_VERSION}")
 # sqrt without errno lets the forecast's standard-deviation loop vectorise. Without trapping
 # math GCC may compute both arms of a select on a comparison and blend them, so per-channel
-# loops with masks vectorise too (the offsets' inputs, the hold's scores). Neither changes
-# a result: nothing here reads errno or the floating-point exception flags, and neither
-# lets the compiler reorder arithmetic (that is -ffast-math's -fassociative-math).
+# loops with selects vectorise too (the offsets' inputs). Neither changes a result: nothing
+# here reads errno or the floating-point exception flags, and neither lets the compiler
+# reorder arithmetic (that is -ffast-math's -fassociative-math).
 target_compile_options(phasecast PRIVATE -fno-math-errno -fno-trapping-math)
 target_link_libraries(phasecast
   PUBLIC Eigen3::Eigen

@@ -979,23 +979,20 @@ PHASECAST_HOT_KERNEL void offset_inputs(int D, double lambda, double u, double s
                                         const double* __restrict z, double* __restrict snap_run,
                                         double* __restrict spike_run, double* __restrict keep, double* __restrict add,
                                         double* __restrict y_clamped) {
-  // On the frame's 0 / 1 mask and its values with 0 where unobserved (observed()), every
-  // value computed for every channel and only then selected: GCC turns a select whose
-  // arm computes into a branch (IEEE traps), and then leaves the loop scalar. The run
-  // counters are doubles for the same reason (whole numbers, exact).
+  // On the frame's 0 / 1 mask and its values with 0 where unobserved (observed()), and
+  // with the run counters as doubles (whole numbers, exact), the loop is one type and its
+  // selects blend (lib/CMakeLists.txt: -fno-trapping-math), so it vectorises.
   for (int d = 0; d < D; ++d) {
     const bool on = seen[d] > 0.0;
     const double e = y0[d] - seen[d] * mw[d];  // y - M w where observed, 0 where not
-    const double snap_next = snap_run[d] + 1.0, spike_next = spike_run[d] + 1.0;
-    const double clamped = mw[d] + std::min(std::max(e, b[d] - snap_deg), b[d] + snap_deg);
-    const double snap = std::abs(e - b[d]) > snap_deg ? snap_next : 0.0;
-    const double spike = std::abs(z[d]) > gate ? spike_next : 0.0;
+    const double snap = std::abs(e - b[d]) > snap_deg ? snap_run[d] + 1.0 : 0.0;
+    const double spike = std::abs(z[d]) > gate ? spike_run[d] + 1.0 : 0.0;
     snap_run[d] = on ? snap : snap_run[d];
     spike_run[d] = on ? spike : spike_run[d];
-    const bool in = on & (spike != 1.0);  // & not &&: no branch
+    const bool in = on && spike != 1.0;
     keep[d] = in ? lambda : 1.0;
     add[d] = in ? u : 0.0;
-    y_clamped[d] = in ? clamped : 0.0;
+    y_clamped[d] = in ? mw[d] + std::clamp(e, b[d] - snap_deg, b[d] + snap_deg) : 0.0;
   }
 }
 
