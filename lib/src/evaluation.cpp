@@ -111,35 +111,26 @@ void pool_overall(EvalResult& result) {
 
 /// A segment's mean cycle: per channel, the mean of its frames in each of B phase bins
 /// (at the filter's phases), read by linear interpolation between bin centres. A bin no
-/// frame fell in takes the nearest filled one's values. Frames [skip_lo, skip_hi) are
-/// left out (a target's own cycle, for the bound from the other cycles).
+/// frame fell in takes the nearest filled one's values. Frames can be taken out and put
+/// back (exclude), so the mean of the other cycles follows a moving window in one pass.
 class MeanCycle {
  public:
-  MeanCycle(const Eigen::MatrixXd& frames, const std::vector<double>& phase, int bins, Eigen::Index skip_lo = 0,
-            Eigen::Index skip_hi = 0)
-      : bins_(bins) {
-    const Eigen::Index D = frames.cols();
-    Eigen::MatrixXd sum = Eigen::MatrixXd::Zero(bins, D), count = Eigen::MatrixXd::Zero(bins, D);
-    for (Eigen::Index t = 0; t < frames.rows(); ++t) {
-      if (!std::isfinite(phase[static_cast<size_t>(t)]) || (t >= skip_lo && t < skip_hi)) continue;
-      const int b = std::min(bins - 1, static_cast<int>(position(phase[static_cast<size_t>(t)])));
-      for (Eigen::Index d = 0; d < D; ++d)
-        if (std::isfinite(frames(t, d))) {
-          sum(b, d) += frames(t, d);
-          count(b, d) += 1;
-        }
-    }
-    mean_ = Eigen::MatrixXd::Constant(bins, D, std::numeric_limits<double>::quiet_NaN());
-    for (Eigen::Index d = 0; d < D; ++d)
-      for (int b = 0; b < bins; ++b)
-        for (int off = 0; off <= bins / 2; ++off) {  // the nearest filled bin, either side
-          const int lo = ((b - off) % bins + bins) % bins, hi = (b + off) % bins;
-          const int src = count(lo, d) > 0 ? lo : count(hi, d) > 0 ? hi : -1;
-          if (src >= 0) {
-            mean_(b, d) = sum(src, d) / count(src, d);
-            break;
-          }
-        }
+  MeanCycle(const Eigen::MatrixXd& frames, const std::vector<double>& phase, int bins)
+      : frames_(frames),
+        phase_(phase),
+        bins_(bins),
+        sum_(Eigen::MatrixXd::Zero(bins, frames.cols())),
+        count_(Eigen::MatrixXd::Zero(bins, frames.cols())) {
+    for (Eigen::Index t = 0; t < frames.rows(); ++t) add(t, 1.0);
+    refresh();
+  }
+  /// The mean without frames [lo, hi) (the window excluded before is put back first).
+  void exclude(Eigen::Index lo, Eigen::Index hi) {
+    for (Eigen::Index t = lo_; t < hi_; ++t) add(t, 1.0);
+    for (Eigen::Index t = lo; t < hi; ++t) add(t, -1.0);
+    lo_ = lo;
+    hi_ = hi;
+    refresh();
   }
   /// Degrees, channel d at phase phi (rad, any value).
   double at(double phi, Eigen::Index d) const {
@@ -151,8 +142,35 @@ class MeanCycle {
 
  private:
   double position(double phi) const { return wrap_phase(phi) / (2.0 * std::numbers::pi) * bins_; }
+  void add(Eigen::Index t, double sign) {
+    const double phi = phase_[static_cast<size_t>(t)];
+    if (!std::isfinite(phi)) return;
+    const int b = std::min(bins_ - 1, static_cast<int>(position(phi)));
+    for (Eigen::Index d = 0; d < frames_.cols(); ++d)
+      if (std::isfinite(frames_(t, d))) {
+        sum_(b, d) += sign * frames_(t, d);
+        count_(b, d) += sign;  // whole numbers: exact
+      }
+  }
+  void refresh() {
+    mean_ = Eigen::MatrixXd::Constant(bins_, frames_.cols(), std::numeric_limits<double>::quiet_NaN());
+    for (Eigen::Index d = 0; d < frames_.cols(); ++d)
+      for (int b = 0; b < bins_; ++b)
+        for (int off = 0; off <= bins_ / 2; ++off) {  // the nearest filled bin, either side
+          const int lo = ((b - off) % bins_ + bins_) % bins_, hi = (b + off) % bins_;
+          const int src = count_(lo, d) > 0 ? lo : count_(hi, d) > 0 ? hi : -1;
+          if (src >= 0) {
+            mean_(b, d) = sum_(src, d) / count_(src, d);
+            break;
+          }
+        }
+  }
+  const Eigen::MatrixXd& frames_;
+  const std::vector<double>& phase_;
   int bins_;
-  Eigen::MatrixXd mean_;  // bins x D, degrees
+  Eigen::MatrixXd sum_, count_;   // bins x D: of the frames in, degrees and frames
+  Eigen::Index lo_ = 0, hi_ = 0;  // the frames taken out
+  Eigen::MatrixXd mean_;          // bins x D, degrees
 };
 
 /// Per frame, the frames [lo, hi) whose phase lies within half a cycle of its own (the
@@ -306,12 +324,14 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
       const MeanCycle cycle(X, phase_at, opt.bound_bins);
       // Each frame from the mean of the segment's other cycles: its own half-cycle either
       // side left out, so a trial with two or three cycles is not read back to itself.
+      // The window moves along the segment, so this is linear in its length.
       const auto own = own_cycles(phase_at);
       Eigen::MatrixXd others = Eigen::MatrixXd::Constant(X.rows(), D, std::numeric_limits<double>::quiet_NaN());
+      MeanCycle rest(X, phase_at, opt.bound_bins);
       for (Eigen::Index i = skip + 1; i < X.rows(); ++i) {
         const auto [lo, hi] = own[static_cast<size_t>(i)];
         if (hi <= lo) continue;
-        const MeanCycle rest(X, phase_at, opt.bound_bins, lo, hi);
+        rest.exclude(lo, hi);
         for (Eigen::Index d = 0; d < D; ++d) others(i, d) = rest.at(phase_at[static_cast<size_t>(i)], d);
       }
       for (const char* b : kBounds) seg.bounds[b].resize(N, D, n_body);
