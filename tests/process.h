@@ -27,21 +27,39 @@ extern char** environ;
 namespace phasecast::test {
 
 /// A TCP port on 127.0.0.1 that was free a moment ago (the kernel picks it).
-inline int free_port() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  addr.sin_port = 0;
-  socklen_t len = sizeof addr;
-  if (fd < 0 || ::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0 ||
-      ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len) != 0)
-    throw std::runtime_error("cannot find a free port");
-  ::close(fd);
-  return ntohs(addr.sin_port);
+/// n distinct free loopback TCP ports: each socket stays bound until all n are chosen,
+/// so the kernel cannot hand the same port out twice (it did: a daemon given three
+/// endpoints refused two of them being one).
+inline std::vector<int> free_ports(int n) {
+  std::vector<int> fds, ports;
+  for (int i = 0; i < n; ++i) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    addr.sin_port = 0;
+    socklen_t len = sizeof addr;
+    const bool ok = fd >= 0 && ::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0 &&
+                    ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len) == 0;
+    if (fd >= 0) fds.push_back(fd);
+    if (!ok) {
+      for (const int f : fds) ::close(f);
+      throw std::runtime_error("cannot find a free port");
+    }
+    ports.push_back(ntohs(addr.sin_port));
+  }
+  for (const int f : fds) ::close(f);
+  return ports;
 }
 
 inline std::string endpoint(int port) { return "tcp://127.0.0.1:" + std::to_string(port); }
+
+/// n distinct free loopback endpoints (free_ports).
+inline std::vector<std::string> free_endpoints(int n) {
+  std::vector<std::string> out;
+  for (const int port : free_ports(n)) out.push_back(endpoint(port));
+  return out;
+}
 
 /// A per-test scratch directory, removed at the end.
 class TempDir {

@@ -33,9 +33,12 @@ class DaemonProcess {
   /// `config` is appended to the configuration file (other sections than [runtime]).
   explicit DaemonProcess(const TempDir& dir, std::vector<std::string> extra = {},
                          const std::string& config = "")
-      : pose(endpoint(free_port())),
-        forecast(endpoint(free_port())),
-        control(endpoint(free_port())) {
+      : DaemonProcess(dir, std::move(extra), config, free_endpoints(3)) {}
+
+ private:  // on three ports chosen together (free_endpoints), so they differ
+  DaemonProcess(const TempDir& dir, std::vector<std::string> extra, const std::string& config,
+                const std::vector<std::string>& endpoints)
+      : pose(endpoints[0]), forecast(endpoints[1]), control(endpoints[2]) {
     config_ = dir / "phasecastd.toml";
     std::ofstream(config_) << "[runtime]\nstatus_interval_s = 0.2\nstats_log_interval_s = 1.0\n"
                            << config;
@@ -57,6 +60,8 @@ class DaemonProcess {
       if (request({"status", std::nullopt, std::nullopt}, 500ms)) return;
     throw std::runtime_error("phasecastd did not come up: " + process_->log());
   }
+
+ public:
 
   std::optional<proto::ControlReply> request(const proto::ControlRequest& r,
                                              std::chrono::milliseconds timeout = 10s) {

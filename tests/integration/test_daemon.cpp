@@ -262,8 +262,9 @@ TEST(Daemon, StartUpErrorsAreClearAndExitNonZero) {
   EXPECT_NE(log.find("estimator setting forgetting must be in (0, 1]"), std::string::npos) << log;
 
   DaemonProcess d(dir);  // its ports are taken now
-  EXPECT_EQ(run({PHASECASTD, "--pose-endpoint", d.pose, "--forecast-endpoint",
-                 endpoint(free_port()), "--control-endpoint", endpoint(free_port())},
+  const auto other = free_endpoints(2);
+  EXPECT_EQ(run({PHASECASTD, "--pose-endpoint", d.pose, "--forecast-endpoint", other[0], "--control-endpoint",
+                 other[1]},
                 dir / "busy.log"),
             1);
   std::ifstream busy(dir / "busy.log");

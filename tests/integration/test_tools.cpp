@@ -76,8 +76,9 @@ TEST(Tools, ReplayWithoutADaemonFailsClearly) {
                  "--out", rec.string()},
                 dir / "synth.log"),
             0);
-  EXPECT_EQ(run({PHASECAST_CLI, "replay", "--endpoint", endpoint(free_port()), "--control",
-                 endpoint(free_port()), "--wait", "0.5", rec.string()},
+  const auto nobody = free_endpoints(2);
+  EXPECT_EQ(run({PHASECAST_CLI, "replay", "--endpoint", nobody[0], "--control", nobody[1], "--wait", "0.5",
+                 rec.string()},
                 dir / "replay.log"),
             1);
   EXPECT_NE(slurp(dir / "replay.log").find("no phasecastd subscribed"), std::string::npos)
