@@ -181,9 +181,7 @@ std::vector<std::pair<Eigen::Index, Eigen::Index>> own_cycles(const std::vector<
   double prev = std::numeric_limits<double>::quiet_NaN();
   for (size_t t = 0; t < phase.size(); ++t) {
     if (!std::isfinite(phase[t])) continue;
-    u[t] = std::isfinite(prev)
-               ? prev + std::remainder(phase[t] - std::fmod(prev, 2.0 * std::numbers::pi), 2.0 * std::numbers::pi)
-               : phase[t];
+    u[t] = std::isfinite(prev) ? prev + std::remainder(phase[t] - prev, 2.0 * std::numbers::pi) : phase[t];
     prev = u[t];
   }
   std::vector<std::pair<Eigen::Index, Eigen::Index>> own(phase.size(), {0, 0});
