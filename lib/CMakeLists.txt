@@ -2,6 +2,7 @@
 # No sockets here (ZeroMQ lives in daemon/ and tools/).
 add_library(phasecast
   src/error.cpp
+  src/version.cpp
   src/mocap.cpp
   src/signal.cpp
   src/alignment.cpp
@@ -12,20 +13,34 @@ add_library(phasecast
   src/filter.cpp
   src/basis.cpp
   src/estimator.cpp
+  src/estimator/acquisition.cpp
+  src/estimator/change_detector.cpp
+  src/estimator/cycle_memory.cpp
+  src/estimator/forecast.cpp
+  src/estimator/forecast_noise.cpp
+  src/estimator/hold_fallback.cpp
+  src/estimator/measurement.cpp
+  src/estimator/online_em.cpp
+  src/estimator/residual_carry.cpp
   src/evaluation.cpp
   src/offline.cpp
 )
 add_library(phasecast::phasecast ALIAS phasecast)
 target_include_directories(phasecast PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(phasecast SYSTEM PRIVATE ${LBFGSPP_INCLUDE_DIR})
-target_compile_definitions(phasecast PUBLIC MSGPACK_NO_BOOST PRIVATE PHASECAST_VERSION="${PROJECT_VERSION}")
+target_compile_definitions(phasecast PUBLIC MSGPACK_NO_BOOST)
 # sqrt without errno lets the forecast's standard-deviation loop vectorise. Without trapping
 # math GCC may compute both arms of a select on a comparison and blend them, so per-channel
 # loops with selects vectorise too (the offsets' inputs). Neither changes a result: nothing
 # here reads errno or the floating-point exception flags, and neither lets the compiler
 # reorder arithmetic (that is -ffast-math's -fassociative-math).
 target_compile_options(phasecast PRIVATE -fno-math-errno -fno-trapping-math)
+# SLEEF's pure-C scalar functions: training's results the same on every x86-64 CPU
+# (src/portable_math.h says why glibc's are not).
+find_library(SLEEF_LIBRARY sleef REQUIRED DOC "SLEEF (Debian: libsleef-dev)")
+find_path(SLEEF_INCLUDE_DIR sleef.h REQUIRED DOC "SLEEF (Debian: libsleef-dev)")
+target_include_directories(phasecast SYSTEM PRIVATE ${SLEEF_INCLUDE_DIR})
 target_link_libraries(phasecast
   PUBLIC Eigen3::Eigen
-  PRIVATE msgpackc-cxx ZLIB::ZLIB phasecast_warnings)
-target_compile_definitions(phasecast PRIVATE PHASECAST_VERSION="${PROJECT_VERSION}")
+  PRIVATE msgpackc-cxx ZLIB::ZLIB ${SLEEF_LIBRARY} phasecast_warnings)
+set_source_files_properties(src/version.cpp PROPERTIES COMPILE_DEFINITIONS PHASECAST_VERSION="${PROJECT_VERSION}")

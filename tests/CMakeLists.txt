@@ -16,6 +16,13 @@ add_executable(phasecast_unit_tests
   unit/test_evaluation.cpp
   unit/test_offline.cpp
   unit/test_kernel.cpp
+  unit/estimator/test_ring.cpp
+  unit/estimator/test_change_detector.cpp
+  unit/estimator/test_cycle_memory.cpp
+  unit/estimator/test_hold_fallback.cpp
+  unit/estimator/test_residual_carry.cpp
+  unit/estimator/test_forecast_noise.cpp
+  unit/estimator/test_frame_history.cpp
 )
 target_link_libraries(phasecast_unit_tests PRIVATE phasecast GTest::gtest_main phasecast_warnings)
 # lib/src for the white-box test of the kernels' internal helpers (test_kernel.cpp).

@@ -9,11 +9,12 @@
 #include <string>
 #include <vector>
 
+#include "phasecast/constants.h"
 #include "phasecast/mocap.h"
 
 namespace phasecast::test {
 
-constexpr double kTwoPi = 2.0 * std::numbers::pi;
+using phasecast::kTwoPi;
 
 /// J smooth periodic bases over D channels: basis j, channel d at phase phi (degrees).
 /// Basis 0 carries per-channel offsets (a posture); the others add harmonics.

@@ -20,7 +20,7 @@ jobs=${JOBS:-$(nproc)}
 packages=(
   build-essential cmake ninja-build pkg-config
   libeigen3-dev libzmq3-dev cppzmq-dev libmsgpack-cxx-dev libspdlog-dev libfmt-dev
-  libcli11-dev libtomlplusplus-dev liblbfgspp-dev nlohmann-json3-dev zlib1g-dev
+  libcli11-dev libtomlplusplus-dev liblbfgspp-dev libsleef-dev nlohmann-json3-dev zlib1g-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-numpy python3-matplotlib python3-zmq python3-msgpack
 )

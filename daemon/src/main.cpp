@@ -15,7 +15,7 @@
 
 #include "config.h"
 #include "phasecast/error.h"
-#include "phasecast/training.h"
+#include "phasecast/version.h"
 #include "server.h"
 
 namespace {

@@ -9,13 +9,14 @@
 #include <algorithm>
 #include <csignal>
 #include <cstring>
+#include <deque>
 #include <fstream>
 #include <functional>
 #include <future>
 #include <mutex>
 
 #include "phasecast/error.h"
-#include "phasecast/training.h"
+#include "phasecast/version.h"
 
 namespace phasecast::daemon {
 
@@ -26,7 +27,7 @@ using namespace std::chrono_literals;
 // The first frame of every inproc message says what follows.
 enum class Kind : char {
   kFrame = 'F',    // receiver -> worker: [meta, then meta.parts x (parts received, topic, payload)]
-  kCommand = 'C',  // main -> worker: [meta + pointer to a heap std::shared_ptr<Command>]
+  kCommand = 'C',  // main -> worker: [meta]; one command waits in the worker's CommandQueue
   kStop = 'S',     // receiver -> worker: queue drained up to here, finish
   kShed = 'L',  // receiver -> worker: [meta, then meta.parts x topic] of frames shed (overloaded)
   kPublish =
@@ -38,11 +39,10 @@ enum class Kind : char {
 struct Meta {
   Kind kind;
   std::uint32_t parts = 0;
-  void* command = nullptr;
 };
 
-zmq::message_t meta(Kind k, std::uint32_t parts = 0, void* command = nullptr) {
-  Meta m{k, parts, command};
+zmq::message_t meta(Kind k, std::uint32_t parts = 0) {
+  Meta m{k, parts};
   return zmq::message_t(&m, sizeof m);
 }
 
@@ -174,6 +174,26 @@ struct Server::Command {
   std::promise<void> done;
 };
 
+/// Commands from the main thread to one worker, in order. The worker pops one for each
+/// kCommand message on its inbox, so a command runs where the worker's frames stand then.
+class Server::CommandQueue {
+ public:
+  void push(std::shared_ptr<Command> cmd) {
+    const std::lock_guard lock(mutex_);
+    queue_.push_back(std::move(cmd));
+  }
+  std::shared_ptr<Command> pop() {
+    const std::lock_guard lock(mutex_);
+    auto cmd = std::move(queue_.front());  // a kCommand is sent only after its push
+    queue_.pop_front();
+    return cmd;
+  }
+
+ private:
+  std::mutex mutex_;
+  std::deque<std::shared_ptr<Command>> queue_;
+};
+
 struct Server::Worker {
   Worker(int i, zmq::context_t& ctx, std::shared_ptr<const ServingModel> model,
          const DaemonConfig& config)
@@ -194,6 +214,7 @@ struct Server::Worker {
   StreamTable table;
   DropLog log;
   std::atomic<std::uint64_t> queued{0};  // frames handed to this worker and not yet handled
+  CommandQueue commands;                 // main -> worker; each push is followed by one kCommand
   BufferPool buffers;
   std::thread thread;
 };
@@ -425,9 +446,8 @@ void Server::worker_loop(Worker& w) {
         w.log.dropped(w.table.shed(topic.to_string_view()), now);
       }
     } else if (m.kind == Kind::kCommand) {
-      std::unique_ptr<std::shared_ptr<Command>> own(
-          static_cast<std::shared_ptr<Command>*>(m.command));
-      Command& c = **own;
+      const std::shared_ptr<Command> own = w.commands.pop();
+      Command& c = *own;
       switch (c.op) {
         case Op::kReset:
           c.existed = w.table.reset(c.stream);
@@ -454,8 +474,8 @@ void Server::worker_loop(Worker& w) {
 }
 
 void Server::run_command(const std::shared_ptr<Command>& cmd, int worker) {
-  auto* holder = new std::shared_ptr<Command>(cmd);  // adopted and freed by the worker
-  main_to_worker_[worker].send(meta(Kind::kCommand, 0, holder), zmq::send_flags::none);
+  workers_[worker]->commands.push(cmd);
+  main_to_worker_[worker].send(meta(Kind::kCommand), zmq::send_flags::none);
 }
 
 std::vector<std::shared_ptr<Server::Command>> Server::broadcast(

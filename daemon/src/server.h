@@ -40,6 +40,7 @@ class Server {
   struct Worker;
   enum class Op { kReset, kSetModel, kSnapshot };  // what a Command asks a worker to do
   struct Command;
+  class CommandQueue;
   void receiver_loop();
   void worker_loop(Worker& w);
   proto::ControlReply handle_control(std::span<const std::uint8_t> request);

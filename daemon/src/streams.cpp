@@ -8,16 +8,62 @@
 
 namespace phasecast::daemon {
 
-static_assert(static_cast<int>(Drop::kWrongChannelCount) ==
-                  static_cast<int>(proto::DecodeError::kBadValue) + 1,
-              "Drop continues proto::DecodeError");
-
-Drop drop_of(proto::DecodeError e) { return static_cast<Drop>(static_cast<int>(e)); }
+Drop drop_of(proto::DecodeError e) {
+  switch (e) {
+    case proto::DecodeError::kOversized:
+      return Drop::kOversized;
+    case proto::DecodeError::kWrongFrameCount:
+      return Drop::kWrongFrameCount;
+    case proto::DecodeError::kNotMsgpack:
+      return Drop::kNotMsgpack;
+    case proto::DecodeError::kTruncated:
+      return Drop::kTruncated;
+    case proto::DecodeError::kNotAMap:
+      return Drop::kNotAMap;
+    case proto::DecodeError::kMissingKey:
+      return Drop::kMissingKey;
+    case proto::DecodeError::kWrongType:
+      return Drop::kWrongType;
+    case proto::DecodeError::kUnknownVersion:
+      return Drop::kUnknownVersion;
+    case proto::DecodeError::kInvalidStream:
+      return Drop::kInvalidStream;
+    case proto::DecodeError::kTopicMismatch:
+      return Drop::kTopicMismatch;
+    case proto::DecodeError::kNonFinite:
+      return Drop::kNonFinite;
+    case proto::DecodeError::kBadValue:
+      return Drop::kBadValue;
+  }
+  return Drop::kInternal;  // an enumerator added to the codec but not here (-Wswitch warns)
+}
 
 const char* to_string(Drop d) {
-  if (static_cast<int>(d) < static_cast<int>(Drop::kWrongChannelCount))
-    return proto::to_string(static_cast<proto::DecodeError>(static_cast<int>(d)));
   switch (d) {
+    case Drop::kOversized:
+      return proto::to_string(proto::DecodeError::kOversized);
+    case Drop::kWrongFrameCount:
+      return proto::to_string(proto::DecodeError::kWrongFrameCount);
+    case Drop::kNotMsgpack:
+      return proto::to_string(proto::DecodeError::kNotMsgpack);
+    case Drop::kTruncated:
+      return proto::to_string(proto::DecodeError::kTruncated);
+    case Drop::kNotAMap:
+      return proto::to_string(proto::DecodeError::kNotAMap);
+    case Drop::kMissingKey:
+      return proto::to_string(proto::DecodeError::kMissingKey);
+    case Drop::kWrongType:
+      return proto::to_string(proto::DecodeError::kWrongType);
+    case Drop::kUnknownVersion:
+      return proto::to_string(proto::DecodeError::kUnknownVersion);
+    case Drop::kInvalidStream:
+      return proto::to_string(proto::DecodeError::kInvalidStream);
+    case Drop::kTopicMismatch:
+      return proto::to_string(proto::DecodeError::kTopicMismatch);
+    case Drop::kNonFinite:
+      return proto::to_string(proto::DecodeError::kNonFinite);
+    case Drop::kBadValue:
+      return proto::to_string(proto::DecodeError::kBadValue);
     case Drop::kWrongChannelCount:
       return "wrong_channel_count";
     case Drop::kChannelMismatch:
@@ -32,9 +78,10 @@ const char* to_string(Drop d) {
       return "overloaded";
     case Drop::kInternal:
       return "internal_error";
-    default:
-      return "unknown";
+    case Drop::kCount:
+      break;
   }
+  return "unknown";
 }
 
 std::shared_ptr<const ServingModel> ServingModel::load(const std::filesystem::path& path,

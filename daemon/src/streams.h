@@ -27,7 +27,7 @@ using Clock = std::chrono::steady_clock;
 /// Why the daemon dropped a pose message: the codec's reasons, then the checks that
 /// need a stream's history or the model. Names are stable (status counters, logs).
 enum class Drop : int {
-  // proto::DecodeError, same order and names.
+  // The codec's reasons (proto::DecodeError, mapped by drop_of), with its names.
   kOversized,
   kWrongFrameCount,
   kNotMsgpack,

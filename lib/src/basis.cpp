@@ -7,13 +7,14 @@
 #include <utility>
 
 #include "kernel.h"
+#include "phasecast/constants.h"
 #include "phasecast/error.h"
 #include "phasecast/filter.h"
 
 namespace phasecast {
 
 BasisTable::BasisTable(const Model& model, int nodes)
-    : nodes_(nodes), styles_(model.style_count()), step_(2.0 * std::numbers::pi / nodes) {
+    : nodes_(nodes), styles_(model.style_count()), step_(kTwoPi / nodes) {
   if (nodes < 8) throw Error("BasisTable: need at least 8 nodes, got " + std::to_string(nodes));
   const int D = model.channel_count(), J = styles_;
   values_.resize(D, static_cast<Eigen::Index>(nodes) * J);
@@ -48,11 +49,10 @@ BasisTable::Cell BasisTable::locate(double phi) const {
   return {n.left * styles_, n.right * styles_, n.t};
 }
 
-void BasisTable::basis(double phi, Eigen::Ref<Eigen::MatrixXd> M, Eigen::MatrixXd* dM) const {
+void BasisTable::basis(double phi, Eigen::Ref<Eigen::MatrixXd> M) const {
   const Cell c = locate(phi);
   const auto V0 = values_.middleCols(c.left, styles_), V1 = values_.middleCols(c.right, styles_);
   M = ((1.0 - c.t) * V0.cast<double>() + c.t * V1.cast<double>());
-  if (dM) *dM = (V1 - V0).cast<double>() / step_;
 }
 
 namespace {

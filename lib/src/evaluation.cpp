@@ -6,6 +6,7 @@
 #include <numbers>
 
 #include "phasecast/basis.h"
+#include "phasecast/constants.h"
 #include "phasecast/error.h"
 #include "phasecast/offline.h"
 
@@ -141,7 +142,7 @@ class MeanCycle {
   }
 
  private:
-  double position(double phi) const { return wrap_phase(phi) / (2.0 * std::numbers::pi) * bins_; }
+  double position(double phi) const { return wrap_phase(phi) / (kTwoPi) * bins_; }
   void add(Eigen::Index t, double sign) {
     const double phi = phase_[static_cast<size_t>(t)];
     if (!std::isfinite(phi)) return;
@@ -181,7 +182,7 @@ std::vector<std::pair<Eigen::Index, Eigen::Index>> own_cycles(const std::vector<
   double prev = std::numeric_limits<double>::quiet_NaN();
   for (size_t t = 0; t < phase.size(); ++t) {
     if (!std::isfinite(phase[t])) continue;
-    u[t] = std::isfinite(prev) ? prev + std::remainder(phase[t] - prev, 2.0 * std::numbers::pi) : phase[t];
+    u[t] = std::isfinite(prev) ? prev + std::remainder(phase[t] - prev, kTwoPi) : phase[t];
     prev = u[t];
   }
   std::vector<std::pair<Eigen::Index, Eigen::Index>> own(phase.size(), {0, 0});
@@ -234,8 +235,8 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
   EstimatorConfig fixed = config;
   fixed.adapt = false;  // the "average model": style fixed at the training mean, no M-step
   fixed.offsets = false;
-  fixed.cycle_memory = false;  // learns the person too
-  fixed.hold_fallback = false;  // a baseline of its own (zero velocity)
+  fixed.cycle_memory.enabled = false;  // learns the person too
+  fixed.hold.enabled = false;  // a baseline of its own (zero velocity)
   fixed.unseen_shrink = 0.0;    // with no memory every phase is unseen: a blend with zero velocity
   Estimator average(model, table, fixed);
 

@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "optimise.h"
+#include "portable_math.h"
 #include "phasecast/error.h"
 
 namespace phasecast {
@@ -43,7 +44,7 @@ Eigen::MatrixXd gpdm_kernel(const Eigen::MatrixXd& X, const GpHyper& a, Eigen::M
   const Eigen::VectorXd sq = X.rowwise().squaredNorm();
   const Eigen::MatrixXd gram = X * X.transpose();
   const Eigen::MatrixXd dist2 = ((-2.0 * gram).colwise() + sq).rowwise() + sq.transpose();
-  rbf = (a.signal_variance * (-0.5 * a.inv_length_sq * dist2.array().max(0.0)).exp()).matrix();
+  rbf = (a.signal_variance * portable::exp(-0.5 * a.inv_length_sq * dist2.array().max(0.0))).matrix();
   Eigen::MatrixXd K = rbf + a.linear_variance * gram;
   K.diagonal().array() += 1.0 / a.noise_precision;
   return K;
@@ -67,7 +68,7 @@ double gpdm_term(const Eigen::MatrixXd& B, const GpHyper& a, Eigen::MatrixXd& dB
   if (llt.info() != Eigen::Success) return std::numeric_limits<double>::infinity();
   const Eigen::MatrixXd Xout = next_rows(B);
   const Eigen::MatrixXd KiX = llt.solve(Xout);  // K^-1 Xout
-  const double logdet = 2.0 * llt.matrixL().toDenseMatrix().diagonal().array().log().sum();
+  const double logdet = 2.0 * portable::log(llt.matrixL().toDenseMatrix().diagonal().array()).sum();
   const double value = 0.5 * static_cast<double>(D) * logdet + 0.5 * (Xout.array() * KiX.array()).sum();
   // d value / dK = 1/2 (D K^-1 - K^-1 Xout Xout^T K^-1) =: G (symmetric).
   const Eigen::MatrixXd Kinv = llt.solve(Eigen::MatrixXd::Identity(C, C));

@@ -6,13 +6,14 @@
 #include <numbers>
 
 #include "optimise.h"
+#include "portable_math.h"
+#include "phasecast/constants.h"
 #include "phasecast/error.h"
 
 namespace phasecast {
 
 namespace {
 
-constexpr double kTwoPi = 2.0 * std::numbers::pi;
 
 double grid_phase(Eigen::Index c, Eigen::Index C) { return kTwoPi * static_cast<double>(c) / static_cast<double>(C); }
 
@@ -20,7 +21,7 @@ double grid_phase(Eigen::Index c, Eigen::Index C) { return kTwoPi * static_cast<
 Eigen::MatrixXd grid_cos(Eigen::Index C) {
   Eigen::MatrixXd cosd(C, C);
   for (Eigen::Index a = 0; a < C; ++a)
-    for (Eigen::Index b = 0; b < C; ++b) cosd(a, b) = std::cos(grid_phase(a - b, C));
+    for (Eigen::Index b = 0; b < C; ++b) cosd(a, b) = portable::cos(grid_phase(a - b, C));
   return cosd;
 }
 
@@ -35,7 +36,7 @@ KernelParts grid_kernel(const GpHyper& h, Eigen::Index C) {
   KernelParts p;
   const Eigen::MatrixXd cosd = grid_cos(C);
   p.dist2 = (2.0 - 2.0 * cosd.array()).matrix();
-  p.rbf = (h.signal_variance * (-0.5 * h.inv_length_sq * p.dist2.array()).exp()).matrix();
+  p.rbf = (h.signal_variance * portable::exp(-0.5 * h.inv_length_sq * p.dist2.array())).matrix();
   p.linear = h.linear_variance * cosd;
   p.K = p.rbf + p.linear;
   p.K.diagonal().array() += 1.0 / h.noise_precision;
@@ -51,8 +52,8 @@ Eigen::LLT<Eigen::MatrixXd> factor(const Eigen::MatrixXd& K) {
 }  // namespace
 
 double phase_kernel(const GpHyper& h, double phi_a, double phi_b) {
-  const double cosd = std::cos(phi_a - phi_b);
-  return h.signal_variance * std::exp(-0.5 * h.inv_length_sq * (2.0 - 2.0 * cosd)) +
+  const double cosd = portable::cos(phi_a - phi_b);
+  return h.signal_variance * portable::exp(-0.5 * h.inv_length_sq * (2.0 - 2.0 * cosd)) +
          h.linear_variance * cosd;
 }
 
@@ -61,9 +62,9 @@ double gp_log_marginal_likelihood(const Eigen::MatrixXd& Y, const GpHyper& h, Ei
   const KernelParts p = grid_kernel(h, C);
   const auto llt = factor(p.K);
   const Eigen::MatrixXd A = llt.solve(Y);  // K^-1 Y
-  const double logdet = 2.0 * llt.matrixL().toDenseMatrix().diagonal().array().log().sum();
+  const double logdet = 2.0 * portable::log(llt.matrixL().toDenseMatrix().diagonal().array()).sum();
   const double value = -0.5 * D * logdet - 0.5 * (Y.array() * A.array()).sum() -
-                       0.5 * static_cast<double>(C * D) * std::log(kTwoPi);
+                       0.5 * static_cast<double>(C * D) * portable::log(kTwoPi);
   if (dlog) {
     // dL/dtheta = 1/2 tr((A A^T - D K^-1) dK/dtheta)
     const Eigen::MatrixXd Kinv = llt.solve(Eigen::MatrixXd::Identity(C, C));
@@ -80,13 +81,13 @@ double gp_log_marginal_likelihood(const Eigen::MatrixXd& Y, const GpHyper& h, Ei
 GpHyper fit_gp_hyper(const Eigen::MatrixXd& Y) {
   const double v = std::max(Y.array().square().mean(), 1e-300);
   auto unpack = [](const Eigen::VectorXd& x) {
-    return GpHyper{std::exp(x(0)), std::exp(x(1)), std::exp(x(2)), std::exp(x(3))};
+    return GpHyper{portable::exp(x(0)), portable::exp(x(1)), portable::exp(x(2)), portable::exp(x(3))};
   };
   // Bounds on the log parameters, relative to the targets' second moment v.
   Eigen::VectorXd lb(4), ub(4), x(4);
-  lb << std::log(1e-4 * v), std::log(1e-2), std::log(1e-8 * v), std::log(1.0 / v);
-  ub << std::log(1e3 * v), std::log(1e3), std::log(1e3 * v), std::log(1e8 / v);
-  x << std::log(v), std::log(1.0), std::log(1e-2 * v), std::log(1e4 / v);
+  lb << portable::log(1e-4 * v), portable::log(1e-2), portable::log(1e-8 * v), portable::log(1.0 / v);
+  ub << portable::log(1e3 * v), portable::log(1e3), portable::log(1e3 * v), portable::log(1e8 / v);
+  x << portable::log(v), portable::log(1.0), portable::log(1e-2 * v), portable::log(1e4 / v);
 
   auto objective = [&](const Eigen::VectorXd& z, Eigen::VectorXd& grad) {
     Eigen::Vector4d g;
@@ -143,8 +144,8 @@ Eigen::VectorXd PhaseGp::dmean_dphi(double phi) const {
   Eigen::VectorXd dk(C);
   for (Eigen::Index c = 0; c < C; ++c) {
     const double d = phi - grid_phase(c, C);
-    const double s = std::sin(d), co = std::cos(d);
-    dk(c) = -hyper_.signal_variance * hyper_.inv_length_sq * s * std::exp(-hyper_.inv_length_sq * (1.0 - co)) -
+    const double s = portable::sin(d), co = portable::cos(d);
+    dk(c) = -hyper_.signal_variance * hyper_.inv_length_sq * s * portable::exp(-hyper_.inv_length_sq * (1.0 - co)) -
             hyper_.linear_variance * s;
   }
   return weights_.transpose() * dk;

@@ -5,13 +5,14 @@
 #include <limits>
 #include <numbers>
 
+#include "phasecast/constants.h"
 #include "phasecast/error.h"
+#include "robust_cost.h"
 
 namespace phasecast {
 
 namespace {
 
-constexpr double kTwoPi = 2.0 * std::numbers::pi;
 
 struct Pass {
   std::vector<Eigen::Vector2d> x_pred, x_filt;  // [omega, phi unwrapped]
@@ -50,16 +51,12 @@ OfflineFit fit_offline(const std::shared_ptr<const Model>& model, const BasisTab
     double cost = 0.0;
     for (Eigen::Index t = 0; t < T; t += 2) {
       table.mean(phi0 + omega * t * dt, fit.style, mu, dmu);
-      for (Eigen::Index d = 0; d < D; ++d) {
-        if (!std::isfinite(Y(t, d))) continue;
-        const double z2 = std::pow(Y(t, d) - mu(d) - fit.offset(d), 2) / fit.r_deg2(d);
-        cost += cfg.robust ? std::log1p(z2 / (cfg.robust_scale * cfg.robust_scale)) : z2;
-      }
+      cost += robust_cost(Y.row(t), mu, fit.offset, fit.r_deg2, cfg.robust, cfg.robust_scale * cfg.robust_scale);
     }
     return cost;
   };
   double best = std::numeric_limits<double>::infinity(), phi0 = 0.0, omega0 = 0.5 * (model->omega_min + model->omega_max);
-  const int P = std::max(8, cfg.init_phases), S = 13;
+  const int P = Estimator::kInitPhases, S = 13;
   for (int si = 0; si < S; ++si) {
     const double omega = model->omega_min + (model->omega_max - model->omega_min) * si / (S - 1);
     for (int pi = 0; pi < P; ++pi) {
@@ -81,13 +78,9 @@ OfflineFit fit_offline(const std::shared_ptr<const Model>& model, const BasisTab
     Eigen::Vector2d x(omega0, phi0);
     Eigen::Matrix2d Pm = Eigen::Vector2d(std::pow(0.25 * (model->omega_max - model->omega_min), 2), std::pow(kTwoPi / P, 2)).asDiagonal();
     for (Eigen::Index t = 0; t < T; ++t) {
-      if (t > 0) {
-        Eigen::Matrix2d A;
-        A << 1.0, 0.0, dt, 1.0;
-        x = A * x;
-        Pm = A * Pm * A.transpose();
-        Pm(0, 0) += q.q_omega * dt;
-        Pm(1, 1) += q.q_phase * dt;
+      if (t > 0) {  // PhaseEkf::predict's transition, on the unwrapped phase
+        x(1) += x(0) * dt;
+        Pm = propagate_covariance(Pm, dt, q);
       }
       pass.x_pred.push_back(x);
       pass.P_pred.push_back(Pm);
@@ -104,17 +97,15 @@ OfflineFit fit_offline(const std::shared_ptr<const Model>& model, const BasisTab
         logdet_r += std::log(var);
         ++n;
       }
-      if (n > 0) {
-        Eigen::Matrix2d info = Pm.inverse();
-        info(1, 1) += a;
-        const Eigen::Matrix2d post = info.inverse();
-        const Eigen::Vector2d g(0.0, b);
+      if (n > 0) {  // PhaseEkf::correct's update, with the likelihood of its innovation
+        const PhasePosterior post = information_update(Pm, a, b);
+        const Eigen::Vector2d g(0.0, b);  // H^T R^-1 r
         // log N(r; 0, S) with S = H P H^T + R via Woodbury and the determinant lemma.
-        const double m2 = rr - g.dot(post * g);
-        const double logdet_s = logdet_r + std::log(Pm.determinant()) - std::log(post.determinant());
+        const double m2 = rr - g.dot(post.dx);
+        const double logdet_s = logdet_r + std::log(Pm.determinant()) - std::log(post.covariance.determinant());
         pass.log_likelihood += -0.5 * (m2 + logdet_s + n * std::log(kTwoPi));
-        x += post * g;
-        Pm = 0.5 * (post + post.transpose());
+        x += post.dx;
+        Pm = 0.5 * (post.covariance + post.covariance.transpose());
       }
       if (cfg.clamp_omega) x(0) = std::clamp(x(0), 0.5 * model->omega_min, 2.0 * model->omega_max);
       pass.x_filt.push_back(x);
@@ -174,7 +165,7 @@ OfflineFit fit_offline(const std::shared_ptr<const Model>& model, const BasisTab
         // The ridge as on-line; a channel grossly off on average (an Euler flip,
         // ALGORITHM.md 5) takes its whole mean difference.
         for (Eigen::Index d = 0; d < D; ++d)
-          if (n(d) > 0 && std::abs((S(d) - C.row(d).dot(fit.style)) / n(d)) > cfg.snap_deg) N(d) = n(d);
+          if (n(d) > 0 && std::abs((S(d) - C.row(d).dot(fit.style)) / n(d)) > Estimator::kSnapDeg) N(d) = n(d);
         // With c_d = C_d / N_d, s = S / N and Lambda_d = sum L_d N_d / n_d (the prior's
         // pseudo-frames at the channel's mean weight): G - H^T c - c^T H + c^T Lambda c and
         // g - H^T s - c^T (sum L y - Lambda s), as Estimator::m_step explains.
@@ -185,7 +176,7 @@ OfflineFit fit_offline(const std::shared_ptr<const Model>& model, const BasisTab
         G -= cross + cross.transpose();
         g.noalias() -= H.transpose() * s + c.transpose() * (LY - L.cwiseProduct(s));
       }
-      const double gamma = cfg.style_prior_frames * info / static_cast<double>(T);
+      const double gamma = Estimator::kStylePriorFrames * info / static_cast<double>(T);
       G.diagonal().array() += gamma;
       g += gamma * target;
       fit.style = G.partialPivLu().solve(g);

@@ -8,16 +8,15 @@
 #include <numbers>
 #include <sstream>
 
+#include "phasecast/constants.h"
 #include "phasecast/error.h"
 #include "phasecast/signal.h"
+#include "phasecast/version.h"
 
 namespace phasecast {
 
-const char* version() { return PHASECAST_VERSION; }
-
 namespace {
 
-constexpr double kTwoPi = 2.0 * std::numbers::pi;
 
 struct PreparedTrial {
   size_t clip = 0;           // index into the clips
@@ -95,7 +94,10 @@ int refine_alignment(std::vector<PreparedTrial>& trials, size_t ref, std::vector
       auto unexplained = [&](int k) {
         const Eigen::MatrixXd y = resample_cycle(p.fine, opt.phases, static_cast<double>(k) / N);
         double explained = 0.0;
-        for (const auto& b : bases) explained += std::pow((b.array() * y.array()).sum(), 2);
+        for (const auto& b : bases) {
+          const double projection = (b.array() * y.array()).sum();
+          explained += projection * projection;
+        }
         return y.squaredNorm() - explained;
       };
       int best = centre;

@@ -8,6 +8,7 @@
 #include <msgpack.hpp>
 #include <numbers>
 #include <random>
+#include <set>
 
 #include "config.h"
 #include "phasecast/error.h"
@@ -394,4 +395,24 @@ TEST(DaemonConfig, ErrorsNameTheFileLineAndKey) {
 }
 
 }  // namespace
+}  // namespace phasecast::daemon
+
+namespace phasecast::daemon {
+TEST(DaemonStreams, EveryCodecReasonMapsToTheDropOfTheSameName) {
+  using proto::DecodeError;
+  const DecodeError all[] = {DecodeError::kOversized,     DecodeError::kWrongFrameCount, DecodeError::kNotMsgpack,
+                             DecodeError::kTruncated,     DecodeError::kNotAMap,         DecodeError::kMissingKey,
+                             DecodeError::kWrongType,     DecodeError::kUnknownVersion,  DecodeError::kInvalidStream,
+                             DecodeError::kTopicMismatch, DecodeError::kNonFinite,       DecodeError::kBadValue};
+  std::set<std::string> names;
+  for (DecodeError e : all) {
+    const Drop d = drop_of(e);
+    EXPECT_NE(d, Drop::kInternal) << proto::to_string(e);
+    EXPECT_STREQ(to_string(d), proto::to_string(e));
+    names.insert(to_string(d));
+  }
+  EXPECT_EQ(names.size(), std::size(all));  // no two reasons share a Drop
+  for (int i = 0; i < kDropReasons; ++i) EXPECT_STRNE(to_string(static_cast<Drop>(i)), "unknown") << i;
+}
+
 }  // namespace phasecast::daemon

@@ -5,6 +5,8 @@
 
 #include <array>
 #include <cstdio>
+#include <fstream>
+#include <iterator>
 #include <map>
 #include <memory>
 #include <random>
@@ -130,28 +132,39 @@ TEST(CmuData, KickAndCartwheelAreExcludedWalksAndRunsKept) {
 }
 
 // The shipped default model is what its documented command produces from this data.
-TEST(CmuData, ShippedDefaultModelIsReproducedByItsCommand) {
-  PHASECAST_REQUIRE_DATA();
-  const std::filesystem::path shipped =
-      std::filesystem::path(PHASECAST_SOURCE_DIR) / "config/default.pcm";
-  ASSERT_TRUE(std::filesystem::exists(shipped)) << shipped;
-  const auto out = std::filesystem::temp_directory_path() /
-                   ("phasecast_default_" + std::to_string(::getpid()) + ".pcm");
-  const std::string cmd = std::string(PHASECAST_CLI) +
-                          " --log-level warn train --styles 4 --list-base " +
+/// The bytes of a file ("" if it cannot be read).
+std::string file_bytes(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+/// Train the shipped default model's command into `out`, with `env` before it (e.g. a
+/// GLIBC_TUNABLES setting); returns the model file's bytes.
+std::string train_default_model(const std::string& env, const std::filesystem::path& out) {
+  const std::string cmd = env + " " + std::string(PHASECAST_CLI) + " --log-level warn train --styles 4 --list-base " +
                           test::cmu_dir().string() + " --list " + PHASECAST_SOURCE_DIR +
                           "/config/default-model.list --out " + out.string() + " > /dev/null";
-  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
-  const Model fresh = load_model(out), committed = load_model(shipped);
+  EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  std::string bytes = file_bytes(out);
   std::filesystem::remove(out);
-  ASSERT_EQ(fresh.training.size(), committed.training.size());
-  EXPECT_EQ(fresh.channels, committed.channels);
-  // Bit-identical on the machine that made it; allow for another compiler's rounding.
-  for (double phi : {0.0, 1.0, 2.0, 4.0, 6.0})
-    EXPECT_LT((fresh.mean(phi, fresh.mean_style) - committed.mean(phi, committed.mean_style))
-                  .cwiseAbs()
-                  .maxCoeff(),
-              1e-6);
+  return bytes;
+}
+
+TEST(CmuData, ShippedDefaultModelIsReproducedByItsCommandOnAnyCpu) {
+  PHASECAST_REQUIRE_DATA();
+  const std::filesystem::path shipped = std::filesystem::path(PHASECAST_SOURCE_DIR) / "config/default.pcm";
+  ASSERT_TRUE(std::filesystem::exists(shipped)) << shipped;
+  const auto out = std::filesystem::temp_directory_path() / ("phasecast_default_" + std::to_string(::getpid()) + ".pcm");
+  // Training's arithmetic is the same on every x86-64 CPU (lib/src/portable_math.h), so
+  // the retrained model is the shipped one byte for byte, here and with the C library
+  // told to use its builds for CPUs without FMA and AVX2 (its exp, log, sin and cos
+  // differ in the last bits from its FMA builds: with them the model's bytes did).
+  const std::string here = train_default_model("", out);
+  const std::string no_fma = train_default_model("GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA", out);
+  ASSERT_FALSE(here.empty());
+  EXPECT_TRUE(here == file_bytes(shipped)) << "config/default.pcm is not what its command trains (README: 'The shipped "
+                                              "default model' has the command that remakes it)";
+  EXPECT_TRUE(here == no_fma) << "training depends on the CPU's FMA/AVX2";
 }
 
 TEST(CmuData, TrainCliReportsBadInputWithFileAndLine) {

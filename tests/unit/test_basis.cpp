@@ -14,7 +14,7 @@ TEST(BasisTable, MatchesTheExactGpMeanWithinAHundredthOfADegree) {
   const BasisTable table(*model);
   const Eigen::VectorXd w = model->mean_style;
   Eigen::VectorXd mean(model->channel_count()), dmean(model->channel_count());
-  Eigen::MatrixXd M(model->channel_count(), model->style_count()), dM;
+  Eigen::MatrixXd M(model->channel_count(), model->style_count());
   double worst = 0.0, worst_slope = 0.0;
   for (int i = 0; i <= 2000; ++i) {
     const double phi = -0.3 + i * (kTwoPi + 0.6) / 2000;  // beyond [0, 2 pi) on both sides
@@ -23,9 +23,8 @@ TEST(BasisTable, MatchesTheExactGpMeanWithinAHundredthOfADegree) {
     Eigen::VectorXd slope = Eigen::VectorXd::Zero(model->channel_count());
     for (int j = 0; j < model->style_count(); ++j) slope += w(j) * model->bases[static_cast<size_t>(j)].dmean_dphi(phi);
     worst_slope = std::max(worst_slope, (dmean - slope).cwiseAbs().maxCoeff() / std::max(1.0, slope.cwiseAbs().maxCoeff()));
-    table.basis(phi, M, &dM);
+    table.basis(phi, M);
     EXPECT_LT((M * w - mean).cwiseAbs().maxCoeff(), 1e-6);
-    EXPECT_LT((dM * w - dmean).cwiseAbs().maxCoeff(), 1e-4);
   }
   EXPECT_LT(worst, 0.01) << "degrees";
   EXPECT_LT(worst_slope, 1e-2) << "the slope of the interpolant is a secant";
@@ -65,12 +64,11 @@ TEST(BasisTable, TheUnrolledCombinationHoldsForEveryStyleCount) {
     const BasisTable table(m);
     const Eigen::VectorXd w = mixed_style(J);
     Eigen::VectorXf mean(m.channel_count()), dmean(m.channel_count());
-    Eigen::MatrixXd M(m.channel_count(), J), dM;
+    Eigen::MatrixXd M(m.channel_count(), J);
     for (double phi : {0.0, 0.4, 2.5, 6.1}) {
       table.mean(phi, w, mean.data(), dmean.data());
-      table.basis(phi, M, &dM);
+      table.basis(phi, M);
       EXPECT_LT((M * w - mean.cast<double>()).cwiseAbs().maxCoeff(), 1e-3) << "J = " << J << ", phi = " << phi;
-      EXPECT_LT((dM * w - dmean.cast<double>()).cwiseAbs().maxCoeff(), 1e-2) << "J = " << J << ", phi = " << phi;
     }
   }
 }

@@ -161,14 +161,14 @@ TEST_F(EstimatorTest, CycleMemoryCountsVisitsNotFrames) {
   Generator gen{model, model->training[2].style, kTwoPi / 1.0, 0.4, 0.0};
   auto weights_after = [&](double fps) {
     EstimatorConfig c;
-    c.cycle_prior_cycles = 1.0;
+    c.cycle_memory.prior_cycles = 1.0;
     Estimator est = make(c);
     for (int k = 0; k <= static_cast<int>(0.9 * fps); ++k) est.update(k / fps, gen.frame(k / fps));
     // Phases 0.85-1.6 rad behind: passed once (the stream began at 0.4 rad, 5.65 rad ago)
     // and left (the two bins around the phase, 0.79 rad, are the visit still going on).
     std::vector<double> w;
     for (double back = 0.85; back < 1.6; back += 0.1)
-      w.push_back(est.cycle_memory_weight(est.phase() - back, 0));
+      w.push_back(est.cycle_memory().cell(est.phase() - back).trust(0));
     return w;
   };
   const auto slow = weights_after(30.0), fast = weights_after(120.0);
@@ -186,7 +186,7 @@ TEST_F(EstimatorTest, LearnsAsFastInSecondsAtAnyFrameRate) {
   Generator gen{model, model->training[1].style, kTwoPi / 1.0, 0.4, 0.0};
   auto offset_after = [&](double fps) {
     EstimatorConfig c;
-    c.residual_ar = c.cycle_memory = false;
+    c.carry.enabled = c.cycle_memory.enabled = false;
     Estimator est = make(c);
     for (int k = 0; k <= static_cast<int>(0.3 * fps); ++k) {
       Eigen::VectorXd y = gen.frame(k / fps);
@@ -213,9 +213,9 @@ TEST_F(EstimatorTest, CarriesTheResidualByTimeNotByFrame) {
     EstimatorConfig with, without;
     // Only the filter, the style and the carry: a common drift is then the model's error
     // (offsets would take it), and one of 3 deg must not read as a change of motion.
-    with.cycle_memory = with.offsets = with.hold_fallback = with.change_detection = with.relock = false;
+    with.cycle_memory.enabled = with.offsets = with.hold.enabled = with.change.enabled = with.relock = false;
     without = with;
-    without.residual_ar = false;
+    without.carry.enabled = false;
     Estimator a = make(with), b = make(without);
     std::mt19937 rng(5);
     std::normal_distribution<double> n(0.0, 1.0);
@@ -276,8 +276,8 @@ TEST_F(EstimatorTest, CycleMemoryLearnsAPersonalShapeNoStyleCanMake) {
   };
   auto forecast_rmse = [&](bool memory, double* channel3_rmse) {
     EstimatorConfig c;
-    c.cycle_memory = memory;
-    c.residual_ar = false;  // the memory alone
+    c.cycle_memory.enabled = memory;
+    c.carry.enabled = false;  // the memory alone
     Estimator est = make(c);
     gen.rng.seed(9);
     Forecast f;
@@ -469,7 +469,7 @@ TEST_F(EstimatorTest, APersonWhoStopsIsForecastToStayWhereTheyAre) {
     std::mt19937 rng(4);
     std::normal_distribution<double> sway(0.0, 0.2);
     EstimatorConfig c;
-    c.hold_fallback = hold;
+    c.hold.enabled = hold;
     Estimator est = make(c);
     Forecast f;
     const Eigen::VectorXd pose = model->mean(gen.phase((walk - 1) * dt), gen.style);
@@ -648,14 +648,14 @@ TEST_F(EstimatorTest, BadCallsThrowAndLeaveTheStateAlone) {
   // decay is refused, and the message names the setting.
   const std::pair<void (*)(EstimatorConfig&), const char*> broken[] = {
       {[](EstimatorConfig& c) { c.forgetting = 0.0; }, "forgetting"},
-      {[](EstimatorConfig& c) { c.cycle_memory_s = 0.0; }, "cycle_memory_s"},
-      {[](EstimatorConfig& c) { c.cycle_prior_cycles = 0.0; }, "cycle_prior_cycles"},
-      {[](EstimatorConfig& c) { c.cycle_bins = 2; }, "cycle_bins"},
+      {[](EstimatorConfig& c) { c.cycle_memory.memory_s = 0.0; }, "cycle_memory.memory_s"},
+      {[](EstimatorConfig& c) { c.cycle_memory.prior_cycles = 0.0; }, "cycle_memory.prior_cycles"},
+      {[](EstimatorConfig& c) { c.cycle_memory.bins = 2; }, "cycle_memory.bins"},
       {[](EstimatorConfig& c) { c.speed_check_s = -1.0; }, "speed_check_s"},
       {[](EstimatorConfig& c) { c.history_frames = 0; }, "history_frames"},
       {[](EstimatorConfig& c) { c.q_scale = 0.0; }, "q_scale"},
       {[](EstimatorConfig& c) { c.forecast_q_scale = -1.0; }, "forecast_q_scale"},
-      {[](EstimatorConfig& c) { c.residual_horizon_s = 0.0; }, "residual_horizon_s"},
+      {[](EstimatorConfig& c) { c.carry.horizon_s = 0.0; }, "carry.horizon_s"},
       {[](EstimatorConfig& c) { c.offset_prior_frames = 0.0; }, "offset_prior_frames"},
       {[](EstimatorConfig& c) { c.snap_frames = 0; }, "snap_frames"},
       {[](EstimatorConfig& c) { c.robust_scale = 0.0; }, "robust_scale"},
@@ -663,9 +663,11 @@ TEST_F(EstimatorTest, BadCallsThrowAndLeaveTheStateAlone) {
       {[](EstimatorConfig& c) { c.r_min_deg = 0.0; }, "r_min_deg"},
       {[](EstimatorConfig& c) { c.gate_level = -1.0; }, "gate_level"},
       {[](EstimatorConfig& c) { c.max_gap_s = 0.0; }, "max_gap_s"},
-      {[](EstimatorConfig& c) { c.change_quantile = 1.0; }, "change_quantile"},
-      {[](EstimatorConfig& c) { c.unstable_reinits = 0; }, "unstable_reinits"},
-      {[](EstimatorConfig& c) { c.hold_memory_s = 0.0; }, "hold_memory_s"},
+      {[](EstimatorConfig& c) { c.change.quantile = 1.0; }, "change.quantile"},
+      {[](EstimatorConfig& c) { c.change.frames = 0; }, "change.frames"},
+      {[](EstimatorConfig& c) { c.warmup_s = -0.1; }, "warmup_s"},
+      {[](EstimatorConfig& c) { c.stability.reinits = 0; }, "stability.reinits"},
+      {[](EstimatorConfig& c) { c.hold.memory_s = 0.0; }, "hold.memory_s"},
       {[](EstimatorConfig& c) { c.unseen_shrink = 1.5; }, "unseen_shrink"},
       {[](EstimatorConfig& c) { c.forecast_r_s = -1.0; }, "forecast_r_s"},
   };
@@ -694,7 +696,7 @@ TEST_F(EstimatorTest, AChangeWindowLongerThanTheFrameIsSafe) {
   // work space, past its end (an Eigen assertion in Debug, a heap overflow under ASan).
   Generator gen{model, model->training[0].style, kTwoPi / 1.0, 0.5, 0.3};
   EstimatorConfig c;
-  c.change_frames = 3 * model->channel_count();
+  c.change.frames = 3 * model->channel_count();
   Estimator est = make(c);
   for (int k = 0; k < 180; ++k) est.update(k * dt, gen.frame(k * dt));
   EXPECT_EQ(est.status(), TrackStatus::kTracking);
@@ -748,7 +750,7 @@ TEST(Preset, NamesParse) {
   EXPECT_THROW(parse_preset("fast"), Error);
   const EstimatorConfig paper = EstimatorConfig::preset(Preset::kPaper);
   EXPECT_FALSE(paper.offsets);
-  EXPECT_FALSE(paper.change_detection);
+  EXPECT_FALSE(paper.change.enabled);
   EXPECT_FALSE(paper.style_prior_at_mean);
 }
 

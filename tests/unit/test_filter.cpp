@@ -81,8 +81,7 @@ TEST(PhaseEkf, InformationFormEqualsTheStandardKalmanUpdate) {
     hphi(d) = 20 * n(rng);
     rinv(d) = 1.0 / (4.0 + d);
   }
-  const Correction c = f.correct(r, hphi, rinv);
-  ASSERT_TRUE(c.accepted);
+  ASSERT_EQ(f.correct(r, hphi, rinv), kD);
   Eigen::MatrixXd H = Eigen::MatrixXd::Zero(kD, 2);
   H.col(1) = hphi;
   const Eigen::MatrixXd S = H * P * H.transpose() + Eigen::MatrixXd(rinv.cwiseInverse().asDiagonal());
@@ -92,8 +91,6 @@ TEST(PhaseEkf, InformationFormEqualsTheStandardKalmanUpdate) {
   EXPECT_NEAR(f.omega(), 6.0 + dx(0), 1e-10);
   EXPECT_NEAR(f.phase(), wrap_phase(2.0 + dx(1)), 1e-10);
   EXPECT_LT((f.covariance() - Pk).norm(), 1e-10);
-  EXPECT_NEAR(c.mahalanobis2, r.dot(S.inverse() * r), 1e-9);
-  EXPECT_EQ(c.channels, kD);
 }
 
 TEST(PhaseEkf, ConvergesToTheTruePhaseAndSpeed) {
@@ -116,22 +113,34 @@ TEST(PhaseEkf, ConvergesToTheTruePhaseAndSpeed) {
   EXPECT_NEAR(f.omega(), omega, 0.15);
 }
 
-TEST(PhaseEkf, GateRejectsACorruptFrameAndLeavesTheStateUntouched) {
+TEST(PhaseEkf, PredictAndUpdateAreTheSharedTransitionAndInformationUpdate) {
+  // The offline fit runs its unwrapped pass on the same two steps: they must be the
+  // filter's own, bit for bit.
+  Eigen::Matrix2d P;
+  P << 0.5, 0.1, 0.1, 0.3;
+  const ProcessNoise q{0.7, 0.02};
   PhaseEkf f;
-  f.reset(6.0, 2.0, Eigen::Vector2d(0.5, 0.05).asDiagonal());
-  const Eigen::VectorXd rinv = Eigen::VectorXd::Constant(kD, 1.0);
-  Eigen::VectorXd y = observe(2.0);
-  y.array() += 100.0;  // every channel off by 100 deg
-  const Frame bad = linearise(y, f.phase());
-  const Eigen::Matrix2d P_before = f.covariance();
-  const Correction c = f.correct(bad.innovation, bad.jacobian, rinv, 50.0);
-  EXPECT_FALSE(c.accepted);
-  EXPECT_GT(c.mahalanobis2, 50.0);
-  EXPECT_EQ(f.phase(), 2.0);
-  EXPECT_EQ(f.omega(), 6.0);
-  EXPECT_EQ(f.covariance(), P_before);
-  const Frame good = linearise(observe(2.01), f.phase());
-  EXPECT_TRUE(f.correct(good.innovation, good.jacobian, rinv, 50.0).accepted);
+  f.reset(6.0, 2.0, P);
+  f.predict(0.02, q);
+  const Eigen::Matrix2d Pp = propagate_covariance(P, 0.02, q);
+  EXPECT_EQ(f.covariance(), Pp);
+  Eigen::Matrix2d A;
+  A << 1.0, 0.0, 0.02, 1.0;
+  EXPECT_LT((Pp - (A * P * A.transpose() + Eigen::Vector2d(0.7 * 0.02, 0.02 * 0.02).asDiagonal().toDenseMatrix())).norm(),
+            1e-15);
+  const Eigen::VectorXd h = Eigen::VectorXd::LinSpaced(kD, -20.0, 30.0), r = Eigen::VectorXd::LinSpaced(kD, 2.0, -1.0);
+  const Eigen::VectorXd rinv = Eigen::VectorXd::Constant(kD, 0.25);
+  double a = 0.0, b = 0.0;
+  for (int d = 0; d < kD; ++d) {
+    a += h(d) * h(d) * rinv(d);
+    b += h(d) * r(d) * rinv(d);
+  }
+  const PhasePosterior post = information_update(Pp, a, b);
+  const double omega = f.omega(), phi = f.phase();
+  ASSERT_EQ(f.correct(r, h, rinv), kD);
+  EXPECT_EQ(f.omega(), omega + post.dx(0));
+  EXPECT_EQ(f.phase(), wrap_phase(phi + post.dx(1)));
+  EXPECT_EQ(f.covariance(), 0.5 * (post.covariance + post.covariance.transpose()));
 }
 
 TEST(PhaseEkf, UnobservedChannelsAreLeftOut) {
@@ -141,8 +150,7 @@ TEST(PhaseEkf, UnobservedChannelsAreLeftOut) {
   rinv(1) = rinv(4) = 0.0;
   PhaseEkf masked, subset;
   masked.reset(6.0, 2.0, P);
-  const Correction c = masked.correct(fr.innovation, fr.jacobian, rinv);
-  EXPECT_EQ(c.channels, kD - 2);
+  EXPECT_EQ(masked.correct(fr.innovation, fr.jacobian, rinv), kD - 2);
   // Same as the update with those channels removed (garbage in them is ignored).
   Eigen::VectorXd r(kD - 2), j(kD - 2), ri(kD - 2);
   for (int d = 0, k = 0; d < kD; ++d)
@@ -158,9 +166,7 @@ TEST(PhaseEkf, UnobservedChannelsAreLeftOut) {
   // Nothing observed: a pure prediction.
   PhaseEkf none;
   none.reset(6.0, 2.0, P);
-  const Correction n = none.correct(fr.innovation, fr.jacobian, Eigen::VectorXd::Zero(kD));
-  EXPECT_FALSE(n.accepted);
-  EXPECT_EQ(n.channels, 0);
+  EXPECT_EQ(none.correct(fr.innovation, fr.jacobian, Eigen::VectorXd::Zero(kD)), 0);
   EXPECT_EQ(none.phase(), 2.0);
   EXPECT_EQ(none.covariance(), P);
 }

@@ -9,6 +9,7 @@
 #include <random>
 
 #include "commands.h"
+#include "phasecast/constants.h"
 #include "phasecast/error.h"
 #include "phasecast/model.h"
 #include "wire.h"
@@ -67,8 +68,8 @@ void run_synth(const SynthArgs& a) {
     const double t = static_cast<double>(i) * dt;
     const bool after = a.switch_at_s && t >= *a.switch_at_s;
     const Eigen::VectorXd& w = after ? style2 : style;
-    const double omega = 2.0 * std::numbers::pi / (after ? period2 : period);
-    if (i > 0) phi = std::fmod(phi + omega * dt, 2.0 * std::numbers::pi);
+    const double omega = kTwoPi / (after ? period2 : period);
+    if (i > 0) phi = std::fmod(phi + omega * dt, kTwoPi);
     // A frame lost upstream (seq skips); never the first or last, so the span is as asked.
     if (a.drop > 0 && i > 0 && i + 1 < frames && uniform(rng) < a.drop) continue;
     const Eigen::VectorXd y = model.mean(phi, w);

@@ -8,7 +8,7 @@
 
 #include "commands.h"
 #include "phasecast/error.h"
-#include "phasecast/training.h"
+#include "phasecast/version.h"
 
 int main(int argc, char** argv) {
   // Logs and progress go to stderr so stdout stays clean for reports and JSON.

@@ -7,7 +7,7 @@
 #include <msgpack.hpp>
 
 #include "phasecast/error.h"
-#include "phasecast/training.h"
+#include "phasecast/version.h"
 
 namespace phasecast::cli {
 

@@ -26,8 +26,8 @@ class BasisTable {
   int styles() const { return styles_; }
   int nodes() const { return nodes_; }
 
-  /// M(phi), D x J (column j = mu_j(phi), degrees), and dM/dphi (degrees/rad) if non-null.
-  void basis(double phi, Eigen::Ref<Eigen::MatrixXd> M, Eigen::MatrixXd* dM_dphi = nullptr) const;
+  /// M(phi), D x J (column j = mu_j(phi), degrees).
+  void basis(double phi, Eigen::Ref<Eigen::MatrixXd> M) const;
 
   /// mean = M(phi) w (D, degrees) and dmean = dM/dphi w (D, degrees/rad), without
   /// forming M, into arrays of D values (T = double or float); `latent`, if given,

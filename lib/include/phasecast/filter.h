@@ -11,7 +11,8 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <numbers>
+
+#include "phasecast/constants.h"
 
 namespace phasecast {
 
@@ -21,12 +22,18 @@ struct ProcessNoise {
   double q_phase = 0.0;
 };
 
-/// Result of one measurement update.
-struct Correction {
-  bool accepted = false;       ///< false: gated out, state untouched
-  int channels = 0;            ///< observed channels used
-  double mahalanobis2 = 0.0;   ///< innovation r^T S^-1 r over the observed channels
+
+/// P propagated over dt seconds (eq. 18): A P A^T + Q(dt), A = [[1, 0], [dt, 1]].
+Eigen::Matrix2d propagate_covariance(const Eigen::Matrix2d& P, double dt_s, const ProcessNoise& noise);
+
+/// The measurement update in information form (eq. 20-23) for a Jacobian whose omega
+/// column is zero: a = sum_d h_d^2 / R_d and b = sum_d h_d r_d / R_d over the observed
+/// channels (h = dh/dphi, r the innovation).
+struct PhasePosterior {
+  Eigen::Matrix2d covariance;  ///< (P^-1 + H^T R^-1 H)^-1, as inverted (not yet symmetrised)
+  Eigen::Vector2d dx;          ///< the state's step [d omega, d phi] = covariance H^T R^-1 r
 };
+PhasePosterior information_update(const Eigen::Matrix2d& P_prior, double a, double b);
 
 class PhaseEkf {
  public:
@@ -46,11 +53,9 @@ class PhaseEkf {
   /// Measurement update with the innovation r = y - h(phi) (D, degrees), the phase
   /// column of the Jacobian dh/dphi (D, degrees/rad) and the inverse observation
   /// variances r_inv (D, 1/degrees^2; 0 leaves a channel out, e.g. unobserved).
-  /// When gate_mahalanobis2 > 0 and the innovation's squared Mahalanobis distance
-  /// exceeds it, the frame is rejected and the state is left untouched.
-  Correction correct(const Eigen::Ref<const Eigen::VectorXd>& innovation,
-                     const Eigen::Ref<const Eigen::VectorXd>& dh_dphi,
-                     const Eigen::Ref<const Eigen::VectorXd>& r_inv, double gate_mahalanobis2 = 0.0);
+  /// Returns the number of channels used; with none, the state is left untouched.
+  int correct(const Eigen::Ref<const Eigen::VectorXd>& innovation, const Eigen::Ref<const Eigen::VectorXd>& dh_dphi,
+              const Eigen::Ref<const Eigen::VectorXd>& r_inv);
 
   /// Keep omega within [lo, hi] rad/s (ALGORITHM.md section 5: an unconstrained EKF
   /// can drive omega negative after a walk -> run switch).
@@ -68,9 +73,8 @@ double wrap_phase_far(double phi);
 /// phi wrapped into [0, 2 pi). Inline for the usual case on the hot paths (a prediction
 /// or forecast step: at most one turn out), which every forecast step takes.
 inline double wrap_phase(double phi) {
-  constexpr double kTurn = 2.0 * std::numbers::pi;
-  if (phi >= 0.0 && phi < kTurn) return phi;
-  if (phi >= kTurn && phi < 2.0 * kTurn) return phi - kTurn;
+  if (phi >= 0.0 && phi < kTwoPi) return phi;
+  if (phi >= kTwoPi && phi < 2.0 * kTwoPi) return phi - kTwoPi;
   return wrap_phase_far(phi);
 }
 

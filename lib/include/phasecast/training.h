@@ -61,7 +61,4 @@ using Progress = std::function<void(const std::string&)>;
 Model train_model(const std::vector<MotionClip>& clips, const TrainOptions& options,
                   TrainReport* report = nullptr, const Progress& progress = {});
 
-/// Version string of this build ("0.1.0").
-const char* version();
-
 }  // namespace phasecast

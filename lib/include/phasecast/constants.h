@@ -1,0 +1,16 @@
+/// @file
+/// Constants shared by the engine.
+#pragma once
+
+#include <numbers>
+
+namespace phasecast {
+
+/// One turn of the phase, rad.
+inline constexpr double kTwoPi = 2.0 * std::numbers::pi;
+
+/// The frame rate the estimator's histories are sized for, frames per second: a stream
+/// faster than this keeps the same number of frames, so they reach a shorter past.
+inline constexpr double kHistoryRateHz = 120.0;
+
+}  // namespace phasecast

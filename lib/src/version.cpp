@@ -1,0 +1,7 @@
+#include "phasecast/version.h"
+
+namespace phasecast {
+
+const char* version() { return PHASECAST_VERSION; }
+
+}  // namespace phasecast
