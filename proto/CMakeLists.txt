@@ -1,4 +1,4 @@
-# The wire messages of phasecastd and their msgpack codecs (PROTOCOL.md), shared by
+# The wire messages of phasecastd and their msgpack codecs (docs/protocol.md), shared by
 # the daemon and every tool. No sockets here either: ZeroMQ lives in daemon/ and tools/.
 add_library(phasecast_proto src/messages.cpp)
 add_library(phasecast::proto ALIAS phasecast_proto)

@@ -18,12 +18,14 @@ add_executable(phasecast_cli
   phasecast/cmd_loadgen.cpp
   phasecast/cmd_ctl.cpp
   phasecast/inputs.cpp
+  phasecast/plot.cpp
 )
 set_target_properties(phasecast_cli PROPERTIES OUTPUT_NAME phasecast)
 target_link_libraries(phasecast_cli PRIVATE phasecast_client CLI11::CLI11 spdlog::spdlog
                       nlohmann_json::nlohmann_json phasecast_warnings)
-# The plot helper: found beside the sources in a build tree, installed with the binary.
+# The plot helper: installed beside the binary; a build tree finds it in the sources
+# (phasecast/plot.h).
 target_compile_definitions(phasecast_cli PRIVATE
-  PHASECAST_PLOT_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/plot_eval.py")
+  PHASECAST_SOURCE_PLOT_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/plot_eval.py")
 install(TARGETS phasecast_cli RUNTIME DESTINATION bin)
 install(PROGRAMS plot_eval.py DESTINATION bin)

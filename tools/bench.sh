@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The estimator benchmark on one pinned core, reported as the fastest and the median of
-# many short repetitions in random order. This VM's neighbours add 10-50 % to any run at
+# many short repetitions in random order. A shared VM's neighbours add 10-50 % to any run at
 # random (the same binary has read 5.3 and 7.6 us within the hour); noise only ever adds
 # time, so the fastest repetitions are the code's own figure and the median is what a
 # loaded host sees.

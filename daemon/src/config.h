@@ -1,5 +1,5 @@
 /// @file
-/// phasecastd's configuration: built-in defaults (those of PROTOCOL.md and
+/// phasecastd's configuration: built-in defaults (those of docs/protocol.md and
 /// config/phasecastd.toml), a TOML file over them, command-line flags over both.
 #pragma once
 
@@ -12,7 +12,7 @@
 namespace phasecast::daemon {
 
 struct DaemonConfig {
-  // [endpoints] (PROTOCOL.md; the daemon binds all three)
+  // [endpoints] (docs/protocol.md; the daemon binds all three)
   std::string pose_endpoint = "tcp://127.0.0.1:5555";      ///< SUB, pose frames in
   std::string forecast_endpoint = "tcp://127.0.0.1:5556";  ///< PUB, forecasts and status out
   std::string control_endpoint = "tcp://127.0.0.1:5557";   ///< REP, control
@@ -34,7 +34,7 @@ struct DaemonConfig {
   double status_interval_s = 1.0;      ///< `status` topic period
   double stats_log_interval_s = 10.0;  ///< period of the stats log line (0: never)
   std::string log_level = "info";
-  // [zmq] (see daemon/README.md for why each is set)
+  // [zmq] (docs/design.md says why each is set)
   int rcvhwm = 100000;              ///< pose SUB receive high-water mark, messages
   int sndhwm = 10000;               ///< forecast PUB send high-water mark per subscriber, messages
   int worker_queue = 20000;         ///< frames queued per worker before the daemon sheds load

@@ -47,7 +47,7 @@ int main(int argc, char** argv) {
       "streams.\n"
       "Subscribes to pose frames (topic pose/<stream>), publishes one forecast per accepted frame\n"
       "(forecast/<stream>) and a status message once a second (status); control over REQ/REP\n"
-      "(status, reset, reload). Wire contract: proto/README.md. With no arguments it serves the\n"
+      "(status, reset, reload). Wire contract: docs/protocol.md. With no arguments it serves the\n"
       "shipped default model on the default loopback endpoints. Settings come from the built-in\n"
       "defaults, then --config FILE (TOML, see config/phasecastd.toml), then these flags.\n"
       "Signals: SIGHUP reloads the model file, SIGINT/SIGTERM flush and exit 0."};

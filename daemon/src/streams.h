@@ -95,7 +95,7 @@ class StreamTable {
   /// the totals by the receiver): charge it to the stream, if the stream exists.
   Outcome shed(std::string_view topic);
 
-  /// Forget a stream entirely (PROTOCOL.md `reset`); false if it did not exist.
+  /// Forget a stream entirely (docs/protocol.md `reset`); false if it did not exist.
   bool reset(const std::string& stream);
   /// Serve a new model: every stream restarts its estimator on it at its next frame
   /// (counters, and the seq/t ordering, carry on).

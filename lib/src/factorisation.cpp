@@ -140,7 +140,7 @@ MapObjective::MapObjective(const std::vector<Eigen::MatrixXd>& cycles, int style
 
 namespace {
 
-// Data-scaled choices (ALGORITHM.md: the paper fixes alpha by hand; we scale it to each
+// Data-scaled choices (docs/algorithm.md: the paper fixes alpha by hand; we scale it to each
 // basis so the prior means the same whatever the units):
 //  - sigma^2: mean squared SVD residual per element, floored at 1e-4 of the data's second
 //    moment (with J = S the SVD fits exactly and the prior would otherwise be ignored);

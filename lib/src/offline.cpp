@@ -163,7 +163,7 @@ OfflineFit fit_offline(const std::shared_ptr<const Model>& model, const BasisTab
       Eigen::VectorXd N = n.array() + cfg.offset_prior_frames;
       if (cfg.offsets) {
         // The ridge as on-line; a channel grossly off on average (an Euler flip,
-        // ALGORITHM.md 5) takes its whole mean difference.
+        // docs/algorithm.md, section 4) takes its whole mean difference.
         for (Eigen::Index d = 0; d < D; ++d)
           if (n(d) > 0 && std::abs((S(d) - C.row(d).dot(fit.style)) / n(d)) > Estimator::kSnapDeg) N(d) = n(d);
         // With c_d = C_d / N_d, s = S / N and Lambda_d = sum L_d N_d / n_d (the prior's

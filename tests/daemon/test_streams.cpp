@@ -101,7 +101,7 @@ TEST(DaemonStreams, BadMessagesAreDroppedByReasonAndLeaveTheStreamUntouched) {
     ASSERT_EQ(a.payload, b.payload)
         << "frame " << i << ": a bad message changed the stream's forecasts";
     if (i != 20) continue;
-    // Every bad input of PROTOCOL.md, between two good frames.
+    // Every bad input of docs/protocol.md, between two good frames.
     const auto good = proto::encode_pose(f);
     bad(Drop::kNotMsgpack, feed(dirty, "pose/w", {0xc1, 0x00, 0x01}));
     bad(Drop::kTruncated,

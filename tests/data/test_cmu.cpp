@@ -162,8 +162,8 @@ TEST(CmuData, ShippedDefaultModelIsReproducedByItsCommandOnAnyCpu) {
   const std::string here = train_default_model("", out);
   const std::string no_fma = train_default_model("GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA", out);
   ASSERT_FALSE(here.empty());
-  EXPECT_TRUE(here == file_bytes(shipped)) << "config/default.pcm is not what its command trains (README: 'The shipped "
-                                              "default model' has the command that remakes it)";
+  EXPECT_TRUE(here == file_bytes(shipped)) << "config/default.pcm is not what its command trains (README, 'Train on "
+                                              "your own data', has the command that remakes it)";
   EXPECT_TRUE(here == no_fma) << "training depends on the CPU's FMA/AVX2";
 }
 
@@ -189,8 +189,8 @@ TEST(CmuData, TrainCliReportsBadInputWithFileAndLine) {
 }
 
 // ------------------------------------------------------------------ forecasting accuracy
-// The figures of README.md, "Forecast accuracy", asserted with margins. Where the
-// issue's target is not met yet the assertion holds the measured level (see README).
+// The figures of README.md, "Headline figures", and docs/decisions.md, asserted with
+// margins around the measured level.
 
 std::shared_ptr<const Model> trained(const std::vector<std::string>& names, int styles) {
   static std::map<std::pair<std::vector<std::string>, int>, std::shared_ptr<const Model>> cache;
@@ -218,8 +218,8 @@ TEST(CmuForecast, PaperOnlineProtocolBeatsZeroVelocityAndRecoversAfterEachSwitch
   const EstimatorConfig cfg = EstimatorConfig::preset(Preset::kProduct);
   const EvalResult r = evaluate_online(model, segments(*model, kOnlineTest), cfg);
   const auto& all = r.overall;
-  EXPECT_LT(all.model.rmse_all(30), 5.0) << "pooled 0.5 s RMSE (README: 4.34)";
-  EXPECT_LT(all.model.rmse_all(6), 4.0) << "pooled 0.1 s RMSE (README: 3.52)";
+  EXPECT_LT(all.model.rmse_all(30), 5.0) << "pooled 0.5 s RMSE (measured: 4.34)";
+  EXPECT_LT(all.model.rmse_all(6), 4.0) << "pooled 0.1 s RMSE (measured: 3.52)";
   EXPECT_GT(all.coverage_2std, 0.90);
   EXPECT_LT(all.coverage_2std, 0.98);
   for (const auto& s : r.segments) {
@@ -232,15 +232,15 @@ TEST(CmuForecast, PaperOnlineProtocolBeatsZeroVelocityAndRecoversAfterEachSwitch
     EXPECT_LT(r.segments[i].model.rmse_all(30), 1.1 * alone.segments[0].model.rmse_all(30))
         << kOnlineTest[i];
   }
-  // 08_09 alone misses the 5.0 (README: 5.67). Its own other cycles, read in
+  // 08_09 alone misses 5.0 (measured: 5.67). Its own other cycles, read in
   // hindsight at the phase the filter reached, foretell it no better than 5.0 either
-  // (README: 5.08): its arms change from one cycle to the next.
+  // (measured: 5.08): its arms change from one cycle to the next.
   EvalOptions bounds;
   bounds.hindsight_bounds = true;
   const EvalResult first = evaluate_online(model, segments(*model, {kOnlineTest[0]}), cfg, bounds);
   const double others = first.overall.bounds.at("own_other_cycles_reached_phase").rmse_all(30);
-  EXPECT_GT(others, 4.8) << "08_09's other cycles (README: 5.08)";
-  EXPECT_LT(first.overall.model.rmse_all(30), 1.2 * others) << "08_09 alone (README: 5.67)";
+  EXPECT_GT(others, 4.8) << "08_09's other cycles (measured: 5.08)";
+  EXPECT_LT(first.overall.model.rmse_all(30), 1.2 * others) << "08_09 alone (measured: 5.67)";
 }
 
 TEST(CmuForecast, PaperOfflineProtocolPredictsOpenLoopWithin3Point5Degrees) {
@@ -250,11 +250,11 @@ TEST(CmuForecast, PaperOfflineProtocolPredictsOpenLoopWithin3Point5Degrees) {
                                         EstimatorConfig::preset(Preset::kProduct), 1.67);
   ASSERT_EQ(r.segments.size(), 2u);
   for (const auto& s : r.segments) {
-    EXPECT_LT(s.model.mean_rmse_body(), 3.5) << s.name << " (README: 3.14, 3.13)";
+    EXPECT_LT(s.model.mean_rmse_body(), 3.5) << s.name << " (measured: 3.14, 3.13)";
     EXPECT_GT(s.coverage_2std, 0.90) << s.name;
     EXPECT_LT(s.coverage_2std, 0.98) << s.name;
   }
-  EXPECT_LT(r.segments[1].model.mean_rmse_all(), 3.5) << "08_10 on all 56 channels (README: 3.28)";
+  EXPECT_LT(r.segments[1].model.mean_rmse_all(), 3.5) << "08_10 on all 56 channels (measured: 3.28)";
 }
 
 TEST(CmuForecast, PaperPresetRunsThroughTheSameEvaluation) {
@@ -264,7 +264,7 @@ TEST(CmuForecast, PaperPresetRunsThroughTheSameEvaluation) {
                                            EstimatorConfig::preset(Preset::kPaper));
   const EvalResult product = evaluate_online(model, segments(*model, kOnlineTest),
                                              EstimatorConfig::preset(Preset::kProduct));
-  // ALGORITHM.md 5: the paper as written does not beat zero velocity here; ours does.
+  // docs/algorithm.md, section 4: the paper as written does not beat zero velocity here; ours does.
   EXPECT_GT(paper.overall.model.rmse_all(30), 1.5 * product.overall.model.rmse_all(30));
 }
 
@@ -286,10 +286,10 @@ TEST(CmuForecast, UnseenPeopleAreForecastWellBelowZeroVelocity) {
         evaluate_online(model, segments(*model, {name}), EstimatorConfig::preset(Preset::kProduct));
     const double ratio =
         r.overall.baselines.at("zero_velocity").rmse_all(30) / r.overall.model.rmse_all(30);
-    EXPECT_GT(ratio, 2.0) << name << " (README: 2.40-4.21; target 2.5)";
+    EXPECT_GT(ratio, 2.0) << name << " (measured: 2.40-4.21; target 2.5)";
     ratio_sum += ratio;
   }
-  EXPECT_GT(ratio_sum / static_cast<double>(held_out.size()), 2.6) << "mean ratio (README: 3.18)";
+  EXPECT_GT(ratio_sum / static_cast<double>(held_out.size()), 2.6) << "mean ratio (measured: 3.18)";
 }
 
 // Needs no data: the shipped model is in the repository.
@@ -328,8 +328,8 @@ TEST(CmuForecast, APersonWhoStopsIsHeldAndWalkingAgainIsReacquired) {
   }
   const double still = std::sqrt(se_still / n_still), again = std::sqrt(se_again / n_again),
                again_zero = std::sqrt(se_again_zero / n_again);
-  EXPECT_LT(still, 0.5) << "deg, standing (README: 0.0; the forecasts walked on at 8-9 deg)";
-  EXPECT_LT(again, 8.0) << "deg, 0.2-1.0 s after walking again (README: 5.3; 14.6 when the relock "
+  EXPECT_LT(still, 0.5) << "deg, standing (measured: 0.0; the forecasts walked on at 8-9 deg)";
+  EXPECT_LT(again, 8.0) << "deg, 0.2-1.0 s after walking again (measured: 5.3; 14.6 when the relock "
                            "kept the stand's style)";
   EXPECT_LT(again, 0.6 * again_zero) << "zero velocity " << again_zero;
 }
@@ -361,10 +361,10 @@ TEST(CmuForecast, APersonSlowerThanAnyoneInTrainingKeepsLock) {
     lost += est.status() == TrackStatus::kLost ? 1 : 0;
     ++n;
   }
-  EXPECT_LE(reinits, 6) << "(README: 4)";
-  EXPECT_LT(lost, n / 4) << "frames lost of " << n << " (README: 9 %)";
+  EXPECT_LE(reinits, 6) << "(measured: 4)";
+  EXPECT_LT(lost, n / 4) << "frames lost of " << n << " (measured: 9 %)";
   EXPECT_LT(std::sqrt(se / n), 0.5 * std::sqrt(se_zero / n))
-      << "deg at 0.5 s (README: 3.93, zero velocity 10.99)";
+      << "deg at 0.5 s (measured: 3.93, zero velocity 10.99)";
 }
 
 TEST(CmuForecast, MotionsNoStyleDescribesKeepTheirForecastsBounded) {
@@ -388,7 +388,7 @@ TEST(CmuForecast, MotionsNoStyleDescribesKeepTheirForecastsBounded) {
     for (Eigen::Index d = 0; d < drift.size(); ++d) drift(d) += step(rng);
     cases[2].frames.row(t) += drift;
   }
-  const double max_ratio[] = {1.5, 1.2, 2.0};  // against zero velocity (README: 1.06, 0.99)
+  const double max_ratio[] = {1.5, 1.2, 2.0};  // against zero velocity (measured: 1.06, 0.99)
   const int N = 30;
   for (std::size_t c = 0; c < cases.size(); ++c) {
     const Eigen::MatrixXd& y = cases[c].frames;

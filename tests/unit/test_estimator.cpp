@@ -374,7 +374,7 @@ TEST_F(EstimatorTest, AnUnseenPhasesMoveIsShrunkByItsSignalToNoiseRatio) {
   // from the current pose, m = mu - y_t, is taken back by unseen_shrink var / (var + m^2):
   // a move stated with a wide spread is partly no move (on CMU's 39 held-out trials the
   // true 0.5 s move regressed on the forecast one has a median slope of 0.89 in the first
-  // 0.5 s, 0.98 from 0.5 to 1 s and 1.01 after; lib/README.md). The shrinkage reads the
+  // 0.5 s, 0.98 from 0.5 to 1 s and 1.01 after; docs/decisions.md). The shrinkage reads the
   // state and never changes it, so an estimator without it, fed the same frames, gives the
   // unshrunk forecast.
   Generator gen{model, model->training[2].style, kTwoPi / 1.0, 0.4, 0.5};
@@ -603,7 +603,7 @@ TEST_F(EstimatorTest, AShiftBeyondTheGateIsStillTakenByTheOffset) {
 }
 
 TEST_F(EstimatorTest, TheClocksOriginDoesNotMatter) {
-  // PROTOCOL.md: t may start at any value. The same frames stamped from 0, from -5000 s
+  // docs/protocol.md: t may start at any value. The same frames stamped from 0, from -5000 s
   // and from a Unix time give the same forecasts.
   auto run = [&](double t0) {
     Generator gen{model, model->training[1].style, kTwoPi / 1.05, 0.9, 0.4};

@@ -57,7 +57,7 @@ TEST(Evaluation, ScoresTheRightFramesAndComputesTheBaselinesExactly) {
     }
     EXPECT_DOUBLE_EQ(s.coverage_2std, covered / (78.0 * 30 * model->channel_count()));
     // A noise-free stream from the model: what the band misses is the filter's lock-in in
-    // the first second, which no noise estimate covers (README: 0.87 here, 0.94 over 6 s).
+    // the first second, which no noise estimate covers (measured: 0.87 here, 0.94 over 6 s).
     EXPECT_GT(s.coverage_2std, 0.8);
   }
   EXPECT_EQ(r.overall.scored, s.scored);

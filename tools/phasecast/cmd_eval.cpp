@@ -3,14 +3,13 @@
 #include <spdlog/spdlog.h>
 
 #include <cmath>
-#include <cstdlib>
 #include <fstream>
-#include <tuple>
 #include <memory>
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
 #include "inputs.h"
+#include "plot.h"
 #include "phasecast/error.h"
 #include "phasecast/evaluation.h"
 #include "phasecast/signal.h"
@@ -102,6 +101,115 @@ void print_table(const EvalResult& r, const std::vector<int>& steps, const std::
   bound_row(r.overall);
 }
 
+
+/// The estimator's settings: the preset, with --lambda over it.
+EstimatorConfig estimator_config(const EvalArgs& a) {
+  EstimatorConfig cfg = EstimatorConfig::preset(parse_preset(a.preset));
+  if (a.lambda) cfg.forgetting = *a.lambda;
+  return cfg;
+}
+
+/// The files as segments in the model's channel layout, at its rate (and at --stream-rate).
+std::vector<Segment> load_segments(const EvalArgs& a, const Model& model) {
+  std::vector<Segment> segments;
+  for (const auto& clip : load_trials(a.files, a.asf, a.input_rate_hz)) {
+    const Eigen::MatrixXd joints = joints_in_layout(clip, model.channels);
+    segments.push_back({clip.name, resample(joints, clip.rate_hz, model.rate_hz),
+                        a.stream_rate_hz ? resample(joints, clip.rate_hz, *a.stream_rate_hz) : Eigen::MatrixXd()});
+  }
+  return segments;
+}
+
+/// An output file opened for writing, or an Error naming it (a missing folder, no permission).
+std::ofstream open_output(const std::filesystem::path& path) {
+  std::ofstream out(path);
+  if (!out) throw Error(path.string() + ": cannot open for writing");
+  return out;
+}
+
+/// Close `out` and say so, or throw if anything failed to be written.
+void finish_output(std::ofstream& out, const std::filesystem::path& path) {
+  out.close();
+  if (!out) throw Error(path.string() + ": write failed");
+  spdlog::info("wrote {}", path.string());
+}
+
+void write_json(const EvalArgs& a, const EvalResult& r, const EvalOptions& opt, const Model& model) {
+  nlohmann::ordered_json j;
+  j["horizon_s"] = r.horizon_s;
+  j["rate_hz"] = r.rate_hz;
+  j["stream_rate_hz"] = opt.stream_rate_hz > 0.0 ? opt.stream_rate_hz : r.rate_hz;
+  j["protocol"] = r.protocol;
+  j["preset"] = a.preset;
+  j["model"] = a.model.string();
+  j["segments"] = nlohmann::ordered_json::array();
+  for (const auto& s : r.segments) j["segments"].push_back(segment_json(s, opt.report_steps, model.channels));
+  j["overall"] = segment_json(r.overall, opt.report_steps, model.channels);
+  std::ofstream out = open_output(*a.json);
+  out << j.dump(2) << '\n';
+  finish_output(out, *a.json);
+}
+
+/// Per-frame horizon errors, the stated sd and the coverage of every segment.
+void write_errors_csv(const EvalResult& r, const std::filesystem::path& csv) {
+  std::ofstream out = open_output(csv);
+  out << "segment,t_s,model_rmse_deg,zero_velocity_rmse_deg,average_model_rmse_deg,model_sd_rms_deg,"
+         "coverage_2std\n";
+  for (const auto& s : r.segments)
+    for (size_t i = 0; i < s.t_s.size(); ++i)
+      out << s.name << ',' << s.t_s[i] << ',' << s.horizon_rmse[i] << ',' << s.horizon_rmse_zero[i] << ','
+          << s.horizon_rmse_average[i] << ',' << s.horizon_sd_rms[i] << ',' << s.horizon_coverage[i] << '\n';
+  finish_output(out, csv);
+}
+
+/// The traced channels' predicted and observed angles over time.
+void write_joints_csv(const EvalResult& r, const std::filesystem::path& csv) {
+  std::ofstream out = open_output(csv);
+  out << "segment,channel,t_s,predicted_deg,observed_deg\n";
+  for (const auto& s : r.segments)
+    for (const auto& tr : s.traces)
+      for (size_t i = 0; i < tr.t_s.size(); ++i)
+        out << s.name << ',' << tr.channel << ',' << tr.t_s[i] << ',' << tr.predicted[i] << ',' << tr.observed[i] << '\n';
+  finish_output(out, csv);
+}
+
+/// <stem>-joints<ext> beside `path`.
+std::filesystem::path joints_path(const std::filesystem::path& path, const char* ext) {
+  return path.parent_path() / (path.stem().string() + "-joints" + ext);
+}
+
+/// The CSV files (--csv, or beside --plot for the plots) and the plots.
+void write_series(const EvalArgs& a, const EvalResult& r) {
+  const std::filesystem::path csv = a.csv ? *a.csv : a.plot ? std::filesystem::path(a.plot->string() + ".csv")
+                                                            : std::filesystem::path();
+  if (csv.empty()) return;
+  write_errors_csv(r, csv);
+  if (r.protocol != "online") return;
+  write_joints_csv(r, joints_path(csv, ".csv"));
+  if (!a.plot) return;
+  draw_plot("errors", csv, *a.plot);
+  draw_plot("joints", joints_path(csv, ".csv"), joints_path(*a.plot, ".png"));
+}
+
+void run_eval(const EvalArgs& a) {
+  if (a.stream_rate_hz && a.protocol != "online") throw Error("eval: --stream-rate applies to the online protocol only");
+  if (a.bounds && (a.protocol != "online" || a.stream_rate_hz))
+    throw Error("eval: --bounds applies to the online protocol at the model's rate (no --stream-rate)");
+  if (a.plot && a.protocol != "online") throw Error("--plot draws the on-line protocol's figures; use --protocol online");
+  const auto model = std::make_shared<const Model>(load_model(a.model));
+  const EstimatorConfig cfg = estimator_config(a);
+  const std::vector<Segment> segments = load_segments(a, *model);
+  EvalOptions opt;
+  opt.horizon_s = a.horizon_s;
+  if (a.stream_rate_hz) opt.stream_rate_hz = *a.stream_rate_hz;
+  opt.hindsight_bounds = a.bounds;
+  spdlog::info("evaluating {} segments ({} protocol, preset {})", segments.size(), a.protocol, a.preset);
+  const EvalResult r = a.protocol == "offline" ? evaluate_offline(model, segments, cfg, a.adapt_s)
+                                               : evaluate_online(model, segments, cfg, opt);
+  print_table(r, opt.report_steps, a.preset);
+  if (a.json) write_json(a, r, opt, *model);
+  write_series(a, r);
+}
 }  // namespace
 
 void add_eval(CLI::App& app) {
@@ -146,82 +254,10 @@ void add_eval(CLI::App& app) {
   cmd->add_option("--csv", args->csv,
                   "write per-frame horizon errors as CSV (for plots): the model's and the baselines' RMSE, the "
                   "model's stated sd and its +-2 std coverage; joint traces beside it in <stem>-joints.csv");
-  cmd->add_option("--plot", args->plot, "draw the 0.5 s error over time (like the paper's Fig. 4) to a PNG "
-                                        "(tools/plot_eval.py, matplotlib)");
+  cmd->add_option("--plot", args->plot, "draw the 0.5 s error over time (like the paper's Fig. 4) to a PNG, "
+                                        "and three joints' traces to <stem>-joints.png (plot_eval.py, matplotlib)");
   cmd->add_option("files", args->files, "AMC files")->required()->check(CLI::ExistingFile);
-  cmd->callback([args] {
-    auto model = std::make_shared<const Model>(load_model(args->model));
-    EstimatorConfig cfg = EstimatorConfig::preset(parse_preset(args->preset));
-    if (args->lambda) cfg.forgetting = *args->lambda;
-    if (args->stream_rate_hz && args->protocol != "online")
-      throw Error("eval: --stream-rate applies to the online protocol only");
-    std::vector<Segment> segments;
-    for (const auto& clip : load_trials(args->files, args->asf, args->input_rate_hz)) {
-      const Eigen::MatrixXd joints = joints_in_layout(clip, model->channels);
-      segments.push_back({clip.name, resample(joints, clip.rate_hz, model->rate_hz),
-                          args->stream_rate_hz ? resample(joints, clip.rate_hz, *args->stream_rate_hz) : Eigen::MatrixXd()});
-    }
-    EvalOptions opt;
-    opt.horizon_s = args->horizon_s;
-    if (args->stream_rate_hz) opt.stream_rate_hz = *args->stream_rate_hz;
-    if (args->bounds && (args->protocol != "online" || args->stream_rate_hz))
-      throw Error("eval: --bounds applies to the online protocol at the model's rate (no --stream-rate)");
-    opt.hindsight_bounds = args->bounds;
-    spdlog::info("evaluating {} segments ({} protocol, preset {})", segments.size(), args->protocol, args->preset);
-    const EvalResult r = args->protocol == "offline" ? evaluate_offline(model, segments, cfg, args->adapt_s)
-                                                     : evaluate_online(model, segments, cfg, opt);
-    print_table(r, opt.report_steps, args->preset);
-    if (args->json) {
-      nlohmann::ordered_json j;
-      j["horizon_s"] = r.horizon_s;
-      j["rate_hz"] = r.rate_hz;
-      j["stream_rate_hz"] = opt.stream_rate_hz > 0.0 ? opt.stream_rate_hz : r.rate_hz;
-      j["protocol"] = r.protocol;
-      j["preset"] = args->preset;
-      j["model"] = args->model.string();
-      j["segments"] = nlohmann::ordered_json::array();
-      for (const auto& s : r.segments) j["segments"].push_back(segment_json(s, opt.report_steps, model->channels));
-      j["overall"] = segment_json(r.overall, opt.report_steps, model->channels);
-      std::ofstream(*args->json) << j.dump(2) << '\n';
-      spdlog::info("wrote {}", args->json->string());
-    }
-    const auto csv = args->csv ? *args->csv
-                               : args->plot ? std::filesystem::path(args->plot->string() + ".csv")
-                                            : std::filesystem::path();
-    if (!csv.empty()) {
-      std::ofstream out(csv);
-      if (!out) throw Error(csv.string() + ": cannot open for writing");
-      out << "segment,t_s,model_rmse_deg,zero_velocity_rmse_deg,average_model_rmse_deg,model_sd_rms_deg,"
-             "coverage_2std\n";
-      for (const auto& s : r.segments)
-        for (size_t i = 0; i < s.t_s.size(); ++i)
-          out << s.name << ',' << s.t_s[i] << ',' << s.horizon_rmse[i] << ',' << s.horizon_rmse_zero[i] << ','
-              << s.horizon_rmse_average[i] << ',' << s.horizon_sd_rms[i] << ',' << s.horizon_coverage[i] << '\n';
-      spdlog::info("wrote {}", csv.string());
-    }
-    std::filesystem::path joints_csv;
-    if (!csv.empty() && r.protocol == "online") {
-      joints_csv = csv.parent_path() / (csv.stem().string() + "-joints.csv");
-      std::ofstream out(joints_csv);
-      if (!out) throw Error(joints_csv.string() + ": cannot open for writing");
-      out << "segment,channel,t_s,predicted_deg,observed_deg\n";
-      for (const auto& s : r.segments)
-        for (const auto& tr : s.traces)
-          for (size_t i = 0; i < tr.t_s.size(); ++i)
-            out << s.name << ',' << tr.channel << ',' << tr.t_s[i] << ',' << tr.predicted[i] << ',' << tr.observed[i] << '\n';
-      spdlog::info("wrote {}", joints_csv.string());
-    }
-    if (args->plot) {
-      if (r.protocol != "online") throw Error("--plot draws the on-line protocol's figures; use --protocol online");
-      const char* env = std::getenv("PHASECAST_PLOT_SCRIPT");
-      const std::string script = env && *env ? env : PHASECAST_PLOT_SCRIPT;
-      const auto joints_png = args->plot->parent_path() / (args->plot->stem().string() + "-joints.png");
-      for (const auto& [mode, in, png] : {std::tuple{"errors", csv, *args->plot}, std::tuple{"joints", joints_csv, joints_png}}) {
-        const std::string cmd = "/usr/bin/python3 '" + script + "' " + mode + " '" + in.string() + "' '" + png.string() + "'";
-        if (std::system(cmd.c_str()) != 0) throw Error("plotting failed (" + cmd + "); is python3-matplotlib installed?");
-      }
-    }
-  });
+  cmd->callback([args] { run_eval(*args); });
 }
 
 }  // namespace phasecast::cli

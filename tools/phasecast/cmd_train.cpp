@@ -1,4 +1,4 @@
-// phasecast train: CMU ASF/AMC trials -> model file (ALGORITHM.md section 3).
+// phasecast train: CMU ASF/AMC trials -> model file (docs/algorithm.md, section 2).
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 

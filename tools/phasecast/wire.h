@@ -19,7 +19,7 @@
 
 namespace phasecast::cli {
 
-/// Default endpoints of PROTOCOL.md, as seen by a client.
+/// Default endpoints of docs/protocol.md, as seen by a client.
 inline constexpr const char* kPoseEndpoint = "tcp://127.0.0.1:5555";
 inline constexpr const char* kForecastEndpoint = "tcp://127.0.0.1:5556";
 inline constexpr const char* kControlEndpoint = "tcp://127.0.0.1:5557";

@@ -1,6 +1,6 @@
 /// @file
 /// Period and phase of a periodic trial, and its mean cycle on a phase grid
-/// (paper eq. 3-5; ALGORITHM.md sections 3.1-3.3 and 5).
+/// (paper eq. 3-5; docs/algorithm.md, sections 2 and 4).
 #pragma once
 
 #include <Eigen/Core>

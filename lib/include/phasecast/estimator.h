@@ -1,7 +1,7 @@
 /// @file
 /// The per-stream on-line estimator: EKF over [omega, phi] (E-step) plus on-line EM
 /// with a forgetting factor over the style (M-step), and N-step forecasts with a
-/// per-channel standard deviation (paper section 3, appendix A; ALGORITHM.md 4-5).
+/// per-channel standard deviation (paper section 3, appendix A; docs/algorithm.md, sections 3-4).
 ///
 /// One Estimator per tracked person. It holds no lock and allocates nothing per frame
 /// after construction; the Model and BasisTable it reads are shared and immutable, so
@@ -29,7 +29,7 @@ namespace phasecast {
 /// `paper`: sections 2-4 as written (style prior towards 0, no offsets, no robust
 /// weighting, no change detection, no omega clamp; the phase grid initialisation is
 /// kept because the EKF cannot start without it). `product`: the default, with every
-/// addition of ALGORITHM.md section 5.
+/// addition of docs/algorithm.md, section 4.
 enum class Preset { kPaper, kProduct };
 
 /// Parse "paper" / "default"; throws Error on anything else.

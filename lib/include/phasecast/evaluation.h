@@ -1,6 +1,6 @@
 /// @file
 /// Forecast accuracy of the estimator and of the baselines on recorded clips
-/// (the metrics of `phasecast eval`; issue 3).
+/// (the metrics of `phasecast eval`).
 ///
 /// Metric: at frame t, the RMSE over the channels between the forecast made at t for
 /// t + k and the true frame t + k. Scored frames run from `skip_s` after a segment

@@ -22,7 +22,7 @@ struct BilinearFactors {
   /// sum_j w_sj Ybar_j for training style s (C x D).
   Eigen::MatrixXd reconstruct(int s) const;
   /// Scale every basis to unit Frobenius norm and the styles inversely (removes the
-  /// scale ambiguity w_sj Ybar_j, ALGORITHM.md section 5).
+  /// scale ambiguity w_sj Ybar_j, docs/algorithm.md, section 4).
   void normalise();
 };
 

@@ -57,7 +57,7 @@ class PhaseEkf {
   int correct(const Eigen::Ref<const Eigen::VectorXd>& innovation, const Eigen::Ref<const Eigen::VectorXd>& dh_dphi,
               const Eigen::Ref<const Eigen::VectorXd>& r_inv);
 
-  /// Keep omega within [lo, hi] rad/s (ALGORITHM.md section 5: an unconstrained EKF
+  /// Keep omega within [lo, hi] rad/s (docs/algorithm.md, section 4: an unconstrained EKF
   /// can drive omega negative after a walk -> run switch).
   void clamp_omega(double lo, double hi);
 

@@ -1,5 +1,5 @@
 /// @file
-/// Offline approximate EM for a whole clip (paper section 3.1, ALGORITHM.md 4): E-step
+/// Offline approximate EM for a whole clip (paper section 3.1, docs/algorithm.md, section 6): E-step
 /// by the EKF plus the Rauch-Tung-Striebel smoother (beyond the paper), M-step by batch
 /// least squares for the style (and the offsets in the product preset), iterated until
 /// the likelihood of the innovations stops improving.

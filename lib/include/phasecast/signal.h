@@ -20,7 +20,7 @@ struct DeglitchReport {
   int total() const;
 };
 
-/// Make each channel continuous (ALGORITHM.md section 5). A frame-to-frame change
+/// Make each channel continuous (docs/algorithm.md, section 4). A frame-to-frame change
 /// within `max_jump_deg` of a non-zero multiple of 360 degrees is a wrap and is
 /// undone; any other change larger than `max_jump_deg` (an Euler flip, a glitch) is
 /// replaced by the previous frame-to-frame change, so the channel continues smoothly.

@@ -1,5 +1,5 @@
 /// @file
-/// The offline training pipeline (paper section 2, ALGORITHM.md section 3):
+/// The offline training pipeline (paper section 2, docs/algorithm.md, section 2):
 /// CMU trials -> deglitched 60 Hz joint angles -> period and phase alignment ->
 /// mean cycles -> SVD bilinear factorisation -> MAP refinement -> one GP per basis
 /// -> noise estimates -> Model.

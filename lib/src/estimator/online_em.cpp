@@ -225,7 +225,7 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
 
   // Offsets, solved jointly with the style. Per channel, b_d = (S_d - C_d w) / N_d with
   // S <- lambda S + u y_d, C_d <- lambda C_d + u M_d, N <- lambda N + u, N starting at K
-  // pseudo-frames of 0 (the ridge towards 0, ALGORITHM.md 5). Unweighted, so that a
+  // pseudo-frames of 0 (the ridge towards 0, docs/algorithm.md, section 4). Unweighted, so that a
   // channel far off can still be absorbed. Projected out of the style's weighted least
   // squares (below) they leave a J x J system; so every past frame's
   // offset evidence is read with the current style, not the style of its time. With

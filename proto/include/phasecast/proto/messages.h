@@ -1,5 +1,5 @@
 /// @file
-/// The wire messages of phasecastd (PROTOCOL.md, version 1) and their msgpack codecs.
+/// The wire messages of phasecastd (docs/protocol.md, version 1) and their msgpack codecs.
 ///
 /// Every data message is two ZeroMQ frames: a topic (`pose/<stream>`,
 /// `forecast/<stream>`) and a msgpack map with string keys; unknown keys are ignored.
@@ -47,7 +47,7 @@ struct ForecastMessage {
   double omega = 0.0;       ///< rad/s
   std::vector<double> style;
   std::string status;       ///< warming, tracking or lost
-  /// Addition to PROTOCOL.md (key `q`): the frame this forecast follows, as the daemon
+  /// Key `q`: the frame this forecast follows, as the daemon
   /// used it (d values in the model's channel order, degrees, NaN = unobserved), so a
   /// subscriber can score forecasts and a recording of forecasts can be replayed.
   std::vector<double> observed;
@@ -176,7 +176,7 @@ Decoded<DaemonStatus> decode_status(std::span<const std::uint8_t> payload,
                                     std::size_t max_payload = 64 << 20);
 
 /// Control request `{"cmd": "status" | "reset" | "reload", "stream": s}`; `reload` may
-/// name a model file in `model` (an addition to PROTOCOL.md; default: the configured one).
+/// name a model file in `model` (default: the configured one).
 struct ControlRequest {
   std::string cmd;
   std::optional<std::string> stream;

@@ -1,0 +1,21 @@
+/// @file
+/// The plots of `phasecast eval`: tools/plot_eval.py (matplotlib), run as a program with
+/// its arguments (no shell), found beside the binary, in the install prefix's share/, or
+/// in the source tree the binary was built from.
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+namespace phasecast::cli {
+
+/// Where plot_eval.py is: $PHASECAST_PLOT_SCRIPT, else beside the running binary, else
+/// <prefix>/share/phasecast/, else the build's source tree. Throws Error naming the places
+/// looked in when it is in none.
+std::filesystem::path plot_script();
+
+/// Draw `mode` ("errors" or "joints") of the CSV `in` into the PNG `png` with
+/// /usr/bin/python3; throws Error with the command and its exit status on failure.
+void draw_plot(const std::string& mode, const std::filesystem::path& in, const std::filesystem::path& png);
+
+}  // namespace phasecast::cli
