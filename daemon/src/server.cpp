@@ -301,98 +301,114 @@ Server::~Server() {
   context_.close();
 }
 
-void Server::receiver_loop() {
-  name_this_thread("pcd-receiver");
-  const int n = static_cast<int>(workers_.size());
+/// The receiver thread's sockets to the workers and the batches being gathered for them.
+struct Server::Receiver {
   std::vector<zmq::socket_t> to_worker;
-  for (int i = 0; i < n; ++i) {
-    to_worker.emplace_back(context_, zmq::socket_type::push);
-    to_worker.back().set(zmq::sockopt::sndhwm,
-                         0);  // bounded by Worker::queued (frames), not by ZeroMQ
-    to_worker.back().set(zmq::sockopt::linger, 0);
-    to_worker.back().connect(worker_endpoint(i));
-  }
   // Frames read in one burst go to each worker as one multipart batch, and forecasts
   // come back the same way: one hand-off (and at most one wake-up) per burst instead of
   // per frame. A burst is what has already arrived, so batching adds no latency.
-  std::vector<std::vector<zmq::message_t>> batch(static_cast<std::size_t>(n));
-  std::vector<std::uint32_t> batch_frames(static_cast<std::size_t>(n), 0);
-  bool reading = true;
-  int done = 0;
-  const std::hash<std::string_view> hash;
-  while (done < n) {
+  std::vector<std::vector<zmq::message_t>> batch;  // per worker: (parts, topic, payload) per frame
+  std::vector<std::uint32_t> batch_frames;         // per worker: frames in its batch
+  bool reading = true;                             // until kStopAll
+  int done = 0;                                    // workers that have finished
+};
+
+void Server::receiver_loop() {
+  name_this_thread("pcd-receiver");
+  const int n = static_cast<int>(workers_.size());
+  Receiver rx;
+  for (int i = 0; i < n; ++i) {
+    rx.to_worker.emplace_back(context_, zmq::socket_type::push);
+    rx.to_worker.back().set(zmq::sockopt::sndhwm, 0);  // bounded by Worker::queued (frames), not by ZeroMQ
+    rx.to_worker.back().set(zmq::sockopt::linger, 0);
+    rx.to_worker.back().connect(worker_endpoint(i));
+  }
+  rx.batch.resize(static_cast<std::size_t>(n));
+  rx.batch_frames.assign(static_cast<std::size_t>(n), 0);
+  while (rx.done < n) {
     std::vector<zmq::pollitem_t> items = {{static_cast<void*>(outbox_), 0, ZMQ_POLLIN, 0}};
-    if (reading) items.push_back({static_cast<void*>(pose_), 0, ZMQ_POLLIN, 0});
+    if (rx.reading) items.push_back({static_cast<void*>(pose_), 0, ZMQ_POLLIN, 0});
     zmq::poll(items, -1ms);
-    // Forecasts first: they are what somebody is waiting for.
-    for (int burst = 0; burst < 1024 && (items[0].revents & ZMQ_POLLIN); ++burst) {
-      zmq::message_t head;
-      if (!outbox_.recv(head, zmq::recv_flags::dontwait)) break;
-      const Meta m = read_meta(head);
-      if (m.kind == Kind::kPublish) {  // m.parts (topic, payload) pairs
-        for (std::uint32_t i = 0; i < m.parts; ++i) {
-          zmq::message_t topic, payload;
-          (void)outbox_.recv(topic);
-          (void)outbox_.recv(payload);
-          forecast_.send(topic, zmq::send_flags::sndmore | zmq::send_flags::dontwait);
-          forecast_.send(payload, zmq::send_flags::dontwait);
-        }
-      } else if (m.kind == Kind::kStopAll && reading) {
-        reading = false;  // nothing more comes in; every queued frame is still handled
-        pose_.close();
-        for (auto& s : to_worker) s.send(meta(Kind::kStop), zmq::send_flags::none);
-      } else if (m.kind == Kind::kDone) {
-        ++done;
-      }
-    }
-    if (!reading || items.size() < 2 || !(items[1].revents & ZMQ_POLLIN)) continue;
-    for (int burst = 0; burst < 1024; ++burst) {
-      zmq::message_t topic;
-      if (!pose_.recv(topic, zmq::recv_flags::dontwait)) break;
-      std::uint32_t parts = 1;
-      zmq::message_t payload;
-      bool more = topic.more();
-      while (more) {  // keep the first two frames, count the rest
-        zmq::message_t part;
-        (void)pose_.recv(part);
-        more = part.more();
-        if (++parts == 2) payload = std::move(part);
-      }
-      const auto w =
-          hash(proto::pose_topic_stream(topic.to_string_view())) % static_cast<std::size_t>(n);
-      batch[w].emplace_back(&parts, sizeof parts);
-      batch[w].push_back(std::move(topic));
-      batch[w].push_back(std::move(payload));
-      ++batch_frames[w];
-    }
-    for (std::size_t w = 0; w < batch.size(); ++w) {
-      if (batch[w].empty()) continue;
-      // Never wait for a worker: a full queue sheds this batch (counted) instead of
-      // stalling every stream behind it.
-      // An idle worker takes any batch, even one larger than the limit.
-      Worker& worker = *workers_[w];
-      const std::uint64_t queued = worker.queued.load(std::memory_order_relaxed);
-      if (queued > 0 &&
-          queued + batch_frames[w] > static_cast<std::uint64_t>(config_.worker_queue)) {
-        overloaded_.fetch_add(batch_frames[w], std::memory_order_relaxed);
-        // Tell the worker which streams lost a frame, so that their own counters show
-        // it: only the topics go, and they are not counted as queued work.
-        to_worker[w].send(meta(Kind::kShed, batch_frames[w]), zmq::send_flags::sndmore);
-        for (std::uint32_t i = 0; i < batch_frames[w]; ++i)
-          to_worker[w].send(batch[w][3 * i + 1], i + 1 < batch_frames[w] ? zmq::send_flags::sndmore
-                                                                         : zmq::send_flags::none);
-      } else {
-        worker.queued.fetch_add(batch_frames[w], std::memory_order_relaxed);
-        to_worker[w].send(meta(Kind::kFrame, batch_frames[w]), zmq::send_flags::sndmore);
-        for (std::size_t i = 0; i < batch[w].size(); ++i)
-          to_worker[w].send(batch[w][i], i + 1 < batch[w].size() ? zmq::send_flags::sndmore
-                                                                 : zmq::send_flags::none);
-      }
-      batch[w].clear();
-      batch_frames[w] = 0;
-    }
+    if (items[0].revents & ZMQ_POLLIN) forward_outbox(rx);  // forecasts first: somebody waits for them
+    if (!rx.reading || items.size() < 2 || !(items[1].revents & ZMQ_POLLIN)) continue;
+    read_poses(rx);
+    hand_out(rx);
   }
   forecast_.close();  // waits up to linger_ms for queued forecasts to leave
+}
+
+void Server::forward_outbox(Receiver& rx) {
+  for (int burst = 0; burst < 1024; ++burst) {
+    zmq::message_t head;
+    if (!outbox_.recv(head, zmq::recv_flags::dontwait)) break;
+    const Meta m = read_meta(head);
+    if (m.kind == Kind::kPublish) {  // m.parts (topic, payload) pairs
+      for (std::uint32_t i = 0; i < m.parts; ++i) {
+        zmq::message_t topic, payload;
+        (void)outbox_.recv(topic);
+        (void)outbox_.recv(payload);
+        forecast_.send(topic, zmq::send_flags::sndmore | zmq::send_flags::dontwait);
+        forecast_.send(payload, zmq::send_flags::dontwait);
+      }
+    } else if (m.kind == Kind::kStopAll && rx.reading) {
+      rx.reading = false;  // nothing more comes in; every queued frame is still handled
+      pose_.close();
+      for (auto& s : rx.to_worker) s.send(meta(Kind::kStop), zmq::send_flags::none);
+    } else if (m.kind == Kind::kDone) {
+      ++rx.done;
+    }
+  }
+}
+
+void Server::read_poses(Receiver& rx) {
+  const std::hash<std::string_view> hash;
+  for (int burst = 0; burst < 1024; ++burst) {
+    zmq::message_t topic;
+    if (!pose_.recv(topic, zmq::recv_flags::dontwait)) break;
+    std::uint32_t parts = 1;
+    zmq::message_t payload;
+    bool more = topic.more();
+    while (more) {  // keep the first two frames, count the rest
+      zmq::message_t part;
+      (void)pose_.recv(part);
+      more = part.more();
+      if (++parts == 2) payload = std::move(part);
+    }
+    const auto w = hash(proto::pose_topic_stream(topic.to_string_view())) % rx.batch.size();
+    rx.batch[w].emplace_back(&parts, sizeof parts);
+    rx.batch[w].push_back(std::move(topic));
+    rx.batch[w].push_back(std::move(payload));
+    ++rx.batch_frames[w];
+  }
+}
+
+void Server::hand_out(Receiver& rx) {
+  for (std::size_t w = 0; w < rx.batch.size(); ++w) {
+    auto& batch = rx.batch[w];
+    const std::uint32_t frames = rx.batch_frames[w];
+    if (batch.empty()) continue;
+    // Never wait for a worker: a full queue sheds this batch (counted) instead of
+    // stalling every stream behind it. An idle worker takes any batch, even one larger
+    // than the limit.
+    Worker& worker = *workers_[w];
+    zmq::socket_t& to = rx.to_worker[w];
+    const std::uint64_t queued = worker.queued.load(std::memory_order_relaxed);
+    if (queued > 0 && queued + frames > static_cast<std::uint64_t>(config_.worker_queue)) {
+      overloaded_.fetch_add(frames, std::memory_order_relaxed);
+      // Tell the worker which streams lost a frame, so that their own counters show
+      // it: only the topics go, and they are not counted as queued work.
+      to.send(meta(Kind::kShed, frames), zmq::send_flags::sndmore);
+      for (std::uint32_t i = 0; i < frames; ++i)
+        to.send(batch[3 * i + 1], i + 1 < frames ? zmq::send_flags::sndmore : zmq::send_flags::none);
+    } else {
+      worker.queued.fetch_add(frames, std::memory_order_relaxed);
+      to.send(meta(Kind::kFrame, frames), zmq::send_flags::sndmore);
+      for (std::size_t i = 0; i < batch.size(); ++i)
+        to.send(batch[i], i + 1 < batch.size() ? zmq::send_flags::sndmore : zmq::send_flags::none);
+    }
+    batch.clear();
+    rx.batch_frames[w] = 0;
+  }
 }
 
 void Server::worker_loop(Worker& w) {

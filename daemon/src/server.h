@@ -41,7 +41,11 @@ class Server {
   enum class Op { kReset, kSetModel, kSnapshot };  // what a Command asks a worker to do
   struct Command;
   class CommandQueue;
+  struct Receiver;
   void receiver_loop();
+  void forward_outbox(Receiver& rx);  // forecasts to the PUB; stop and done markers
+  void read_poses(Receiver& rx);      // a burst of pose frames into per-worker batches
+  void hand_out(Receiver& rx);        // the batches to the workers, or shed when a queue is full
   void worker_loop(Worker& w);
   proto::ControlReply handle_control(std::span<const std::uint8_t> request);
   proto::ControlReply reload(const std::filesystem::path& path);

@@ -199,21 +199,49 @@ std::vector<std::pair<Eigen::Index, Eigen::Index>> own_cycles(const std::vector<
 
 }  // namespace
 
-EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std::vector<Segment>& segments,
-                           const EstimatorConfig& config, const EvalOptions& opt) {
-  const int D = model->channel_count();
-  const double rate = model->rate_hz, dt = 1.0 / rate;
-  const int N = static_cast<int>(std::lround(opt.horizon_s * rate));
-  if (N < 1) throw Error("eval: the horizon must be at least one frame");
-  const auto body = body_channel_mask(model->channels);
-  const int n_body = static_cast<int>(std::count(body.begin(), body.end(), true));
+namespace {
 
-  const bool fed = opt.stream_rate_hz > 0.0;
-  if (opt.hindsight_bounds && (fed || opt.bound_bins < 4))
-    throw Error("eval: the hindsight bounds need the model's rate and at least 4 phase bins");
-  const double feed_rate = fed ? opt.stream_rate_hz : rate;
-  const double per_step = feed_rate / rate;  // fed frames per model step
-  Eigen::Index total = 0;
+const char* const kBaselines[] = {"zero_velocity", "constant_velocity", "average_model"};
+const char* const kBounds[] = {"own_cycle_reached_phase", "own_cycle_forecast_phase", "own_other_cycles_reached_phase"};
+
+/// The "average model" baseline: the style fixed at the training mean, no M-step, nothing
+/// learned about the person.
+EstimatorConfig average_model_config(const EstimatorConfig& config) {
+  EstimatorConfig fixed = config;
+  fixed.adapt = false;
+  fixed.offsets = false;
+  fixed.cycle_memory.enabled = false;  // learns the person too
+  fixed.hold.enabled = false;          // a baseline of its own (zero velocity)
+  fixed.unseen_shrink = 0.0;           // with no memory every phase is unseen: a blend with zero velocity
+  return fixed;
+}
+
+/// One on-line run: the segments back to back at the model's rate (Y, the truth), both
+/// estimators, and what scoring a frame needs.
+struct OnlineRun {
+  OnlineRun(const std::shared_ptr<const Model>& model, const std::vector<Segment>& segments,
+            const EstimatorConfig& config, const EvalOptions& opt);
+
+  const Model& model;
+  const EvalOptions& opt;
+  int D, N;                   // channels; forecast steps
+  double rate, dt;            // the model's rate and step
+  bool fed;                   // frames fed at opt.stream_rate_hz, not the model's rate
+  double feed_rate, per_step; // the rate fed, and fed frames per model step
+  std::vector<bool> body;
+  int n_body;
+  Eigen::MatrixXd Y;                 // every segment's frames, back to back
+  std::vector<Eigen::Index> start;   // each segment's first row in Y
+  std::shared_ptr<const BasisTable> table;
+  Estimator est, average;
+  Forecast fc, fa;
+  Scorer scorer;
+  Eigen::Index skip;  // frames not scored at a segment's start
+  std::vector<std::pair<std::string, Eigen::Index>> traced;  // channels whose traces are kept
+};
+
+/// Throws Error on a segment of the wrong width or without frames at the stream rate.
+void check_segments(const std::vector<Segment>& segments, int D, bool fed, double feed_rate) {
   for (const auto& s : segments) {
     if (s.frames.cols() != D)
       throw Error("eval: segment " + s.name + " has " + std::to_string(s.frames.cols()) + " channels, the model " +
@@ -221,133 +249,165 @@ EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std:
     if (fed && (s.feed.rows() < 1 || s.feed.cols() != D))
       throw Error("eval: segment " + s.name + " has no " + std::to_string(D) + "-channel frames at the stream rate " +
                   std::to_string(feed_rate) + " Hz");
-    total += s.frames.rows();
   }
-  Eigen::MatrixXd Y(total, D);
-  std::vector<Eigen::Index> start;
+}
+
+OnlineRun::OnlineRun(const std::shared_ptr<const Model>& m, const std::vector<Segment>& segments,
+                     const EstimatorConfig& config, const EvalOptions& o)
+    : model(*m),
+      opt(o),
+      D(m->channel_count()),
+      N(static_cast<int>(std::lround(o.horizon_s * m->rate_hz))),
+      rate(m->rate_hz),
+      dt(1.0 / m->rate_hz),
+      fed(o.stream_rate_hz > 0.0),
+      feed_rate(fed ? o.stream_rate_hz : rate),
+      per_step(feed_rate / rate),
+      body(body_channel_mask(m->channels)),
+      n_body(static_cast<int>(std::count(body.begin(), body.end(), true))),
+      table(std::make_shared<const BasisTable>(*m)),
+      est(m, table, config),
+      average(m, table, average_model_config(config)),
+      scorer{body},
+      skip(static_cast<Eigen::Index>(std::lround(o.skip_s * m->rate_hz))) {
+  check_segments(segments, D, fed, feed_rate);
+  Eigen::Index total = 0;
+  for (const auto& s : segments) total += s.frames.rows();
+  Y.resize(total, D);
   for (const auto& s : segments) {
     start.push_back(start.empty() ? 0 : start.back() + segments[start.size() - 1].frames.rows());
     Y.middleRows(start.back(), s.frames.rows()) = s.frames;
   }
-
-  const auto table = std::make_shared<const BasisTable>(*model);
-  Estimator est(model, table, config);
-  EstimatorConfig fixed = config;
-  fixed.adapt = false;  // the "average model": style fixed at the training mean, no M-step
-  fixed.offsets = false;
-  fixed.cycle_memory.enabled = false;  // learns the person too
-  fixed.hold.enabled = false;  // a baseline of its own (zero velocity)
-  fixed.unseen_shrink = 0.0;    // with no memory every phase is unseen: a blend with zero velocity
-  Estimator average(model, table, fixed);
-
-  EvalResult result;
-  result.rate_hz = rate;
-  result.horizon_s = N * dt;
-  result.steps = N;
-  result.protocol = "online";
-  const char* kBaselines[] = {"zero_velocity", "constant_velocity", "average_model"};
-  const char* kBounds[] = {"own_cycle_reached_phase", "own_cycle_forecast_phase", "own_other_cycles_reached_phase"};
-  std::vector<double> phase_at, omega_at;  // per fed frame of the segment: the filter's, after it
-  Forecast fc, fa;
-  Scorer scorer{body};
-  const auto skip = static_cast<Eigen::Index>(std::lround(opt.skip_s * rate));
-  std::vector<std::pair<std::string, Eigen::Index>> traced;
   for (const auto& name : opt.trace_channels)
-    for (size_t c = 0; c < model->channels.size(); ++c)
-      if (model->channels[c] == name) traced.emplace_back(name, static_cast<Eigen::Index>(c));
-  for (size_t si = 0; si < segments.size(); ++si) {
-    SegmentResult seg;
-    seg.name = segments[si].name;
-    seg.frames = static_cast<int>(segments[si].frames.rows());
-    seg.model.resize(N, D, n_body);
-    seg.channel_sse = Eigen::VectorXd::Zero(D);
-    for (const char* b : kBaselines) seg.baselines[b].resize(N, D, n_body);
-    if (opt.keep_series)
-      for (const auto& [name, c] : traced) seg.traces.push_back(ChannelTrace{name, {}, {}, {}});
-    const Eigen::Index s0 = start[si], s1 = s0 + segments[si].frames.rows();
-    const Eigen::MatrixXd& F = fed ? segments[si].feed : segments[si].frames;  // what is fed, at feed_rate
-    phase_at.assign(static_cast<size_t>(F.rows()), std::numeric_limits<double>::quiet_NaN());
-    omega_at = phase_at;
-    std::vector<Eigen::Index> scored_at;
-    for (Eigen::Index j = 0; j < F.rows(); ++j) {
-      const double time = static_cast<double>(s0) * dt + static_cast<double>(j) / feed_rate;
-      est.update(time, F.row(j).transpose());
-      if (est.initialised()) {
-        phase_at[static_cast<size_t>(j)] = est.phase();
-        omega_at[static_cast<size_t>(j)] = est.omega();
-      }
-      average.update(time, F.row(j).transpose());
-      // Scored where the frame falls on the model's grid (frame t of the truth).
-      const double x = time * rate;
-      const auto t = static_cast<Eigen::Index>(std::lround(x));
-      if (std::abs(x - static_cast<double>(t)) > 1e-6 || t >= s1) continue;
-      if (t - s0 < skip || t + N >= s1) continue;
-      ++seg.scored;
-      scored_at.push_back(t);
-      est.forecast(N, dt, fc);
-      average.forecast(N, dt, fa);
-      const double e_model = scorer.add(seg.model, Y, t, N, [&](int k, Eigen::Index d) { return fc.mean(d, k - 1); });
-      for (int k = 1; k <= N; ++k)
-        for (Eigen::Index d = 0; d < D; ++d) {
-          seg.covered += std::abs(fc.mean(d, k - 1) - Y(t + k, d)) <= 2.0 * fc.std(d, k - 1) ? 1 : 0;
-          seg.counted += 1;
-        }
-      seg.channel_sse += (fc.mean.col(N - 1).cast<double>() - Y.row(t + N).transpose()).array().square().matrix();
-      const double e_zero =
-          scorer.add(seg.baselines["zero_velocity"], Y, t, N, [&](int, Eigen::Index d) { return Y(t, d); });
-      // Velocity from the last two fed frames, within the segment, per model step.
-      scorer.add(seg.baselines["constant_velocity"], Y, t, N, [&](int k, Eigen::Index d) {
-        return Y(t, d) + (j > 0 ? k * per_step * (F(j, d) - F(j - 1, d)) : 0.0);
-      });
-      const double e_avg =
-          scorer.add(seg.baselines["average_model"], Y, t, N, [&](int k, Eigen::Index d) { return fa.mean(d, k - 1); });
-      if (opt.keep_series) {
-        seg.t_s.push_back(time);
-        seg.horizon_rmse.push_back(e_model);
-        seg.horizon_rmse_zero.push_back(e_zero);
-        seg.horizon_rmse_average.push_back(e_avg);
-        const auto sd = fc.std.col(N - 1).cast<double>();
-        const auto miss = (fc.mean.col(N - 1).cast<double>() - Y.row(t + N).transpose()).array().abs();
-        seg.horizon_sd_rms.push_back(std::sqrt(sd.squaredNorm() / static_cast<double>(D)));
-        seg.horizon_coverage.push_back(static_cast<double>((miss <= 2.0 * sd.array()).count()) /
-                                       static_cast<double>(D));
-        for (size_t i = 0; i < traced.size(); ++i) {
-          seg.traces[i].t_s.push_back(time + N * dt);
-          seg.traces[i].predicted.push_back(fc.mean(traced[i].second, N - 1));
-          seg.traces[i].observed.push_back(Y(t + N, traced[i].second));
-        }
-      }
+    for (size_t c = 0; c < model.channels.size(); ++c)
+      if (model.channels[c] == name) traced.emplace_back(name, static_cast<Eigen::Index>(c));
+}
+
+/// Score the forecasts made at fed frame j (truth frame t) of a segment fed as F.
+void score_frame(OnlineRun& run, SegmentResult& seg, const Eigen::MatrixXd& F, Eigen::Index j, Eigen::Index t,
+                 double time) {
+  const Eigen::MatrixXd& Y = run.Y;
+  const int N = run.N;
+  const Eigen::Index D = run.D;
+  Forecast& fc = run.fc;
+  run.est.forecast(N, run.dt, fc);
+  run.average.forecast(N, run.dt, run.fa);
+  const double e_model = run.scorer.add(seg.model, Y, t, N, [&](int k, Eigen::Index d) { return fc.mean(d, k - 1); });
+  for (int k = 1; k <= N; ++k)
+    for (Eigen::Index d = 0; d < D; ++d) {
+      seg.covered += std::abs(fc.mean(d, k - 1) - Y(t + k, d)) <= 2.0 * fc.std(d, k - 1) ? 1 : 0;
+      seg.counted += 1;
     }
-    if (opt.hindsight_bounds) {  // at the model's rate: fed frame j is frame s0 + j
-      const Eigen::MatrixXd& X = segments[si].frames;
-      const MeanCycle cycle(X, phase_at, opt.bound_bins);
-      // Each frame from the mean of the segment's other cycles: its own half-cycle either
-      // side left out, so a trial with two or three cycles is not read back to itself.
-      // The window moves along the segment, so this is linear in its length.
-      const auto own = own_cycles(phase_at);
-      Eigen::MatrixXd others = Eigen::MatrixXd::Constant(X.rows(), D, std::numeric_limits<double>::quiet_NaN());
-      MeanCycle rest(X, phase_at, opt.bound_bins);
-      for (Eigen::Index i = skip + 1; i < X.rows(); ++i) {
-        const auto [lo, hi] = own[static_cast<size_t>(i)];
-        if (hi <= lo) continue;
-        rest.exclude(lo, hi);
-        for (Eigen::Index d = 0; d < D; ++d) others(i, d) = rest.at(phase_at[static_cast<size_t>(i)], d);
-      }
-      for (const char* b : kBounds) seg.bounds[b].resize(N, D, n_body);
-      for (const Eigen::Index t : scored_at) {
-        const auto j = static_cast<size_t>(t - s0);
-        scorer.add(seg.bounds["own_cycle_reached_phase"], Y, t, N,
-                   [&](int k, Eigen::Index d) { return cycle.at(phase_at[j + static_cast<size_t>(k)], d); });
-        scorer.add(seg.bounds["own_cycle_forecast_phase"], Y, t, N,
-                   [&](int k, Eigen::Index d) { return cycle.at(phase_at[j] + omega_at[j] * k * dt, d); });
-        scorer.add(seg.bounds["own_other_cycles_reached_phase"], Y, t, N,
-                   [&](int k, Eigen::Index d) { return others(static_cast<Eigen::Index>(j) + k, d); });
-      }
-    }
-    seg.coverage_2std = seg.counted > 0 ? seg.covered / seg.counted : 0.0;
-    seg.convergence_s = convergence_time(seg, static_cast<double>(s0) * dt);
-    result.segments.push_back(std::move(seg));
+  seg.channel_sse += (fc.mean.col(N - 1).cast<double>() - Y.row(t + N).transpose()).array().square().matrix();
+  const double e_zero =
+      run.scorer.add(seg.baselines["zero_velocity"], Y, t, N, [&](int, Eigen::Index d) { return Y(t, d); });
+  // Velocity from the last two fed frames, within the segment, per model step.
+  run.scorer.add(seg.baselines["constant_velocity"], Y, t, N, [&](int k, Eigen::Index d) {
+    return Y(t, d) + (j > 0 ? k * run.per_step * (F(j, d) - F(j - 1, d)) : 0.0);
+  });
+  const double e_avg = run.scorer.add(seg.baselines["average_model"], Y, t, N,
+                                      [&](int k, Eigen::Index d) { return run.fa.mean(d, k - 1); });
+  if (!run.opt.keep_series) return;
+  seg.t_s.push_back(time);
+  seg.horizon_rmse.push_back(e_model);
+  seg.horizon_rmse_zero.push_back(e_zero);
+  seg.horizon_rmse_average.push_back(e_avg);
+  const auto sd = fc.std.col(N - 1).cast<double>();
+  const auto miss = (fc.mean.col(N - 1).cast<double>() - Y.row(t + N).transpose()).array().abs();
+  seg.horizon_sd_rms.push_back(std::sqrt(sd.squaredNorm() / static_cast<double>(D)));
+  seg.horizon_coverage.push_back(static_cast<double>((miss <= 2.0 * sd.array()).count()) / static_cast<double>(D));
+  for (size_t i = 0; i < run.traced.size(); ++i) {
+    seg.traces[i].t_s.push_back(time + N * run.dt);
+    seg.traces[i].predicted.push_back(fc.mean(run.traced[i].second, N - 1));
+    seg.traces[i].observed.push_back(Y(t + N, run.traced[i].second));
   }
+}
+
+/// The hindsight bounds of a segment at the model's rate (fed frame j is frame s0 + j),
+/// from the filter's phases and speeds after each frame.
+void score_bounds(OnlineRun& run, SegmentResult& seg, const Segment& segment, Eigen::Index s0,
+                  const std::vector<double>& phase_at, const std::vector<double>& omega_at,
+                  const std::vector<Eigen::Index>& scored_at) {
+  const Eigen::MatrixXd& X = segment.frames;
+  const int bins = run.opt.bound_bins, N = run.N;
+  const MeanCycle cycle(X, phase_at, bins);
+  // Each frame from the mean of the segment's other cycles: its own half-cycle either
+  // side left out, so a trial with two or three cycles is not read back to itself.
+  // The window moves along the segment, so this is linear in its length.
+  const auto own = own_cycles(phase_at);
+  Eigen::MatrixXd others = Eigen::MatrixXd::Constant(X.rows(), run.D, std::numeric_limits<double>::quiet_NaN());
+  MeanCycle rest(X, phase_at, bins);
+  for (Eigen::Index i = run.skip + 1; i < X.rows(); ++i) {
+    const auto [lo, hi] = own[static_cast<size_t>(i)];
+    if (hi <= lo) continue;
+    rest.exclude(lo, hi);
+    for (Eigen::Index d = 0; d < run.D; ++d) others(i, d) = rest.at(phase_at[static_cast<size_t>(i)], d);
+  }
+  for (const char* b : kBounds) seg.bounds[b].resize(N, run.D, run.n_body);
+  const double dt = run.dt;
+  for (const Eigen::Index t : scored_at) {
+    const auto j = static_cast<size_t>(t - s0);
+    run.scorer.add(seg.bounds["own_cycle_reached_phase"], run.Y, t, N,
+                   [&](int k, Eigen::Index d) { return cycle.at(phase_at[j + static_cast<size_t>(k)], d); });
+    run.scorer.add(seg.bounds["own_cycle_forecast_phase"], run.Y, t, N,
+                   [&](int k, Eigen::Index d) { return cycle.at(phase_at[j] + omega_at[j] * k * dt, d); });
+    run.scorer.add(seg.bounds["own_other_cycles_reached_phase"], run.Y, t, N,
+                   [&](int k, Eigen::Index d) { return others(static_cast<Eigen::Index>(j) + k, d); });
+  }
+}
+
+/// Feed one segment (continuing the stream), scoring every frame on the model's grid.
+SegmentResult run_segment(OnlineRun& run, const Segment& segment, Eigen::Index s0) {
+  SegmentResult seg;
+  seg.name = segment.name;
+  seg.frames = static_cast<int>(segment.frames.rows());
+  seg.model.resize(run.N, run.D, run.n_body);
+  seg.channel_sse = Eigen::VectorXd::Zero(run.D);
+  for (const char* b : kBaselines) seg.baselines[b].resize(run.N, run.D, run.n_body);
+  if (run.opt.keep_series)
+    for (const auto& [name, c] : run.traced) seg.traces.push_back(ChannelTrace{name, {}, {}, {}});
+  const Eigen::Index s1 = s0 + segment.frames.rows();
+  const Eigen::MatrixXd& F = run.fed ? segment.feed : segment.frames;  // what is fed, at feed_rate
+  std::vector<double> phase_at(static_cast<size_t>(F.rows()), std::numeric_limits<double>::quiet_NaN());
+  std::vector<double> omega_at = phase_at;  // per fed frame: the filter's, after it
+  std::vector<Eigen::Index> scored_at;
+  for (Eigen::Index j = 0; j < F.rows(); ++j) {
+    const double time = static_cast<double>(s0) * run.dt + static_cast<double>(j) / run.feed_rate;
+    run.est.update(time, F.row(j).transpose());
+    if (run.est.initialised()) {
+      phase_at[static_cast<size_t>(j)] = run.est.phase();
+      omega_at[static_cast<size_t>(j)] = run.est.omega();
+    }
+    run.average.update(time, F.row(j).transpose());
+    // Scored where the frame falls on the model's grid (frame t of the truth).
+    const double x = time * run.rate;
+    const auto t = static_cast<Eigen::Index>(std::lround(x));
+    if (std::abs(x - static_cast<double>(t)) > 1e-6 || t >= s1) continue;
+    if (t - s0 < run.skip || t + run.N >= s1) continue;
+    ++seg.scored;
+    scored_at.push_back(t);
+    score_frame(run, seg, F, j, t, time);
+  }
+  if (run.opt.hindsight_bounds) score_bounds(run, seg, segment, s0, phase_at, omega_at, scored_at);
+  seg.coverage_2std = seg.counted > 0 ? seg.covered / seg.counted : 0.0;
+  seg.convergence_s = convergence_time(seg, static_cast<double>(s0) * run.dt);
+  return seg;
+}
+
+}  // namespace
+
+EvalResult evaluate_online(const std::shared_ptr<const Model>& model, const std::vector<Segment>& segments,
+                           const EstimatorConfig& config, const EvalOptions& opt) {
+  if (std::lround(opt.horizon_s * model->rate_hz) < 1) throw Error("eval: the horizon must be at least one frame");
+  if (opt.hindsight_bounds && (opt.stream_rate_hz > 0.0 || opt.bound_bins < 4))
+    throw Error("eval: the hindsight bounds need the model's rate and at least 4 phase bins");
+  OnlineRun run(model, segments, config, opt);
+  EvalResult result;
+  result.rate_hz = run.rate;
+  result.horizon_s = run.N * run.dt;
+  result.steps = run.N;
+  result.protocol = "online";
+  for (size_t si = 0; si < segments.size(); ++si) result.segments.push_back(run_segment(run, segments[si], run.start[si]));
   pool_overall(result);
   return result;
 }

@@ -134,202 +134,261 @@ double variance_of(const std::vector<double>& v) {
 
 }  // namespace
 
-Model train_model(const std::vector<MotionClip>& clips, const TrainOptions& opt, TrainReport* report_out,
-                  const Progress& progress) {
-  auto say = [&](const std::string& s) {
-    if (progress) progress(s);
-  };
+namespace {
+
+/// What the pipeline's steps share: the input, the options, the report they fill and
+/// where progress lines go.
+struct Pipeline {
+  const std::vector<MotionClip>& clips;
+  const TrainOptions& opt;
+  const Progress& progress;
+  TrainReport report;
+
+  void say(const std::string& line) const {
+    if (progress) progress(line);
+  }
+  TrialReport& report_of(const PreparedTrial& p) {
+    for (auto& tr : report.trials)
+      if (tr.name == clips[p.clip].name) return tr;
+    throw Error("internal: trial report missing");
+  }
+};
+
+void check_options(const std::vector<MotionClip>& clips, const TrainOptions& opt) {
   if (clips.empty()) throw Error("train: no trials given");
   if (opt.phases < 8) throw Error("train: --phases must be at least 8, got " + std::to_string(opt.phases));
   if (opt.styles < 1) throw Error("train: --styles must be at least 1, got " + std::to_string(opt.styles));
   if (!(opt.rate_hz > 0)) throw Error("train: --rate must be positive");
-  TrainReport report;
-  const std::vector<std::string> layout = clips[0].joint_channels;
-  const Eigen::Index D = static_cast<Eigen::Index>(layout.size());
+}
 
-  // 1. Condition, resample, estimate the period (eq. 3), fine mean cycle.
+/// Step 1 for one clip: condition, resample, estimate the period (eq. 3) and the fine
+/// mean cycle. Returns false (with the reason in its report) for a clip that is not periodic.
+bool prepare_trial(Pipeline& pl, size_t i, const std::vector<std::string>& layout, PreparedTrial& p, TrialReport& tr) {
+  const MotionClip& clip = pl.clips[i];
+  const TrainOptions& opt = pl.opt;
+  tr.name = clip.name;
+  Eigen::MatrixXd native = joints_in_layout(clip, layout);
+  const DeglitchReport dg = unwrap_and_deglitch(native, opt.max_jump_deg);
+  for (size_t d = 0; d < dg.wraps.size(); ++d) {
+    tr.wraps_removed += dg.wraps[d];
+    tr.jumps_removed += dg.jumps[d];
+  }
+  p.clip = i;
+  p.frames = resample(native, clip.rate_hz, opt.rate_hz);
+  tr.frames = static_cast<int>(p.frames.rows());
+  const PeriodEstimate pe = estimate_period(p.frames, opt.rate_hz, opt.period);
+  tr.period_s = pe.period_frames / opt.rate_hz;
+  tr.period_score = pe.score;
+  if (!pe.periodic) {
+    tr.excluded_because = pe.reason;
+  } else if (p.frames.rows() - 1 < pe.period_frames) {
+    tr.excluded_because = "shorter than one cycle";
+  } else {
+    p.period_frames = pe.period_frames;
+    tr.cycles = static_cast<int>(std::floor((p.frames.rows() - 1) / pe.period_frames + 1e-9));
+    p.fine = mean_cycle(p.frames, p.period_frames, opt.alignment_phases);
+    tr.used = true;
+  }
+  std::ostringstream msg;
+  msg.precision(3);
+  msg << "trial " << tr.name << ": " << tr.frames << " frames, ";
+  if (tr.used) msg << "period " << tr.period_s << " s (score " << tr.period_score << ", " << tr.cycles << " cycles)";
+  else msg << "EXCLUDED: " << tr.excluded_because << " (best period " << tr.period_s << " s, score " << tr.period_score << ")";
+  pl.say(msg.str());
+  return tr.used;
+}
+
+/// Step 1: every clip prepared; the periodic ones kept.
+std::vector<PreparedTrial> prepare_trials(Pipeline& pl, const std::vector<std::string>& layout) {
   std::vector<PreparedTrial> trials;
-  for (size_t i = 0; i < clips.size(); ++i) {
-    const MotionClip& clip = clips[i];
-    TrialReport tr;
-    tr.name = clip.name;
-    Eigen::MatrixXd native = joints_in_layout(clip, layout);
-    const DeglitchReport dg = unwrap_and_deglitch(native, opt.max_jump_deg);
-    for (size_t d = 0; d < dg.wraps.size(); ++d) {
-      tr.wraps_removed += dg.wraps[d];
-      tr.jumps_removed += dg.jumps[d];
-    }
+  for (size_t i = 0; i < pl.clips.size(); ++i) {
     PreparedTrial p;
-    p.clip = i;
-    p.frames = resample(native, clip.rate_hz, opt.rate_hz);
-    tr.frames = static_cast<int>(p.frames.rows());
-    const PeriodEstimate pe = estimate_period(p.frames, opt.rate_hz, opt.period);
-    tr.period_s = pe.period_frames / opt.rate_hz;
-    tr.period_score = pe.score;
-    if (!pe.periodic) {
-      tr.excluded_because = pe.reason;
-    } else if (p.frames.rows() - 1 < pe.period_frames) {
-      tr.excluded_because = "shorter than one cycle";
-    } else {
-      p.period_frames = pe.period_frames;
-      tr.cycles = static_cast<int>(std::floor((p.frames.rows() - 1) / pe.period_frames + 1e-9));
-      p.fine = mean_cycle(p.frames, p.period_frames, opt.alignment_phases);
-      tr.used = true;
-      trials.push_back(std::move(p));
-    }
-    std::ostringstream msg;
-    msg.precision(3);
-    msg << "trial " << tr.name << ": " << tr.frames << " frames, ";
-    if (tr.used) msg << "period " << tr.period_s << " s (score " << tr.period_score << ", " << tr.cycles << " cycles)";
-    else msg << "EXCLUDED: " << tr.excluded_because << " (best period " << tr.period_s << " s, score " << tr.period_score << ")";
-    say(msg.str());
-    report.trials.push_back(tr);
+    TrialReport tr;
+    if (prepare_trial(pl, i, layout, p, tr)) trials.push_back(std::move(p));
+    pl.report.trials.push_back(tr);
   }
   const int S = static_cast<int>(trials.size());
-  if (S < opt.styles)
-    throw Error("train: " + std::to_string(S) + " periodic trials remain but " + std::to_string(opt.styles) +
+  if (S < pl.opt.styles)
+    throw Error("train: " + std::to_string(S) + " periodic trials remain but " + std::to_string(pl.opt.styles) +
                 " style components were requested (use --styles " + std::to_string(std::max(S, 1)) + " or add trials)");
-  auto report_of = [&](const PreparedTrial& p) -> TrialReport& {
-    for (auto& tr : report.trials)
-      if (tr.name == clips[p.clip].name) return tr;
-    throw Error("internal: trial report missing");
-  };
+  return trials;
+}
 
-  // 2. Phase alignment (eq. 4-5): reference = shortest period; circular cross-correlation.
+/// Step 2, phase alignment (eq. 4-5): to the shortest-period trial by circular
+/// cross-correlation, then refined for the rank-J model. Returns the C x D aligned cycles.
+std::vector<Eigen::MatrixXd> align_trials(Pipeline& pl, std::vector<PreparedTrial>& trials) {
+  const TrainOptions& opt = pl.opt;
   size_t ref = 0;
   for (size_t s = 1; s < trials.size(); ++s)
     if (trials[s].period_frames < trials[ref].period_frames) ref = s;
-  report.reference_trial = clips[trials[ref].clip].name;
+  pl.report.reference_trial = pl.clips[trials[ref].clip].name;
   std::vector<Eigen::MatrixXd> cycles;
   for (auto& p : trials) {
     p.shift = circular_alignment(p.fine, trials[ref].fine);
     p.cycle = resample_cycle(p.fine, opt.phases, p.shift);
-    report_of(p).phase_shift_rad = kTwoPi * p.shift;
+    pl.report_of(p).phase_shift_rad = kTwoPi * p.shift;
     cycles.push_back(p.cycle);
   }
-  say("aligned " + std::to_string(S) + " trials to " + report.reference_trial + " (shortest period)");
+  const int S = static_cast<int>(trials.size());
+  pl.say("aligned " + std::to_string(S) + " trials to " + pl.report.reference_trial + " (shortest period)");
   if (opt.alignment_iterations > 0 && S > opt.styles + 1) {
     const int rounds = refine_alignment(trials, ref, cycles, opt);
-    for (auto& p : trials) report_of(p).phase_shift_rad = kTwoPi * p.shift;
-    say("alignment refined for the rank-" + std::to_string(opt.styles) + " model in " + std::to_string(rounds) + " rounds");
+    for (auto& p : trials) pl.report_of(p).phase_shift_rad = kTwoPi * p.shift;
+    pl.say("alignment refined for the rank-" + std::to_string(opt.styles) + " model in " + std::to_string(rounds) +
+           " rounds");
   }
+  return cycles;
+}
 
-  // 3. Bilinear factorisation (eq. 6) and MAP refinement (eq. 7-10).
-  BilinearFactors factors = factorise_svd(cycles, opt.styles);
-  report.singular_values = factors.singular_values;
-  {
-    std::ostringstream msg;
-    msg.precision(4);
-    msg << "singular values:";
-    for (Eigen::Index k = 0; k < factors.singular_values.size(); ++k) msg << ' ' << factors.singular_values(k);
-    say(msg.str());
-  }
-  if (opt.map_refinement) {
-    say("MAP refinement (L-BFGS, GPDM smoothness prior)...");
-    report.map = refine_map(factors, cycles, opt.map_iterations);
-    report.map_ran = true;
-    std::ostringstream msg;
-    msg << "MAP: negative log posterior " << report.map.objective_before << " -> " << report.map.objective_after << " in "
-        << report.map.iterations << " iterations";
-    say(msg.str());
-  } else {
+/// Step 3: bilinear factorisation (eq. 6) and MAP refinement (eq. 7-10).
+BilinearFactors factorise(Pipeline& pl, const std::vector<Eigen::MatrixXd>& cycles) {
+  BilinearFactors factors = factorise_svd(cycles, pl.opt.styles);
+  pl.report.singular_values = factors.singular_values;
+  std::ostringstream sv;
+  sv.precision(4);
+  sv << "singular values:";
+  for (Eigen::Index k = 0; k < factors.singular_values.size(); ++k) sv << ' ' << factors.singular_values(k);
+  pl.say(sv.str());
+  if (!pl.opt.map_refinement) {
     factors.normalise();
+    return factors;
   }
+  pl.say("MAP refinement (L-BFGS, GPDM smoothness prior)...");
+  pl.report.map = refine_map(factors, cycles, pl.opt.map_iterations);
+  pl.report.map_ran = true;
+  std::ostringstream msg;
+  msg << "MAP: negative log posterior " << pl.report.map.objective_before << " -> " << pl.report.map.objective_after
+      << " in " << pl.report.map.iterations << " iterations";
+  pl.say(msg.str());
+  return factors;
+}
 
-  // 4. One GP per basis over the phase circle (eq. 11), hyperparameters by ML-II.
+/// Step 4: one GP per basis over the phase circle (eq. 11), hyperparameters by ML-II.
+Model fit_bases(Pipeline& pl, const BilinearFactors& factors, const std::vector<std::string>& layout) {
   Model model;
   model.channels = layout;
-  model.rate_hz = opt.rate_hz;
-  model.phases = opt.phases;
+  model.rate_hz = pl.opt.rate_hz;
+  model.phases = pl.opt.phases;
   model.producer = std::string("phasecast ") + version();
-  for (int j = 0; j < opt.styles; ++j) {
+  for (int j = 0; j < pl.opt.styles; ++j) {
     const Eigen::MatrixXd& B = factors.bases[static_cast<size_t>(j)];
     const GpHyper h = fit_gp_hyper(B);
     model.bases.emplace_back(h, B);
-    report.gp_hyper.push_back(h);
-    report.gp_log_likelihood.push_back(gp_log_marginal_likelihood(B, h));
+    pl.report.gp_hyper.push_back(h);
+    pl.report.gp_log_likelihood.push_back(gp_log_marginal_likelihood(B, h));
     std::ostringstream msg;
     msg.precision(4);
     msg << "GP basis " << j << ": b1 " << h.signal_variance << ", b2 " << h.inv_length_sq << ", b3 " << h.linear_variance
-        << ", 1/b4 " << 1.0 / h.noise_precision << ", log ML " << report.gp_log_likelihood.back();
-    say(msg.str());
+        << ", 1/b4 " << 1.0 / h.noise_precision << ", log ML " << pl.report.gp_log_likelihood.back();
+    pl.say(msg.str());
   }
-
-  // 5. Styles, reconstruction error, noise estimates.
   model.mean_style = factors.styles.colwise().mean().transpose();
-  std::vector<double> phase_steps;      // one-step phase-deviation increments, rad
-  std::vector<double> omega_steps;      // changes of half-cycle mean omega, rad/s
-  std::vector<double> omega_step_dt;    // their time spans, s
-  Eigen::VectorXd r_sum = Eigen::VectorXd::Zero(D);
+  model.singular_values = factors.singular_values;
+  return model;
+}
+
+/// What the trials' frames say about the noise: squared residuals per channel, one-step
+/// phase-deviation increments (rad), and changes of the half-cycle mean omega (rad/s)
+/// with their time spans (s).
+struct NoiseSamples {
+  Eigen::VectorXd r_sum;
   Eigen::Index r_count = 0;
+  std::vector<double> phase_steps, omega_steps, omega_step_dt;
+};
+
+/// One trial's frames against its style's mean: each frame's phase by a local search
+/// around the alignment's phase; the residuals into R, the phase's increments and its
+/// half-cycle speed changes into Q.
+void sample_noise(const Model& model, const PreparedTrial& p, const Eigen::VectorXd& w, double omega,
+                  const TrainOptions& opt, NoiseSamples& n) {
   const double dt = 1.0 / opt.rate_hz;
+  const int G = opt.alignment_phases;
+  const Eigen::Index D = p.frames.cols();
+  Eigen::MatrixXd table(G, D);
+  for (int g = 0; g < G; ++g) table.row(g) = model.mean(kTwoPi * g / G, w).transpose();
+  const Eigen::Index T = p.frames.rows();
+  std::vector<double> deviation(static_cast<size_t>(T));  // fitted phase - constant-rate phase, rad
+  double prev_fit = 0.0;
+  for (Eigen::Index t = 0; t < T; ++t) {
+    double nominal = kTwoPi * (static_cast<double>(t) / p.period_frames - p.shift);
+    nominal -= kTwoPi * std::floor(nominal / kTwoPi);
+    const double fit = fit_phase(table, p.frames.row(t), nominal, std::numbers::pi / 3.0);
+    const Eigen::RowVectorXd resid = p.frames.row(t) - model.mean(fit, w).transpose();
+    n.r_sum += resid.transpose().cwiseAbs2();
+    ++n.r_count;
+    double dev = std::remainder(fit - nominal, kTwoPi);
+    if (t > 0) dev = prev_fit + std::remainder(dev - prev_fit, kTwoPi);  // unwrap
+    deviation[static_cast<size_t>(t)] = prev_fit = dev;
+    if (t > 0) n.phase_steps.push_back(dev - deviation[static_cast<size_t>(t - 1)]);
+  }
+  const auto window = static_cast<Eigen::Index>(std::floor(p.period_frames / 2.0));
+  if (window < 2) return;
+  std::vector<double> omega_windows;
+  for (Eigen::Index a = 0; a + window < T; a += window)
+    omega_windows.push_back(omega + (deviation[static_cast<size_t>(a + window)] - deviation[static_cast<size_t>(a)]) /
+                                        (static_cast<double>(window) * dt));
+  for (size_t k = 1; k < omega_windows.size(); ++k) {
+    n.omega_steps.push_back(omega_windows[k] - omega_windows[k - 1]);
+    n.omega_step_dt.push_back(static_cast<double>(window) * dt);
+  }
+}
+
+/// Step 5: the training styles with their reconstruction error, the speed range, and the
+/// noise R and Q.
+void fit_styles_and_noise(Pipeline& pl, const std::vector<PreparedTrial>& trials, const BilinearFactors& factors,
+                          Model& model) {
+  const TrainOptions& opt = pl.opt;
+  const double dt = 1.0 / opt.rate_hz;
+  NoiseSamples n;
+  n.r_sum = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(model.channels.size()));
   model.omega_min = std::numeric_limits<double>::infinity();
   model.omega_max = 0.0;
-  const int G = opt.alignment_phases;
-  for (int s = 0; s < S; ++s) {
-    const PreparedTrial& p = trials[static_cast<size_t>(s)];
-    TrialReport& tr = report_of(p);
-    const Eigen::VectorXd w = factors.styles.row(s).transpose();
-    Eigen::MatrixXd recon(opt.phases, D);
+  for (size_t s = 0; s < trials.size(); ++s) {
+    const PreparedTrial& p = trials[s];
+    TrialReport& tr = pl.report_of(p);
+    const Eigen::VectorXd w = factors.styles.row(static_cast<Eigen::Index>(s)).transpose();
+    Eigen::MatrixXd recon(opt.phases, p.cycle.cols());
     for (int c = 0; c < opt.phases; ++c) recon.row(c) = model.mean(kTwoPi * c / opt.phases, w).transpose();
     tr.rmse_deg = std::sqrt((recon - p.cycle).array().square().mean());
     model.training.push_back(TrainingStyle{tr.name, tr.period_s, tr.phase_shift_rad, tr.rmse_deg, w});
     const double omega = kTwoPi / (p.period_frames * dt);
     model.omega_min = std::min(model.omega_min, omega);
     model.omega_max = std::max(model.omega_max, omega);
-
-    // Per-frame phase by local search around the alignment's phase; residuals give R,
-    // phase increments give Q.
-    Eigen::MatrixXd table(G, D);
-    for (int g = 0; g < G; ++g) table.row(g) = model.mean(kTwoPi * g / G, w).transpose();
-    const Eigen::Index T = p.frames.rows();
-    std::vector<double> deviation(static_cast<size_t>(T));  // fitted phase - constant-rate phase, rad
-    double prev_fit = 0.0;
-    for (Eigen::Index t = 0; t < T; ++t) {
-      double nominal = kTwoPi * (static_cast<double>(t) / p.period_frames - p.shift);
-      nominal -= kTwoPi * std::floor(nominal / kTwoPi);
-      const double fit = fit_phase(table, p.frames.row(t), nominal, std::numbers::pi / 3.0);
-      const Eigen::RowVectorXd resid = p.frames.row(t) - model.mean(fit, w).transpose();
-      r_sum += resid.transpose().cwiseAbs2();
-      ++r_count;
-      double dev = std::remainder(fit - nominal, kTwoPi);
-      if (t > 0) dev = prev_fit + std::remainder(dev - prev_fit, kTwoPi);  // unwrap
-      deviation[static_cast<size_t>(t)] = prev_fit = dev;
-      if (t > 0) phase_steps.push_back(dev - deviation[static_cast<size_t>(t - 1)]);
-    }
-    const auto window = static_cast<Eigen::Index>(std::floor(p.period_frames / 2.0));
-    if (window >= 2) {
-      std::vector<double> omega_windows;
-      for (Eigen::Index a = 0; a + window < T; a += window)
-        omega_windows.push_back(omega + (deviation[static_cast<size_t>(a + window)] - deviation[static_cast<size_t>(a)]) /
-                                            (static_cast<double>(window) * dt));
-      for (size_t k = 1; k < omega_windows.size(); ++k) {
-        omega_steps.push_back(omega_windows[k] - omega_windows[k - 1]);
-        omega_step_dt.push_back(static_cast<double>(window) * dt);
-      }
-    }
+    sample_noise(model, p, w, omega, opt, n);
   }
-  model.singular_values = factors.singular_values;
-  model.r_deg2 = r_sum / static_cast<double>(std::max<Eigen::Index>(r_count, 1));
+  model.r_deg2 = n.r_sum / static_cast<double>(std::max<Eigen::Index>(n.r_count, 1));
   // Q as spectral densities: the phase noise from one-step increments of the phase
   // deviation (an upper bound: it includes the per-frame fitting noise); the omega
   // random walk from changes of the half-cycle mean omega between neighbouring windows.
-  model.q_phase = variance_of(phase_steps) / dt;
-  if (!omega_steps.empty()) {
+  model.q_phase = variance_of(n.phase_steps) / dt;
+  if (!n.omega_steps.empty()) {
     double mean_span = 0;
-    for (double v : omega_step_dt) mean_span += v;
-    mean_span /= static_cast<double>(omega_step_dt.size());
-    model.q_omega = variance_of(omega_steps) / mean_span;
+    for (double v : n.omega_step_dt) mean_span += v;
+    mean_span /= static_cast<double>(n.omega_step_dt.size());
+    model.q_omega = variance_of(n.omega_steps) / mean_span;
   }
-  {
-    std::ostringstream msg;
-    msg.precision(4);
-    msg << "noise: q_omega " << model.q_omega << " rad^2/s^3, q_phase " << model.q_phase << " rad^2/s, R "
-        << std::sqrt(model.r_deg2.mean()) << " deg rms; omega range " << model.omega_min << ".." << model.omega_max << " rad/s";
-    say(msg.str());
-  }
+  std::ostringstream msg;
+  msg.precision(4);
+  msg << "noise: q_omega " << model.q_omega << " rad^2/s^3, q_phase " << model.q_phase << " rad^2/s, R "
+      << std::sqrt(model.r_deg2.mean()) << " deg rms; omega range " << model.omega_min << ".." << model.omega_max
+      << " rad/s";
+  pl.say(msg.str());
+}
+
+}  // namespace
+
+Model train_model(const std::vector<MotionClip>& clips, const TrainOptions& opt, TrainReport* report_out,
+                  const Progress& progress) {
+  check_options(clips, opt);
+  Pipeline pl{clips, opt, progress, {}};
+  const std::vector<std::string> layout = clips[0].joint_channels;
+  std::vector<PreparedTrial> trials = prepare_trials(pl, layout);         // 1. condition, period (eq. 3)
+  const std::vector<Eigen::MatrixXd> cycles = align_trials(pl, trials);  // 2. align (eq. 4-5)
+  const BilinearFactors factors = factorise(pl, cycles);                 // 3. factorise (eq. 6-10)
+  Model model = fit_bases(pl, factors, layout);                          // 4. GP bases (eq. 11)
+  fit_styles_and_noise(pl, trials, factors, model);                      // 5. styles, R, Q
   model.validate();
-  if (report_out) *report_out = std::move(report);
+  if (report_out) *report_out = std::move(pl.report);
   return model;
 }
 
