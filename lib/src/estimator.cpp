@@ -49,8 +49,8 @@ EstimatorConfig EstimatorConfig::preset(Preset p) {
   EstimatorConfig c;
   if (p == Preset::kPaper) {
     c.forgetting = 0.99;  // the paper's
-    c.style_prior_at_mean = false;
-    c.offsets = false;
+    c.em.style_prior_at_mean = false;
+    c.em.offsets = false;
     c.robust = false;
     c.gate_level = kInf;
     c.change.enabled = false;
@@ -79,10 +79,10 @@ void EstimatorConfig::validate() const {
   require(forgetting > 0.0 && forgetting <= 1.0, "forgetting", "in (0, 1]", forgetting);
   // The offsets' and the robust weights' settings are read only while they are on; every
   // other setting sizes a buffer or divides, whichever features are on.
-  if (offsets) {
-    require(offset_prior_frames > 0.0, "offset_prior_frames", "> 0 (an unobserved channel's count)",
-            offset_prior_frames);
-    require(snap_frames >= 1, "snap_frames", ">= 1", snap_frames);
+  if (em.offsets) {
+    require(em.offset_prior_frames > 0.0, "em.offset_prior_frames", "> 0 (an unobserved channel's count)",
+            em.offset_prior_frames);
+    require(em.snap_frames >= 1, "em.snap_frames", ">= 1", em.snap_frames);
   }
   if (robust) require(robust_scale > 0.0, "robust_scale", "> 0", robust_scale);
   require(gate_level > 0.0, "gate_level", "> 0", gate_level);
@@ -137,7 +137,8 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
       forecast_noise_(D_, cfg_.forecast_r_s, cfg_.r_min_deg, model_->rate_hz),
       memory_(D_, cfg_.cycle_memory),
       carry_(D_, cfg_.carry, model_->rate_hz),
-      hold_(D_, cfg_.hold) {
+      hold_(D_, cfg_.hold),
+      em_(D_, cfg_.em, cfg_.forgetting, cfg_.gate_level, model_->mean_style) {
   if (table_->channels() != D_ || table_->styles() != J_)
     throw Error("Estimator: basis table does not match the model");
   // The initial speed: the training's mean omega; its prior sd their spread (at least 0.1 rad/s).
@@ -151,19 +152,10 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
                                               : 0.25 * (model_->omega_max - model_->omega_min);
   omega_spread_ = std::max(omega_spread_, 0.1);
   // Work space, sized once: no allocation per frame.
-  for (Eigen::VectorXd* v : {&mu_, &dmu_, &r_, &rinv_, &filter_rinv_, &weight_, &z_, &sorted_, &mw_, &e_, &inlier_,
-                             &seen_, &y0_, &b_sum_, &b_count_, &b_wsum_, &b_wcount_, &b_lambda_, &b_wysum_, &b_prior_,
-                             &b_rhs_, &b_keep_, &b_add_, &b_y_, &b_inv_n_})
+  for (Eigen::VectorXd* v : {&mu_, &dmu_, &r_, &rinv_, &filter_rinv_, &weight_, &z_, &sorted_, &mw_, &inlier_, &seen_, &y0_})
     v->resize(D_);
   for (Eigen::VectorXf* v : {&resid_f_, &b_f_, &now_f_, &shrink_f_, &r_eff_f_, &pulled_f_}) v->resize(D_);
-  for (Eigen::MatrixXd* m : {&M_, &lm_, &b_basis_, &b_weighted_, &b_scaled_, &b_cross_}) m->resize(D_, J_);
-  solve_.resize(J_, J_);
-  G_.resize(J_, J_);
-  g_.resize(J_);
-  wsol_.resize(J_);
-  zero_style_ = Eigen::VectorXd::Zero(J_);
-  snap_run_ = Eigen::VectorXd::Zero(D_);
-  spike_run_ = Eigen::VectorXd::Zero(D_);
+  M_.resize(D_, J_);
   reset();
 }
 
@@ -171,10 +163,6 @@ void Estimator::reset() {
   initialised_ = false;
   t_ = t_init_ = t_start_ = 0.0;
   frames_ = 0;
-  w_ = model_->mean_style;
-  b_ = Eigen::VectorXd::Zero(D_);
-  snap_run_.setZero();
-  spike_run_.setZero();
   r_eff_ = r_floor_;
   last_level_ = 0.0;
   rejected_run_ = implausible_run_ = 0;
@@ -186,7 +174,7 @@ void Estimator::reset() {
   carry_.reset();
   hold_.reset();
   ekf_.reset(omega_mean_, 0.0, Eigen::Matrix2d::Identity());
-  restart_statistics();
+  em_.reset();
 }
 
 TrackStatus Estimator::status() const {
@@ -233,7 +221,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
       ++frames_;
       return res;
     }
-    if (gap) restart_statistics();
+    if (gap) em_.restart();
     initialise(t_s, y, 1);
     t_start_ = t_s;
     res.initialised = true;
@@ -303,18 +291,20 @@ void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, 
   // would add its jump to the next forecasts, and the memory would keep it for cycles.
   inlier_ = (frame.array().isFinite() && z_.array().abs() <= cfg_.gate_level).select(frame, kNaN);
   const Eigen::VectorXd& y = inlier_;
-  // The M-step left mw_ = M(phi) w at the posterior phase and its new style; else compute it.
+  // The M-step left M(phi) w at the posterior phase and its new style; else compute it.
   if (!cfg_.adapt) {
     table_->basis(ekf_.phase(), M_);
-    style_mean(D_, J_, M_.data(), w_.data(), mw_.data());
+    style_mean(D_, J_, M_.data(), em_.style().data(), mw_.data());
   }
+  const Eigen::VectorXd& mw = cfg_.adapt ? em_.style_pose() : mw_;
+  const Eigen::VectorXd& b = em_.offset();
   auto e = carry_.next_residual();
-  e = y.array().isFinite().select((y - mw_ - b_).cast<float>().array(), 0.0f);
+  e = y.array().isFinite().select((y - mw - b).cast<float>().array(), 0.0f);
   if (cfg_.cycle_memory.enabled) {
     // The carry works on what the memory-pulled pose did not predict, read before this
     // frame goes in (else a young bin would explain the frame by itself).
     const CycleCell cell = memory_.cell(ekf_.phase());
-    for (int d = 0; d < D_; ++d) pulled_f_(d) = cell.pull(d, static_cast<float>(mw_(d) + b_(d)));
+    for (int d = 0; d < D_; ++d) pulled_f_(d) = cell.pull(d, static_cast<float>(mw(d) + b(d)));
     memory_.add(ekf_.phase(), ekf_.omega(), dt, t_, y);
     e = y.array().isFinite().select(y.cast<float>() - pulled_f_, e);
   }
@@ -325,11 +315,12 @@ void Estimator::arbitrate(double t_s, double dt, const Eigen::Ref<const Eigen::V
   hold_.score(t_s, dt, y);
   // Predict t + h from the state just updated (as the forecast's step at h would).
   const double phi = ekf_.phase() + ekf_.omega() * HoldFallback::kScoreS;
-  table_->mean(phi, w_, mu_, dmu_);
+  table_->mean(phi, em_.style(), mu_, dmu_);
   const CycleCell cell = memory_.cell(phi);
   float* predicted = hold_.prediction();
+  const Eigen::VectorXd& b = em_.offset();
   for (int d = 0; d < D_; ++d) {
-    const auto p = static_cast<float>(mu_(d) + b_(d));
+    const auto p = static_cast<float>(mu_(d) + b(d));
     predicted[d] = cfg_.cycle_memory.enabled ? cell.pull(d, p) : p;
   }
   hold_.remember(t_s, y);

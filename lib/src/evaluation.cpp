@@ -209,7 +209,7 @@ const char* const kBounds[] = {"own_cycle_reached_phase", "own_cycle_forecast_ph
 EstimatorConfig average_model_config(const EstimatorConfig& config) {
   EstimatorConfig fixed = config;
   fixed.adapt = false;
-  fixed.offsets = false;
+  fixed.em.offsets = false;
   fixed.cycle_memory.enabled = false;  // learns the person too
   fixed.hold.enabled = false;          // a baseline of its own (zero velocity)
   fixed.unseen_shrink = 0.0;           // with no memory every phase is unseen: a blend with zero velocity
@@ -420,7 +420,7 @@ EvalResult evaluate_offline(const std::shared_ptr<const Model>& model, const std
   const int n_body = static_cast<int>(std::count(body.begin(), body.end(), true));
   const BasisTable table(*model);
   EstimatorConfig fixed = config;
-  fixed.offsets = false;
+  fixed.em.offsets = false;
   EvalResult result;
   result.rate_hz = rate;
   result.protocol = "offline";

@@ -151,7 +151,7 @@ void batch_m_step(const Clip& c, const std::vector<double>& smoothed, const Eige
       G += l * M.row(d).transpose() * M.row(d);
       g += l * M.row(d).transpose() * c.Y(t, d);
       info += l * M.row(d).squaredNorm() / J;
-      if (!cfg.offsets) continue;
+      if (!cfg.em.offsets) continue;
       H.row(d) += l * M.row(d);
       L(d) += l;
       LY(d) += l * c.Y(t, d);
@@ -160,12 +160,12 @@ void batch_m_step(const Clip& c, const std::vector<double>& smoothed, const Eige
       n(d) += 1.0;
     }
   }
-  Eigen::VectorXd N = n.array() + cfg.offset_prior_frames;
-  if (cfg.offsets) {
+  Eigen::VectorXd N = n.array() + cfg.em.offset_prior_frames;
+  if (cfg.em.offsets) {
     // The ridge as on-line; a channel grossly off on average (an Euler flip,
     // docs/algorithm.md, section 4) takes its whole mean difference.
     for (Eigen::Index d = 0; d < D; ++d)
-      if (n(d) > 0 && std::abs((S(d) - C.row(d).dot(fit.style)) / n(d)) > Estimator::kSnapDeg) N(d) = n(d);
+      if (n(d) > 0 && std::abs((S(d) - C.row(d).dot(fit.style)) / n(d)) > OnlineEm::kSnapDeg) N(d) = n(d);
     // With c_d = C_d / N_d, s = S / N and Lambda_d = sum L_d N_d / n_d (the prior's
     // pseudo-frames at the channel's mean weight): G - H^T c - c^T H + c^T Lambda c and
     // g - H^T s - c^T (sum L y - Lambda s), as Estimator::m_step explains.
@@ -176,11 +176,11 @@ void batch_m_step(const Clip& c, const std::vector<double>& smoothed, const Eige
     G -= cross + cross.transpose();
     g.noalias() -= H.transpose() * s + cn.transpose() * (LY - L.cwiseProduct(s));
   }
-  const double gamma = Estimator::kStylePriorFrames * info / static_cast<double>(T);
+  const double gamma = OnlineEm::kStylePriorFrames * info / static_cast<double>(T);
   G.diagonal().array() += gamma;
   g += gamma * target;
   fit.style = G.partialPivLu().solve(g);
-  if (cfg.offsets) fit.offset = (S - C * fit.style).cwiseQuotient(N);
+  if (cfg.em.offsets) fit.offset = (S - C * fit.style).cwiseQuotient(N);
 }
 
 }  // namespace
@@ -193,7 +193,7 @@ OfflineFit fit_offline(const std::shared_ptr<const Model>& model, const BasisTab
   cfg.validate();
   const Clip clip{*model, table, Y, cfg, 1.0 / rate_hz, {model->q_omega * cfg.q_scale, model->q_phase * cfg.q_scale}};
   const Eigen::VectorXd target =
-      cfg.style_prior_at_mean ? model->mean_style : Eigen::VectorXd::Zero(model->style_count());
+      cfg.em.style_prior_at_mean ? model->mean_style : Eigen::VectorXd::Zero(model->style_count());
   OfflineFit fit;
   fit.style = model->mean_style;
   fit.offset = Eigen::VectorXd::Zero(D);

@@ -213,7 +213,7 @@ TEST_F(EstimatorTest, CarriesTheResidualByTimeNotByFrame) {
     EstimatorConfig with, without;
     // Only the filter, the style and the carry: a common drift is then the model's error
     // (offsets would take it), and one of 3 deg must not read as a change of motion.
-    with.cycle_memory.enabled = with.offsets = with.hold.enabled = with.change.enabled = with.relock = false;
+    with.cycle_memory.enabled = with.em.offsets = with.hold.enabled = with.change.enabled = with.relock = false;
     without = with;
     without.carry.enabled = false;
     Estimator a = make(with), b = make(without);
@@ -656,8 +656,8 @@ TEST_F(EstimatorTest, BadCallsThrowAndLeaveTheStateAlone) {
       {[](EstimatorConfig& c) { c.q_scale = 0.0; }, "q_scale"},
       {[](EstimatorConfig& c) { c.forecast_q_scale = -1.0; }, "forecast_q_scale"},
       {[](EstimatorConfig& c) { c.carry.horizon_s = 0.0; }, "carry.horizon_s"},
-      {[](EstimatorConfig& c) { c.offset_prior_frames = 0.0; }, "offset_prior_frames"},
-      {[](EstimatorConfig& c) { c.snap_frames = 0; }, "snap_frames"},
+      {[](EstimatorConfig& c) { c.em.offset_prior_frames = 0.0; }, "em.offset_prior_frames"},
+      {[](EstimatorConfig& c) { c.em.snap_frames = 0; }, "em.snap_frames"},
       {[](EstimatorConfig& c) { c.robust_scale = 0.0; }, "robust_scale"},
       {[](EstimatorConfig& c) { c.r_floor_scale = 0.0; }, "r_floor_scale"},
       {[](EstimatorConfig& c) { c.r_min_deg = 0.0; }, "r_min_deg"},
@@ -683,8 +683,8 @@ TEST_F(EstimatorTest, BadCallsThrowAndLeaveTheStateAlone) {
   }
   // What a switched-off feature does not use is not checked.
   EstimatorConfig off;
-  off.offsets = false;
-  off.offset_prior_frames = 0.0;
+  off.em.offsets = false;
+  off.em.offset_prior_frames = 0.0;
   off.robust = false;
   off.robust_scale = 0.0;
   EXPECT_NO_THROW(make(off));
@@ -749,9 +749,9 @@ TEST(Preset, NamesParse) {
   EXPECT_EQ(parse_preset("default"), Preset::kProduct);
   EXPECT_THROW(parse_preset("fast"), Error);
   const EstimatorConfig paper = EstimatorConfig::preset(Preset::kPaper);
-  EXPECT_FALSE(paper.offsets);
+  EXPECT_FALSE(paper.em.offsets);
   EXPECT_FALSE(paper.change.enabled);
-  EXPECT_FALSE(paper.style_prior_at_mean);
+  EXPECT_FALSE(paper.em.style_prior_at_mean);
 }
 
 }  // namespace

@@ -64,7 +64,7 @@ TEST(OfflineEm, RecoversOffsetsWithTheStyle) {
     for (Eigen::Index d = 0; d < truth.size(); d += 3) truth(d) = 10.0;
     y.rowwise() += truth.transpose();
     const OfflineFit fit = fit_offline(model, table, y, 60.0, cfg);
-    const Eigen::VectorXd ridged = truth * frames / (frames + cfg.offset_prior_frames);
+    const Eigen::VectorXd ridged = truth * frames / (frames + cfg.em.offset_prior_frames);
     EXPECT_LT((fit.offset - ridged).norm() / std::sqrt(static_cast<double>(truth.size())), 0.25)
         << "deg RMS, style " << s;
     EXPECT_LT((fit.style - w).norm() / w.norm(), 0.02) << "style " << s;
@@ -76,7 +76,7 @@ TEST(OfflineEm, RefusesASettingOutOfRangeByName) {
   const BasisTable table(*model);
   const Eigen::MatrixXd y = generated(*model, model->training[0].style, kTwoPi, 0.3, 30, 0.3);
   EstimatorConfig cfg;
-  cfg.offset_prior_frames = 0.0;  // a channel never observed would divide by zero
+  cfg.em.offset_prior_frames = 0.0;  // a channel never observed would divide by zero
   try {
     fit_offline(model, table, y, 60.0, cfg);
     ADD_FAILURE() << "accepted";

@@ -20,6 +20,7 @@
 #include "phasecast/estimator/frame_history.h"
 #include "phasecast/estimator/hold_fallback.h"
 #include "phasecast/estimator/lock_stability.h"
+#include "phasecast/estimator/online_em.h"
 #include "phasecast/estimator/residual_carry.h"
 #include "phasecast/filter.h"
 #include "phasecast/model.h"
@@ -40,12 +41,7 @@ struct EstimatorConfig {
   double forgetting = 0.95;  ///< lambda of the on-line EM (eq. 14-16) per frame at the model's rate (a frame dt s
                              ///< after the last: lambda^(dt rate), the same memory in seconds at any frame rate);
                              ///< 1 = no forgetting
-  bool style_prior_at_mean = true;      ///< shrink w towards the training mean (else towards 0)
-  bool offsets = true;                  ///< adapt a per-channel offset b: y = M(phi) w + b
-  double offset_prior_frames = 20.0;    ///< ridge of b towards 0: pseudo-frames of 0 at the start (frames at the
-                                        ///< model's rate, as are the statistics), forgotten like data
-  int snap_frames = 3;                  ///< a channel off by more than kSnapDeg for this many frames takes the
-                                        ///< whole difference into its offset at once
+  EmConfig em;               ///< the M-step's style prior and offsets
   bool robust = true;                   ///< Cauchy weights on normalised per-channel residuals
   double robust_scale = 3.0;            ///< Cauchy scale, in standard deviations
   double gate_level = 8.0;              ///< reject a frame whose median |normalised residual| exceeds this
@@ -109,9 +105,6 @@ struct Forecast {
 
 class Estimator {
  public:
-  static constexpr double kStylePriorFrames = 0.01;  ///< ridge on the style, in frames' worth of the current frame:
-                                                     ///< keeps a (re)start well posed without slowing adaptation
-  static constexpr double kSnapDeg = 90.0;    ///< a channel this far off (an equivalent Euler solution) snaps its offset
   static constexpr int kInitPhases = 128;     ///< phase grid of the (re)initialisation: 2.8 deg of phase
   static constexpr int kInitSpeeds = 7;       ///< speed grid of a re-initialisation on recent frames
   static constexpr double kRelockLow = 0.75;  ///< a speed below this times the training's slowest has lost lock...
@@ -140,8 +133,8 @@ class Estimator {
   double phase() const { return ekf_.phase(); }  ///< rad, [0, 2 pi)
   double omega() const { return ekf_.omega(); }  ///< rad/s
   const Eigen::Matrix2d& covariance() const { return ekf_.covariance(); }
-  const Eigen::VectorXd& style() const { return w_; }   ///< J
-  const Eigen::VectorXd& offset() const { return b_; }  ///< D, degrees
+  const Eigen::VectorXd& style() const { return em_.style(); }   ///< J
+  const Eigen::VectorXd& offset() const { return em_.offset(); }  ///< D, degrees
   TrackStatus status() const;
   std::uint64_t frames() const { return frames_; }
   const EstimatorConfig& config() const { return cfg_; }
@@ -170,7 +163,6 @@ class Estimator {
   /// rinv_ (filter_rinv_ = info x it) at the predicted state; the change detector's level;
   /// returns the median |z|.
   double linearise(const Eigen::Ref<const Eigen::VectorXd>& y, double info);
-  void restart_statistics();
   /// Before a re-initialisation that may be another person (or motion): restart the style
   /// statistics, the offsets and the adapted R.
   void forget_the_person();
@@ -202,7 +194,7 @@ class Estimator {
   double t_ = 0.0, t_init_ = 0.0, t_start_ = 0.0;  // s: last frame, last (re)initialisation, start of the track
   std::uint64_t frames_ = 0;
   PhaseEkf ekf_;
-  Eigen::VectorXd w_, b_, r_eff_;  // style J; offset D; adapted R (deg^2) D
+  Eigen::VectorXd r_eff_;          // D: adapted R, deg^2
   Eigen::VectorXd r_floor_;        // D: its floor, deg^2 (noise_floor_deg2)
   double last_level_ = 0.0;    // median |normalised residual| of the last frame
   int rejected_run_ = 0;       // consecutive gated frames
@@ -217,25 +209,7 @@ class Estimator {
   CycleMemory memory_;
   ResidualCarry carry_;
   HoldFallback hold_;
-  // On-line EM statistics as discounted sums (eq. 25-28, see m_step).
-  Eigen::MatrixXd G_;  // J x J: sum lambda^(t-s) M^T L M
-  Eigen::VectorXd g_;  // J:     sum lambda^(t-s) M^T L (y - b)
-  Eigen::VectorXd zero_style_;
-  Eigen::VectorXd b_sum_;     // D: forgetting sum of u y_d (plus the prior's zeros; see m_step)
-  Eigen::MatrixXd b_basis_;     // D x J: row d the forgetting sum of u M_d
-  Eigen::MatrixXd b_weighted_;  // D x J: row d the forgetting sum of u L_d M_d (the style's weights)
-  Eigen::MatrixXd b_scaled_;    // D x J: C / N, row d the channel's mean of M (work space)
-  Eigen::VectorXd b_wsum_;      // D: forgetting sum of u L_d (the style's weight of channel d)
-  Eigen::VectorXd b_wysum_;     // D: forgetting sum of u L_d y_d
-  Eigen::VectorXd b_wcount_;    // D: forgetting count of the frames in those sums
-  Eigen::VectorXd b_prior_;     // D: the prior's pseudo-frames left in b_count_ (forgotten with it)
-  Eigen::VectorXd b_lambda_;    // D: work space, Lambda (see m_step)
-  Eigen::MatrixXd b_cross_;     // D x J: work space, A = H - Lambda c / 2 (see m_step)
-  Eigen::VectorXd b_rhs_;       // D: work space
-  Eigen::VectorXd b_keep_, b_add_, b_y_, b_inv_n_;  // D, work space: a frame's decay, count and clamped y; 1 / N
-  Eigen::VectorXd b_count_;   // D: forgetting count of frames (plus the prior's pseudo-frames)
-  Eigen::VectorXd snap_run_;  // D:     consecutive frames a channel was off by more than kSnapDeg
-  Eigen::VectorXd spike_run_;  // D:    consecutive frames a channel's |z| exceeded gate_level
+  OnlineEm em_;
   // Work space (no per-frame allocation).
   mutable Eigen::MatrixXd M_;  // D x J
   mutable Eigen::VectorXd mu_, dmu_, r_, weight_, z_, sorted_;
@@ -247,12 +221,9 @@ class Estimator {
   mutable Eigen::VectorXd latent_steps_;  // steps: its latent GP variance per step
   mutable Eigen::VectorXf b_f_, r_eff_f_, resid_f_, now_f_, shrink_f_;  // forecast work space (single precision)
   Eigen::VectorXf pulled_f_;        // D: the memory-pulled pose of the frame (update_residual)
-  mutable Eigen::MatrixXd solve_;   // J x J (not symmetric: see m_step)
-  mutable Eigen::VectorXd mw_, e_;  // D: M w (after the M-step: at its new style); L y
+  Eigen::VectorXd mw_;              // D: M w, when the M-step does not run (adapt off)
   Eigen::VectorXd inlier_;          // D: the frame without its outlying channels (NaN there)
   Eigen::VectorXd seen_, y0_;       // D: the frame's 0 / 1 observed weights, and its values with 0 where unobserved
-  mutable Eigen::MatrixXd lm_;      // D x J: L M
-  mutable Eigen::VectorXd wsol_;    // J
 };
 
 }  // namespace phasecast

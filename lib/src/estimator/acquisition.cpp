@@ -13,8 +13,8 @@
 namespace phasecast {
 
 double Estimator::robust_cost(double phi, const Eigen::Ref<const Eigen::VectorXd>& y) {
-  table_->mean(phi, w_, mu_, dmu_);
-  return phasecast::robust_cost(y, mu_, b_, r_eff_, cfg_.robust, cfg_.robust_scale * cfg_.robust_scale);
+  table_->mean(phi, em_.style(), mu_, dmu_);
+  return phasecast::robust_cost(y, mu_, em_.offset(), r_eff_, cfg_.robust, cfg_.robust_scale * cfg_.robust_scale);
 }
 
 double Estimator::track_cost(double t_s, double phi, double omega, int frames, bool as_run) {

@@ -49,7 +49,7 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
   out.dt_s = dt_s;
   out.mean.resize(D_, steps);
   out.std.resize(D_, steps);
-  b_f_ = b_.cast<float>();
+  b_f_ = em_.offset().cast<float>();
   const bool own_noise = cfg_.forecast_r_s > 0.0;
   r_eff_f_ = r_eff_.cast<float>();
   const float* e = cfg_.carry.enabled ? carry_.latest() : nullptr;
@@ -75,7 +75,7 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
     dmu_steps_.resize(D_, steps);
     latent_steps_.resize(steps);
   }
-  table_->mean_steps(ekf_.phase(), dphi, steps, w_, out.mean.data(), dmu_steps_.data(), latent_steps_.data());
+  table_->mean_steps(ekf_.phase(), dphi, steps, em_.style(), out.mean.data(), dmu_steps_.data(), latent_steps_.data());
   for (int k = 0; k < steps; ++k) {
     p_pp += dt_s * (2.0 * p_wp + dt_s * p_ww) + q_forecast_.q_phase * dt_s;
     p_wp += dt_s * p_ww;

@@ -53,8 +53,8 @@ PHASECAST_HOT_KERNEL void robust_precision(int D, double inv_c2, const double* _
 
 double Estimator::linearise(const Eigen::Ref<const Eigen::VectorXd>& y, double info) {
   observed(D_, y.data(), seen_.data(), y0_.data());  // the M-step reads them too
-  table_->mean(ekf_.phase(), w_, mu_, dmu_);
-  mu_ += b_;
+  table_->mean(ekf_.phase(), em_.style(), mu_, dmu_);
+  mu_ += em_.offset();
   residuals(D_, ekf_.covariance()(1, 1), seen_.data(), y0_.data(), mu_.data(), dmu_.data(),
                               r_eff_.data(), r_.data(), z_.data());
   int n = 0;

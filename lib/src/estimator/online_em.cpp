@@ -7,6 +7,7 @@
 #include "../kernel.h"
 #include "internal.h"
 #include "phasecast/estimator.h"
+#include "phasecast/estimator/online_em.h"
 
 namespace phasecast {
 
@@ -187,10 +188,38 @@ PHASECAST_HOT_KERNEL void style_mean(int D, int J, const double* __restrict M, c
   detail::columns_times(M, w, D, J, mw);
 }
 
-void Estimator::restart_statistics() {
+OnlineEm::OnlineEm(int channels, const EmConfig& config, double forgetting, double gate_level,
+                   const Eigen::VectorXd& mean_style)
+    : cfg_(config),
+      forgetting_(forgetting),
+      gate_level_(gate_level),
+      mean_style_(mean_style),
+      zero_style_(Eigen::VectorXd::Zero(mean_style.size())) {
+  const auto D = static_cast<Eigen::Index>(channels), J = mean_style.size();
+  for (Eigen::VectorXd* v : {&b_, &b_sum_, &b_count_, &b_wsum_, &b_wysum_, &b_wcount_, &b_prior_, &snap_run_,
+                             &spike_run_, &snapped_, &b_lambda_, &b_rhs_, &b_keep_, &b_add_, &b_y_, &b_inv_n_, &mw_, &e_})
+    v->resize(D);
+  for (Eigen::MatrixXd* m : {&b_basis_, &b_weighted_, &b_scaled_, &b_cross_, &lm_}) m->resize(D, J);
+  G_.resize(J, J);
+  solve_.resize(J, J);
+  g_.resize(J);
+  wsol_.resize(J);
+  reset();
+}
+
+void OnlineEm::reset() {
+  b_.setZero();
+  snap_run_.setZero();
+  spike_run_.setZero();
+  snapped_.setZero();
+  snaps_ = 0;
+  restart();
+}
+
+void OnlineEm::restart() {
   G_.setZero();
   g_.setZero();
-  b_count_ = Eigen::VectorXd::Constant(D_, cfg_.offset_prior_frames);
+  b_count_.setConstant(cfg_.offset_prior_frames);
   b_sum_ = b_.cwiseProduct(b_count_);  // the offsets carry over (a person's calibration)
   b_basis_.setZero();
   b_weighted_.setZero();
@@ -198,62 +227,57 @@ void Estimator::restart_statistics() {
   b_wcount_.setZero();
   b_wysum_.setZero();
   b_prior_.setConstant(cfg_.offset_prior_frames);
-  w_ = model_->mean_style;
+  w_ = mean_style_;
 }
 
-void Estimator::forget_the_person() {
-  // It may be a new person: offsets and noise differ.
+void OnlineEm::forget_person() {
   b_.setZero();
-  r_eff_ = r_floor_;
-  forecast_noise_.restart(r_floor_);
-  restart_statistics();
+  restart();
 }
 
-void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
-  // On-line EM (eq. 14-16, 25-28, Sato & Ishii) as discounted sums: with
-  // eta_t = (1 + lambda / eta_{t-1})^-1 the normalised statistics <<.>>_t are
-  // S_t / sum_s lambda^(t-s) with S_t = lambda S_{t-1} + x_t, and the M-step solution
-  // w = <<M^T M>>^-1 <<M^T y>> is the same for either; the sums make the priors
-  // pseudo-frames that are forgotten like data. A frame that counts u frames (at the
-  // model's rate) forgets lambda^u and adds u times its terms.
-  const double lambda = std::abs(u - 1.0) < 1e-6 ? cfg_.forgetting : std::pow(cfg_.forgetting, u);
-  table_->basis(ekf_.phase(), M_);  // M(x_t) at the posterior mean, D x J
+int OnlineEm::step(const Eigen::Ref<const Eigen::VectorXd>& y, double u, const Eigen::MatrixXd& M, const double* L,
+                    const double* seen, const double* y0, const double* z) {
+  const auto D = static_cast<int>(b_.size()), J = static_cast<int>(w_.size());
+  const double lambda = std::abs(u - 1.0) < 1e-6 ? forgetting_ : std::pow(forgetting_, u);
 
   // Style: weighted normal equations, L = u robust / R (zero for unobserved channels).
-  const double frame_info = style_sums(D_, J_, lambda, u, M_.data(), w_.data(), rinv_.data(), y0_.data(), mw_.data(),
-                                       lm_.data(), e_.data(), G_.data(), g_.data());
+  const double frame_info =
+      style_sums(D, J, lambda, u, M.data(), w_.data(), L, y0, mw_.data(), lm_.data(), e_.data(), G_.data(), g_.data());
 
   // Offsets, solved jointly with the style. Per channel, b_d = (S_d - C_d w) / N_d with
   // S <- lambda S + u y_d, C_d <- lambda C_d + u M_d, N <- lambda N + u, N starting at K
-  // pseudo-frames of 0 (the ridge towards 0, docs/algorithm.md, section 4). Unweighted, so that a
-  // channel far off can still be absorbed. Projected out of the style's weighted least
-  // squares (below) they leave a J x J system; so every past frame's
-  // offset evidence is read with the current style, not the style of its time. With
-  // the offsets fitted frame by frame on y - M w_then, a new person's first frames, read
-  // with the training's mean style, put the style's error into the offsets, and kept it
-  // there for the offsets' memory (its low-motion channels: trunk lean, arm twist).
+  // pseudo-frames of 0 (the ridge towards 0). Unweighted, so that a channel far off can
+  // still be absorbed. Projected out of the style's weighted least squares (below) they
+  // leave a J x J system; so every past frame's offset evidence is read with the current
+  // style, not the style of its time. With the offsets fitted frame by frame on
+  // y - M w_then, a new person's first frames, read with the training's mean style, put
+  // the style's error into the offsets, and kept it there for the offsets' memory (its
+  // low-motion channels: trunk lean, arm twist).
   solve_ = G_;
   wsol_ = g_;
+  if (snaps_ > 0) snapped_.setZero();
+  snaps_ = 0;
   if (cfg_.offsets) {
     // Which channels go in this frame (keep: their decay, add: their count, and their
     // clamped y), then their sums (offset_sums: D x J, one row per channel).
-    offset_inputs(D_, lambda, u, kSnapDeg, cfg_.gate_level, seen_.data(), y0_.data(), mw_.data(), b_.data(),
-                  z_.data(), snap_run_.data(), spike_run_.data(), b_keep_.data(), b_add_.data(), b_y_.data());
+    offset_inputs(D, lambda, u, kSnapDeg, gate_level_, seen, y0, mw_.data(), b_.data(), z, snap_run_.data(),
+                  spike_run_.data(), b_keep_.data(), b_add_.data(), b_y_.data());
     b_sum_.array() = b_keep_.array() * b_sum_.array() + b_add_.array() * b_y_.array();
     b_count_.array() = b_keep_.array() * b_count_.array() + b_add_.array();
     b_inv_n_ = b_count_.cwiseInverse();
-    elimination_weights(D_, lambda, u, b_keep_.data(), rinv_.data(), e_.data(), b_prior_.data(), b_wsum_.data(),
-                        b_wysum_.data(), b_wcount_.data(), b_lambda_.data());
-    offset_sums(D_, J_, lambda, u, b_keep_.data(), b_add_.data(), b_inv_n_.data(), M_.data(), lm_.data(),
+    elimination_weights(D, lambda, u, b_keep_.data(), L, e_.data(), b_prior_.data(), b_wsum_.data(), b_wysum_.data(),
+                        b_wcount_.data(), b_lambda_.data());
+    offset_sums(D, J, lambda, u, b_keep_.data(), b_add_.data(), b_inv_n_.data(), M.data(), lm_.data(),
                 b_lambda_.data(), b_basis_.data(), b_weighted_.data(), b_scaled_.data(), b_cross_.data());
-    for (int d = 0; d < D_; ++d) {
+    for (int d = 0; d < D; ++d) {
       if (snap_run_(d) < cfg_.snap_frames) continue;
       // Grossly off for snap_frames (08_10's rhand.rx sits at +176 deg, an equivalent
       // Euler solution of the training trials' -18): the whole difference at once,
       // b_d = y_d - M_d w, with the channel's sums of M and its count kept.
       b_sum_(d) = (y(d) - mw_(d)) * b_count_(d) + b_basis_.row(d).dot(w_);
       snap_run_(d) = 0.0;
-      memory_.clear(d);  // the channel jumped: what it did before is no guide
+      snapped_(d) = 1.0;
+      ++snaps_;
     }
     // Eliminate b by variable projection: with b_d(w) = s_d - c_d^T w (s = S / N, c_d = C_d / N),
     // minimise sum_t sum_d L_td (y_td - s_d - (M_td - c_d)^T w)^2 + K_d Lbar_d (s_d - c_d^T w)^2:
@@ -261,23 +285,37 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
     // J x J matrix G - H^T c - c^T H + c^T Lambda c (H_d = sum L_d M_d, Lambda_d = sum L_d +
     // K_d Lbar_d) is a sum of squares: positive semi-definite whatever the weights do over
     // time. For weights constant in time it is G - H^T N^-1 C, b substituted into the style's
-    // stationarity equations, which is what this used to solve; that system is not symmetric,
-    // and under the robust weights and adapted R of a motion no style describes (49_06, the
-    // cartwheel) it went indefinite: |w| ran away to 1e10 and the forecasts to 1e8 deg.
-    // With A = H - Lambda c / 2 (offset_sums), the matrix is G - A^T c - c^T A.
-    eliminate_offsets(D_, J_, b_cross_.data(), b_scaled_.data(), b_weighted_.data(), b_sum_.data(), b_inv_n_.data(),
+    // stationarity equations; that system is not symmetric, and under the robust weights and
+    // adapted R of a motion no style describes (49_06, the cartwheel) it went indefinite: |w|
+    // ran away to 1e10 and the forecasts to 1e8 deg. With A = H - Lambda c / 2
+    // (offset_sums), the matrix is G - A^T c - c^T A.
+    eliminate_offsets(D, J, b_cross_.data(), b_scaled_.data(), b_weighted_.data(), b_sum_.data(), b_inv_n_.data(),
                       b_wysum_.data(), b_lambda_.data(), b_y_.data(), b_rhs_.data(), solve_.data(), wsol_.data());
   }
-  // A weak ridge towards the target style, in frames' worth of the current frame: it
-  // keeps the first frames after a (re)start well posed without slowing adaptation.
-  const auto& target = cfg_.style_prior_at_mean ? model_->mean_style : zero_style_;
+  // A weak ridge towards the target style, in frames' worth of the current frame.
+  const auto& target = cfg_.style_prior_at_mean ? mean_style_ : zero_style_;
   const double gamma = kStylePriorFrames * frame_info;
   solve_.diagonal().array() += gamma;
   wsol_ += gamma * target;
   if (lu_solve(solve_, wsol_) && wsol_.allFinite()) w_ = wsol_;
-  // The offsets and the mean pose at the new style (update_residual reads both).
-  if (cfg_.offsets) offsets_from_sums(D_, J_, b_sum_.data(), b_basis_.data(), b_count_.data(), w_.data(), b_.data());
-  style_mean(D_, J_, M_.data(), w_.data(), mw_.data());
+  // The offsets and the mean pose at the new style.
+  if (cfg_.offsets) offsets_from_sums(D, J, b_sum_.data(), b_basis_.data(), b_count_.data(), w_.data(), b_.data());
+  style_mean(D, J, M.data(), w_.data(), mw_.data());
+  return snaps_;
+}
+
+void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
+  table_->basis(ekf_.phase(), M_);  // M(x_t) at the posterior mean, D x J
+  if (em_.step(y, u, M_, rinv_.data(), seen_.data(), y0_.data(), z_.data()) == 0) return;
+  for (int d = 0; d < D_; ++d)
+    if (em_.snapped(d)) memory_.clear(d);  // the channel jumped: what it did before is no guide
+}
+
+void Estimator::forget_the_person() {
+  // It may be a new person: offsets and noise differ.
+  em_.forget_person();
+  r_eff_ = r_floor_;
+  forecast_noise_.restart(r_floor_);
 }
 
 }  // namespace phasecast
