@@ -22,6 +22,7 @@ add_library(phasecast
   src/estimator/measurement.cpp
   src/estimator/online_em.cpp
   src/estimator/residual_carry.cpp
+  src/estimator/settings.cpp
   src/evaluation.cpp
   src/offline.cpp
 )

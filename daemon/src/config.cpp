@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "phasecast/error.h"
+#include "phasecast/estimator/settings.h"
 
 namespace phasecast::daemon {
 
@@ -31,15 +32,6 @@ Setter number(T DaemonConfig::*field) {
           if (v < 0) return "must not be negative";
           c.*field = static_cast<T>(v);
         }
-        return {};
-      };
-}
-
-Setter optional_number(std::optional<double> DaemonConfig::*field) {
-  return
-      [field](const toml::node& n, DaemonConfig& c, const std::filesystem::path&) -> std::string {
-        if (!n.is_number()) return "must be a number";
-        c.*field = *n.value<double>();
         return {};
       };
 }
@@ -70,10 +62,6 @@ const std::map<std::string, std::map<std::string, Setter>>& schema() {
          }},
         {"preset", text(&DaemonConfig::preset)}}},
       {"forecast", {{"horizon_s", number(&DaemonConfig::horizon_s)}}},
-      {"estimator",
-       {{"forgetting", optional_number(&DaemonConfig::forgetting)},
-        {"gate_level", optional_number(&DaemonConfig::gate_level)},
-        {"max_gap_s", optional_number(&DaemonConfig::max_gap_s)}}},
       {"streams",
        {{"idle_timeout_s", number(&DaemonConfig::idle_timeout_s)},
         {"max_streams", number(&DaemonConfig::max_streams)},
@@ -142,11 +130,49 @@ void DaemonConfig::validate() const {
 
 EstimatorConfig DaemonConfig::estimator() const {
   EstimatorConfig e = EstimatorConfig::preset(parse_preset(preset));
-  if (forgetting) e.forgetting = *forgetting;
-  if (gate_level) e.gate_level = *gate_level;
-  if (max_gap_s) e.max_gap_s = *max_gap_s;
+  for (const auto& [name, value] : estimator_overrides) {
+    const EstimatorSetting* s = find_estimator_setting(name);
+    if (!s) throw Error(fmt::format("estimator.{}: no such setting", name));
+    if (auto* b = std::get_if<0>(&s->field)) {
+      if (!std::holds_alternative<bool>(value)) throw Error(fmt::format("estimator.{} must be true or false", name));
+      (*b)(e) = std::get<bool>(value);
+    } else if (auto* i = std::get_if<1>(&s->field)) {
+      const auto* v = std::get_if<std::int64_t>(&value);
+      if (!v || *v < -(1LL << 31) || *v >= (1LL << 31))
+        throw Error(fmt::format("estimator.{} must be an integer", name));
+      (*i)(e) = static_cast<int>(*v);
+    } else {
+      double& d = (*std::get_if<2>(&s->field))(e);
+      if (const auto* v = std::get_if<double>(&value)) d = *v;
+      else if (const auto* n = std::get_if<std::int64_t>(&value)) d = static_cast<double>(*n);
+      else throw Error(fmt::format("estimator.{} must be a number", name));
+    }
+  }
   return e;
 }
+
+namespace {
+/// The [estimator] keys of the file, nested tables flattened into dotted names
+/// ("change.frames"), into `out`; every name must be a setting of the engine.
+void read_estimator(const toml::table& table, const std::string& prefix, const std::filesystem::path& path,
+                    std::map<std::string, DaemonConfig::EstimatorValue>& out) {
+  for (const auto& [key, node] : table) {
+    const std::string name = prefix + std::string(key.str());
+    if (const toml::table* sub = node.as_table()) {
+      read_estimator(*sub, name + ".", path, out);
+      continue;
+    }
+    const EstimatorSetting* s = find_estimator_setting(name);
+    if (!s) throw Error(fmt::format("{}: unknown key '{}' in [estimator]", where(path, node), name));
+    if (s->is_bool() ? !node.is_boolean() : s->is_int() ? !node.is_integer() : !node.is_number())
+      throw Error(fmt::format("{}: estimator.{} must be {}", where(path, node), name,
+                              s->is_bool() ? "true or false" : s->is_int() ? "an integer" : "a number"));
+    if (node.is_boolean()) out[name] = *node.value<bool>();
+    else if (node.is_integer()) out[name] = *node.value<std::int64_t>();
+    else out[name] = *node.value<double>();
+  }
+}
+}  // namespace
 
 std::string DaemonConfig::spdlog_levels() {
   return "trace, debug, info, warn, error, critical, off";
@@ -161,19 +187,17 @@ std::string DaemonConfig::to_toml() const {
     << fmt::format("path = \"{}\"\npreset = \"{}\"\n", model_path.string(), preset)
     << "\n[forecast]\n"
     << fmt::format("horizon_s = {}\n", horizon_s) << "\n[estimator]\n"
-    <<
-      [&] {
-        // Unset keys are the preset's: shown commented out, with the preset's value.
-        const EstimatorConfig preset_values =
-            EstimatorConfig::preset(preset == "paper" ? Preset::kPaper : Preset::kProduct);
-        auto key = [](const char* name, const std::optional<double>& v, double from_preset) {
-          return v ? fmt::format("{} = {}\n", name, *v)
-                   : fmt::format("# {} = {}  (the preset's)\n", name, from_preset);
-        };
-        return key("forgetting", forgetting, preset_values.forgetting) +
-               key("gate_level", gate_level, preset_values.gate_level) +
-               key("max_gap_s", max_gap_s, preset_values.max_gap_s);
-      }()
+    << [&] {
+         // A setting not overridden is the preset's: shown commented out, with its value.
+         const EstimatorConfig preset_values = EstimatorConfig::preset(parse_preset(preset));
+         const EstimatorConfig effective = estimator();
+         std::string lines;
+         for (const auto& s : estimator_settings())
+           lines += estimator_overrides.count(s.name)
+                        ? fmt::format("{} = {}\n", s.name, s.value_text(effective))
+                        : fmt::format("# {} = {}  (the preset's)\n", s.name, s.value_text(preset_values));
+         return lines;
+       }()
     << "\n[streams]\n"
     << fmt::format("idle_timeout_s = {}\nmax_streams = {}\nmax_payload_bytes = {}\n",
                    idle_timeout_s, max_streams, max_payload_bytes)
@@ -201,6 +225,10 @@ void load_config_file(const std::filesystem::path& path, DaemonConfig& config) {
   }
   const std::filesystem::path dir = path.parent_path();
   for (const auto& [section, node] : root) {
+    if (section.str() == "estimator" && node.is_table()) {
+      read_estimator(*node.as_table(), "", path, config.estimator_overrides);
+      continue;
+    }
     const auto sec = schema().find(std::string(section.str()));
     if (sec == schema().end())
       throw Error(fmt::format("{}: unknown section [{}]", where(path, node), section.str()));

@@ -3,9 +3,12 @@
 /// config/phasecastd.toml), a TOML file over them, command-line flags over both.
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
+#include <map>
 #include <optional>
 #include <string>
+#include <variant>
 
 #include "phasecast/estimator.h"
 
@@ -21,10 +24,10 @@ struct DaemonConfig {
   std::string preset = "default";    ///< estimator preset: default or paper
   // [forecast]
   double horizon_s = 0.5;  ///< forecast horizon; steps = round(horizon * model rate)
-  // [estimator] overrides of the preset; unset: the preset's own value
-  std::optional<double> forgetting;  ///< lambda of the on-line EM, (0, 1]
-  std::optional<double> gate_level;  ///< frame gate, median |normalised residual|
-  std::optional<double> max_gap_s;   ///< a longer gap between frames re-initialises the stream
+  // [estimator] overrides of the preset by setting name (phasecast/estimator/settings.h:
+  // "forgetting", "change.frames", ...); a setting not named keeps the preset's value
+  using EstimatorValue = std::variant<bool, std::int64_t, double>;
+  std::map<std::string, EstimatorValue> estimator_overrides;
   // [streams]
   double idle_timeout_s = 30.0;  ///< wall seconds without a frame before a stream is dropped
   int max_streams = 10000;       ///< new streams beyond this are refused (memory bound)
@@ -46,7 +49,8 @@ struct DaemonConfig {
 
   /// Throws Error naming the setting if a value is out of range.
   void validate() const;
-  /// The estimator settings: the preset's, with the [estimator] overrides applied.
+  /// The estimator settings: the preset's, with the [estimator] overrides applied. Throws
+  /// Error naming the setting when an override's name or type does not fit.
   EstimatorConfig estimator() const;
   /// The effective configuration as TOML (for --print-config and the start-up log).
   std::string to_toml() const;

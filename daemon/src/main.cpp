@@ -15,6 +15,7 @@
 
 #include "config.h"
 #include "phasecast/error.h"
+#include "phasecast/estimator/settings.h"
 #include "phasecast/version.h"
 #include "server.h"
 
@@ -67,18 +68,17 @@ int main(int argc, char** argv) {
     });
   };
   // An estimator override: unset means the preset's value, shown for both presets.
-  auto estimator_flag = [&](const char* name, std::optional<double> DaemonConfig::*field,
-                            double phasecast::EstimatorConfig::*engine, const std::string& help,
-                            const char* key) {
+  auto estimator_flag = [&](const char* name, const char* setting, const std::string& help) {
     auto value = std::make_shared<std::optional<double>>();
     using phasecast::EstimatorConfig;
     using phasecast::Preset;
+    const phasecast::EstimatorSetting& s = *phasecast::find_estimator_setting(setting);
     app.add_option(name, *value,
-                   fmt::format("{} [{}; default preset {}, paper {}]", help, key,
-                               EstimatorConfig::preset(Preset::kProduct).*engine,
-                               EstimatorConfig::preset(Preset::kPaper).*engine));
-    overrides.push_back([value, field](DaemonConfig& c) {
-      if (*value) c.*field = *value;
+                   fmt::format("{} [estimator.{}; default preset {}, paper {}]", help, setting,
+                               s.value_text(EstimatorConfig::preset(Preset::kProduct)),
+                               s.value_text(EstimatorConfig::preset(Preset::kPaper))));
+    overrides.push_back([value, setting](DaemonConfig& c) {
+      if (*value) c.estimator_overrides[setting] = **value;
     });
   };
   std::string config_file, model;
@@ -96,12 +96,9 @@ int main(int argc, char** argv) {
        "endpoints.control");
   flag("--preset", &DaemonConfig::preset, "estimator preset: default or paper", "model.preset");
   flag("--horizon", &DaemonConfig::horizon_s, "forecast horizon, seconds", "forecast.horizon_s");
-  estimator_flag("--lambda", &DaemonConfig::forgetting, &phasecast::EstimatorConfig::forgetting,
-                 "forgetting factor of the on-line EM, (0, 1]", "estimator.forgetting");
-  estimator_flag("--gate", &DaemonConfig::gate_level, &phasecast::EstimatorConfig::gate_level,
-                 "frame gate, median |normalised residual|", "estimator.gate_level");
-  estimator_flag("--max-gap", &DaemonConfig::max_gap_s, &phasecast::EstimatorConfig::max_gap_s,
-                 "gap between frames that re-initialises a stream, s", "estimator.max_gap_s");
+  estimator_flag("--lambda", "forgetting", "forgetting factor of the on-line EM, (0, 1]");
+  estimator_flag("--gate", "gate_level", "frame gate, median |normalised residual|");
+  estimator_flag("--max-gap", "max_gap_s", "gap between frames that re-initialises a stream, s");
   flag("--idle-timeout", &DaemonConfig::idle_timeout_s,
        "drop a stream after this many seconds without frames", "streams.idle_timeout_s");
   flag("--max-streams", &DaemonConfig::max_streams, "refuse new streams beyond this",

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <iterator>
 #include <functional>
 #include <limits>
 #include <msgpack.hpp>
@@ -11,6 +12,7 @@
 #include <set>
 
 #include "config.h"
+#include "phasecast/estimator/settings.h"
 #include "phasecast/error.h"
 #include "streams.h"
 
@@ -391,6 +393,43 @@ TEST(DaemonConfig, ErrorsNameTheFileLineAndKey) {
   expect_error("[runtime]\nlog_level = \"loud\"\n", "runtime.log_level");
   expect_error("[endpoints]\npose = \"tcp://127.0.0.1:5556\"\n", "three different endpoints");
   expect_error("[forecast\n", "bad.toml:1");
+  expect_error("[estimator]\nchange.framez = 5\n", "bad.toml:2: unknown key 'change.framez' in [estimator]");
+  expect_error("[estimator.change]\nframes = 2.5\n", "bad.toml:2: estimator.change.frames must be an integer");
+  expect_error("[estimator]\nhold.enabled = 1\n", "estimator.hold.enabled must be true or false");
+  expect_error("[estimator]\nchange.frames = 0\n", "change.frames must be >= 1, got 0");
+  std::filesystem::remove_all(dir);
+}
+
+TEST(DaemonConfig, EveryEstimatorSettingCanBeSetAndIsDocumentedInTheShippedFile) {
+  std::ifstream in(std::filesystem::path(PHASECAST_SOURCE_DIR) / "config" / "phasecastd.toml");
+  const std::string shipped{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  const auto dir = std::filesystem::temp_directory_path() / ("phasecast-est-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  for (const auto& s : estimator_settings()) {
+    EXPECT_NE(shipped.find(std::string("# ") + s.name + " = "), std::string::npos)
+        << s.name << " is not documented in config/phasecastd.toml";
+    // Set it to a value other than the default preset's, through a file, as a nested table
+    // where the name has one: the engine's config must then hold exactly that value.
+    const EstimatorConfig preset = EstimatorConfig::preset(Preset::kProduct);
+    const std::string value = s.is_bool() ? (s.value_text(preset) == "true" ? "false" : "true")
+                              : s.is_int() ? std::to_string(std::stoi(s.value_text(preset)) + 1)
+                                           : std::to_string(std::stod(s.value_text(preset)) * 0.5);
+    const std::string name = s.name;
+    const auto dot = name.find('.');
+    const std::string text = dot == std::string::npos
+                                 ? "[estimator]\n" + name + " = " + value + "\n"
+                                 : "[estimator." + name.substr(0, dot) + "]\n" + name.substr(dot + 1) + " = " + value + "\n";
+    std::ofstream(dir / "one.toml") << text;
+    DaemonConfig c;
+    load_config_file(dir / "one.toml", c);
+    const EstimatorConfig e = c.estimator();
+    EXPECT_EQ(s.value_text(e), s.is_bool() || s.is_int() ? value : s.value_text([&] {
+      EstimatorConfig x = preset;
+      std::get<2>(s.field)(x) = std::stod(value);
+      return x;
+    }())) << text;
+    EXPECT_NE(s.value_text(e), s.value_text(preset)) << text;
+  }
   std::filesystem::remove_all(dir);
 }
 
