@@ -36,39 +36,40 @@ int block_signals() {
   return fd;
 }
 
-}  // namespace
+using phasecast::daemon::DaemonConfig;
 
-int main(int argc, char** argv) {
-  using phasecast::daemon::DaemonConfig;
-  spdlog::set_default_logger(spdlog::stderr_color_mt("phasecastd"));
-  spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");
-
+/// The command line: flags over a config file over the built-in defaults.
+struct CommandLine {
   CLI::App app{
-      "phasecastd: forecasts human periodic motion (walking, running) 0.5 s ahead for many "
-      "streams.\n"
+      "phasecastd: forecasts human periodic motion (walking, running) 0.5 s ahead for many streams.\n"
       "Subscribes to pose frames (topic pose/<stream>), publishes one forecast per accepted frame\n"
       "(forecast/<stream>) and a status message once a second (status); control over REQ/REP\n"
       "(status, reset, reload). Wire contract: docs/protocol.md. With no arguments it serves the\n"
       "shipped default model on the default loopback endpoints. Settings come from the built-in\n"
       "defaults, then --config FILE (TOML, see config/phasecastd.toml), then these flags.\n"
       "Signals: SIGHUP reloads the model file, SIGINT/SIGTERM flush and exit 0."};
-  app.set_version_flag("--version", std::string("phasecastd ") + phasecast::version());
-  app.get_formatter()->column_width(34);
+  std::vector<std::function<void(DaemonConfig&)>> overrides;  // one per flag given
+  std::string config_file, model;
+  bool print_config = false;
 
+  CommandLine();
+  /// The defaults, then --config, then the flags; validated.
+  DaemonConfig config() const;
+
+ private:
   // Each flag overrides one config field; its help names the file key and shows the
   // built-in default, read from DaemonConfig itself so the two cannot drift apart.
-  const DaemonConfig defaults;
-  std::vector<std::function<void(DaemonConfig&)>> overrides;
-  auto flag = [&]<typename T>(const char* name, T DaemonConfig::*field, const std::string& help,
-                              const char* key) {
+  template <typename T>
+  void flag(const char* name, T DaemonConfig::*field, const std::string& help, const char* key) {
+    static const DaemonConfig defaults;
     auto value = std::make_shared<std::optional<T>>();
     app.add_option(name, *value, fmt::format("{} [{} = {}]", help, key, defaults.*field));
     overrides.push_back([value, field](DaemonConfig& c) {
       if (*value) c.*field = **value;
     });
-  };
+  }
   // An estimator override: unset means the preset's value, shown for both presets.
-  auto estimator_flag = [&](const char* name, const char* setting, const std::string& help) {
+  void estimator_flag(const char* name, const char* setting, const std::string& help) {
     auto value = std::make_shared<std::optional<double>>();
     using phasecast::EstimatorConfig;
     using phasecast::Preset;
@@ -80,59 +81,72 @@ int main(int argc, char** argv) {
     overrides.push_back([value, setting](DaemonConfig& c) {
       if (*value) c.estimator_overrides[setting] = **value;
     });
-  };
-  std::string config_file, model;
-  bool print_config = false;
-  app.add_option("-c,--config", config_file,
-                 "TOML configuration file (config/phasecastd.toml documents every key)")
+  }
+};
+
+CommandLine::CommandLine() {
+  app.set_version_flag("--version", std::string("phasecastd ") + phasecast::version());
+  app.get_formatter()->column_width(34);
+  app.add_option("-c,--config", config_file, "TOML configuration file (config/phasecastd.toml documents every key)")
       ->check(CLI::ExistingFile);
-  app.add_option("-m,--model", model,
-                 "model file to serve [model.path; default: the shipped config/default.pcm]");
-  flag("--pose-endpoint", &DaemonConfig::pose_endpoint, "SUB endpoint for pose frames",
-       "endpoints.pose");
-  flag("--forecast-endpoint", &DaemonConfig::forecast_endpoint,
-       "PUB endpoint for forecasts and status", "endpoints.forecast");
-  flag("--control-endpoint", &DaemonConfig::control_endpoint, "REP endpoint for control",
-       "endpoints.control");
+  app.add_option("-m,--model", model, "model file to serve [model.path; default: the shipped config/default.pcm]");
+  flag("--pose-endpoint", &DaemonConfig::pose_endpoint, "SUB endpoint for pose frames", "endpoints.pose");
+  flag("--forecast-endpoint", &DaemonConfig::forecast_endpoint, "PUB endpoint for forecasts and status",
+       "endpoints.forecast");
+  flag("--control-endpoint", &DaemonConfig::control_endpoint, "REP endpoint for control", "endpoints.control");
   flag("--preset", &DaemonConfig::preset, "estimator preset: default or paper", "model.preset");
   flag("--horizon", &DaemonConfig::horizon_s, "forecast horizon, seconds", "forecast.horizon_s");
   estimator_flag("--lambda", "forgetting", "forgetting factor of the on-line EM, (0, 1]");
   estimator_flag("--gate", "gate_level", "frame gate, median |normalised residual|");
   estimator_flag("--max-gap", "max_gap_s", "gap between frames that re-initialises a stream, s");
-  flag("--idle-timeout", &DaemonConfig::idle_timeout_s,
-       "drop a stream after this many seconds without frames", "streams.idle_timeout_s");
-  flag("--max-streams", &DaemonConfig::max_streams, "refuse new streams beyond this",
-       "streams.max_streams");
+  flag("--idle-timeout", &DaemonConfig::idle_timeout_s, "drop a stream after this many seconds without frames",
+       "streams.idle_timeout_s");
+  flag("--max-streams", &DaemonConfig::max_streams, "refuse new streams beyond this", "streams.max_streams");
   flag("--max-payload", &DaemonConfig::max_payload_bytes, "largest pose payload accepted, bytes",
        "streams.max_payload_bytes");
-  flag("-j,--threads", &DaemonConfig::threads, "worker threads, 0 = the number of cores",
-       "runtime.threads");
+  flag("-j,--threads", &DaemonConfig::threads, "worker threads, 0 = the number of cores", "runtime.threads");
   flag("--log-level", &DaemonConfig::log_level, "trace, debug, info, warn, error, critical or off",
        "runtime.log_level");
-  app.add_flag("--print-config", print_config,
-               "print the effective configuration as TOML and exit");
+  app.add_flag("--print-config", print_config, "print the effective configuration as TOML and exit");
+}
 
+DaemonConfig CommandLine::config() const {
+  DaemonConfig config;
+  if (!config_file.empty()) phasecast::daemon::load_config_file(config_file, config);
+  if (!model.empty()) config.model_path = model;
+  for (const auto& apply : overrides) apply(config);
+  if (config.model_path.empty()) config.model_path = phasecast::daemon::default_model_path();
+  config.validate();
+  return config;
+}
+
+/// Serve until SIGINT or SIGTERM; the process's exit code.
+int serve(const DaemonConfig& config) {
+  spdlog::set_level(spdlog::level::from_str(config.log_level));
+  spdlog::flush_on(spdlog::level::info);
+  const int signal_fd = block_signals();
+  phasecast::daemon::Server server(config);
+  const int rc = server.run(signal_fd);
+  ::close(signal_fd);
+  return rc;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  spdlog::set_default_logger(spdlog::stderr_color_mt("phasecastd"));
+  spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");
+  CommandLine cli;
   try {
-    app.parse(argc, argv);
-    DaemonConfig config;
-    if (!config_file.empty()) phasecast::daemon::load_config_file(config_file, config);
-    if (!model.empty()) config.model_path = model;
-    for (const auto& apply : overrides) apply(config);
-    if (config.model_path.empty()) config.model_path = phasecast::daemon::default_model_path();
-    config.validate();
-    if (print_config) {
+    cli.app.parse(argc, argv);
+    const DaemonConfig config = cli.config();
+    if (cli.print_config) {
       std::cout << config.to_toml();
       return 0;
     }
-    spdlog::set_level(spdlog::level::from_str(config.log_level));
-    spdlog::flush_on(spdlog::level::info);
-    const int signal_fd = block_signals();
-    phasecast::daemon::Server server(config);
-    const int rc = server.run(signal_fd);
-    ::close(signal_fd);
-    return rc;
+    return serve(config);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    return cli.app.exit(e);
   } catch (const phasecast::Error& e) {
     spdlog::critical("{}", e.what());
     return 1;

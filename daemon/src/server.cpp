@@ -216,6 +216,9 @@ struct Server::Worker {
   std::atomic<std::uint64_t> queued{0};  // frames handed to this worker and not yet handled
   CommandQueue commands;                 // main -> worker; each push is followed by one kCommand
   BufferPool buffers;
+  std::string topic_out;                   // work space of handle_frames: a forecast's topic...
+  std::vector<std::uint8_t> payload_out;   // ...and its encoding
+  std::vector<zmq::message_t> published;   // (topic, payload) pairs of one batch
   std::thread thread;
 };
 
@@ -413,47 +416,12 @@ void Server::hand_out(Receiver& rx) {
 
 void Server::worker_loop(Worker& w) {
   name_this_thread(fmt::format("pcd-worker-{}", w.index));
-  std::string topic_out;
-  std::vector<std::uint8_t> payload_out;
-  std::vector<zmq::message_t> published;  // (topic, payload) pairs of one batch
   for (;;) {
     zmq::message_t head;
     if (!w.inbox.recv(head)) continue;
     const Meta m = read_meta(head);
-    if (m.kind == Kind::kFrame) {  // m.parts frames of [parts received, topic, payload]
-      const auto now = Clock::now();
-      for (std::uint32_t i = 0; i < m.parts; ++i) {
-        zmq::message_t count, topic, payload;
-        (void)w.inbox.recv(count);
-        (void)w.inbox.recv(topic);
-        (void)w.inbox.recv(payload);
-        std::uint32_t parts = 0;
-        if (count.size() == sizeof parts) std::memcpy(&parts, count.data(), sizeof parts);
-        const Outcome o =
-            w.table.handle(topic.to_string_view(),
-                           {static_cast<const std::uint8_t*>(payload.data()), payload.size()},
-                           parts, now, topic_out, payload_out);
-        if (!o.published) {
-          w.log.dropped(o, now);
-          continue;
-        }
-        // Hand the encoded forecast to ZeroMQ without a copy; it returns the buffer to
-        // the pool once the last subscriber's copy is on the wire.
-        auto* owned = new std::vector<std::uint8_t>(std::move(payload_out));
-        published.emplace_back(topic_out.data(), topic_out.size());
-        published.emplace_back(owned->data(), owned->size(), &BufferPool::release,
-                               new BufferPool::Hint{&w.buffers, owned});
-        payload_out = std::move(*w.buffers.take());
-      }
-      w.queued.fetch_sub(m.parts, std::memory_order_relaxed);
-      if (!published.empty()) {
-        w.outbox.send(meta(Kind::kPublish, static_cast<std::uint32_t>(published.size() / 2)),
-                      zmq::send_flags::sndmore);
-        for (std::size_t i = 0; i < published.size(); ++i)
-          w.outbox.send(published[i], i + 1 < published.size() ? zmq::send_flags::sndmore
-                                                               : zmq::send_flags::none);
-        published.clear();
-      }
+    if (m.kind == Kind::kFrame) {
+      handle_frames(w, m.parts);
     } else if (m.kind == Kind::kShed) {  // m.parts topics
       const auto now = Clock::now();
       for (std::uint32_t i = 0; i < m.parts; ++i) {
@@ -462,31 +430,64 @@ void Server::worker_loop(Worker& w) {
         w.log.dropped(w.table.shed(topic.to_string_view()), now);
       }
     } else if (m.kind == Kind::kCommand) {
-      const std::shared_ptr<Command> own = w.commands.pop();
-      Command& c = *own;
-      switch (c.op) {
-        case Op::kReset:
-          c.existed = w.table.reset(c.stream);
-          break;
-        case Op::kSetModel:
-          w.table.set_model(c.model);
-          break;
-        case Op::kSnapshot: {
-          const auto now = Clock::now();
-          if (c.expire)
-            if (int n = w.table.expire(now))
-              spdlog::info("worker {}: dropped {} stream(s) idle for more than {} s", w.index, n,
-                           config_.idle_timeout_s);
-          w.table.snapshot(now, c.status);
-          break;
-        }
-      }
-      c.done.set_value();
+      run_in_worker(w, *w.commands.pop());
     } else if (m.kind == Kind::kStop) {
       w.outbox.send(meta(Kind::kDone), zmq::send_flags::none);
       return;
     }
   }
+}
+
+void Server::handle_frames(Worker& w, std::uint32_t frames) {
+  // `frames` frames of [parts received, topic, payload]; their forecasts go back as one batch.
+  const auto now = Clock::now();
+  for (std::uint32_t i = 0; i < frames; ++i) {
+    zmq::message_t count, topic, payload;
+    (void)w.inbox.recv(count);
+    (void)w.inbox.recv(topic);
+    (void)w.inbox.recv(payload);
+    std::uint32_t parts = 0;
+    if (count.size() == sizeof parts) std::memcpy(&parts, count.data(), sizeof parts);
+    const Outcome o = w.table.handle(topic.to_string_view(),
+                                     {static_cast<const std::uint8_t*>(payload.data()), payload.size()}, parts, now,
+                                     w.topic_out, w.payload_out);
+    if (!o.published) {
+      w.log.dropped(o, now);
+      continue;
+    }
+    // Hand the encoded forecast to ZeroMQ without a copy; it returns the buffer to the
+    // pool once the last subscriber's copy is on the wire.
+    auto* owned = new std::vector<std::uint8_t>(std::move(w.payload_out));
+    w.published.emplace_back(w.topic_out.data(), w.topic_out.size());
+    w.published.emplace_back(owned->data(), owned->size(), &BufferPool::release, new BufferPool::Hint{&w.buffers, owned});
+    w.payload_out = std::move(*w.buffers.take());
+  }
+  w.queued.fetch_sub(frames, std::memory_order_relaxed);
+  if (w.published.empty()) return;
+  w.outbox.send(meta(Kind::kPublish, static_cast<std::uint32_t>(w.published.size() / 2)), zmq::send_flags::sndmore);
+  for (std::size_t i = 0; i < w.published.size(); ++i)
+    w.outbox.send(w.published[i], i + 1 < w.published.size() ? zmq::send_flags::sndmore : zmq::send_flags::none);
+  w.published.clear();
+}
+
+void Server::run_in_worker(Worker& w, Command& c) {
+  switch (c.op) {
+    case Op::kReset:
+      c.existed = w.table.reset(c.stream);
+      break;
+    case Op::kSetModel:
+      w.table.set_model(c.model);
+      break;
+    case Op::kSnapshot: {
+      const auto now = Clock::now();
+      if (c.expire)
+        if (int n = w.table.expire(now))
+          spdlog::info("worker {}: dropped {} stream(s) idle for more than {} s", w.index, n, config_.idle_timeout_s);
+      w.table.snapshot(now, c.status);
+      break;
+    }
+  }
+  c.done.set_value();
 }
 
 void Server::run_command(const std::shared_ptr<Command>& cmd, int worker) {

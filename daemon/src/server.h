@@ -47,6 +47,8 @@ class Server {
   void read_poses(Receiver& rx);      // a burst of pose frames into per-worker batches
   void hand_out(Receiver& rx);        // the batches to the workers, or shed when a queue is full
   void worker_loop(Worker& w);
+  void handle_frames(Worker& w, std::uint32_t frames);  // a batch of frames in, its forecasts out
+  void run_in_worker(Worker& w, Command& c);            // a command, on the worker's thread
   proto::ControlReply handle_control(std::span<const std::uint8_t> request);
   proto::ControlReply reload(const std::filesystem::path& path);
   proto::DaemonStatus gather_status(bool expire);

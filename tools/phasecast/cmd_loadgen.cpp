@@ -393,92 +393,94 @@ nlohmann::ordered_json to_json(const RunResult& r) {
                                        : nlohmann::ordered_json()}};
 }
 
+/// Write `j` to --json, or an Error naming the file.
+void write_json(const LoadArgs& a, const nlohmann::ordered_json& j) {
+  if (!a.json) return;
+  std::ofstream out(*a.json);
+  out << j.dump(2) << '\n';
+  if (!out) throw Error(a.json->string() + ": cannot write the results");
+}
+
+/// --ceiling: the bare ZeroMQ transport of forecast- and pose-sized messages, and what the
+/// load's messages would cost of this machine's cores at that rate.
+void run_ceiling(const LoadArgs& a, const Model& model) {
+  fmt::print("phasecast loadgen: transport ceiling, bare ZeroMQ PUB -> SUB over loopback TCP as fast as it goes, "
+             "{} s each\n",
+             a.duration_s);
+  const int steps = static_cast<int>(std::lround(0.5 * model.rate_hz));
+  const int D = model.channel_count();
+  const std::vector<float> values(static_cast<std::size_t>(steps * D), 12.5f);
+  const std::vector<double> pose(static_cast<std::size_t>(D), 12.5), style(4, 0.0);
+  std::vector<std::uint8_t> forecast;
+  encode_forecast(proto::ForecastView{"ceiling-0", 1, 0.0, 1.0 / model.rate_hz, steps, D, values, values, 0.0, 0.0,
+                                      style, "tracking", pose},
+                  forecast);
+  proto::PoseFrame f;
+  f.stream = "ceiling-0";
+  f.seq = 1;
+  f.q = pose;
+  nlohmann::ordered_json j = nlohmann::ordered_json::array();
+  double cores_at_rate = 0.0;
+  for (const auto& [kind, payload] : {std::pair{std::string("forecast"), forecast}, {"pose", proto::encode_pose(f)}}) {
+    const Ceiling c = transport_ceiling(kind, payload, a.duration_s);
+    cores_at_rate += a.streams * a.rate_hz * c.cpu_us_per_message * 1e-6;
+    fmt::print("  {:<8} {:>6} bytes: {:>7.0f} messages/s, {:5.1f} us of CPU per message (sender + receiver)\n", kind,
+               c.message_bytes, c.messages_per_s, c.cpu_us_per_message);
+    j.push_back({{"target", "transport-ceiling"},
+                 {"kind", kind},
+                 {"message_bytes", c.message_bytes},
+                 {"messages", c.messages},
+                 {"seconds", c.seconds},
+                 {"messages_per_s", c.messages_per_s},
+                 {"cpu_us_per_message", c.cpu_us_per_message}});
+  }
+  fmt::print("  {} streams at {} Hz: the bare transport of their frames and forecasts alone takes {:.2f} cores of "
+             "this machine's {}\n",
+             a.streams, a.rate_hz, cores_at_rate, std::thread::hardware_concurrency());
+  write_json(a, j);
+}
+
+/// The load through phasecastd (and first through a bare echo with --echo), with the
+/// daemon's own counts.
+std::vector<RunResult> run_load(const LoadArgs& a, const Model& model, zmq::context_t& ctx) {
+  fmt::print("phasecast loadgen: {} streams at {} Hz for {} s (after {} s warm-up), latency frame sent -> forecast "
+             "received, ms\n",
+             a.streams, a.rate_hz, a.duration_s, a.warmup_s);
+  fmt::print("  {:<10} {:>7} {:>9} {:>9} {:>9} {:>6} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8}\n", "target", "streams",
+             "rate", "sent", "received", "lost", "drops", "p50", "p90", "p99", "p99.9", "max");
+  std::vector<RunResult> results;
+  if (a.echo || a.echo_only) {
+    Echo echo(ctx, static_cast<int>(std::lround(0.5 * model.rate_hz)), model.channel_count());
+    results.push_back(measure(ctx, "zmq-echo", echo.pose(), echo.forecast(), std::nullopt, model, a));
+    print(results.back());
+  }
+  if (a.echo_only) return results;
+  if (!daemon_status(ctx, a.control))
+    throw Error(fmt::format("no phasecastd answers on {} (start it, or use --echo-only)", a.control));
+  results.push_back(measure(ctx, "phasecastd", a.endpoint, a.forecast, a.control, model, a));
+  print(results.back());
+  const RunResult& d = results.back();
+  fmt::print("  daemon: {} of the {} frames sent (warm-up included) handled and published as forecasts, {} dropped\n",
+             d.daemon_published, d.total_sent, d.daemon_dropped);
+  if (std::isfinite(d.rss_per_stream_bytes))
+    fmt::print("  daemon memory: {:.1f} KiB per stream (resident, after - before)\n", d.rss_per_stream_bytes / 1024);
+  if (results.size() == 2)
+    fmt::print("  p99 ratio phasecastd / bare echo: {:.2f}\n", d.pct(0.99) / results.front().pct(0.99));
+  return results;
+}
+
 void run_loadgen(const LoadArgs& a) {
   install_stop_handler();
   const Model model = load_model(a.model);
-  zmq::context_t ctx(1);
-  std::vector<RunResult> results;
   if (a.ceiling) {
-    fmt::print(
-        "phasecast loadgen: transport ceiling, bare ZeroMQ PUB -> SUB over loopback TCP as fast "
-        "as it goes, {} s each\n",
-        a.duration_s);
-    const int steps = static_cast<int>(std::lround(0.5 * model.rate_hz));
-    const int D = model.channel_count();
-    const std::vector<float> values(static_cast<std::size_t>(steps * D), 12.5f);
-    const std::vector<double> pose(static_cast<std::size_t>(D), 12.5), style(4, 0.0);
-    std::vector<std::uint8_t> forecast;
-    encode_forecast(proto::ForecastView{"ceiling-0", 1, 0.0, 1.0 / model.rate_hz, steps, D, values,
-                                        values, 0.0, 0.0, style, "tracking", pose},
-                    forecast);
-    proto::PoseFrame f;
-    f.stream = "ceiling-0";
-    f.seq = 1;
-    f.q = pose;
-    nlohmann::ordered_json j = nlohmann::ordered_json::array();
-    double cores_at_rate = 0.0;
-    for (const auto& [kind, payload] :
-         {std::pair{std::string("forecast"), forecast}, {"pose", proto::encode_pose(f)}}) {
-      const Ceiling c = transport_ceiling(kind, payload, a.duration_s);
-      const double per_s = a.streams * a.rate_hz;
-      cores_at_rate += per_s * c.cpu_us_per_message * 1e-6;
-      fmt::print(
-          "  {:<8} {:>6} bytes: {:>7.0f} messages/s, {:5.1f} us of CPU per message (sender + "
-          "receiver)\n",
-          kind, c.message_bytes, c.messages_per_s, c.cpu_us_per_message);
-      j.push_back({{"target", "transport-ceiling"},
-                   {"kind", kind},
-                   {"message_bytes", c.message_bytes},
-                   {"messages", c.messages},
-                   {"seconds", c.seconds},
-                   {"messages_per_s", c.messages_per_s},
-                   {"cpu_us_per_message", c.cpu_us_per_message}});
-    }
-    fmt::print(
-        "  {} streams at {} Hz: the bare transport of their frames and forecasts alone takes "
-        "{:.2f} cores of this machine's {}\n",
-        a.streams, a.rate_hz, cores_at_rate, std::thread::hardware_concurrency());
-    if (a.json) std::ofstream(*a.json) << j.dump(2) << '\n';
+    run_ceiling(a, model);
     return;
   }
-  fmt::print(
-      "phasecast loadgen: {} streams at {} Hz for {} s (after {} s warm-up), latency frame sent -> "
-      "forecast "
-      "received, ms\n",
-      a.streams, a.rate_hz, a.duration_s, a.warmup_s);
-  fmt::print("  {:<10} {:>7} {:>9} {:>9} {:>9} {:>6} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8}\n",
-             "target", "streams", "rate", "sent", "received", "lost", "drops", "p50", "p90", "p99",
-             "p99.9", "max");
-  if (a.echo || a.echo_only) {
-    const int steps = static_cast<int>(std::lround(0.5 * model.rate_hz));
-    Echo echo(ctx, steps, model.channel_count());
-    results.push_back(
-        measure(ctx, "zmq-echo", echo.pose(), echo.forecast(), std::nullopt, model, a));
-    print(results.back());
-  }
-  if (!a.echo_only) {
-    if (!daemon_status(ctx, a.control))
-      throw Error(
-          fmt::format("no phasecastd answers on {} (start it, or use --echo-only)", a.control));
-    results.push_back(measure(ctx, "phasecastd", a.endpoint, a.forecast, a.control, model, a));
-    print(results.back());
-    const RunResult& d = results.back();
-    fmt::print(
-        "  daemon: {} of the {} frames sent (warm-up included) handled and published as forecasts, "
-        "{} dropped\n",
-        d.daemon_published, d.total_sent, d.daemon_dropped);
-    if (std::isfinite(d.rss_per_stream_bytes))
-      fmt::print("  daemon memory: {:.1f} KiB per stream (resident, after - before)\n",
-                 d.rss_per_stream_bytes / 1024);
-    if (results.size() == 2)
-      fmt::print("  p99 ratio phasecastd / bare echo: {:.2f}\n",
-                 d.pct(0.99) / results.front().pct(0.99));
-  }
-  if (a.json) {
-    nlohmann::ordered_json j = nlohmann::ordered_json::array();
-    for (const auto& r : results) j.push_back(to_json(r));
-    std::ofstream(*a.json) << j.dump(2) << '\n';
-  }
+  zmq::context_t ctx(1);
+  const std::vector<RunResult> results = run_load(a, model, ctx);
+  nlohmann::ordered_json j = nlohmann::ordered_json::array();
+  for (const auto& r : results) j.push_back(to_json(r));
+  write_json(a, j);
   for (const auto& r : results)
     if (r.bad) throw Error(fmt::format("{}: {} malformed messages received", r.target, r.bad));
 }

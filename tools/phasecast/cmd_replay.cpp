@@ -80,86 +80,90 @@ Take from_recording(const std::filesystem::path& path, const ReplayArgs& a) {
   return take;
 }
 
-void run_replay(const ReplayArgs& a) {
-  std::vector<Take> takes;
-  for (const auto& f : a.files)
-    takes.push_back(is_recording(f) ? from_recording(f, a) : from_amc(f, a));
-  std::size_t total = 0;
-  for (const auto& t : takes) total += t.t_s.size();
+/// The stream ids: --stream, or ID-0 .. ID-(N-1) with --streams N; each checked.
+std::vector<std::string> stream_ids(const ReplayArgs& a) {
   std::vector<std::string> ids;
-  for (int i = 0; i < a.streams; ++i)
-    ids.push_back(a.streams == 1 ? a.stream : fmt::format("{}-{}", a.stream, i));
+  for (int i = 0; i < a.streams; ++i) ids.push_back(a.streams == 1 ? a.stream : fmt::format("{}-{}", a.stream, i));
   for (const auto& id : ids)
     if (!proto::valid_stream_id(id))
       throw Error(fmt::format("stream id '{}' must match [A-Za-z0-9_.-]{{1,64}}", id));
+  return ids;
+}
 
-  install_stop_handler();
-  zmq::context_t ctx(1);
-  if (a.reset) {
-    // A fresh start on the daemon's side, so seq and t may begin again at 0.
-    int done = 0;
-    for (const auto& id : ids) {
-      const auto r = control_request(ctx, a.control, {"reset", id, std::nullopt},
-                                     std::chrono::milliseconds(2000));
-      if (!r) {
-        spdlog::warn(
-            "no reply from the control endpoint {}: streams not reset (frames whose seq and t do "
-            "not "
-            "increase past what the daemon saw last will be dropped)",
-            a.control);
-        break;
-      }
-      ++done;
+/// A fresh start on the daemon's side, so that seq and t may begin again at 0.
+void reset_streams(zmq::context_t& ctx, const ReplayArgs& a, const std::vector<std::string>& ids) {
+  int done = 0;
+  for (const auto& id : ids) {
+    if (!control_request(ctx, a.control, {"reset", id, std::nullopt}, std::chrono::milliseconds(2000))) {
+      spdlog::warn(
+          "no reply from the control endpoint {}: streams not reset (frames whose seq and t do not increase past "
+          "what the daemon saw last will be dropped)",
+          a.control);
+      break;
     }
-    if (done) spdlog::info("reset {} stream(s) on the daemon", done);
+    ++done;
   }
-  zmq::socket_t pub = connect_pose_publisher(
-      ctx, a.endpoint, std::chrono::milliseconds(static_cast<int>(a.wait_s * 1000)));
-  spdlog::info("replaying {} file(s), {} frames ({:.1f} s at {} Hz) on {} stream(s) '{}'{}, {}",
-               takes.size(), total, total / a.rate_hz, a.rate_hz, ids.size(), ids.front(),
-               ids.size() > 1 ? "..." : "",
-               a.max_rate ? "as fast as possible" : fmt::format("at {}x speed", a.speed));
+  if (done) spdlog::info("reset {} stream(s) on the daemon", done);
+}
 
+/// Sends the takes back to back, paced by their frame times (or as fast as possible).
+struct Player {
   using Clock = std::chrono::steady_clock;
-  const auto start = Clock::now();
-  auto next_progress = start + std::chrono::seconds(2);
+  const ReplayArgs& a;
+  const std::vector<std::string>& ids;
+  zmq::socket_t& pub;
+  Clock::time_point start = Clock::now(), next_progress = start + std::chrono::seconds(2);
   std::uint64_t seq_offset = 0, sent = 0, frames_sent = 0;
   double t_offset = 0.0;  // source time of the current take's first frame
-  const double dt = 1.0 / a.rate_hz;
-  for (int pass = 0; !g_stop && (pass == 0 || a.loop); ++pass) {
-    for (const Take& take : takes) {
-      spdlog::info("replay: {} ({} frames) from t = {:.3f} s", take.name, take.t_s.size(),
-                   t_offset);
-      proto::PoseFrame f;
-      if (!take.channels.empty()) f.channels = take.channels;
-      for (std::size_t i = 0; i < take.t_s.size() && !g_stop; ++i) {
-        f.t = t_offset + take.t_s[i];
-        f.seq = seq_offset + take.seq[i];
-        ++frames_sent;
-        f.q = take.q[i];
-        if (!a.max_rate)
-          std::this_thread::sleep_until(start + std::chrono::duration_cast<Clock::duration>(
-                                                    std::chrono::duration<double>(f.t / a.speed)));
-        for (const auto& id : ids) {
-          f.stream = id;
-          send_message(pub, proto::pose_topic(id), proto::encode_pose(f));
-          ++sent;
-        }
-        if (Clock::now() >= next_progress) {
-          spdlog::info("replay: {} frames sent ({} per stream), t = {:.2f} s", sent, frames_sent,
-                       f.t);
-          next_progress += std::chrono::seconds(2);
-        }
+
+  void play(const Take& take) {
+    spdlog::info("replay: {} ({} frames) from t = {:.3f} s", take.name, take.t_s.size(), t_offset);
+    proto::PoseFrame f;
+    if (!take.channels.empty()) f.channels = take.channels;
+    for (std::size_t i = 0; i < take.t_s.size() && !g_stop; ++i) {
+      f.t = t_offset + take.t_s[i];
+      f.seq = seq_offset + take.seq[i];
+      ++frames_sent;
+      f.q = take.q[i];
+      if (!a.max_rate)
+        std::this_thread::sleep_until(
+            start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(f.t / a.speed)));
+      for (const auto& id : ids) {
+        f.stream = id;
+        send_message(pub, proto::pose_topic(id), proto::encode_pose(f));
+        ++sent;
       }
-      if (take.t_s.empty()) continue;
-      t_offset += take.t_s.back() + dt;  // the next take starts one frame later
-      seq_offset += take.seq.back() + 1;
+      if (Clock::now() >= next_progress) {
+        spdlog::info("replay: {} frames sent ({} per stream), t = {:.2f} s", sent, frames_sent, f.t);
+        next_progress += std::chrono::seconds(2);
+      }
     }
+    if (take.t_s.empty()) return;
+    t_offset += take.t_s.back() + 1.0 / a.rate_hz;  // the next take starts one frame later
+    seq_offset += take.seq.back() + 1;
   }
-  const double wall = std::chrono::duration<double>(Clock::now() - start).count();
+};
+
+void run_replay(const ReplayArgs& a) {
+  std::vector<Take> takes;
+  for (const auto& f : a.files) takes.push_back(is_recording(f) ? from_recording(f, a) : from_amc(f, a));
+  std::size_t total = 0;
+  for (const auto& t : takes) total += t.t_s.size();
+  const std::vector<std::string> ids = stream_ids(a);
+  install_stop_handler();
+  zmq::context_t ctx(1);
+  if (a.reset) reset_streams(ctx, a, ids);
+  zmq::socket_t pub =
+      connect_pose_publisher(ctx, a.endpoint, std::chrono::milliseconds(static_cast<int>(a.wait_s * 1000)));
+  spdlog::info("replaying {} file(s), {} frames ({:.1f} s at {} Hz) on {} stream(s) '{}'{}, {}", takes.size(), total,
+               total / a.rate_hz, a.rate_hz, ids.size(), ids.front(), ids.size() > 1 ? "..." : "",
+               a.max_rate ? "as fast as possible" : fmt::format("at {}x speed", a.speed));
+  Player player{a, ids, pub};
+  for (int pass = 0; !g_stop && (pass == 0 || a.loop); ++pass)
+    for (const Take& take : takes) player.play(take);
+  const double wall = std::chrono::duration<double>(Player::Clock::now() - player.start).count();
   spdlog::info("replay: {} {} frames on {} stream(s) in {:.2f} s ({:.0f} frames/s)",
-               g_stop ? "interrupted after" : "sent", sent, ids.size(), wall,
-               sent / std::max(wall, 1e-9));
+               g_stop ? "interrupted after" : "sent", player.sent, ids.size(), wall, player.sent / std::max(wall, 1e-9));
 }
 
 }  // namespace

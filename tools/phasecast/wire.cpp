@@ -145,63 +145,66 @@ bool is_recording(const std::filesystem::path& path) {
          std::string_view::npos;
 }
 
+namespace {
+
+/// The header map: the magic and the format checked, the channel names kept. Returns what
+/// is wrong, or "" when it is a header this build reads.
+std::string read_header(const msgpack::object& o, Recording& rec) {
+  if (o.type != msgpack::type::MAP) return "not a phasecast recording (no header map)";
+  bool magic = false;
+  for (uint32_t i = 0; i < o.via.map.size; ++i) {
+    const auto& kv = o.via.map.ptr[i];
+    if (kv.key.type != msgpack::type::STR) continue;
+    const std::string_view key(kv.key.via.str.ptr, kv.key.via.str.size);
+    if (key == "magic")
+      magic = kv.val.type == msgpack::type::STR && kv.val.as<std::string>() == kMagic;
+    else if (key == "format" && (kv.val.type != msgpack::type::POSITIVE_INTEGER || kv.val.via.u64 != kFormat))
+      return fmt::format("recording format {} is not supported (this build reads {})",
+                         kv.val.type == msgpack::type::POSITIVE_INTEGER ? kv.val.via.u64 : 0, kFormat);
+    else if (key == "channels")
+      rec.channels = kv.val.as<std::vector<std::string>>();
+  }
+  return magic ? "" : "not a phasecast recording (wrong magic)";
+}
+
+/// One record [kind, wall_s, topic, payload]: a pose frame or a forecast's frame into
+/// its stream (other kinds, which newer writers may add, are skipped). Returns what is
+/// wrong, or "".
+std::string read_record(const msgpack::object& o, Recording& rec) {
+  if (o.type != msgpack::type::ARRAY || o.via.array.size != 4 || o.via.array.ptr[0].type != msgpack::type::STR ||
+      o.via.array.ptr[2].type != msgpack::type::STR || o.via.array.ptr[3].type != msgpack::type::BIN)
+    return "expected [kind, wall_s, topic, payload]";
+  const std::string kind = o.via.array.ptr[0].as<std::string>();
+  const std::string topic = o.via.array.ptr[2].as<std::string>();
+  const auto& bin = o.via.array.ptr[3].via.bin;
+  const std::span<const std::uint8_t> payload(reinterpret_cast<const std::uint8_t*>(bin.ptr), bin.size);
+  if (kind == "pose") {
+    auto d = proto::decode_pose(topic, payload);
+    if (auto* rej = std::get_if<proto::Rejection>(&d)) return "bad pose frame: " + rej->detail;
+    auto& f = std::get<proto::PoseFrame>(d);
+    if (f.channels && rec.channels.empty()) rec.channels = *f.channels;
+    rec.streams[f.stream].push_back({f.seq, f.t, std::move(f.q)});
+    ++rec.poses;
+  } else if (kind == "forecast") {
+    auto d = proto::decode_forecast(topic, payload);
+    if (auto* rej = std::get_if<proto::Rejection>(&d)) return "bad forecast: " + rej->detail;
+    const auto& m = std::get<proto::ForecastMessage>(d);
+    if (m.observed.empty()) return "forecast without the observed frame 'q' (recorded from an older daemon?)";
+    rec.streams[m.stream].push_back({m.seq, m.t, m.observed});
+    ++rec.forecasts;
+  }
+  return "";
+}
+
+}  // namespace
+
 Recording read_recording(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(fmt::format("{}: cannot open the recording", path.string()));
   msgpack::unpacker unpacker;
   Recording rec;
   std::uint64_t index = 0;  // 0 = the header, then records 1, 2, ...
-  auto fail = [&](const std::string& why) {
-    throw Error(fmt::format("{}: record {}: {}", path.string(), index, why));
-  };
-  auto handle = [&](const msgpack::object& o) {
-    if (index == 0) {
-      if (o.type != msgpack::type::MAP) fail("not a phasecast recording (no header map)");
-      bool magic = false;
-      for (uint32_t i = 0; i < o.via.map.size; ++i) {
-        const auto& kv = o.via.map.ptr[i];
-        if (kv.key.type != msgpack::type::STR) continue;
-        const std::string_view key(kv.key.via.str.ptr, kv.key.via.str.size);
-        if (key == "magic")
-          magic = kv.val.type == msgpack::type::STR && kv.val.as<std::string>() == kMagic;
-        else if (key == "format" &&
-                 (kv.val.type != msgpack::type::POSITIVE_INTEGER || kv.val.via.u64 != kFormat))
-          fail(fmt::format("recording format {} is not supported (this build reads {})",
-                           kv.val.type == msgpack::type::POSITIVE_INTEGER ? kv.val.via.u64 : 0,
-                           kFormat));
-        else if (key == "channels")
-          rec.channels = kv.val.as<std::vector<std::string>>();
-      }
-      if (!magic) fail("not a phasecast recording (wrong magic)");
-      return;
-    }
-    if (o.type != msgpack::type::ARRAY || o.via.array.size != 4 ||
-        o.via.array.ptr[0].type != msgpack::type::STR ||
-        o.via.array.ptr[2].type != msgpack::type::STR ||
-        o.via.array.ptr[3].type != msgpack::type::BIN)
-      fail("expected [kind, wall_s, topic, payload]");
-    const std::string kind = o.via.array.ptr[0].as<std::string>();
-    const std::string topic = o.via.array.ptr[2].as<std::string>();
-    const auto& bin = o.via.array.ptr[3].via.bin;
-    const std::span<const std::uint8_t> payload(reinterpret_cast<const std::uint8_t*>(bin.ptr),
-                                                bin.size);
-    if (kind == "pose") {
-      auto d = proto::decode_pose(topic, payload);
-      if (auto* rej = std::get_if<proto::Rejection>(&d)) fail("bad pose frame: " + rej->detail);
-      auto& f = std::get<proto::PoseFrame>(d);
-      if (f.channels && rec.channels.empty()) rec.channels = *f.channels;
-      rec.streams[f.stream].push_back({f.seq, f.t, std::move(f.q)});
-      ++rec.poses;
-    } else if (kind == "forecast") {
-      auto d = proto::decode_forecast(topic, payload);
-      if (auto* rej = std::get_if<proto::Rejection>(&d)) fail("bad forecast: " + rej->detail);
-      const auto& m = std::get<proto::ForecastMessage>(d);
-      if (m.observed.empty())
-        fail("forecast without the observed frame 'q' (recorded from an older daemon?)");
-      rec.streams[m.stream].push_back({m.seq, m.t, m.observed});
-      ++rec.forecasts;
-    }  // other kinds (e.g. status) are skipped: newer writers may add them
-  };
+  auto fail = [&](const std::string& why) { throw Error(fmt::format("{}: record {}: {}", path.string(), index, why)); };
   try {
     for (;;) {
       unpacker.reserve_buffer(1 << 16);
@@ -210,7 +213,8 @@ Recording read_recording(const std::filesystem::path& path) {
       unpacker.buffer_consumed(got);
       msgpack::object_handle oh;
       while (unpacker.next(oh)) {
-        handle(oh.get());
+        if (const std::string why = index == 0 ? read_header(oh.get(), rec) : read_record(oh.get(), rec); !why.empty())
+          fail(why);
         ++index;
       }
       if (got == 0) break;
@@ -222,8 +226,8 @@ Recording read_recording(const std::filesystem::path& path) {
   }
   if (index == 0) fail("empty file");
   if (unpacker.nonparsed_size() > 0)
-    spdlog::warn("{}: the last record is cut short ({} bytes); read the {} whole records before it",
-                 path.string(), unpacker.nonparsed_size(), index - 1);
+    spdlog::warn("{}: the last record is cut short ({} bytes); read the {} whole records before it", path.string(),
+                 unpacker.nonparsed_size(), index - 1);
   return rec;
 }
 
