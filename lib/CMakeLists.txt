@@ -18,6 +18,7 @@ add_library(phasecast
   src/estimator/cycle_memory.cpp
   src/estimator/forecast.cpp
   src/estimator/forecast_noise.cpp
+  src/estimator/forecaster.cpp
   src/estimator/hold_fallback.cpp
   src/estimator/measurement.cpp
   src/estimator/online_em.cpp

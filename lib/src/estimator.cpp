@@ -138,7 +138,8 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
       memory_(D_, cfg_.cycle_memory),
       carry_(D_, cfg_.carry, model_->rate_hz),
       hold_(D_, cfg_.hold),
-      em_(D_, cfg_.em, cfg_.forgetting, cfg_.gate_level, model_->mean_style) {
+      em_(D_, cfg_.em, cfg_.forgetting, cfg_.gate_level, model_->mean_style),
+      forecaster_(table_, q_forecast_, cfg_.unseen_shrink) {
   if (table_->channels() != D_ || table_->styles() != J_)
     throw Error("Estimator: basis table does not match the model");
   // The initial speed: the training's mean omega; its prior sd their spread (at least 0.1 rad/s).
@@ -154,7 +155,7 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
   // Work space, sized once: no allocation per frame.
   for (Eigen::VectorXd* v : {&mu_, &dmu_, &r_, &rinv_, &filter_rinv_, &weight_, &z_, &sorted_, &mw_, &inlier_, &seen_, &y0_})
     v->resize(D_);
-  for (Eigen::VectorXf* v : {&resid_f_, &b_f_, &now_f_, &shrink_f_, &r_eff_f_, &pulled_f_}) v->resize(D_);
+  pulled_f_.resize(D_);
   M_.resize(D_, J_);
   reset();
 }

@@ -17,6 +17,7 @@
 #include "phasecast/estimator/change_detector.h"
 #include "phasecast/estimator/cycle_memory.h"
 #include "phasecast/estimator/forecast_noise.h"
+#include "phasecast/estimator/forecaster.h"
 #include "phasecast/estimator/frame_history.h"
 #include "phasecast/estimator/hold_fallback.h"
 #include "phasecast/estimator/lock_stability.h"
@@ -95,14 +96,6 @@ struct UpdateResult {
   int observed = 0;          ///< channels observed in the frame
 };
 
-/// N-step forecast; column k - 1 is step k (1..N) at t + k dt, so the column-major
-/// storage is step-major as on the wire. Single precision, as sent.
-struct Forecast {
-  double dt_s = 0.0;
-  Eigen::MatrixXf mean;  ///< D x N, degrees
-  Eigen::MatrixXf std;   ///< D x N, degrees
-};
-
 class Estimator {
  public:
   static constexpr int kInitPhases = 128;     ///< phase grid of the (re)initialisation: 2.8 deg of phase
@@ -177,10 +170,6 @@ class Estimator {
   void update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, double dt);
   /// The hold fallback: score this frame, then predict t + h for its next score.
   void arbitrate(double t_s, double dt, const Eigen::Ref<const Eigen::VectorXd>& y);
-  /// One forecast step over the D channels (the hot loop; see estimator.cpp).
-  static void forecast_step(int D, const float* b, const CycleCell& cell, float beta, const float* res, const float* r,
-                            float r_keep, const float* r_young, float latent, const float* dmu, float p_phi,
-                            const float* now, const float* shrink, float* mu, float* sd);
 
   std::shared_ptr<const Model> model_;
   std::shared_ptr<const BasisTable> table_;
@@ -210,6 +199,7 @@ class Estimator {
   ResidualCarry carry_;
   HoldFallback hold_;
   OnlineEm em_;
+  mutable Forecaster forecaster_;  // its work space changes with every forecast, the state never
   // Work space (no per-frame allocation).
   mutable Eigen::MatrixXd M_;  // D x J
   mutable Eigen::VectorXd mu_, dmu_, r_, weight_, z_, sorted_;
@@ -217,9 +207,6 @@ class Estimator {
   // filter takes it times min(u, 1) (filter_rinv_, when that is below 1), the M-step
   // times u.
   mutable Eigen::VectorXd rinv_, filter_rinv_;
-  mutable Eigen::MatrixXf dmu_steps_;  // D x steps: the forecast's d mu / d phi per step
-  mutable Eigen::VectorXd latent_steps_;  // steps: its latent GP variance per step
-  mutable Eigen::VectorXf b_f_, r_eff_f_, resid_f_, now_f_, shrink_f_;  // forecast work space (single precision)
   Eigen::VectorXf pulled_f_;        // D: the memory-pulled pose of the frame (update_residual)
   Eigen::VectorXd mw_;              // D: M w, when the M-step does not run (adapt off)
   Eigen::VectorXd inlier_;          // D: the frame without its outlying channels (NaN there)
