@@ -423,11 +423,10 @@ TEST(DaemonConfig, EveryEstimatorSettingCanBeSetAndIsDocumentedInTheShippedFile)
     DaemonConfig c;
     load_config_file(dir / "one.toml", c);
     const EstimatorConfig e = c.estimator();
-    EXPECT_EQ(s.value_text(e), s.is_bool() || s.is_int() ? value : s.value_text([&] {
-      EstimatorConfig x = preset;
-      std::get<2>(s.field)(x) = std::stod(value);
-      return x;
-    }())) << text;
+    if (s.is_bool() || s.is_int())
+      EXPECT_EQ(s.value_text(e), value) << text;
+    else
+      EXPECT_EQ(std::stod(s.value_text(e)), std::stod(value)) << text;
     EXPECT_NE(s.value_text(e), s.value_text(preset)) << text;
   }
   std::filesystem::remove_all(dir);
