@@ -25,6 +25,8 @@ add_executable(phasecast_unit_tests
   unit/estimator/test_frame_history.cpp
   unit/estimator/test_online_em.cpp
   unit/estimator/test_forecaster.cpp
+  unit/estimator/test_measurement.cpp
+  unit/estimator/test_acquisition.cpp
 )
 target_link_libraries(phasecast_unit_tests PRIVATE phasecast GTest::gtest_main phasecast_warnings)
 # lib/src for the white-box test of the kernels' internal helpers (test_kernel.cpp).

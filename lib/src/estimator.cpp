@@ -1,8 +1,8 @@
 // The estimator's facade: its settings, its state's life cycle and the per-frame update,
-// which reads as the paper's steps in order. The steps' bodies are in estimator/:
-// measurement.cpp (linearise), acquisition.cpp (start and re-acquire), online_em.cpp (the
-// M-step), forecast.cpp, and the components beyond the paper (cycle memory, residual
-// carry, hold fallback, forecast noise, change detector, lock stability) in their own files.
+// which reads as the paper's steps in order. The steps' bodies are components in
+// estimator/: measurement (linearise, adapted R), acquisition (start and re-acquire),
+// online_em (the M-step), forecaster, and those beyond the paper (cycle memory, residual
+// carry, hold fallback, forecast noise, change detector, lock stability).
 #include "phasecast/estimator.h"
 
 #include <algorithm>
@@ -30,6 +30,16 @@ std::shared_ptr<const Model> require_model(std::shared_ptr<const Model> model,
 EstimatorConfig validated(const EstimatorConfig& config) {
   config.validate();
   return config;
+}
+
+double robust_scale_sd(const EstimatorConfig& c) { return c.robust ? c.robust_scale : 0.0; }
+
+MeasurementConfig measurement_config(const EstimatorConfig& c) {
+  return {robust_scale_sd(c), c.change.quantile, c.r_adapt_s};
+}
+
+AcquisitionConfig acquisition_config(const EstimatorConfig& c) {
+  return {robust_scale_sd(c), c.history_frames, c.speed_check_s};
 }
 
 /// The recent frames kept: the lock search's, and speed_check_s of frames at up to
@@ -130,8 +140,9 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
       q_forecast_{model_->q_omega * cfg_.forecast_q_scale, model_->q_phase * cfg_.forecast_q_scale},
       omega_lo_(cfg_.clamp_omega ? 0.5 * model_->omega_min : -kInf),
       omega_hi_(cfg_.clamp_omega ? 2.0 * model_->omega_max : kInf),
-      r_floor_(noise_floor_deg2(*model_, cfg_)),
       history_(D_, history_capacity(cfg_)),
+      measurement_(measurement_config(cfg_), noise_floor_deg2(*model_, cfg_)),
+      acquisition_(model_, table_, acquisition_config(cfg_)),
       change_(cfg_.change, cfg_.gate_level),
       stability_(cfg_.stability),
       forecast_noise_(D_, cfg_.forecast_r_s, cfg_.r_min_deg, model_->rate_hz),
@@ -142,19 +153,8 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
       forecaster_(table_, q_forecast_, cfg_.unseen_shrink) {
   if (table_->channels() != D_ || table_->styles() != J_)
     throw Error("Estimator: basis table does not match the model");
-  // The initial speed: the training's mean omega; its prior sd their spread (at least 0.1 rad/s).
-  const auto trials = static_cast<double>(model_->training.size());
-  omega_mean_ = 0.0;
-  for (const auto& t : model_->training) omega_mean_ += kTwoPi / t.period_s;
-  omega_mean_ = model_->training.empty() ? 0.5 * (model_->omega_min + model_->omega_max) : omega_mean_ / trials;
-  omega_spread_ = 0.0;
-  for (const auto& t : model_->training) omega_spread_ += std::pow(kTwoPi / t.period_s - omega_mean_, 2);
-  omega_spread_ = model_->training.size() > 1 ? std::sqrt(omega_spread_ / (trials - 1.0))
-                                              : 0.25 * (model_->omega_max - model_->omega_min);
-  omega_spread_ = std::max(omega_spread_, 0.1);
   // Work space, sized once: no allocation per frame.
-  for (Eigen::VectorXd* v : {&mu_, &dmu_, &r_, &rinv_, &filter_rinv_, &weight_, &z_, &sorted_, &mw_, &inlier_, &seen_, &y0_})
-    v->resize(D_);
+  for (Eigen::VectorXd* v : {&mu_, &dmu_, &mw_, &inlier_}) v->resize(D_);
   pulled_f_.resize(D_);
   M_.resize(D_, J_);
   reset();
@@ -164,17 +164,18 @@ void Estimator::reset() {
   initialised_ = false;
   t_ = t_init_ = t_start_ = 0.0;
   frames_ = 0;
-  r_eff_ = r_floor_;
   last_level_ = 0.0;
-  rejected_run_ = implausible_run_ = 0;
+  rejected_run_ = 0;
   history_.clear();
+  measurement_.reset();
+  acquisition_.reset();
   change_.reset();
   stability_.reset();
-  forecast_noise_.restart(r_floor_);
+  forecast_noise_.restart(measurement_.floor_deg2());
   memory_.clear();
   carry_.reset();
   hold_.reset();
-  ekf_.reset(omega_mean_, 0.0, Eigen::Matrix2d::Identity());
+  ekf_.reset(acquisition_.omega_mean(), 0.0, Eigen::Matrix2d::Identity());
   em_.reset();
 }
 
@@ -207,6 +208,20 @@ double Estimator::frame_worth(double dt) const {
   return dt > 0.0 ? std::min(kMaxFrameWorth, dt * model_->rate_hz) : 1.0;
 }
 
+inline double Estimator::predict(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, UpdateResult& res) {
+  const bool gap = initialised_ && t_s - t_ > cfg_.max_gap_s;
+  if (initialised_ && !gap) {
+    ekf_.predict(t_s - t_, q_);
+    return t_s - t_;
+  }
+  if (res.observed == 0) return 0.0;  // nothing to start from: stay uninitialised
+  if (gap) em_.restart();
+  initialise(t_s, y, 1);
+  t_start_ = t_s;
+  res.initialised = true;
+  return 0.0;
+}
+
 UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y) {
   check_frame(t_s, y);
   UpdateResult res;
@@ -215,25 +230,11 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
 
   // (1) Predict: x_{t|t-1} = A x_{t-1}, P = A P A^T + Q dt (eq. 17-18); or start a track
   //     by a grid search when there is none (the first frame, or after a gap).
-  const bool gap = initialised_ && t_s - t_ > cfg_.max_gap_s;
-  if (!initialised_ || gap) {
-    if (res.observed == 0) {  // nothing to start from: stay uninitialised
-      t_ = t_s;
-      ++frames_;
-      return res;
-    }
-    if (gap) em_.restart();
-    initialise(t_s, y, 1);
-    t_start_ = t_s;
-    res.initialised = true;
-  } else {
-    ekf_.predict(t_s - t_, q_);
-  }
-  const double dt = res.initialised ? 0.0 : t_s - t_;
+  const double dt = predict(t_s, y, res);
   const double u = frame_worth(dt), info = std::min(1.0, u);
   t_ = t_s;
   ++frames_;
-  if (res.observed == 0) return res;  // prediction only
+  if (res.observed == 0) return res;  // prediction only, or nothing to start from
 
   // (2) Linearise at the prediction: r = y - M(phi) w - b, z = r / sqrt(R + dmu^2 P_phiphi),
   //     robust weights (eq. 19).
@@ -256,7 +257,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
   rejected_run_ = 0;
   // (5) Correct: x_t = x_{t|t-1} + K r in information form (eq. 20-23).
   const double phi_prior = ekf_.phase();
-  ekf_.correct(r_, dmu_, info < 1.0 ? filter_rinv_ : rinv_);
+  ekf_.correct(measurement_.residual_deg(), measurement_.slope_deg_per_rad(), measurement_.filter_precision());
   if (cfg_.clamp_omega) ekf_.clamp_omega(omega_lo_, omega_hi_);
   res.accepted = true;
   history_.set_latest_phase(ekf_.phase());
@@ -264,7 +265,7 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
   if (cfg_.relock && !res.initialised && relock(t_s, y)) res.initialised = res.relocked = true;
   // (7) Noise: the change detector's long run, the adapted R, the forecast's own noise.
   change_.follow(dt);
-  adapt_noise(y, dt);
+  measurement_.adapt_noise(y, dt);
   if (cfg_.forecast_r_s > 0.0 && dt > 0.0 && !res.initialised) update_forecast_noise(phi_prior, dt);
   if (dt > 0.0) carry_.note_interval(dt);
   // (8) M-step: the style and the offsets (eq. 13-16, 25-28).
@@ -275,13 +276,53 @@ UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorX
   return res;
 }
 
+double Estimator::linearise(const Eigen::Ref<const Eigen::VectorXd>& y, double info) {
+  const FrameLevel level = measurement_.linearise(y, *table_, ekf_.phase(), ekf_.covariance()(1, 1), em_.style(),
+                                                  em_.offset(), info);
+  change_.observe(level.change_abs_z);
+  return level.median_abs_z;
+}
+
+void Estimator::initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, int recent) {
+  start_track(t_s, acquisition_.search(history_, search_model(), t_s, y, recent));
+}
+
+void Estimator::start_track(double t_s, const Lock& lock) {
+  const double sd_omega = acquisition_.omega_spread(), sd_phi = Acquisition::phase_spread();
+  ekf_.reset(lock.omega_rad_s, lock.phase_rad, Eigen::Vector2d(sd_omega * sd_omega, sd_phi * sd_phi).asDiagonal());
+  initialised_ = true;
+  t_init_ = t_s;
+  if (history_.size() > 0 && history_.time_s(1) == t_s) history_.set_latest_phase(lock.phase_rad);  // the new track's
+  carry_.restart();  // residuals from before are not this track's
+  memory_.clear();
+  change_.restart();
+  acquisition_.restart();
+  rejected_run_ = 0;
+}
+
+bool Estimator::relock(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y) {
+  if (!acquisition_.lock_lost(t_s, ekf_.omega(), history_.size())) return false;
+  const TrackNow track{ekf_.phase(), ekf_.omega(), t_init_, hold_.still_since_s()};
+  const std::optional<Lock> lock = acquisition_.relock(history_, search_model(), t_s, y, track);
+  if (!lock) return false;
+  // Relocks that keep failing on a track that had been going (a person who stood still
+  // and walks on): the style and offsets learned meanwhile are the stand's, so start
+  // them afresh, as a detected change does. Not in a stream's first seconds, where a few
+  // relocks are the normal search and what was learned helps.
+  if (stability_.unstable(t_) && t_s - t_start_ > LockStability::kWindowS) forget_the_person();
+  start_track(t_s, *lock);
+  stability_.note(t_s);
+  return true;
+}
+
 void Estimator::update_forecast_noise(double phi_prior, double dt) {
   // What the forecast would have said for this frame: the memory-pulled pose, moved
   // towards the held pose as the forecast is, at the predicted phase with the state before
   // this frame (which is in neither the style nor the memory yet). The carry is left out
   // here and accounted per step in forecast().
   const bool holding = cfg_.hold.enabled && hold_.weight() > 0.0f;
-  forecast_noise_.update(dt, seen_.data(), y0_.data(), mu_.data(), memory_.cell(phi_prior),
+  forecast_noise_.update(dt, measurement_.seen(), measurement_.observed_deg(), measurement_.pose_deg().data(),
+                         memory_.cell(phi_prior),
                          hold_.latest_frame(),  // the frame before this one
                          holding ? hold_.weight() : 0.0f);
 }
@@ -290,7 +331,8 @@ void Estimator::update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, 
   // A channel the robust weights have all but discarded (|z| beyond the gate: a flipped
   // or wrapped angle, a marker swap) is left out here too, as if unobserved: the carry
   // would add its jump to the next forecasts, and the memory would keep it for cycles.
-  inlier_ = (frame.array().isFinite() && z_.array().abs() <= cfg_.gate_level).select(frame, kNaN);
+  const auto& z = measurement_.normalised();
+  inlier_ = (frame.array().isFinite() && z.array().abs() <= cfg_.gate_level).select(frame, kNaN);
   const Eigen::VectorXd& y = inlier_;
   // The M-step left M(phi) w at the posterior phase and its new style; else compute it.
   if (!cfg_.adapt) {

@@ -40,7 +40,7 @@ struct Clip {
 };
 
 /// The phase x speed grid over the whole clip (every other frame, robust cost) that
-/// starts the fit: 13 speeds over the training's range, Estimator::kInitPhases phases.
+/// starts the fit: 13 speeds over the training's range, Acquisition::kInitPhases phases.
 void initial_state(const Clip& c, const OfflineFit& fit, double& phi0, double& omega0) {
   Eigen::VectorXd mu(c.D()), dmu(c.D());
   auto clip_cost = [&](double phi, double omega) {
@@ -55,7 +55,7 @@ void initial_state(const Clip& c, const OfflineFit& fit, double& phi0, double& o
   double best = std::numeric_limits<double>::infinity();
   phi0 = 0.0;
   omega0 = 0.5 * (m.omega_min + m.omega_max);
-  const int P = Estimator::kInitPhases, S = 13;
+  const int P = Acquisition::kInitPhases, S = 13;
   for (int si = 0; si < S; ++si) {
     const double omega = m.omega_min + (m.omega_max - m.omega_min) * si / (S - 1);
     for (int pi = 0; pi < P; ++pi) {
@@ -77,7 +77,7 @@ Pass forward_pass(const Clip& c, const OfflineFit& fit, double phi0, double omeg
   Eigen::VectorXd mu(c.D()), dmu(c.D());
   Eigen::Vector2d x(omega0, phi0);
   Eigen::Matrix2d Pm = Eigen::Vector2d(std::pow(0.25 * (m.omega_max - m.omega_min), 2),
-                                       std::pow(kTwoPi / Estimator::kInitPhases, 2))
+                                       std::pow(kTwoPi / Acquisition::kInitPhases, 2))
                            .asDiagonal();
   for (Eigen::Index t = 0; t < c.T(); ++t) {
     if (t > 0) {  // PhaseEkf::predict's transition, on the unwrapped phase

@@ -14,6 +14,7 @@
 #include <string>
 
 #include "phasecast/basis.h"
+#include "phasecast/estimator/acquisition.h"
 #include "phasecast/estimator/change_detector.h"
 #include "phasecast/estimator/cycle_memory.h"
 #include "phasecast/estimator/forecast_noise.h"
@@ -21,6 +22,7 @@
 #include "phasecast/estimator/frame_history.h"
 #include "phasecast/estimator/hold_fallback.h"
 #include "phasecast/estimator/lock_stability.h"
+#include "phasecast/estimator/measurement.h"
 #include "phasecast/estimator/online_em.h"
 #include "phasecast/estimator/residual_carry.h"
 #include "phasecast/filter.h"
@@ -98,13 +100,7 @@ struct UpdateResult {
 
 class Estimator {
  public:
-  static constexpr int kInitPhases = 128;     ///< phase grid of the (re)initialisation: 2.8 deg of phase
-  static constexpr int kInitSpeeds = 7;       ///< speed grid of a re-initialisation on recent frames
-  static constexpr double kRelockLow = 0.75;  ///< a speed below this times the training's slowest has lost lock...
-  static constexpr double kRelockHigh = 1.33; ///< ...and one above this times its fastest
-  static constexpr int kImplausibleFrames = 3;  ///< frames at such a speed before the lock is re-acquired
   static constexpr double kMaxFrameWorth = 4.0;  ///< most model-rate frames one frame counts for after a gap
-  static constexpr double kMaxSquaredMissRatio = 100.0;  ///< a frame moves the adapted R by at most this times it
 
   Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const BasisTable> table,
             const EstimatorConfig& config = {});
@@ -136,35 +132,29 @@ class Estimator {
  private:
   /// Throws Error on a frame update() cannot take (its size, its time).
   void check_frame(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y) const;
+  /// Step (1): the filter's prediction to t_s, or a new track on y when there is none (or
+  /// after a gap; res.initialised then). Returns the time since the last frame the
+  /// filter predicted over, s (0 at a new track).
+  double predict(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, UpdateResult& res);
   /// How many frames at the model's rate a frame dt s after the last counts for.
   double frame_worth(double dt) const;
-  /// Grid search over phase (one frame) or phase x speed (the `recent` latest frames).
+  /// Start a track by the acquisition's search on the `recent` latest frames (1: y alone).
   void initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, int recent);
-  /// Best phase and speed of a phase x speed grid (kInitPhases x kInitSpeeds over the
-  /// training's speeds) on the `recent` latest frames, or of a phase grid on y alone;
-  /// returns its cost.
-  double grid_search(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, int recent, double& best_phi,
-                     double& best_omega);
-  /// Robust cost of the track (phase phi at t_s, speed omega) on the `frames` latest frames;
-  /// `as_run`: at the phases the filter had after each frame of this track, where it has them.
-  double track_cost(double t_s, double phi, double omega, int frames, bool as_run = false);
-  void start_track(double t_s, double phi, double omega);
+  void start_track(double t_s, const Lock& lock);
   /// The lost-lock check after the update: true if the track was re-acquired.
   bool relock(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y);
-  double robust_cost(double phi, const Eigen::Ref<const Eigen::VectorXd>& y);
-  /// Innovation r_, normalised residuals z_, robust weights and the frame's precision
-  /// rinv_ (filter_rinv_ = info x it) at the predicted state; the change detector's level;
-  /// returns the median |z|.
+  /// The measurement at the predicted state; the change detector's level. Returns the
+  /// median |normalised residual| (the gate's level).
   double linearise(const Eigen::Ref<const Eigen::VectorXd>& y, double info);
+  /// What the acquisition scores frames against: the current style, offsets and R.
+  SearchModel search_model() const { return {em_.style(), em_.offset(), measurement_.noise_deg2()}; }
   /// Before a re-initialisation that may be another person (or motion): restart the style
   /// statistics, the offsets and the adapted R.
   void forget_the_person();
   /// The M-step on frame y, which counts u frames at the model's rate (dt rate).
   void m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u);
-  /// R adapted towards the squared innovations, floored at the model's R.
-  void adapt_noise(const Eigen::Ref<const Eigen::VectorXd>& y, double dt);
-  /// The frame (seen_, y0_) against what the forecast would have said for it at the
-  /// predicted phase phi_prior (mu_: the model's pose there), dt s after the last frame.
+  /// The frame against what the forecast would have said for it at the predicted phase
+  /// phi_prior (the measurement's pose), dt s after the last frame.
   void update_forecast_noise(double phi_prior, double dt);
   /// The residual after the update into the carry, and the frame into the cycle memory.
   void update_residual(const Eigen::Ref<const Eigen::VectorXd>& frame, double dt);
@@ -183,15 +173,11 @@ class Estimator {
   double t_ = 0.0, t_init_ = 0.0, t_start_ = 0.0;  // s: last frame, last (re)initialisation, start of the track
   std::uint64_t frames_ = 0;
   PhaseEkf ekf_;
-  Eigen::VectorXd r_eff_;          // D: adapted R, deg^2
-  Eigen::VectorXd r_floor_;        // D: its floor, deg^2 (noise_floor_deg2)
-  double last_level_ = 0.0;    // median |normalised residual| of the last frame
-  int rejected_run_ = 0;       // consecutive gated frames
-  int implausible_run_ = 0;    // consecutive frames with omega outside the training range
-  double speed_kept_t_ = 0.0;  // s: when a relock check last kept the track's odd speed
-  double omega_mean_ = 0.0;    // mean training omega, rad/s: the initial speed
-  double omega_spread_ = 0.0;  // its standard deviation over the training trials, rad/s
+  double last_level_ = 0.0;  // median |normalised residual| of the last frame
+  int rejected_run_ = 0;     // consecutive gated frames
   FrameHistory history_;
+  Measurement measurement_;
+  Acquisition acquisition_;
   ChangeDetector change_;
   LockStability stability_;
   ForecastNoise forecast_noise_;
@@ -201,16 +187,11 @@ class Estimator {
   OnlineEm em_;
   mutable Forecaster forecaster_;  // its work space changes with every forecast, the state never
   // Work space (no per-frame allocation).
-  mutable Eigen::MatrixXd M_;  // D x J
-  mutable Eigen::VectorXd mu_, dmu_, r_, weight_, z_, sorted_;
-  // The frame's per-channel precision, robust weight / R (1/deg^2; 0: unobserved). The
-  // filter takes it times min(u, 1) (filter_rinv_, when that is below 1), the M-step
-  // times u.
-  mutable Eigen::VectorXd rinv_, filter_rinv_;
+  Eigen::MatrixXd M_;                // D x J: the basis at the posterior phase
+  Eigen::VectorXd mu_, dmu_;         // D: the model's pose at the hold fallback's horizon (arbitrate)
   Eigen::VectorXf pulled_f_;        // D: the memory-pulled pose of the frame (update_residual)
   Eigen::VectorXd mw_;              // D: M w, when the M-step does not run (adapt off)
   Eigen::VectorXd inlier_;          // D: the frame without its outlying channels (NaN there)
-  Eigen::VectorXd seen_, y0_;       // D: the frame's 0 / 1 observed weights, and its values with 0 where unobserved
 };
 
 }  // namespace phasecast

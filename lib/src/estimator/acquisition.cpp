@@ -1,83 +1,82 @@
 // Acquisition (beyond the paper): where the phase and speed start, and where they start
-// again when the lock is lost. The EKF is a single Gaussian and walking is nearly
-// symmetric, so a wrong start converges to the wrong half-cycle: a grid search scores a
-// phase grid against the frame, or a phase x speed grid against the recent frames.
+// again when the lock is lost.
+#include "phasecast/estimator/acquisition.h"
+
 #include <algorithm>
 #include <cmath>
-#include <limits>
 
 #include "../robust_cost.h"
 #include "phasecast/constants.h"
-#include "phasecast/estimator.h"
+#include "phasecast/error.h"
 
 namespace phasecast {
 
-double Estimator::robust_cost(double phi, const Eigen::Ref<const Eigen::VectorXd>& y) {
-  table_->mean(phi, em_.style(), mu_, dmu_);
-  return phasecast::robust_cost(y, mu_, em_.offset(), r_eff_, cfg_.robust, cfg_.robust_scale * cfg_.robust_scale);
+Acquisition::Acquisition(std::shared_ptr<const Model> model, std::shared_ptr<const BasisTable> table,
+                         const AcquisitionConfig& config)
+    : model_(std::move(model)), table_(std::move(table)), cfg_(config) {
+  if (!model_ || !table_) throw Error("Acquisition: model and basis table are required");
+  const auto& training = model_->training;
+  const auto trials = static_cast<double>(training.size());
+  for (const auto& t : training) omega_mean_ += kTwoPi / t.period_s;
+  omega_mean_ = training.empty() ? 0.5 * (model_->omega_min + model_->omega_max) : omega_mean_ / trials;
+  for (const auto& t : training) omega_spread_ += std::pow(kTwoPi / t.period_s - omega_mean_, 2);
+  omega_spread_ = training.size() > 1 ? std::sqrt(omega_spread_ / (trials - 1.0))
+                                      : 0.25 * (model_->omega_max - model_->omega_min);
+  omega_spread_ = std::max(omega_spread_, 0.1);
+  mu_.resize(model_->channel_count());
+  dmu_.resize(model_->channel_count());
+  reset();
 }
 
-double Estimator::track_cost(double t_s, double phi, double omega, int frames, bool as_run) {
+void Acquisition::reset() {
+  implausible_run_ = 0;
+  restart();
+}
+
+double Acquisition::phase_spread() { return 2.0 * kTwoPi / kInitPhases; }
+
+double Acquisition::frame_cost(const SearchModel& pose, double phi, const Eigen::Ref<const Eigen::VectorXd>& y) {
+  table_->mean(phi, pose.style, mu_, dmu_);
+  const double c = cfg_.robust_scale_sd;
+  return robust_cost(y, mu_, pose.offset_deg, pose.r_deg2, c > 0.0, c * c);
+}
+
+double Acquisition::track_cost(const FrameHistory& history, const SearchModel& pose, double t_s, const Lock& lock,
+                               int frames, double since_s) {
   double cost = 0.0;
   for (int back = 1; back <= frames; ++back) {  // the most recent frames
-    const double then_s = history_.time_s(back), ran_phi = history_.phase(back);
-    const bool ran = as_run && std::isfinite(ran_phi) && then_s >= t_init_;
-    cost += robust_cost(ran ? ran_phi : phi - omega * (t_s - then_s), history_.frame(back));
+    const double then_s = history.time_s(back), ran_phi = history.phase(back);
+    const bool ran = std::isfinite(ran_phi) && then_s >= since_s;
+    cost += frame_cost(pose, ran ? ran_phi : lock.phase_rad - lock.omega_rad_s * (t_s - then_s), history.frame(back));
   }
   return cost;
 }
 
-double Estimator::grid_search(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, int recent, double& best_phi,
-                              double& best_omega) {
+Lock Acquisition::search(const FrameHistory& history, const SearchModel& pose, double t_s,
+                         const Eigen::Ref<const Eigen::VectorXd>& y, int recent) {
   const double omega_lo = model_->omega_min, omega_hi = model_->omega_max;  // the training's speeds
   const int P = kInitPhases;
-  const int frames = std::min(recent, history_.size());
+  const int frames = std::min(recent, history.size());
   const int S = frames >= 3 ? kInitSpeeds : 1;  // fewer frames cannot tell the speed
   double best = std::numeric_limits<double>::infinity();
-  best_phi = 0.0;
-  best_omega = omega_mean_;
+  Lock lock{0.0, omega_mean_};
   for (int si = 0; si < S; ++si) {
     const double omega = S == 1 ? omega_mean_ : omega_lo + (omega_hi - omega_lo) * si / (S - 1);
     for (int pi = 0; pi < P; ++pi) {
-      const double phi = kTwoPi * pi / P;
-      const double cost = S == 1 ? robust_cost(phi, y) : track_cost(t_s, phi, omega, frames);
+      const Lock candidate{kTwoPi * pi / P, omega};
+      const double cost = S == 1 ? frame_cost(pose, candidate.phase_rad, y)
+                                 : track_cost(history, pose, t_s, candidate, frames);
       if (cost < best) {
         best = cost;
-        best_phi = phi;
-        best_omega = omega;
+        lock = candidate;
       }
     }
   }
-  return best;
+  return lock;
 }
 
-void Estimator::initialise(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, int recent) {
-  double phi = 0.0, omega = 0.0;
-  grid_search(t_s, y, recent, phi, omega);
-  start_track(t_s, phi, omega);
-}
-
-void Estimator::start_track(double t_s, double phi, double omega) {
-  const double sd_omega = omega_spread_;
-  const double sd_phi = 2.0 * kTwoPi / kInitPhases;  // two cells of the grid
-  ekf_.reset(omega, phi, Eigen::Vector2d(sd_omega * sd_omega, sd_phi * sd_phi).asDiagonal());
-  initialised_ = true;
-  t_init_ = t_s;
-  if (history_.size() > 0 && history_.time_s(1) == t_s) history_.set_latest_phase(phi);  // this frame is the new track's
-  carry_.restart();  // residuals from before are not this track's
-  memory_.clear();
-  change_.restart();
-  rejected_run_ = 0;
-  speed_kept_t_ = -std::numeric_limits<double>::infinity();
-}
-
-bool Estimator::relock(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y) {
-  const bool implausible =
-      (ekf_.omega() < kRelockLow * model_->omega_min || ekf_.omega() > kRelockHigh * model_->omega_max) &&
-      !(t_s - speed_kept_t_ < cfg_.speed_check_s);
-  implausible_run_ = implausible ? implausible_run_ + 1 : 0;
-  if (implausible_run_ < kImplausibleFrames || history_.size() < cfg_.history_frames) return false;
-  implausible_run_ = 0;
+std::optional<Lock> Acquisition::relock(const FrameHistory& history, const SearchModel& pose, double t_s,
+                                        const Eigen::Ref<const Eigen::VectorXd>& y, const TrackNow& track) {
   // Re-acquire on the training's speeds (0.2 s of frames cannot tell a walk from one at
   // half its speed), unless the track explains the frames better: a person slower or
   // faster than anyone in training is real, and re-acquiring them at the training's
@@ -90,30 +89,24 @@ bool Estimator::relock(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y) {
   // person's speed varies within the cycle, and the line lost to a fresh candidate once
   // a cycle (12_01 at 0.6x, with the filter's Q halved: 6 re-initialisations, 5.26 deg;
   // scored as run: 4, 3.96).
-  double phi = 0.0, omega = 0.0;
-  grid_search(t_s, y, cfg_.history_frames, phi, omega);
+  const Lock found = search(history, pose, t_s, y, cfg_.history_frames);
+  const Lock running{track.phase_rad, track.omega_rad_s};
   auto better = [&](int frames) {  // the re-acquired lock explains the latest frames better
-    return track_cost(t_s, phi, omega, frames) < track_cost(t_s, ekf_.phase(), ekf_.omega(), frames, true);
+    return track_cost(history, pose, t_s, found, frames) <
+           track_cost(history, pose, t_s, running, frames, track.started_s);
   };
-  const int check = history_.frames_within(t_s, cfg_.speed_check_s);
+  const int check = history.frames_within(t_s, cfg_.speed_check_s);
   // A shorter past (a track's first 0.6 s) cannot vouch for an odd speed. Nor can a pose
   // held still (the hold fallback forecasts it) or the start of walking again: the past
   // that vouches must have been moving throughout. Until then the track is re-acquired
   // as before (`lost` while that keeps failing).
-  const bool vouched =
-      (check < history_.size() || t_s - t_init_ >= cfg_.speed_check_s) && t_s - hold_.still_since_s() >= cfg_.speed_check_s;
+  const bool vouched = (check < history.size() || t_s - track.started_s >= cfg_.speed_check_s) &&
+                       t_s - track.still_since_s >= cfg_.speed_check_s;
   if (vouched && !better(cfg_.history_frames) && !better(check)) {
-    speed_kept_t_ = t_s;  // this person's speed; looked at again after speed_check_s
-    return false;
+    speed_kept_s_ = t_s;  // this person's speed; looked at again after speed_check_s
+    return std::nullopt;
   }
-  // Relocks that keep failing on a track that had been going (a person who stood still
-  // and walks on): the style and offsets learned meanwhile are the stand's, so start
-  // them afresh, as a detected change does. Not in a stream's first seconds, where a few
-  // relocks are the normal search and what was learned helps.
-  if (stability_.unstable(t_) && t_s - t_start_ > LockStability::kWindowS) forget_the_person();
-  start_track(t_s, phi, omega);
-  stability_.note(t_s);
-  return true;
+  return found;
 }
 
 }  // namespace phasecast

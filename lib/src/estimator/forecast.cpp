@@ -13,7 +13,7 @@ void Estimator::forecast(int steps, double dt_s, Forecast& out) const {
   s.covariance = ekf_.covariance();
   s.style = &em_.style();
   s.offset_deg = &em_.offset();
-  s.filter_r_deg2 = &r_eff_;
+  s.filter_r_deg2 = &measurement_.noise_deg2();
   s.own_noise_deg2 = cfg_.forecast_r_s > 0.0 ? forecast_noise_.variance_deg2().data() : nullptr;
   // The current pose: the latest frame that observed anything (the history holds one once initialised).
   s.current_pose_deg = history_.frame(1).data();

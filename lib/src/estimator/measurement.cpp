@@ -1,11 +1,12 @@
 // Measurement: the frame against the model at the predicted state. Innovations,
 // normalised residuals, robust weights and the frame's precision for the filter and the
 // M-step (section 3.2; the robust weights and the adapted R are beyond the paper).
+#include "phasecast/estimator/measurement.h"
+
 #include <algorithm>
 #include <cmath>
 
 #include "../kernel.h"
-#include "phasecast/estimator.h"
 
 namespace phasecast {
 
@@ -28,8 +29,8 @@ PHASECAST_HOT_KERNEL void observed(int D, const double* __restrict y, double* __
 /// (both 0 for a channel not observed) over the D channels, branch-free so that the square
 /// roots and divisions run at the kernels' width.
 PHASECAST_HOT_KERNEL void residuals(int D, double p_phi, const double* __restrict seen, const double* __restrict y0,
-                                      const double* __restrict mu, const double* __restrict dmu,
-                                      const double* __restrict r_eff, double* __restrict r, double* __restrict z) {
+                                    const double* __restrict mu, const double* __restrict dmu,
+                                    const double* __restrict r_eff, double* __restrict r, double* __restrict z) {
   for (int d = 0; d < D; ++d) {
     const double rv = (y0[d] - mu[d]) * seen[d];
     r[d] = rv;
@@ -51,44 +52,54 @@ PHASECAST_HOT_KERNEL void robust_precision(int D, double inv_c2, const double* _
 
 }  // namespace
 
-double Estimator::linearise(const Eigen::Ref<const Eigen::VectorXd>& y, double info) {
-  observed(D_, y.data(), seen_.data(), y0_.data());  // the M-step reads them too
-  table_->mean(ekf_.phase(), em_.style(), mu_, dmu_);
-  mu_ += em_.offset();
-  residuals(D_, ekf_.covariance()(1, 1), seen_.data(), y0_.data(), mu_.data(), dmu_.data(),
-                              r_eff_.data(), r_.data(), z_.data());
+Measurement::Measurement(const MeasurementConfig& config, Eigen::VectorXd r_floor_deg2)
+    : cfg_(config), r_floor_deg2_(std::move(r_floor_deg2)), r_deg2_(r_floor_deg2_) {
+  const auto D = r_floor_deg2_.size();
+  for (Eigen::VectorXd* v : {&mu_, &dmu_, &r_, &z_, &weight_, &rinv_, &filter_rinv_, &seen_, &y0_, &sorted_})
+    v->resize(D);
+}
+
+FrameLevel Measurement::linearise(const Eigen::Ref<const Eigen::VectorXd>& y, const BasisTable& table,
+                                  double phase_rad, double p_phiphi_rad2, const Eigen::VectorXd& style,
+                                  const Eigen::VectorXd& offset_deg, double info) {
+  const int D = static_cast<int>(y.size());
+  observed(D, y.data(), seen_.data(), y0_.data());  // the M-step reads them too
+  table.mean(phase_rad, style, mu_, dmu_);
+  mu_ += offset_deg;
+  residuals(D, p_phiphi_rad2, seen_.data(), y0_.data(), mu_.data(), dmu_.data(), r_deg2_.data(), r_.data(),
+            z_.data());
   int n = 0;
-  for (int d = 0; d < D_; ++d)
+  for (int d = 0; d < D; ++d)
     if (std::isfinite(y(d))) sorted_(n++) = std::abs(z_(d));
   std::nth_element(sorted_.data(), sorted_.data() + n / 2, sorted_.data() + n);
-  const double median = sorted_(n / 2);
+  FrameLevel level;
+  level.median_abs_z = sorted_(n / 2);
   // The Cauchy scale is in standard deviations of the frame's own spread when that is
   // wider than R says (median |z| / 0.6745, the MAD's: 1 for N(0, 1)): a channel is
   // an outlier among the others, not merely far from a state still far off. Against R
   // alone, a track that starts off (a new person, the phase 0.4 rad out) down-weighted
   // exactly the channels that showed it and locked onto the wrong speed for seconds.
-  const double scale = cfg_.robust_scale * std::max(1.0, median / kMedianAbsNormal);
-  const double c2 = scale * scale;
-  // The frame's precision (the filter's is info times it): Cauchy weights / R, 0 unobserved.
-  robust_precision(D_, cfg_.robust ? 1.0 / c2 : 0.0, seen_.data(), z_.data(), r_eff_.data(), weight_.data(),
-                   rinv_.data());
+  const double scale = cfg_.robust_scale_sd * std::max(1.0, level.median_abs_z / kMedianAbsNormal);
+  const double inv_c2 = cfg_.robust_scale_sd > 0.0 ? 1.0 / (scale * scale) : 0.0;
+  robust_precision(D, inv_c2, seen_.data(), z_.data(), r_deg2_.data(), weight_.data(), rinv_.data());
+  info_ = info;
   if (info < 1.0) filter_rinv_.noalias() = info * rinv_;
   // The change statistic: a higher quantile, which sees a change confined to a subset
   // of the channels (walk -> run moves mostly the legs) yet ignores a few bad ones.
-  const int q = std::clamp(static_cast<int>(cfg_.change.quantile * n), n / 2, n - 1);
+  const int q = std::clamp(static_cast<int>(cfg_.change_quantile * n), n / 2, n - 1);
   std::nth_element(sorted_.data() + n / 2, sorted_.data() + q, sorted_.data() + n);
-  change_.observe(sorted_(q));
-  return median;
+  level.change_abs_z = sorted_(q);
+  return level;
 }
 
-void Estimator::adapt_noise(const Eigen::Ref<const Eigen::VectorXd>& y, double dt) {
-  if (!(cfg_.r_adapt_s > 0.0 && dt > 0.0)) return;
+void Measurement::adapt_noise(const Eigen::Ref<const Eigen::VectorXd>& y, double dt_s) {
+  if (!(cfg_.r_adapt_s > 0.0 && dt_s > 0.0)) return;
   // On-line R (calibration): the training R is too small for new people; follow the
   // squared innovations, floored at the training R.
-  const double a = std::min(1.0, dt / cfg_.r_adapt_s);
-  const auto target = r_.array().square().min(kMaxSquaredMissRatio * r_eff_.array());  // one wild frame moves it little
-  r_eff_ = y.array().isFinite().select(r_floor_.array().max(r_eff_.array() + a * (target - r_eff_.array())),
-                                       r_eff_.array());
+  const double a = std::min(1.0, dt_s / cfg_.r_adapt_s);
+  const auto target = r_.array().square().min(kMaxSquaredMissRatio * r_deg2_.array());  // one wild frame moves it little
+  r_deg2_ = y.array().isFinite().select(r_floor_deg2_.array().max(r_deg2_.array() + a * (target - r_deg2_.array())),
+                                        r_deg2_.array());
 }
 
 }  // namespace phasecast

@@ -235,6 +235,47 @@ void OnlineEm::forget_person() {
   restart();
 }
 
+// Inlined into step(), its only caller: out of line, the split cost 45 instructions a frame
+// (registers saved and the sizes read again) of the 54.5k.
+[[gnu::always_inline]] inline void OnlineEm::offsets_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u, double lambda,
+                            const Eigen::MatrixXd& M, const double* L, const double* seen, const double* y0,
+                            const double* z) {
+  const auto D = static_cast<int>(b_.size()), J = static_cast<int>(w_.size());
+  // Which channels go in this frame (keep: their decay, add: their count, and their
+  // clamped y), then their sums (offset_sums: D x J, one row per channel).
+  offset_inputs(D, lambda, u, kSnapDeg, gate_level_, seen, y0, mw_.data(), b_.data(), z, snap_run_.data(),
+                spike_run_.data(), b_keep_.data(), b_add_.data(), b_y_.data());
+  b_sum_.array() = b_keep_.array() * b_sum_.array() + b_add_.array() * b_y_.array();
+  b_count_.array() = b_keep_.array() * b_count_.array() + b_add_.array();
+  b_inv_n_ = b_count_.cwiseInverse();
+  elimination_weights(D, lambda, u, b_keep_.data(), L, e_.data(), b_prior_.data(), b_wsum_.data(), b_wysum_.data(),
+                      b_wcount_.data(), b_lambda_.data());
+  offset_sums(D, J, lambda, u, b_keep_.data(), b_add_.data(), b_inv_n_.data(), M.data(), lm_.data(),
+              b_lambda_.data(), b_basis_.data(), b_weighted_.data(), b_scaled_.data(), b_cross_.data());
+  for (int d = 0; d < D; ++d) {
+    if (snap_run_(d) < cfg_.snap_frames) continue;
+    // Grossly off for snap_frames (08_10's rhand.rx sits at +176 deg, an equivalent
+    // Euler solution of the training trials' -18): the whole difference at once,
+    // b_d = y_d - M_d w, with the channel's sums of M and its count kept.
+    b_sum_(d) = (y(d) - mw_(d)) * b_count_(d) + b_basis_.row(d).dot(w_);
+    snap_run_(d) = 0.0;
+    snapped_(d) = 1.0;
+    ++snaps_;
+  }
+  // Eliminate b by variable projection: with b_d(w) = s_d - c_d^T w (s = S / N, c_d = C_d / N),
+  // minimise sum_t sum_d L_td (y_td - s_d - (M_td - c_d)^T w)^2 + K_d Lbar_d (s_d - c_d^T w)^2:
+  // the prior's K_d pseudo-frames (y = 0, M = 0) weigh the channel's mean weight Lbar_d. Its
+  // J x J matrix G - H^T c - c^T H + c^T Lambda c (H_d = sum L_d M_d, Lambda_d = sum L_d +
+  // K_d Lbar_d) is a sum of squares: positive semi-definite whatever the weights do over
+  // time. For weights constant in time it is G - H^T N^-1 C, b substituted into the style's
+  // stationarity equations; that system is not symmetric, and under the robust weights and
+  // adapted R of a motion no style describes (49_06, the cartwheel) it went indefinite: |w|
+  // ran away to 1e10 and the forecasts to 1e8 deg. With A = H - Lambda c / 2
+  // (offset_sums), the matrix is G - A^T c - c^T A.
+  eliminate_offsets(D, J, b_cross_.data(), b_scaled_.data(), b_weighted_.data(), b_sum_.data(), b_inv_n_.data(),
+                    b_wysum_.data(), b_lambda_.data(), b_y_.data(), b_rhs_.data(), solve_.data(), wsol_.data());
+}
+
 int OnlineEm::step(const Eigen::Ref<const Eigen::VectorXd>& y, double u, const Eigen::MatrixXd& M, const double* L,
                     const double* seen, const double* y0, const double* z) {
   const auto D = static_cast<int>(b_.size()), J = static_cast<int>(w_.size());
@@ -257,41 +298,7 @@ int OnlineEm::step(const Eigen::Ref<const Eigen::VectorXd>& y, double u, const E
   wsol_ = g_;
   if (snaps_ > 0) snapped_.setZero();
   snaps_ = 0;
-  if (cfg_.offsets) {
-    // Which channels go in this frame (keep: their decay, add: their count, and their
-    // clamped y), then their sums (offset_sums: D x J, one row per channel).
-    offset_inputs(D, lambda, u, kSnapDeg, gate_level_, seen, y0, mw_.data(), b_.data(), z, snap_run_.data(),
-                  spike_run_.data(), b_keep_.data(), b_add_.data(), b_y_.data());
-    b_sum_.array() = b_keep_.array() * b_sum_.array() + b_add_.array() * b_y_.array();
-    b_count_.array() = b_keep_.array() * b_count_.array() + b_add_.array();
-    b_inv_n_ = b_count_.cwiseInverse();
-    elimination_weights(D, lambda, u, b_keep_.data(), L, e_.data(), b_prior_.data(), b_wsum_.data(), b_wysum_.data(),
-                        b_wcount_.data(), b_lambda_.data());
-    offset_sums(D, J, lambda, u, b_keep_.data(), b_add_.data(), b_inv_n_.data(), M.data(), lm_.data(),
-                b_lambda_.data(), b_basis_.data(), b_weighted_.data(), b_scaled_.data(), b_cross_.data());
-    for (int d = 0; d < D; ++d) {
-      if (snap_run_(d) < cfg_.snap_frames) continue;
-      // Grossly off for snap_frames (08_10's rhand.rx sits at +176 deg, an equivalent
-      // Euler solution of the training trials' -18): the whole difference at once,
-      // b_d = y_d - M_d w, with the channel's sums of M and its count kept.
-      b_sum_(d) = (y(d) - mw_(d)) * b_count_(d) + b_basis_.row(d).dot(w_);
-      snap_run_(d) = 0.0;
-      snapped_(d) = 1.0;
-      ++snaps_;
-    }
-    // Eliminate b by variable projection: with b_d(w) = s_d - c_d^T w (s = S / N, c_d = C_d / N),
-    // minimise sum_t sum_d L_td (y_td - s_d - (M_td - c_d)^T w)^2 + K_d Lbar_d (s_d - c_d^T w)^2:
-    // the prior's K_d pseudo-frames (y = 0, M = 0) weigh the channel's mean weight Lbar_d. Its
-    // J x J matrix G - H^T c - c^T H + c^T Lambda c (H_d = sum L_d M_d, Lambda_d = sum L_d +
-    // K_d Lbar_d) is a sum of squares: positive semi-definite whatever the weights do over
-    // time. For weights constant in time it is G - H^T N^-1 C, b substituted into the style's
-    // stationarity equations; that system is not symmetric, and under the robust weights and
-    // adapted R of a motion no style describes (49_06, the cartwheel) it went indefinite: |w|
-    // ran away to 1e10 and the forecasts to 1e8 deg. With A = H - Lambda c / 2
-    // (offset_sums), the matrix is G - A^T c - c^T A.
-    eliminate_offsets(D, J, b_cross_.data(), b_scaled_.data(), b_weighted_.data(), b_sum_.data(), b_inv_n_.data(),
-                      b_wysum_.data(), b_lambda_.data(), b_y_.data(), b_rhs_.data(), solve_.data(), wsol_.data());
-  }
+  if (cfg_.offsets) offsets_step(y, u, lambda, M, L, seen, y0, z);
   // A weak ridge towards the target style, in frames' worth of the current frame.
   const auto& target = cfg_.style_prior_at_mean ? mean_style_ : zero_style_;
   const double gamma = kStylePriorFrames * frame_info;
@@ -306,7 +313,8 @@ int OnlineEm::step(const Eigen::Ref<const Eigen::VectorXd>& y, double u, const E
 
 void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
   table_->basis(ekf_.phase(), M_);  // M(x_t) at the posterior mean, D x J
-  if (em_.step(y, u, M_, rinv_.data(), seen_.data(), y0_.data(), z_.data()) == 0) return;
+  const Measurement& m = measurement_;
+  if (em_.step(y, u, M_, m.precision().data(), m.seen(), m.observed_deg(), m.normalised().data()) == 0) return;
   for (int d = 0; d < D_; ++d)
     if (em_.snapped(d)) memory_.clear(d);  // the channel jumped: what it did before is no guide
 }
@@ -314,8 +322,8 @@ void Estimator::m_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u) {
 void Estimator::forget_the_person() {
   // It may be a new person: offsets and noise differ.
   em_.forget_person();
-  r_eff_ = r_floor_;
-  forecast_noise_.restart(r_floor_);
+  measurement_.reset();
+  forecast_noise_.restart(measurement_.floor_deg2());
 }
 
 }  // namespace phasecast

@@ -57,6 +57,11 @@ class OnlineEm {
   bool snapped(int d) const { return snapped_(d) > 0.0; }
 
  private:
+  /// The offsets' part of step(): their sums, their snaps, and their elimination from the
+  /// style's system (solve_, wsol_), at the frame's discount lambda.
+  void offsets_step(const Eigen::Ref<const Eigen::VectorXd>& y, double u, double lambda, const Eigen::MatrixXd& M,
+                    const double* L, const double* seen, const double* y0, const double* z);
+
   EmConfig cfg_;
   double forgetting_, gate_level_;
   Eigen::VectorXd mean_style_, zero_style_;
