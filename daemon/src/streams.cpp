@@ -218,60 +218,66 @@ Outcome StreamTable::handle(std::string_view topic, std::span<const std::uint8_t
     auto fresh = std::make_unique<Stream>(*model_, f.stream);
     s = fresh.get();
     s->last_seen = now;
-    // Only a frame that passes every check below keeps the stream (see reject_new).
+    // Only a frame that passes every check of update() keeps the stream.
     streams_.emplace(f.stream, std::move(fresh));
     ++created_;
   }
-  auto reject_new = [&](Drop reason, std::string why) {
-    Outcome o = drop(reason, std::move(why), f.stream, s);
+  Outcome o = update(*s, f, created_now, now);
+  if (o.published) publish(*s, f, topic_out, payload_out);
+  return o;
+}
+
+Outcome StreamTable::update(Stream& s, const proto::PoseFrame& f, bool created_now, Clock::time_point now) {
+  auto reject = [&](Drop reason, std::string why) {
+    Outcome o = drop(reason, std::move(why), f.stream, &s);
     if (created_now) {  // a stream is only created by a good frame
       streams_.erase(f.stream);
       --created_;
     }
     return o;
   };
-  if (s->has_last && f.seq <= s->last_seq)
-    return reject_new(Drop::kSeqNotIncreasing, fmt::format("seq {} after {}", f.seq, s->last_seq));
-  if (s->has_last && !(f.t > s->last_t))
-    return reject_new(Drop::kTimeNotIncreasing,
-                      fmt::format("t {:.6f} s after {:.6f} s", f.t, s->last_t));
+  if (s.has_last && f.seq <= s.last_seq)
+    return reject(Drop::kSeqNotIncreasing, fmt::format("seq {} after {}", f.seq, s.last_seq));
+  if (s.has_last && !(f.t > s.last_t))
+    return reject(Drop::kTimeNotIncreasing, fmt::format("t {:.6f} s after {:.6f} s", f.t, s.last_t));
   std::string why;
-  if (!map_channels(*s, f, why))
-    return reject_new(f.channels ? Drop::kChannelMismatch : Drop::kWrongChannelCount,
-                      std::move(why));
-
+  if (!map_channels(s, f, why))
+    return reject(f.channels ? Drop::kChannelMismatch : Drop::kWrongChannelCount, std::move(why));
   try {
-    s->estimator.update(f.t, s->q);
-    s->estimator.forecast(model_->steps, model_->dt_s, s->forecast);
+    s.estimator.update(f.t, s.q);
+    s.estimator.forecast(model_->steps, model_->dt_s, s.forecast);
   } catch (const std::exception& e) {
     // Not reachable by any input we know of (the checks above cover the estimator's);
     // if it happens, the stream starts over rather than carry a half-updated state.
-    s->estimator.reset();
-    return reject_new(Drop::kInternal, fmt::format("estimator failed: {}", e.what()));
+    s.estimator.reset();
+    return reject(Drop::kInternal, fmt::format("estimator failed: {}", e.what()));
   }
-  s->has_last = true;
-  s->last_seq = f.seq;
-  s->last_t = f.t;
-  s->last_seen = now;
-  ++s->frames;
-  s->error.clear();
+  s.has_last = true;
+  s.last_seq = f.seq;
+  s.last_t = f.t;
+  s.last_seen = now;
+  ++s.frames;
+  s.error.clear();
+  return Outcome{true, Drop::kCount, {}, {}};
+}
 
-  const Forecast& fc = s->forecast;
+void StreamTable::publish(Stream& s, const proto::PoseFrame& f, std::string& topic_out,
+                          std::vector<std::uint8_t>& payload_out) {
+  const Forecast& fc = s.forecast;
   const auto cells = static_cast<std::size_t>(fc.mean.size());
-  const Eigen::VectorXd& w = s->estimator.style();
+  const Eigen::VectorXd& w = s.estimator.style();
   proto::encode_forecast(
       proto::ForecastView{
-          s->id, f.seq, f.t, fc.dt_s, static_cast<int>(fc.mean.cols()),
+          s.id, f.seq, f.t, fc.dt_s, static_cast<int>(fc.mean.cols()),
           static_cast<int>(fc.mean.rows()), std::span<const float>(fc.mean.data(), cells),
-          std::span<const float>(fc.std.data(), cells), s->estimator.phase(), s->estimator.omega(),
+          std::span<const float>(fc.std.data(), cells), s.estimator.phase(), s.estimator.omega(),
           std::span<const double>(w.data(), static_cast<std::size_t>(w.size())),
-          to_string(s->estimator.status()),
-          std::span<const double>(s->q.data(), static_cast<std::size_t>(s->q.size()))},
+          to_string(s.estimator.status()),
+          std::span<const double>(s.q.data(), static_cast<std::size_t>(s.q.size()))},
       payload_out);
-  topic_out.assign("forecast/").append(s->id);
-  ++s->forecasts;
+  topic_out.assign("forecast/").append(s.id);
+  ++s.forecasts;
   ++forecasts_out_;
-  return Outcome{true, Drop::kCount, {}, {}};
 }
 
 bool StreamTable::reset(const std::string& stream) { return streams_.erase(stream) > 0; }

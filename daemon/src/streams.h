@@ -118,6 +118,11 @@ class StreamTable {
   Outcome charge(Drop reason, std::string detail, std::string_view stream, Stream* s);
   /// Map the frame's q into model order (by name when it has `channels`); false on a mismatch.
   bool map_channels(Stream& s, const proto::PoseFrame& frame, std::string& why);
+  /// The frame's update and forecast on a stream that exists (`published`: publish() encodes
+  /// it next), or the drop that rejects the frame.
+  Outcome update(Stream& s, const proto::PoseFrame& f, bool created_now, Clock::time_point now);
+  /// The stream's latest forecast, encoded into payload_out with its topic.
+  void publish(Stream& s, const proto::PoseFrame& f, std::string& topic_out, std::vector<std::uint8_t>& payload_out);
 
   std::shared_ptr<const ServingModel> model_;
   DaemonConfig config_;

@@ -18,6 +18,68 @@ double parabolic_offset(double ym, double y0, double yp) {
   return std::clamp(0.5 * (ym - yp) / denom, -0.5, 0.5);
 }
 
+/// The channels whose standard deviation reaches min_std_deg: the others cannot show a period.
+std::vector<Eigen::Index> moving_channels(const Eigen::MatrixXd& frames, double min_std_deg) {
+  std::vector<Eigen::Index> channels;
+  for (Eigen::Index d = 0; d < frames.cols(); ++d) {
+    const double mean = frames.col(d).mean();
+    const double sd = std::sqrt((frames.col(d).array() - mean).square().mean());
+    if (sd >= min_std_deg) channels.push_back(d);
+  }
+  return channels;
+}
+
+/// r(j): the mean over the channels of the Pearson correlation between x[0, T-j) and x[j, T).
+double lag_correlation(const Eigen::MatrixXd& frames, const std::vector<Eigen::Index>& channels, int j) {
+  const Eigen::Index T = frames.rows();
+  double sum = 0.0;
+  int used = 0;
+  for (Eigen::Index d : channels) {
+    const auto a = frames.col(d).head(T - j).array();
+    const auto b = frames.col(d).tail(T - j).array();
+    const double ma = a.mean(), mb = b.mean();
+    const double saa = (a - ma).square().sum(), sbb = (b - mb).square().sum();
+    if (saa <= 0.0 || sbb <= 0.0) continue;
+    sum += ((a - ma) * (b - mb)).sum() / std::sqrt(saa * sbb);
+    ++used;
+  }
+  return used ? sum / used : 0.0;
+}
+
+/// The variance-weighted (pooled) correlation at lag j: large, rhythmic channels (legs,
+/// arms) dominate it, while the plain channel average is pulled down by small channels
+/// that barely move periodically (fingers, head) even in a clean walk.
+double pooled_correlation(const Eigen::MatrixXd& frames, const std::vector<Eigen::Index>& channels, int j) {
+  const Eigen::Index T = frames.rows();
+  double num = 0.0, den = 0.0;
+  for (Eigen::Index d : channels) {
+    const auto a = frames.col(d).head(T - j).array();
+    const auto b = frames.col(d).tail(T - j).array();
+    const double ma = a.mean(), mb = b.mean();
+    num += ((a - ma) * (b - mb)).sum();
+    den += std::sqrt((a - ma).square().sum() * (b - mb).square().sum());
+  }
+  return den > 0.0 ? num / den : 0.0;
+}
+
+/// The first local maximum of r in [min_lag, max_lag] that reaches first_peak_ratio times
+/// the highest one (the fundamental, not a multiple of it); -1 if r has none there.
+int first_strong_peak(const std::vector<double>& r, int min_lag, int max_lag, double first_peak_ratio) {
+  double best = -2.0;
+  std::vector<int> peaks;
+  for (int j = min_lag; j <= max_lag; ++j) {
+    const double v = r[static_cast<size_t>(j)];
+    if (v >= r[static_cast<size_t>(j - 1)] && v > r[static_cast<size_t>(j + 1)]) {
+      peaks.push_back(j);
+      best = std::max(best, v);
+    }
+  }
+  if (peaks.empty()) return -1;
+  for (int j : peaks)
+    if (r[static_cast<size_t>(j)] >= first_peak_ratio * best) return j;
+  return peaks.front();
+}
+
 }  // namespace
 
 PeriodEstimate estimate_period(const Eigen::MatrixXd& frames, double rate_hz,
@@ -31,68 +93,23 @@ PeriodEstimate estimate_period(const Eigen::MatrixXd& frames, double rate_hz,
     est.reason = "trial too short for the period search";
     return est;
   }
-  std::vector<Eigen::Index> channels;
-  for (Eigen::Index d = 0; d < frames.cols(); ++d) {
-    const double mean = frames.col(d).mean();
-    const double sd = std::sqrt((frames.col(d).array() - mean).square().mean());
-    if (sd >= options.min_channel_std_deg) channels.push_back(d);
-  }
+  const std::vector<Eigen::Index> channels = moving_channels(frames, options.min_channel_std_deg);
   if (channels.empty()) {
     est.reason = "every channel is constant";
     return est;
   }
-  // r(j): mean over channels of the Pearson correlation between x[0, T-j) and x[j, T).
   std::vector<double> r(static_cast<size_t>(max_lag + 2), 0.0);
-  for (int j = min_lag - 1; j <= max_lag + 1 && j < T - 1; ++j) {
-    double sum = 0.0;
-    int used = 0;
-    for (Eigen::Index d : channels) {
-      const auto a = frames.col(d).head(T - j).array();
-      const auto b = frames.col(d).tail(T - j).array();
-      const double ma = a.mean(), mb = b.mean();
-      const double saa = (a - ma).square().sum(), sbb = (b - mb).square().sum();
-      if (saa <= 0.0 || sbb <= 0.0) continue;
-      sum += ((a - ma) * (b - mb)).sum() / std::sqrt(saa * sbb);
-      ++used;
-    }
-    r[static_cast<size_t>(j)] = used ? sum / used : 0.0;
-  }
-  // Local maxima in [min_lag, max_lag].
-  double best = -2.0;
-  std::vector<int> peaks;
-  for (int j = min_lag; j <= max_lag; ++j) {
-    const double v = r[static_cast<size_t>(j)];
-    if (v >= r[static_cast<size_t>(j - 1)] && v > r[static_cast<size_t>(j + 1)]) {
-      peaks.push_back(j);
-      best = std::max(best, v);
-    }
-  }
-  if (peaks.empty()) {
+  for (int j = min_lag - 1; j <= max_lag + 1 && j < T - 1; ++j) r[static_cast<size_t>(j)] = lag_correlation(frames, channels, j);
+  const int chosen = first_strong_peak(r, min_lag, max_lag, options.first_peak_ratio);
+  if (chosen < 0) {
     est.reason = "no autocorrelation peak in the period range";
     return est;
   }
-  int chosen = peaks.front();
-  for (int j : peaks)
-    if (r[static_cast<size_t>(j)] >= options.first_peak_ratio * best) {
-      chosen = j;
-      break;
-    }
   const auto c = static_cast<size_t>(chosen);
   est.period_frames = chosen + parabolic_offset(r[c - 1], r[c], r[c + 1]);
   est.mean_correlation = r[c];
-  // Periodicity is judged on the variance-weighted (pooled) correlation at the chosen
-  // lag: large, rhythmic channels (legs, arms) dominate it, while the plain channel
-  // average is pulled down by small channels that barely move periodically (fingers,
-  // head) even in a clean walk.
-  double num = 0.0, den = 0.0;
-  for (Eigen::Index d : channels) {
-    const auto a = frames.col(d).head(T - chosen).array();
-    const auto b = frames.col(d).tail(T - chosen).array();
-    const double ma = a.mean(), mb = b.mean();
-    num += ((a - ma) * (b - mb)).sum();
-    den += std::sqrt((a - ma).square().sum() * (b - mb).square().sum());
-  }
-  est.score = den > 0.0 ? num / den : 0.0;
+  // Periodicity is judged on the pooled correlation at the chosen lag.
+  est.score = pooled_correlation(frames, channels, chosen);
   est.periodic = est.score >= options.min_score;
   if (!est.periodic) est.reason = "autocorrelation peak too weak (not periodic)";
   return est;

@@ -219,18 +219,7 @@ class AsfParser {
       if (continuation || key == "limits") {
         in_limits = true;
         if (!limits_line) limits_line = l.number;
-        for (size_t k = continuation ? 0 : 1; k < l.tokens.size(); ++k) {
-          std::string tok(l.tokens[k]);
-          std::replace(tok.begin(), tok.end(), '(', ' ');
-          std::replace(tok.begin(), tok.end(), ')', ' ');
-          std::istringstream parts(tok);
-          std::string part;
-          while (parts >> part) {
-            double v = 0;
-            if (!to_double(part, v)) fail(l, "bone '" + b.name + "': expected a number in limits, got '" + part + "'");
-            limit_values.push_back(v);
-          }
-        }
+        limit_numbers(l, continuation ? 0 : 1, b.name, limit_values);
       } else if (key == "id") {
         long v = 0;
         if (l.tokens.size() != 2 || !to_int(l.tokens[1], v)) fail(l, "bone id must be one integer");
@@ -262,15 +251,34 @@ class AsfParser {
     if (b.name.empty()) fail(begin, "bone block has no 'name'");
     if (!saw_id) fail(begin, "bone '" + b.name + "' has no 'id'");
     if (skel_.find_bone(b.name) || b.name == "root") fail(begin, "bone '" + b.name + "' is defined twice");
-    if (!limit_values.empty()) {
-      if (limit_values.size() != 2 * b.dofs.size())
-        throw ParseError(source_, limits_line,
-                         "bone '" + b.name + "': expected " + std::to_string(b.dofs.size()) +
-                             " limits (one '(min max)' per dof), got " +
-                             std::to_string(limit_values.size()) + " numbers");
-      for (size_t k = 0; k < b.dofs.size(); ++k) b.limits.emplace_back(limit_values[2 * k], limit_values[2 * k + 1]);
-    }
+    set_limits(b, limit_values, limits_line);
     skel_.bones.push_back(std::move(b));
+  }
+
+  /// The numbers of a limits line from token `first` on, "(min max)" pairs, into values.
+  void limit_numbers(const Line& l, size_t first, const std::string& bone, std::vector<double>& values) {
+    for (size_t k = first; k < l.tokens.size(); ++k) {
+      std::string tok(l.tokens[k]);
+      std::replace(tok.begin(), tok.end(), '(', ' ');
+      std::replace(tok.begin(), tok.end(), ')', ' ');
+      std::istringstream parts(tok);
+      std::string part;
+      while (parts >> part) {
+        double v = 0;
+        if (!to_double(part, v)) fail(l, "bone '" + bone + "': expected a number in limits, got '" + part + "'");
+        values.push_back(v);
+      }
+    }
+  }
+
+  /// The bone's limits from its limits lines' numbers (none: no limits), one pair per dof.
+  void set_limits(AsfBone& b, const std::vector<double>& values, int line) {
+    if (values.empty()) return;
+    if (values.size() != 2 * b.dofs.size())
+      throw ParseError(source_, line,
+                       "bone '" + b.name + "': expected " + std::to_string(b.dofs.size()) +
+                           " limits (one '(min max)' per dof), got " + std::to_string(values.size()) + " numbers");
+    for (size_t k = 0; k < b.dofs.size(); ++k) b.limits.emplace_back(values[2 * k], values[2 * k + 1]);
   }
 
   void hierarchy() {
@@ -311,13 +319,14 @@ AsfSkeleton parse_asf(const std::filesystem::path& path) {
 
 // ---------------------------------------------------------------------------- AMC
 
-MotionClip parse_amc_text(std::string_view text, const std::string& source,
-                          const AsfSkeleton& skeleton, double rate_hz) {
-  if (!(rate_hz > 0)) throw Error(source + ": frame rate must be positive, got " + std::to_string(rate_hz));
-  const std::vector<Line> lines = detail::lex_lines(text);
+namespace {
+
+/// The AMC header (":FULLY-SPECIFIED", ":DEGREES" / ":RADIANS") from line i on; leaves i at
+/// the first frame. Returns whether angles are in degrees.
+bool read_amc_header(const std::vector<Line>& lines, const std::string& source, const AsfSkeleton& skeleton,
+                     size_t& i) {
   bool fully_specified = false;
   bool degrees = skeleton.angles_in_degrees;
-  size_t i = 0;
   for (; i < lines.size() && lines[i].tokens[0][0] == ':'; ++i) {
     const std::string key = lower(lines[i].tokens[0]);
     if (key == ":fully-specified") fully_specified = true;
@@ -328,83 +337,89 @@ MotionClip parse_amc_text(std::string_view text, const std::string& source,
   if (!fully_specified)
     throw ParseError(source, i < lines.size() ? lines[i].number : 0,
                      "missing ':FULLY-SPECIFIED' header before the first frame");
+  return degrees;
+}
 
-  // Segment slots: root first (its dofs are the ASF root order), then bones with dofs.
+/// An AMC frame's segments: root first (its dofs are the ASF root order), then the bones
+/// with dofs, each at its offset in a frame's values.
+struct AmcSlots {
   struct Slot {
     std::string name;
     const std::vector<std::string>* dofs;
   };
-  std::unordered_map<std::string, int> slot_of;
   std::vector<Slot> slots;
-  slots.push_back({"root", &skeleton.root_order});
-  slot_of["root"] = 0;
-  for (const auto& b : skeleton.bones)
-    if (!b.dofs.empty()) {
-      slot_of[b.name] = static_cast<int>(slots.size());
-      slots.push_back({b.name, &b.dofs});
-    }
+  std::unordered_map<std::string, int> slot_of;
+  std::vector<int> offset;  // slots + 1: where each slot's values start; the last is their count
 
-  std::vector<std::vector<double>> frames;  // per frame, per slot values concatenated by slot offset
-  std::vector<int> offset(slots.size() + 1, 0);
-  for (size_t s = 0; s < slots.size(); ++s) offset[s + 1] = offset[s] + static_cast<int>(slots[s].dofs->size());
-  std::vector<int> first_frame_order;  // slot indices in the order of the first frame
-
-  long expected_number = -1;
-  while (i < lines.size()) {
-    const Line& head = lines[i];
-    long frame_number = 0;
-    if (head.tokens.size() != 1 || !to_int(head.tokens[0], frame_number))
-      throw ParseError(source, head.number, "expected a frame number, got '" + std::string(head.tokens[0]) + "'");
-    if (expected_number >= 0 && frame_number != expected_number)
-      throw ParseError(source, head.number, "expected frame " + std::to_string(expected_number) + ", got frame " + std::to_string(frame_number));
-    expected_number = frame_number + 1;
-    ++i;
-    std::vector<double> values(offset.back(), 0.0);
-    std::vector<char> seen(slots.size(), 0);
-    while (i < lines.size()) {
-      const Line& l = lines[i];
-      long dummy = 0;
-      if (l.tokens.size() == 1 && to_int(l.tokens[0], dummy)) break;  // next frame
-      const std::string bone(l.tokens[0]);
-      auto it = slot_of.find(bone);
-      if (it == slot_of.end()) {
-        const char* why = skeleton.find_bone(bone) ? "has no dof in" : "is not in";
-        throw ParseError(source, l.number, "bone '" + bone + "' " + why + " the skeleton " + skeleton.source);
+  explicit AmcSlots(const AsfSkeleton& skeleton) {
+    slots.push_back({"root", &skeleton.root_order});
+    slot_of["root"] = 0;
+    for (const auto& b : skeleton.bones)
+      if (!b.dofs.empty()) {
+        slot_of[b.name] = static_cast<int>(slots.size());
+        slots.push_back({b.name, &b.dofs});
       }
-      const int s = it->second;
-      if (seen[s]) throw ParseError(source, l.number, "bone '" + bone + "' appears twice in frame " + std::to_string(frame_number));
-      seen[s] = 1;
-      const size_t expected = slots[s].dofs->size();
-      if (l.tokens.size() - 1 != expected)
-        throw ParseError(source, l.number, "bone '" + bone + "': expected " + std::to_string(expected) + " values, got " + std::to_string(l.tokens.size() - 1));
-      for (size_t k = 0; k < expected; ++k) {
-        double v = 0;
-        if (!to_double(l.tokens[k + 1], v) || !std::isfinite(v))
-          throw ParseError(source, l.number, "bone '" + bone + "': value " + std::to_string(k + 1) + " is not a finite number: '" + std::string(l.tokens[k + 1]) + "'");
-        values[offset[s] + k] = v;
-      }
-      if (frames.empty()) first_frame_order.push_back(s);
-      ++i;
-    }
-    for (size_t s = 0; s < slots.size(); ++s)
-      if (!seen[s])
-        throw ParseError(source, head.number, "frame " + std::to_string(frame_number) + " is incomplete: bone '" + slots[s].name + "' is missing");
-    frames.push_back(std::move(values));
+    offset.assign(slots.size() + 1, 0);
+    for (size_t s = 0; s < slots.size(); ++s) offset[s + 1] = offset[s] + static_cast<int>(slots[s].dofs->size());
   }
-  if (frames.empty()) throw ParseError(source, lines.empty() ? 0 : lines.back().number, "no frames after the header");
+};
 
+/// One frame's bone lines from line i on (after `head`, its number's line), into values by slot;
+/// `order` gets the slots in the order they came. Leaves i at the next frame's number.
+std::vector<double> read_amc_frame(const std::vector<Line>& lines, size_t& i, const std::string& source,
+                                   const AsfSkeleton& skeleton, const AmcSlots& layout, const Line& head,
+                                   long frame_number, std::vector<int>* order) {
+  std::vector<double> values(layout.offset.back(), 0.0);
+  std::vector<char> seen(layout.slots.size(), 0);
+  const std::string frame = std::to_string(frame_number);
+  for (; i < lines.size(); ++i) {
+    const Line& l = lines[i];
+    long next = 0;
+    if (l.tokens.size() == 1 && to_int(l.tokens[0], next)) break;  // the next frame
+    const std::string bone(l.tokens[0]);
+    auto it = layout.slot_of.find(bone);
+    if (it == layout.slot_of.end()) {
+      const char* why = skeleton.find_bone(bone) ? "has no dof in" : "is not in";
+      throw ParseError(source, l.number, "bone '" + bone + "' " + why + " the skeleton " + skeleton.source);
+    }
+    const int s = it->second;
+    if (seen[s]) throw ParseError(source, l.number, "bone '" + bone + "' appears twice in frame " + frame);
+    seen[s] = 1;
+    const size_t expected = layout.slots[s].dofs->size();
+    if (l.tokens.size() - 1 != expected)
+      throw ParseError(source, l.number, "bone '" + bone + "': expected " + std::to_string(expected) +
+                                             " values, got " + std::to_string(l.tokens.size() - 1));
+    for (size_t k = 0; k < expected; ++k) {
+      double v = 0;
+      if (!to_double(l.tokens[k + 1], v) || !std::isfinite(v))
+        throw ParseError(source, l.number, "bone '" + bone + "': value " + std::to_string(k + 1) +
+                                               " is not a finite number: '" + std::string(l.tokens[k + 1]) + "'");
+      values[layout.offset[s] + k] = v;
+    }
+    if (order) order->push_back(s);
+  }
+  for (size_t s = 0; s < layout.slots.size(); ++s)
+    if (!seen[s])
+      throw ParseError(source, head.number,
+                       "frame " + frame + " is incomplete: bone '" + layout.slots[s].name + "' is missing");
+  return values;
+}
+
+/// The clip of the frames' values: root channels in the ASF root order, joint channels in
+/// the first frame's bone order, angles in degrees.
+MotionClip amc_clip(const std::vector<std::vector<double>>& frames, const AmcSlots& layout,
+                    const std::vector<int>& order, const AsfSkeleton& skeleton, bool degrees) {
   MotionClip clip;
-  clip.name = std::filesystem::path(source).stem().string();
-  clip.rate_hz = rate_hz;
   for (const auto& d : skeleton.root_order) clip.root_channels.push_back("root." + d);
-  std::vector<int> joint_columns;  // column in `values` for each joint channel
+  std::vector<int> joint_columns;  // column in a frame's values for each joint channel
   std::vector<char> joint_is_angle;
-  for (int s : first_frame_order) {
+  for (int s : order) {
     if (s == 0) continue;
-    for (size_t k = 0; k < slots[s].dofs->size(); ++k) {
-      clip.joint_channels.push_back(slots[s].name + "." + (*slots[s].dofs)[k]);
-      joint_columns.push_back(offset[s] + static_cast<int>(k));
-      joint_is_angle.push_back((*slots[s].dofs)[k][0] == 'r');
+    const auto& dofs = *layout.slots[s].dofs;
+    for (size_t k = 0; k < dofs.size(); ++k) {
+      clip.joint_channels.push_back(layout.slots[s].name + "." + dofs[k]);
+      joint_columns.push_back(layout.offset[s] + static_cast<int>(k));
+      joint_is_angle.push_back(dofs[k][0] == 'r');
     }
   }
   const Eigen::Index T = static_cast<Eigen::Index>(frames.size());
@@ -419,6 +434,36 @@ MotionClip parse_amc_text(std::string_view text, const std::string& source,
     for (Eigen::Index c = 0; c < clip.joints.cols(); ++c)
       clip.joints(t, c) = frames[t][joint_columns[c]] * (joint_is_angle[c] ? to_deg : 1.0);
   }
+  return clip;
+}
+
+}  // namespace
+
+MotionClip parse_amc_text(std::string_view text, const std::string& source,
+                          const AsfSkeleton& skeleton, double rate_hz) {
+  if (!(rate_hz > 0)) throw Error(source + ": frame rate must be positive, got " + std::to_string(rate_hz));
+  const std::vector<Line> lines = detail::lex_lines(text);
+  size_t i = 0;
+  const bool degrees = read_amc_header(lines, source, skeleton, i);
+  const AmcSlots layout(skeleton);
+  std::vector<std::vector<double>> frames;  // per frame, the slots' values at their offsets
+  std::vector<int> order;                   // slot indices in the order of the first frame
+  long expected_number = -1;
+  while (i < lines.size()) {
+    const Line& head = lines[i++];
+    long frame_number = 0;
+    if (head.tokens.size() != 1 || !to_int(head.tokens[0], frame_number))
+      throw ParseError(source, head.number, "expected a frame number, got '" + std::string(head.tokens[0]) + "'");
+    if (expected_number >= 0 && frame_number != expected_number)
+      throw ParseError(source, head.number, "expected frame " + std::to_string(expected_number) + ", got frame " +
+                                                std::to_string(frame_number));
+    expected_number = frame_number + 1;
+    frames.push_back(read_amc_frame(lines, i, source, skeleton, layout, head, frame_number, frames.empty() ? &order : nullptr));
+  }
+  if (frames.empty()) throw ParseError(source, lines.empty() ? 0 : lines.back().number, "no frames after the header");
+  MotionClip clip = amc_clip(frames, layout, order, skeleton, degrees);
+  clip.name = std::filesystem::path(source).stem().string();
+  clip.rate_hz = rate_hz;
   return clip;
 }
 

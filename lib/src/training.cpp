@@ -48,6 +48,64 @@ double fit_phase(const Eigen::MatrixXd& table, const Eigen::RowVectorXd& y, doub
   return (static_cast<double>(best) + off) * step;
 }
 
+/// The orthonormal row-space basis of the rank-J SVD of the cycles of every trial but s:
+/// from the top J eigenvectors u_j of their Gram matrix, b_j = Y_o^T u_j / sqrt(lambda_j).
+/// (A trial's own cycle in the span would pin it to its current shift.)
+std::vector<Eigen::MatrixXd> others_basis(const std::vector<Eigen::MatrixXd>& cycles, size_t s, const TrainOptions& opt) {
+  std::vector<size_t> others;
+  for (size_t o = 0; o < cycles.size(); ++o)
+    if (o != s) others.push_back(o);
+  const auto n = static_cast<Eigen::Index>(others.size());
+  Eigen::MatrixXd gram(n, n);
+  for (Eigen::Index a = 0; a < n; ++a)
+    for (Eigen::Index b = 0; b <= a; ++b)
+      gram(a, b) = gram(b, a) =
+          (cycles[others[static_cast<size_t>(a)]].array() * cycles[others[static_cast<size_t>(b)]].array()).sum();
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gram);  // ascending eigenvalues
+  std::vector<Eigen::MatrixXd> bases;
+  for (int j = 0; j < opt.styles; ++j) {
+    const Eigen::Index col = n - 1 - j;
+    const double lambda = eig.eigenvalues()(col);
+    if (!(lambda > 0)) break;
+    Eigen::MatrixXd b = Eigen::MatrixXd::Zero(cycles[s].rows(), cycles[s].cols());
+    for (Eigen::Index a = 0; a < n; ++a) b += eig.eigenvectors()(a, col) * cycles[others[static_cast<size_t>(a)]];
+    bases.push_back(b / std::sqrt(lambda));
+  }
+  return bases;
+}
+
+/// The trial's shift (a fraction of its cycle, [0, 1)) whose cycle the bases explain
+/// best: over the whole circle in the first round, then near the current shift; refined
+/// to a parabola's vertex between the alignment grid's phases.
+double best_shift(const PreparedTrial& p, const std::vector<Eigen::MatrixXd>& bases, int round,
+                  const TrainOptions& opt) {
+  const int N = opt.alignment_phases;
+  const int centre = static_cast<int>(std::lround(p.shift * N)) % N;
+  const int half = round == 1 ? N / 2 : std::max(2, N / 32);
+  auto unexplained = [&](int k) {
+    const Eigen::MatrixXd y = resample_cycle(p.fine, opt.phases, static_cast<double>(k) / N);
+    double explained = 0.0;
+    for (const auto& b : bases) {
+      const double projection = (b.array() * y.array()).sum();
+      explained += projection * projection;
+    }
+    return y.squaredNorm() - explained;
+  };
+  int best = centre;
+  double u0 = unexplained(centre);
+  for (int k = centre - half; k < centre + half; ++k)
+    if (const double u = unexplained(((k % N) + N) % N); u < u0) {
+      u0 = u;
+      best = ((k % N) + N) % N;
+    }
+  const double um = unexplained((best + N - 1) % N), up = unexplained((best + 1) % N);
+  const double denom = um - 2.0 * u0 + up;
+  const double off = denom > 0 ? std::clamp(0.5 * (um - up) / denom, -0.5, 0.5) : 0.0;
+  double shift = (best + off) / N;
+  shift -= std::floor(shift);
+  return shift;
+}
+
 /// Beyond the paper: cross-correlation (eq. 4) between trials whose waveforms differ
 /// is biased, and a misaligned trial costs the factorisation extra rank. Alternate a
 /// rank-J SVD of the other trials' aligned cycles with re-choosing each trial's shift
@@ -56,7 +114,6 @@ double fit_phase(const Eigen::MatrixXd& table, const Eigen::RowVectorXd& y, doub
 /// Returns the rounds run; updates shifts, cycles.
 int refine_alignment(std::vector<PreparedTrial>& trials, size_t ref, std::vector<Eigen::MatrixXd>& cycles,
                      const TrainOptions& opt) {
-  const int N = opt.alignment_phases;
   int round = 0;
   while (round < opt.alignment_iterations) {
     ++round;
@@ -64,54 +121,7 @@ int refine_alignment(std::vector<PreparedTrial>& trials, size_t ref, std::vector
     for (size_t s = 0; s < trials.size(); ++s) {
       if (s == ref) continue;
       PreparedTrial& p = trials[s];
-      // Bases from the other trials only (a trial's own cycle in the span would pin it
-      // to its current shift): the top J eigenvectors of their Gram matrix give the
-      // orthonormal row-space basis b_j = Y_o^T u_j / sqrt(lambda_j) of their SVD.
-      std::vector<Eigen::MatrixXd> bases;
-      {
-        std::vector<size_t> others;
-        for (size_t o = 0; o < trials.size(); ++o)
-          if (o != s) others.push_back(o);
-        const auto n = static_cast<Eigen::Index>(others.size());
-        Eigen::MatrixXd gram(n, n);
-        for (Eigen::Index a = 0; a < n; ++a)
-          for (Eigen::Index b = 0; b <= a; ++b)
-            gram(a, b) = gram(b, a) = (cycles[others[static_cast<size_t>(a)]].array() *
-                                       cycles[others[static_cast<size_t>(b)]].array()).sum();
-        const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gram);  // ascending eigenvalues
-        for (int j = 0; j < opt.styles; ++j) {
-          const Eigen::Index col = n - 1 - j;
-          const double lambda = eig.eigenvalues()(col);
-          if (!(lambda > 0)) break;
-          Eigen::MatrixXd b = Eigen::MatrixXd::Zero(opt.phases, p.fine.cols());
-          for (Eigen::Index a = 0; a < n; ++a) b += eig.eigenvectors()(a, col) * cycles[others[static_cast<size_t>(a)]];
-          bases.push_back(b / std::sqrt(lambda));
-        }
-      }
-      // Whole circle in the first round, then a neighbourhood of the current shift.
-      const int centre = static_cast<int>(std::lround(p.shift * N)) % N;
-      const int half = round == 1 ? N / 2 : std::max(2, N / 32);
-      auto unexplained = [&](int k) {
-        const Eigen::MatrixXd y = resample_cycle(p.fine, opt.phases, static_cast<double>(k) / N);
-        double explained = 0.0;
-        for (const auto& b : bases) {
-          const double projection = (b.array() * y.array()).sum();
-          explained += projection * projection;
-        }
-        return y.squaredNorm() - explained;
-      };
-      int best = centre;
-      double u0 = unexplained(centre);
-      for (int k = centre - half; k < centre + half; ++k)
-        if (const double u = unexplained(((k % N) + N) % N); u < u0) {
-          u0 = u;
-          best = ((k % N) + N) % N;
-        }
-      const double um = unexplained((best + N - 1) % N), up = unexplained((best + 1) % N);
-      const double denom = um - 2.0 * u0 + up;
-      const double off = denom > 0 ? std::clamp(0.5 * (um - up) / denom, -0.5, 0.5) : 0.0;
-      double shift = (best + off) / N;
-      shift -= std::floor(shift);
+      const double shift = best_shift(p, others_basis(cycles, s, opt), round, opt);
       largest_change = std::max(largest_change, std::abs(std::remainder(shift - p.shift, 1.0)));
       p.shift = shift;
       p.cycle = resample_cycle(p.fine, opt.phases, shift);

@@ -168,6 +168,20 @@ double process_cpu_s() {
          1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
 }
 
+/// Slow joiner: a PUB drops what it sends before the subscription has arrived. Send until
+/// a message comes through (at most 5 s), then drain what did.
+void wait_for_subscription(zmq::socket_t& pub, zmq::socket_t& sub, const std::vector<std::uint8_t>& payload) {
+  const auto joined_by = Clock::now() + std::chrono::seconds(5);
+  for (;;) {
+    send_message(pub, "forecast/ceiling-0", payload);
+    if (wait_readable(sub, std::chrono::milliseconds(10))) break;
+    if (Clock::now() > joined_by || g_stop)
+      throw Error("transport ceiling: no message came through loopback TCP within 5 s");
+  }
+  while (!receive_multipart(sub).empty()) {
+  }
+}
+
 Ceiling transport_ceiling(std::string kind, const std::vector<std::uint8_t>& payload,
                           double duration_s) {
   zmq::context_t pub_ctx(1), sub_ctx(1);
@@ -178,16 +192,7 @@ Ceiling transport_ceiling(std::string kind, const std::vector<std::uint8_t>& pay
   sub.set(zmq::sockopt::subscribe, "");
   sub.set(zmq::sockopt::rcvhwm, 0);
   sub.connect(pub.get(zmq::sockopt::last_endpoint));
-  // Slow joiner: a PUB drops what it sends before the subscription has arrived.
-  const auto joined_by = Clock::now() + std::chrono::seconds(5);
-  for (;;) {
-    send_message(pub, "forecast/ceiling-0", payload);
-    if (wait_readable(sub, std::chrono::milliseconds(10))) break;
-    if (Clock::now() > joined_by || g_stop)
-      throw Error("transport ceiling: no message came through loopback TCP within 5 s");
-  }
-  while (!receive_multipart(sub).empty()) {
-  }
+  wait_for_subscription(pub, sub, payload);
   constexpr std::uint64_t kWindow = 2000;  // messages in flight
   std::atomic<std::uint64_t> received{0};
   std::atomic<bool> stop{false};
@@ -240,88 +245,82 @@ std::optional<proto::DaemonStatus> daemon_status(zmq::context_t& ctx, const std:
   return r->status;
 }
 
-RunResult measure(zmq::context_t& ctx, const std::string& target, const std::string& pose_ep,
-                  const std::string& forecast_ep, const std::optional<std::string>& control,
-                  const Model& model, const LoadArgs& a) {
-  static int run_id = 0;
-  const std::string prefix = fmt::format("lg{}x{}-", ::getpid() % 10000, run_id++);
-  const int N = a.streams;
-  // One 1 s walk cycle of the model, each stream starting at its own phase.
+/// One 1 s walk cycle of the model's mean style, frame by frame at its rate.
+std::vector<std::vector<double>> walk_cycle(const Model& model) {
   const int T = static_cast<int>(std::lround(model.rate_hz));
   std::vector<std::vector<double>> cycle;
   for (int i = 0; i < T; ++i) {
     const Eigen::VectorXd y = model.mean(2 * std::numbers::pi * i / T, model.mean_style);
     cycle.emplace_back(y.data(), y.data() + y.size());
   }
+  return cycle;
+}
+
+/// What the sender and the receiver of one measurement share: the streams, the send time
+/// of each stream's recent seqs (ns since `start`; -1 unsent), and the warm-up's end.
+struct LoadRun {
+  static constexpr int kRing = 1024;  // per stream: send times of the last seqs (> 17 s at 60 Hz)
   std::vector<std::string> ids;
-  for (int s = 0; s < N; ++s) ids.push_back(prefix + std::to_string(s));
-
-  std::optional<proto::DaemonStatus> before;
-  if (control) before = daemon_status(ctx, *control);
-  zmq::socket_t sub = connect_subscriber(ctx, forecast_ep, {"forecast/" + prefix});
-  zmq::socket_t pub(ctx, zmq::socket_type::pub);
-  pub.set(zmq::sockopt::sndhwm, 1000000);
-  pub.set(zmq::sockopt::linger, 1000);
-  pub.connect(pose_ep);
-  std::this_thread::sleep_for(
-      std::chrono::milliseconds(300));  // connections up; the warm-up absorbs the rest
-
-  constexpr int kRing = 1024;  // per stream: send times of the last seqs (> 17 s at 60 Hz)
-  std::vector<std::atomic<std::int64_t>> sent_ns(static_cast<std::size_t>(N) * kRing);
-  for (auto& x : sent_ns) x.store(-1, std::memory_order_relaxed);
-  const auto start = Clock::now();
-  const auto ns = [&](Clock::time_point t) {
-    return std::chrono::duration_cast<std::chrono::nanoseconds>(t - start).count();
-  };
-  const std::int64_t warm_ns = static_cast<std::int64_t>(a.warmup_s * 1e9);
+  std::vector<std::atomic<std::int64_t>> sent_ns;
+  Clock::time_point start;
+  std::int64_t warm_ns = 0;
   std::atomic<bool> sending{true};
   std::uint64_t sent_scored = 0, sent_total = 0;
 
-  // Streams are grouped into sources (a capture system tracking several people sends
-  // their frames together); the sources are spread evenly over each frame period.
-  const int K = a.sources > 0 ? std::min(a.sources, N) : N;
-  std::thread sender([&] {
-    proto::PoseFrame f;
-    const double event_s = 1.0 / (a.rate_hz * K);
-    const auto ticks = static_cast<std::uint64_t>(std::llround((a.warmup_s + a.duration_s) * a.rate_hz)) * K;
-    for (std::uint64_t e = 0; e < ticks && !g_stop; ++e) {
-      const auto due = start + std::chrono::duration_cast<Clock::duration>(
-                                   std::chrono::duration<double>(e * event_s));
-      if (Clock::now() < due) std::this_thread::sleep_until(due);
-      const std::uint64_t k = e / K;
-      const int source = static_cast<int>(e % K);
-      for (int s = source; s < N; s += K) {  // this source's streams
-        f.stream = ids[s];
-        f.seq = k;
-        f.t = static_cast<double>(k) / a.rate_hz;
-        f.q = cycle[(k + static_cast<std::uint64_t>(s) * 7) % cycle.size()];
-        const auto payload = proto::encode_pose(f);
-        const std::int64_t now = ns(Clock::now());
-        sent_ns[static_cast<std::size_t>(s) * kRing + k % kRing].store(now,
-                                                                       std::memory_order_release);
-        send_message(pub, proto::pose_topic(f.stream), payload);
-        if (now >= warm_ns) ++sent_scored;
-        ++sent_total;
-      }
-    }
-    sending = false;
-  });
+  LoadRun(const std::string& prefix, int streams, double warmup_s)
+      : sent_ns(static_cast<std::size_t>(streams) * kRing), warm_ns(static_cast<std::int64_t>(warmup_s * 1e9)) {
+    for (int s = 0; s < streams; ++s) ids.push_back(prefix + std::to_string(s));
+    for (auto& x : sent_ns) x.store(-1, std::memory_order_relaxed);
+  }
+  std::int64_t ns(Clock::time_point t) const {
+    return std::chrono::duration_cast<std::chrono::nanoseconds>(t - start).count();
+  }
+  std::atomic<std::int64_t>& slot(std::size_t stream, std::uint64_t seq) {
+    return sent_ns[stream * kRing + seq % kRing];
+  }
+};
 
-  RunResult r;
-  r.target = target;
-  r.streams = N;
-  r.rate_hz = a.rate_hz;
-  r.latency_ms.reserve(static_cast<std::size_t>(a.duration_s * a.rate_hz * N) + 16);
+/// The sender: every stream's frames at a.rate_hz for the warm-up and the duration. Streams
+/// are grouped into sources (a capture system tracking several people sends their frames
+/// together); the sources are spread evenly over each frame period.
+void send_load(zmq::socket_t& pub, LoadRun& run, const std::vector<std::vector<double>>& cycle, const LoadArgs& a) {
+  const int N = static_cast<int>(run.ids.size());
+  const int K = a.sources > 0 ? std::min(a.sources, N) : N;
+  proto::PoseFrame f;
+  const double event_s = 1.0 / (a.rate_hz * K);
+  const auto ticks = static_cast<std::uint64_t>(std::llround((a.warmup_s + a.duration_s) * a.rate_hz)) * K;
+  for (std::uint64_t e = 0; e < ticks && !g_stop; ++e) {
+    const auto due = run.start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(e * event_s));
+    if (Clock::now() < due) std::this_thread::sleep_until(due);
+    const std::uint64_t k = e / K;
+    for (int s = static_cast<int>(e % K); s < N; s += K) {  // this source's streams
+      f.stream = run.ids[s];
+      f.seq = k;
+      f.t = static_cast<double>(k) / a.rate_hz;
+      f.q = cycle[(k + static_cast<std::uint64_t>(s) * 7) % cycle.size()];
+      const auto payload = proto::encode_pose(f);
+      const std::int64_t now = run.ns(Clock::now());
+      run.slot(static_cast<std::size_t>(s), k).store(now, std::memory_order_release);
+      send_message(pub, proto::pose_topic(f.stream), payload);
+      if (now >= run.warm_ns) ++run.sent_scored;
+      ++run.sent_total;
+    }
+  }
+  run.sending = false;
+}
+
+/// The receiver: each forecast's latency from its frame's send time, until 2 s after the
+/// sender stopped; one forecast in 100 is decoded in full.
+void collect_latencies(zmq::socket_t& sub, LoadRun& run, const std::string& topic_prefix, RunResult& r) {
+  const int N = static_cast<int>(run.ids.size());
   auto drain_until = Clock::time_point::max();
-  const std::string topic_prefix = "forecast/" + prefix;
   std::uint64_t seen = 0;
   while (Clock::now() < drain_until) {
-    if (!sending && drain_until == Clock::time_point::max())
-      drain_until = Clock::now() + std::chrono::seconds(2);
+    if (!run.sending && drain_until == Clock::time_point::max()) drain_until = Clock::now() + std::chrono::seconds(2);
     if (!wait_readable(sub, std::chrono::milliseconds(50))) continue;
     zmq::message_t topic, payload;
     while (sub.recv(topic, zmq::recv_flags::dontwait)) {
-      const std::int64_t now = ns(Clock::now());
+      const std::int64_t now = run.ns(Clock::now());
       if (!topic.more() || !sub.recv(payload)) continue;
       const auto s = stream_index(topic.to_string_view(), topic_prefix);
       const auto* p = static_cast<const std::uint8_t*>(payload.data());
@@ -330,35 +329,61 @@ RunResult measure(zmq::context_t& ctx, const std::string& target, const std::str
         ++r.bad;
         continue;
       }
-      if (++seen % 100 == 0 &&
-          !std::holds_alternative<proto::ForecastMessage>(
-              proto::decode_forecast(topic.to_string_view(), {p, payload.size()})))
+      if (++seen % 100 == 0 && !std::holds_alternative<proto::ForecastMessage>(
+                                   proto::decode_forecast(topic.to_string_view(), {p, payload.size()})))
         ++r.bad;
-      const std::int64_t t0 = sent_ns[static_cast<std::size_t>(*s) * kRing + *seq % kRing].load(
-          std::memory_order_acquire);
-      if (t0 < warm_ns) continue;
+      const std::int64_t t0 = run.slot(static_cast<std::size_t>(*s), *seq).load(std::memory_order_acquire);
+      if (t0 < run.warm_ns) continue;
       ++r.received;
       r.latency_ms.push_back((now - t0) * 1e-6);
     }
   }
+}
+
+/// What the daemon says it dropped and published between two statuses, and its RSS per stream.
+void daemon_delta(const std::optional<proto::DaemonStatus>& before, const proto::DaemonStatus& after, int streams,
+                  RunResult& r) {
+  std::uint64_t d_after = 0, d_before = 0;
+  for (const auto& [k, v] : after.dropped) d_after += v;
+  if (before)
+    for (const auto& [k, v] : before->dropped) d_before += v;
+  r.daemon_dropped = d_after - d_before;
+  r.daemon_published = after.forecasts_out - (before ? before->forecasts_out : 0);
+  if (before && after.rss_bytes && before->rss_bytes)
+    r.rss_per_stream_bytes = (static_cast<double>(after.rss_bytes) - static_cast<double>(before->rss_bytes)) / streams;
+}
+
+RunResult measure(zmq::context_t& ctx, const std::string& target, const std::string& pose_ep,
+                  const std::string& forecast_ep, const std::optional<std::string>& control,
+                  const Model& model, const LoadArgs& a) {
+  static int run_id = 0;
+  const std::string prefix = fmt::format("lg{}x{}-", ::getpid() % 10000, run_id++);
+  const auto cycle = walk_cycle(model);  // each stream starts at its own phase
+  std::optional<proto::DaemonStatus> before;
+  if (control) before = daemon_status(ctx, *control);
+  zmq::socket_t sub = connect_subscriber(ctx, forecast_ep, {"forecast/" + prefix});
+  zmq::socket_t pub(ctx, zmq::socket_type::pub);
+  pub.set(zmq::sockopt::sndhwm, 1000000);
+  pub.set(zmq::sockopt::linger, 1000);
+  pub.connect(pose_ep);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // connections up; the warm-up absorbs the rest
+
+  LoadRun run(prefix, a.streams, a.warmup_s);
+  run.start = Clock::now();
+  std::thread sender([&] { send_load(pub, run, cycle, a); });
+  RunResult r;
+  r.target = target;
+  r.streams = a.streams;
+  r.rate_hz = a.rate_hz;
+  r.latency_ms.reserve(static_cast<std::size_t>(a.duration_s * a.rate_hz * a.streams) + 16);
+  collect_latencies(sub, run, "forecast/" + prefix, r);
   sender.join();
-  r.sent = sent_scored;
-  r.total_sent = sent_total;
+  r.sent = run.sent_scored;
+  r.total_sent = run.sent_total;
   r.seconds = a.duration_s;
   std::sort(r.latency_ms.begin(), r.latency_ms.end());
-  if (control) {
-    if (auto after = daemon_status(ctx, *control)) {
-      std::uint64_t d_after = 0, d_before = 0;
-      for (const auto& [k, v] : after->dropped) d_after += v;
-      if (before)
-        for (const auto& [k, v] : before->dropped) d_before += v;
-      r.daemon_dropped = d_after - d_before;
-      r.daemon_published = after->forecasts_out - (before ? before->forecasts_out : 0);
-      if (before && after->rss_bytes && before->rss_bytes)
-        r.rss_per_stream_bytes =
-            (static_cast<double>(after->rss_bytes) - static_cast<double>(before->rss_bytes)) / N;
-    }
-  }
+  if (control)
+    if (auto after = daemon_status(ctx, *control)) daemon_delta(before, *after, a.streams, r);
   return r;
 }
 

@@ -1,0 +1,182 @@
+// The control socket's requests and replies, and the daemon's status (docs/protocol.md).
+#include "codec.h"
+
+namespace phasecast::proto {
+
+using namespace codec;
+
+Decoded<ControlRequest> decode_control(std::span<const std::uint8_t> payload,
+                                       std::size_t max_payload) {
+  return decode_map<ControlRequest>(
+      payload, max_payload, [&](Reader& r) -> Decoded<ControlRequest> {
+        ControlRequest c;
+        c.cmd = r.str("cmd");
+        if (r.error) return *r.error;
+        if (c.cmd != "status" && c.cmd != "reset" && c.cmd != "reload")
+          return reject(DecodeError::kBadValue,
+                        "unknown command '" + c.cmd + "' (expected status, reset or reload)");
+        if (const auto* s = r.map.find("stream")) {
+          if (s->type != msgpack::type::STR)
+            return reject(DecodeError::kWrongType, "'stream' must be a string");
+          c.stream = std::string(s->via.str.ptr, s->via.str.size);
+          if (!valid_stream_id(*c.stream))
+            return reject(DecodeError::kInvalidStream, "stream id must match [A-Za-z0-9_.-]{1,64}");
+        }
+        if (const auto* m = r.map.find("model")) {
+          if (m->type != msgpack::type::STR || m->via.str.size == 0)
+            return reject(DecodeError::kWrongType, "'model' must be a non-empty string (a model file path)");
+          c.model = std::string(m->via.str.ptr, m->via.str.size);
+        }
+        if (c.cmd == "reset" && !c.stream)
+          return reject(DecodeError::kMissingKey, "'reset' needs a 'stream'");
+        return c;
+      });
+}
+
+std::vector<std::uint8_t> encode_control(const ControlRequest& c) {
+  return packed([&](Packer& pk) {
+    pk.pack_map(1 + c.stream.has_value() + c.model.has_value());
+    field(pk, "cmd", c.cmd);
+    if (c.stream) field(pk, "stream", *c.stream);
+    if (c.model) field(pk, "model", *c.model);
+  });
+}
+
+namespace {
+
+void pack_status(Packer& pk, const DaemonStatus& s) {
+  pk.pack_map(12);
+  field(pk, "v", kVersion);
+  field(pk, "uptime_s", s.uptime_s);
+  field(pk, "rss_bytes", s.rss_bytes);
+  field(pk, "model", s.model);
+  field(pk, "channels", s.channels);
+  field(pk, "threads", s.threads);
+  field(pk, "frames_in", s.frames_in);
+  field(pk, "forecasts_out", s.forecasts_out);
+  field(pk, "streams_created", s.streams_created);
+  field(pk, "streams_expired", s.streams_expired);
+  pk.pack(std::string_view("dropped"));
+  pk.pack_map(static_cast<uint32_t>(s.dropped.size()));
+  for (const auto& [reason, count] : s.dropped) field(pk, reason.c_str(), count);
+  pk.pack(std::string_view("streams"));
+  pk.pack_array(static_cast<uint32_t>(s.streams.size()));
+  for (const StreamStatus& st : s.streams) {
+    pk.pack_map(11);
+    field(pk, "stream", st.stream);
+    field(pk, "frames", st.frames);
+    field(pk, "forecasts", st.forecasts);
+    field(pk, "dropped", st.dropped);
+    field(pk, "last_seq", st.last_seq);
+    field(pk, "last_t", st.last_t);
+    field(pk, "idle_s", st.idle_s);
+    field(pk, "status", st.status);
+    field(pk, "phase", st.phase);
+    field(pk, "omega", st.omega);
+    field(pk, "error", st.error);
+  }
+}
+
+Decoded<DaemonStatus> read_status(Reader& r) {
+  DaemonStatus s;
+  if (const auto* v = r.need("v"); v && (v->type != msgpack::type::POSITIVE_INTEGER ||
+                                         v->via.u64 != static_cast<std::uint64_t>(kVersion)))
+    return reject(DecodeError::kUnknownVersion, "status of an unknown protocol version");
+  s.uptime_s = r.number("uptime_s");
+  if (r.map.find("rss_bytes")) s.rss_bytes = r.uint("rss_bytes");
+  s.model = r.str("model");
+  if (const auto* ch = r.map.find("channels"); ch && ch->type == msgpack::type::ARRAY)
+    for (uint32_t i = 0; i < ch->via.array.size; ++i)
+      if (ch->via.array.ptr[i].type == msgpack::type::STR)
+        s.channels.emplace_back(ch->via.array.ptr[i].via.str.ptr, ch->via.array.ptr[i].via.str.size);
+  s.threads = static_cast<int>(r.uint("threads"));
+  s.frames_in = r.uint("frames_in");
+  s.forecasts_out = r.uint("forecasts_out");
+  s.streams_created = r.uint("streams_created");
+  s.streams_expired = r.uint("streams_expired");
+  if (r.error) return *r.error;
+  const auto* dropped = r.need("dropped");
+  const auto* streams = r.need("streams");
+  if (r.error) return *r.error;
+  if (dropped->type != msgpack::type::MAP)
+    return reject(DecodeError::kWrongType, "'dropped' must be a map");
+  for (uint32_t i = 0; i < dropped->via.map.size; ++i) {
+    const auto& kv = dropped->via.map.ptr[i];
+    if (kv.key.type != msgpack::type::STR || kv.val.type != msgpack::type::POSITIVE_INTEGER)
+      return reject(DecodeError::kWrongType, "'dropped' must map reason names to counts");
+    s.dropped[std::string(kv.key.via.str.ptr, kv.key.via.str.size)] = kv.val.via.u64;
+  }
+  if (streams->type != msgpack::type::ARRAY)
+    return reject(DecodeError::kWrongType, "'streams' must be an array");
+  for (uint32_t i = 0; i < streams->via.array.size; ++i) {
+    auto view = MapView::of(streams->via.array.ptr[i]);
+    if (auto* rej = std::get_if<Rejection>(&view)) return *rej;
+    Reader e{std::get<MapView>(view), std::nullopt};
+    StreamStatus st;
+    st.stream = e.str("stream");
+    st.frames = e.uint("frames");
+    st.forecasts = e.uint("forecasts");
+    st.dropped = e.uint("dropped");
+    st.last_seq = e.uint("last_seq");
+    st.last_t = e.number("last_t");
+    st.idle_s = e.number("idle_s");
+    st.status = e.str("status");
+    st.phase = e.number("phase");
+    st.omega = e.number("omega");
+    st.error = e.str("error");
+    if (e.error) return *e.error;
+    s.streams.push_back(std::move(st));
+  }
+  return s;
+}
+
+}  // namespace
+
+std::vector<std::uint8_t> encode_status(const DaemonStatus& status) {
+  return packed([&](Packer& pk) { pack_status(pk, status); });
+}
+
+Decoded<DaemonStatus> decode_status(std::span<const std::uint8_t> payload, std::size_t max_payload) {
+  return decode_map<DaemonStatus>(payload, max_payload, read_status);
+}
+
+std::vector<std::uint8_t> encode_control_reply(const ControlReply& c) {
+  return packed([&](Packer& pk) {
+    pk.pack_map(1 + !c.ok + c.status.has_value() + c.existed.has_value() + c.model.has_value());
+    field(pk, "ok", c.ok);
+    if (!c.ok) field(pk, "error", c.error);
+    if (c.existed) field(pk, "existed", *c.existed);
+    if (c.model) field(pk, "model", *c.model);
+    if (c.status) {
+      pk.pack(std::string_view("status"));
+      pack_status(pk, *c.status);
+    }
+  });
+}
+
+Decoded<ControlReply> decode_control_reply(std::span<const std::uint8_t> payload,
+                                           std::size_t max_payload) {
+  return decode_map<ControlReply>(payload, max_payload, [](Reader& r) -> Decoded<ControlReply> {
+    ControlReply c;
+    const auto* ok = r.need("ok");
+    if (r.error) return *r.error;
+    if (ok->type != msgpack::type::BOOLEAN) return reject(DecodeError::kWrongType, "'ok' must be a bool");
+    c.ok = ok->via.boolean;
+    if (!c.ok) c.error = r.str("error");
+    if (const auto* e = r.map.find("existed"); e && e->type == msgpack::type::BOOLEAN)
+      c.existed = e->via.boolean;
+    if (r.map.find("model")) c.model = r.str("model");
+    if (const auto* st = r.map.find("status")) {
+      auto view = MapView::of(*st);
+      if (auto* rej = std::get_if<Rejection>(&view)) return *rej;
+      Reader sr{std::get<MapView>(view), std::nullopt};
+      auto decoded = read_status(sr);
+      if (auto* rej = std::get_if<Rejection>(&decoded)) return *rej;
+      c.status = std::move(std::get<DaemonStatus>(decoded));
+    }
+    if (r.error) return *r.error;
+    return c;
+  });
+}
+
+}  // namespace phasecast::proto
