@@ -28,7 +28,7 @@ add_executable(phasecast_unit_tests
   unit/estimator/test_measurement.cpp
   unit/estimator/test_acquisition.cpp
 )
-target_link_libraries(phasecast_unit_tests PRIVATE phasecast GTest::gtest_main phasecast_warnings)
+target_link_libraries(phasecast_unit_tests PRIVATE phasecast msgpackc-cxx ZLIB::ZLIB GTest::gtest_main phasecast_warnings)
 # lib/src for the white-box test of the kernels' internal helpers (test_kernel.cpp).
 target_include_directories(phasecast_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/lib/src)
 gtest_discover_tests(phasecast_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
@@ -39,7 +39,7 @@ target_link_libraries(phasecast_proto_tests PRIVATE phasecast_proto msgpackc-cxx
 gtest_discover_tests(phasecast_proto_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
 # The daemon's stream logic and configuration (no sockets).
-add_executable(phasecast_daemon_tests daemon/test_streams.cpp)
+add_executable(phasecast_daemon_tests daemon/test_streams.cpp daemon/test_model_loader.cpp)
 target_link_libraries(phasecast_daemon_tests PRIVATE phasecastd_core msgpackc-cxx GTest::gtest_main phasecast_warnings)
 target_compile_definitions(phasecast_daemon_tests PRIVATE PHASECAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(phasecast_daemon_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
@@ -51,8 +51,8 @@ target_compile_definitions(phasecast_daemon_runtime_tests PRIVATE PHASECAST_SOUR
 gtest_discover_tests(phasecast_daemon_runtime_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
 # Integration: the real phasecastd and tools as processes on 127.0.0.1 (free ports).
-add_executable(phasecast_integration_tests integration/test_daemon.cpp integration/test_tools.cpp)
-target_link_libraries(phasecast_integration_tests PRIVATE phasecastd_core phasecast_client msgpackc-cxx nlohmann_json::nlohmann_json
+add_executable(phasecast_integration_tests integration/test_daemon.cpp integration/test_reload.cpp integration/test_tools.cpp)
+target_link_libraries(phasecast_integration_tests PRIVATE phasecastd_core phasecast_client msgpackc-cxx ZLIB::ZLIB nlohmann_json::nlohmann_json
                       GTest::gtest_main phasecast_warnings)
 target_include_directories(phasecast_integration_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(phasecast_integration_tests PRIVATE

@@ -45,6 +45,16 @@ Setter text(std::string DaemonConfig::*field) {
       };
 }
 
+/// A path setting; a relative one is taken relative to the file's directory.
+Setter file_path(std::filesystem::path DaemonConfig::*field) {
+  return [field](const toml::node& n, DaemonConfig& c, const std::filesystem::path& dir) -> std::string {
+    if (!n.is_string()) return "must be a string";
+    const std::filesystem::path p = *n.value<std::string>();
+    c.*field = p.empty() || p.is_absolute() ? p : std::filesystem::absolute(dir / p).lexically_normal();
+    return {};
+  };
+}
+
 const std::map<std::string, std::map<std::string, Setter>>& schema() {
   static const std::map<std::string, std::map<std::string, Setter>> s = {
       {"endpoints",
@@ -52,14 +62,8 @@ const std::map<std::string, std::map<std::string, Setter>>& schema() {
         {"forecast", text(&DaemonConfig::forecast_endpoint)},
         {"control", text(&DaemonConfig::control_endpoint)}}},
       {"model",
-       {{"path",
-         [](const toml::node& n, DaemonConfig& c, const std::filesystem::path& dir) -> std::string {
-           if (!n.is_string()) return "must be a string";
-           const std::filesystem::path p = *n.value<std::string>();
-           c.model_path =
-               p.is_relative() ? std::filesystem::absolute(dir / p).lexically_normal() : p;
-           return {};
-         }},
+       {{"path", file_path(&DaemonConfig::model_path)},
+        {"dir", file_path(&DaemonConfig::models_dir)},
         {"preset", text(&DaemonConfig::preset)}}},
       {"forecast", {{"horizon_s", number(&DaemonConfig::horizon_s)}}},
       {"streams",
@@ -184,7 +188,8 @@ std::string DaemonConfig::to_toml() const {
     << fmt::format("pose = \"{}\"\nforecast = \"{}\"\ncontrol = \"{}\"\n", pose_endpoint,
                    forecast_endpoint, control_endpoint)
     << "\n[model]\n"
-    << fmt::format("path = \"{}\"\npreset = \"{}\"\n", model_path.string(), preset)
+    << fmt::format("path = \"{}\"\n{}dir = \"{}\"\npreset = \"{}\"\n", model_path.string(),
+                   models_dir.empty() ? "# " : "", models_dir.string(), preset)
     << "\n[forecast]\n"
     << fmt::format("horizon_s = {}\n", horizon_s) << "\n[estimator]\n"
     << [&] {

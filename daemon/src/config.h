@@ -20,7 +20,10 @@ struct DaemonConfig {
   std::string forecast_endpoint = "tcp://127.0.0.1:5556";  ///< PUB, forecasts and status out
   std::string control_endpoint = "tcp://127.0.0.1:5557";   ///< REP, control
   // [model]
-  std::filesystem::path model_path;  ///< empty: the shipped default (see default_model_path)
+  std::filesystem::path model_path;  ///< empty: the shipped default (see default_model_path); SIGHUP reloads it
+  /// The only directory a control request's reload may take a model file from, by name
+  /// (empty: a request may reload only model_path)
+  std::filesystem::path models_dir;
   std::string preset = "default";    ///< estimator preset: default or paper
   // [forecast]
   double horizon_s = 0.5;  ///< forecast horizon; steps = round(horizon * model rate)

@@ -44,12 +44,12 @@ struct CommandLine {
       "phasecastd: forecasts human periodic motion (walking, running) 0.5 s ahead for many streams.\n"
       "Subscribes to pose frames (topic pose/<stream>), publishes one forecast per accepted frame\n"
       "(forecast/<stream>) and a status message once a second (status); control over REQ/REP\n"
-      "(status, reset, reload). Wire contract: docs/protocol.md. With no arguments it serves the\n"
+      "(status, reset, reload) on a ROUTER socket that REQ clients talk to. Wire contract: docs/protocol.md. With no arguments it serves the\n"
       "shipped default model on the default loopback endpoints. Settings come from the built-in\n"
       "defaults, then --config FILE (TOML, see config/phasecastd.toml), then these flags.\n"
       "Signals: SIGHUP reloads the model file, SIGINT/SIGTERM flush and exit 0."};
   std::vector<std::function<void(DaemonConfig&)>> overrides;  // one per flag given
-  std::string config_file, model;
+  std::string config_file, model, models_dir;
   bool print_config = false;
 
   CommandLine();
@@ -89,7 +89,10 @@ CommandLine::CommandLine() {
   app.get_formatter()->column_width(34);
   app.add_option("-c,--config", config_file, "TOML configuration file (config/phasecastd.toml documents every key)")
       ->check(CLI::ExistingFile);
-  app.add_option("-m,--model", model, "model file to serve [model.path; default: the shipped config/default.pcm]");
+  app.add_option("-m,--model", model, "model file to serve; SIGHUP reloads it [model.path; default: the shipped config/default.pcm]");
+  app.add_option("--models-dir", models_dir,
+                 "the directory a reload request may name a model file in, by name [model.dir; unset: a request "
+                 "reloads --model only]");
   flag("--pose-endpoint", &DaemonConfig::pose_endpoint, "SUB endpoint for pose frames", "endpoints.pose");
   flag("--forecast-endpoint", &DaemonConfig::forecast_endpoint, "PUB endpoint for forecasts and status",
        "endpoints.forecast");
@@ -114,6 +117,7 @@ DaemonConfig CommandLine::config() const {
   DaemonConfig config;
   if (!config_file.empty()) phasecast::daemon::load_config_file(config_file, config);
   if (!model.empty()) config.model_path = model;
+  if (!models_dir.empty()) config.models_dir = models_dir;
   for (const auto& apply : overrides) apply(config);
   if (config.model_path.empty()) config.model_path = phasecast::daemon::default_model_path();
   config.validate();

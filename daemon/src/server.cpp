@@ -47,10 +47,11 @@ Server::Server(DaemonConfig config)
       context_(1),
       pose_(context_, zmq::socket_type::sub),
       forecast_(context_, zmq::socket_type::pub),
-      control_(context_, zmq::socket_type::rep),
+      control_(context_, zmq::socket_type::router),
       outbox_(context_, zmq::socket_type::pull),
       main_outbox_(context_, zmq::socket_type::push),
-      started_(Clock::now()) {
+      started_(Clock::now()),
+      loader_(config_) {
   config_.validate();
   if (config_.model_path.empty()) config_.model_path = default_model_path();
   model_ = ServingModel::load(config_.model_path, config_);
@@ -73,9 +74,12 @@ Server::Server(DaemonConfig config)
   forecast_.set(zmq::sockopt::linger, config_.linger_ms);
   set_heartbeats(forecast_, config_);
   bind_or_throw(forecast_, config_.forecast_endpoint, "forecast (PUB)");
-  control_.set(zmq::sockopt::maxmsgsize, static_cast<std::int64_t>(1 << 20));
+  // Control: ROUTER, so that a reload's reply may wait for the loader while other requests
+  // are answered; REQ clients see no difference. Messages up to the pose socket's cap
+  // arrive (and an oversized request gets its refusal) rather than cut the connection.
+  control_.set(zmq::sockopt::maxmsgsize, static_cast<std::int64_t>(config_.hard_max_message_bytes));
   control_.set(zmq::sockopt::linger, 0);
-  bind_or_throw(control_, config_.control_endpoint, "control (REP)");
+  bind_or_throw(control_, config_.control_endpoint, "control (ROUTER)");
 
   outbox_.set(zmq::sockopt::rcvhwm, config_.worker_queue);
   bind_or_throw(outbox_, kOutbox, "outbox");
@@ -100,7 +104,7 @@ Server::Server(DaemonConfig config)
       "forecasts: {} steps of {:.4f} s ({} s), preset {}, lambda {}, gate {}, gap limit {} s",
       model_->steps, model_->dt_s, config_.horizon_s, config_.preset, model_->estimator.forgetting,
       model_->estimator.gate_level, model_->estimator.max_gap_s);
-  spdlog::info("pose in {} (SUB), forecasts out {} (PUB), control {} (REP); {} worker threads",
+  spdlog::info("pose in {} (SUB), forecasts out {} (PUB), control {} (ROUTER); {} worker threads",
                config_.pose_endpoint, config_.forecast_endpoint, config_.control_endpoint, threads);
   spdlog::info(
       "limits: payload {} bytes, {} streams, idle timeout {} s, pose queue {}, worker queue {}, "
@@ -146,7 +150,7 @@ proto::DaemonStatus Server::gather_status(bool expire) {
   const auto cmds = broadcast(Op::kSnapshot, [&](Command& c) { c.expire = expire; });
   proto::DaemonStatus total;
   total.uptime_s = std::chrono::duration<double>(Clock::now() - started_).count();
-  total.model = config_.model_path.string();
+  total.model = model_->path.string();
   total.channels = model_->model->channels;
   total.rss_bytes = resident_bytes();
   total.threads = static_cast<int>(workers_.size());
@@ -198,54 +202,6 @@ void Server::log_stats(const proto::DaemonStatus& s, double interval_s) {
   last.streams.clear();
 }
 
-proto::ControlReply Server::reload(const std::filesystem::path& path) {
-  std::shared_ptr<const ServingModel> fresh;
-  try {
-    fresh = ServingModel::load(path, config_);
-  } catch (const std::exception& e) {
-    spdlog::error("reload rejected, still serving {}: {}", model_->path.string(), e.what());
-    return proto::ControlReply{false, e.what(), std::nullopt, std::nullopt, std::nullopt};
-  }
-  for (auto& c : broadcast(Op::kSetModel, [&](Command& c) { c.model = fresh; }))
-    c->done.get_future().wait();
-  model_ = fresh;
-  config_.model_path = path;
-  const Model& m = *fresh->model;
-  spdlog::info(
-      "reloaded: now serving {} (crc32 {:08x}: D = {}, J = {}); every stream restarts on it",
-      path.string(), m.crc32, m.channel_count(), m.style_count());
-  return proto::ControlReply{true, {}, std::nullopt, std::nullopt, path.string()};
-}
-
-proto::ControlReply Server::handle_control(std::span<const std::uint8_t> request) {
-  auto decoded = proto::decode_control(request);
-  if (auto* rej = std::get_if<proto::Rejection>(&decoded)) {
-    spdlog::warn("control: bad request ({}): {}", proto::to_string(rej->reason), rej->detail);
-    return proto::ControlReply{false,
-                               fmt::format("{}: {}", proto::to_string(rej->reason), rej->detail),
-                               std::nullopt, std::nullopt, std::nullopt};
-  }
-  const proto::ControlRequest& req = std::get<proto::ControlRequest>(decoded);
-  if (req.cmd == "status") {
-    proto::ControlReply r;
-    r.status = gather_status(false);
-    return r;
-  }
-  if (req.cmd == "reset") {
-    auto c = std::make_shared<Command>();
-    c->op = Op::kReset;
-    c->stream = *req.stream;
-    run_command(c, static_cast<int>(std::hash<std::string_view>{}(c->stream) % workers_.size()));
-    c->done.get_future().wait();
-    spdlog::info("control: reset stream '{}'{}", c->stream,
-                 c->existed ? "" : " (it did not exist)");
-    proto::ControlReply r;
-    r.existed = c->existed;
-    return r;
-  }
-  return reload(req.model ? std::filesystem::path(*req.model) : config_.model_path);
-}
-
 void Server::shutdown() {
   stopped_ = true;
   main_outbox_.send(meta(Kind::kStopAll), zmq::send_flags::none);
@@ -260,15 +216,15 @@ int Server::run(int signal_fd) {
   auto last_stats = Clock::now();
   for (;;) {
     std::vector<zmq::pollitem_t> items = {{static_cast<void*>(control_), 0, ZMQ_POLLIN, 0},
-                                          {nullptr, signal_fd, ZMQ_POLLIN, 0}};
+                                          {nullptr, signal_fd, ZMQ_POLLIN, 0},
+                                          {nullptr, loader_.ready_fd(), ZMQ_POLLIN, 0}};
     const auto wait = std::max(Clock::duration::zero(), next_status - Clock::now());
     zmq::poll(items, std::chrono::duration_cast<std::chrono::milliseconds>(wait) + 1ms);
     if (items[1].revents & ZMQ_POLLIN) {
       signalfd_siginfo info{};
       if (::read(signal_fd, &info, sizeof info) == static_cast<ssize_t>(sizeof info)) {
         if (info.ssi_signo == SIGHUP) {
-          spdlog::info("SIGHUP: reloading {}", config_.model_path.string());
-          reload(config_.model_path);
+          reload_on_signal();
         } else {
           spdlog::info("{}: shutting down (flushing queued frames)",
                        strsignal(static_cast<int>(info.ssi_signo)));
@@ -285,21 +241,8 @@ int Server::run(int signal_fd) {
         }
       }
     }
-    if (items[0].revents & ZMQ_POLLIN) {
-      std::vector<zmq::message_t> parts;
-      zmq::message_t part;
-      do {
-        if (!control_.recv(part)) break;
-        parts.push_back(std::move(part));
-      } while (parts.back().more());
-      proto::ControlReply reply =
-          parts.size() == 1
-              ? handle_control({static_cast<const std::uint8_t*>(parts[0].data()), parts[0].size()})
-              : proto::ControlReply{false,
-                                    "a control request is one ZeroMQ frame holding a msgpack map",
-                                    std::nullopt, std::nullopt, std::nullopt};
-      control_.send(zmq::buffer(proto::encode_control_reply(reply)), zmq::send_flags::none);
-    }
+    if (items[2].revents & ZMQ_POLLIN) finish_reload();
+    if (items[0].revents & ZMQ_POLLIN) serve_control();
     if (Clock::now() >= next_status) {
       const proto::DaemonStatus s = gather_status(/*expire=*/true);
       publish_status(s);

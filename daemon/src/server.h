@@ -4,7 +4,7 @@
 ///   pose SUB ──> receiver ──inproc PUSH──> worker i (StreamTable) ──inproc PUSH──┐
 ///                (routes by stream id)                                            v
 ///   forecast PUB <──────────────── receiver (also the only PUB user) <── outbox PULL
-///   control REP <──> main thread (status timer, reload, reset, signals)
+///   control ROUTER <──> main thread (status timer, reset, signals) <──> model loader thread
 ///
 /// Each stream id always goes to the same worker, so its frames stay in order and its
 /// state has one owner: no lock is shared by the streams on the hot path. A ZeroMQ
@@ -19,6 +19,7 @@
 #include <zmq.hpp>
 
 #include "config.h"
+#include "model_loader.h"
 #include "streams.h"
 
 namespace phasecast::daemon {
@@ -49,8 +50,17 @@ class Server {
   void worker_loop(Worker& w);
   void handle_frames(Worker& w, std::uint32_t frames);  // a batch of frames in, its forecasts out
   void run_in_worker(Worker& w, Command& c);            // a command, on the worker's thread
-  proto::ControlReply handle_control(std::span<const std::uint8_t> request);
-  proto::ControlReply reload(const std::filesystem::path& path);
+  // Control (control.cpp). An envelope is the routing frames a reply goes back with.
+  using Envelope = std::vector<zmq::message_t>;
+  static constexpr std::size_t kMaxControlBytes = 64 << 10;  ///< a larger request is refused with a reply
+  void serve_control();  // one request off the ROUTER, answered or left to finish_reload()
+  void send_reply(Envelope& envelope, const proto::ControlReply& reply);
+  /// The reply, or none when it waits for a reload (the envelope is kept for it).
+  std::optional<proto::ControlReply> handle_control(std::span<const std::uint8_t> request, Envelope& envelope);
+  proto::ControlReply reset(const std::string& stream);
+  void reload_on_signal();  // SIGHUP: the configured model, now or after the load in progress
+  void finish_reload();     // the loader's result installed (or refused) and answered
+  proto::ControlReply install(const ModelLoader::Result& done);
   proto::DaemonStatus gather_status(bool expire);
   void publish_status(const proto::DaemonStatus& status);
   void log_stats(const proto::DaemonStatus& status, double interval_s);
@@ -63,7 +73,7 @@ class Server {
   DaemonConfig config_;
   std::shared_ptr<const ServingModel> model_;
   zmq::context_t context_;
-  zmq::socket_t pose_, forecast_, control_;  // the three public sockets
+  zmq::socket_t pose_, forecast_, control_;  // the three public sockets (control: ROUTER)
   zmq::socket_t outbox_;                     // PULL: forecasts and markers for the PUB (receiver)
   zmq::socket_t main_outbox_;                // PUSH into outbox_ (main thread: status, stop)
   std::vector<zmq::socket_t>
@@ -74,6 +84,9 @@ class Server {
   std::chrono::steady_clock::time_point started_;
   bool stopped_ = false;
   proto::DaemonStatus last_logged_;  // counters at the last stats line (main thread)
+  ModelLoader loader_;
+  std::optional<Envelope> reload_waiter_;  // the request the load in progress answers
+  bool sighup_pending_ = false;            // a SIGHUP came during a load: reload after it
 };
 
 }  // namespace phasecast::daemon

@@ -85,10 +85,10 @@ const char* to_string(Drop d) {
 }
 
 std::shared_ptr<const ServingModel> ServingModel::load(const std::filesystem::path& path,
-                                                       const DaemonConfig& config) {
+                                                       const DaemonConfig& config, bool follow_symlink) {
   auto m = std::make_shared<ServingModel>();
   m->path = path;
-  m->model = std::make_shared<const Model>(load_model(path));
+  m->model = std::make_shared<const Model>(load_model(path, follow_symlink));
   m->table = std::make_shared<const BasisTable>(*m->model);
   m->estimator = config.estimator();
   m->dt_s = 1.0 / m->model->rate_hz;

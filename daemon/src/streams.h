@@ -66,9 +66,10 @@ struct ServingModel {
   double dt_s = 0.0;                                   ///< seconds per step: 1 / rate
   std::unordered_map<std::string, int> channel_index;  ///< name -> model channel
 
-  /// Load and check a model file; throws Error (the file named) on any problem.
-  static std::shared_ptr<const ServingModel> load(const std::filesystem::path& path,
-                                                  const DaemonConfig& config);
+  /// Load and check a model file (load_model: a regular file of capped size; with
+  /// follow_symlink false, not a symbolic link); throws Error (the file named) on any problem.
+  static std::shared_ptr<const ServingModel> load(const std::filesystem::path& path, const DaemonConfig& config,
+                                                  bool follow_symlink = true);
 };
 
 /// What handling one message did.

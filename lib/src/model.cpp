@@ -3,8 +3,17 @@
 #include <msgpack.hpp>
 #include <zlib.h>
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <map>
+#include <set>
 
 #include "phasecast/error.h"
 
@@ -123,7 +132,9 @@ class Fields {
     const Fields m = map(key);
     const int64_t rows = m.integer("rows"), cols = m.integer("cols");
     const auto& a = m.array("data");
-    if (rows < 0 || cols < 0 || static_cast<uint64_t>(rows) * static_cast<uint64_t>(cols) != a.size)
+    constexpr int64_t kMaxSide = int64_t{1} << 20;  // a side beyond any model's; keeps rows x cols exact
+    if (rows < 0 || cols < 0 || rows > kMaxSide || cols > kMaxSide ||
+        static_cast<uint64_t>(rows) * static_cast<uint64_t>(cols) != a.size)
       m.fail("data", "holds " + std::to_string(a.size) + " values, expected rows x cols = " +
                          std::to_string(rows) + " x " + std::to_string(cols));
     Eigen::MatrixXd out(rows, cols);
@@ -152,18 +163,70 @@ class Fields {
 
 msgpack::object_handle unpack_whole(const char* data, size_t size, const std::string& source,
                                     const std::string& what) {
+  // No container can hold more entries than the bytes left to encode them (one each at
+  // least), so these limits bound what a hostile header may make msgpack allocate.
+  const auto entries = static_cast<std::size_t>(std::min<size_t>(size, 1u << 30));
+  const msgpack::unpack_limit limit(/*array=*/entries, /*map=*/std::min<size_t>(entries, 64),
+                                    /*str=*/std::min<size_t>(size, 1u << 20), /*bin=*/size, /*ext=*/0,
+                                    /*depth=*/8);
   size_t offset = 0;
   msgpack::object_handle oh;
   try {
-    oh = msgpack::unpack(data, size, offset);
+    oh = msgpack::unpack(data, size, offset, nullptr, nullptr, limit);
   } catch (const msgpack::insufficient_bytes&) {
     throw Error(source + ": " + what + " is truncated");
+  } catch (const msgpack::depth_size_overflow&) {
+    throw Error(source + ": " + what + " nests deeper than a model does");
+  } catch (const msgpack::size_overflow&) {
+    throw Error(source + ": " + what + " declares more entries than a model holds");
   } catch (const std::exception& e) {
     throw Error(source + ": " + what + " is not valid msgpack (" + e.what() + ")");
   }
   if (offset != size)
     throw Error(source + ": " + what + " has " + std::to_string(size - offset) + " trailing bytes");
   return oh;
+}
+
+/// "a FIFO", "a directory", ... for a file that is not a regular one.
+const char* kind_of(mode_t mode) {
+  if (S_ISFIFO(mode)) return "a FIFO";
+  if (S_ISDIR(mode)) return "a directory";
+  if (S_ISCHR(mode)) return "a character device";
+  if (S_ISBLK(mode)) return "a block device";
+  if (S_ISSOCK(mode)) return "a socket";
+  return "not a regular file";
+}
+
+/// The bytes of a regular file of at most Model::kMaxFileBytes. O_NONBLOCK: opening a
+/// FIFO without a writer returns at once (and is then refused by its type).
+std::vector<std::uint8_t> read_model_bytes(const std::filesystem::path& path, bool follow_symlink) {
+  const std::string name = path.string();
+  const int fd = ::open(name.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK | (follow_symlink ? 0 : O_NOFOLLOW));
+  if (fd < 0) {
+    const int err = errno;
+    if (err == ELOOP && !follow_symlink) throw Error(name + ": cannot open model file: it is a symbolic link");
+    throw Error(name + ": cannot open model file: " + std::strerror(err));
+  }
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) throw Error(name + ": cannot stat model file: " + std::strerror(errno));
+  if (!S_ISREG(st.st_mode)) throw Error(name + ": not a model file: it is " + kind_of(st.st_mode));
+  if (static_cast<std::uint64_t>(st.st_size) > Model::kMaxFileBytes)
+    throw Error(name + ": not a model file: larger than the " + std::to_string(Model::kMaxFileBytes >> 20) +
+                " MiB a model may be");
+  std::vector<std::uint8_t> bytes(static_cast<std::size_t>(st.st_size));
+  std::size_t got = 0;
+  while (got < bytes.size()) {
+    const ssize_t n = ::read(fd, bytes.data() + got, bytes.size() - got);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) throw Error(name + ": cannot read model file: " + std::strerror(errno));
+    if (n == 0) throw Error(name + ": model file shrank while it was read");
+    got += static_cast<std::size_t>(n);
+  }
+  return bytes;
 }
 
 }  // namespace
@@ -180,23 +243,77 @@ Eigen::VectorXd Model::variance(double phi, const Eigen::VectorXd& style) const 
   return r_deg2.array() + latent;
 }
 
+namespace {
+
+/// The first entry of v that is not finite, or -1.
+Eigen::Index first_non_finite(const Eigen::Ref<const Eigen::MatrixXd>& v) {
+  for (Eigen::Index i = 0; i < v.size(); ++i)
+    if (!std::isfinite(v.data()[i])) return i;
+  return -1;
+}
+
+std::string number_text(double v) {
+  char out[32];
+  std::snprintf(out, sizeof out, "%g", v);
+  return out;
+}
+
+/// What is wrong with a GP's hyperparameters ("" if nothing): each finite, b1, b2 and b4
+/// positive, b3 not negative (K must be positive definite).
+std::string hyper_error(const GpHyper& h) {
+  auto check = [](bool ok, const char* what, double v) { return ok ? std::string() : what + (", got " + number_text(v)); };
+  for (const std::string& e : {check(std::isfinite(h.signal_variance) && h.signal_variance > 0, "b1 must be > 0", h.signal_variance),
+                               check(std::isfinite(h.inv_length_sq) && h.inv_length_sq > 0, "b2 must be > 0", h.inv_length_sq),
+                               check(std::isfinite(h.linear_variance) && h.linear_variance >= 0, "b3 must be >= 0", h.linear_variance),
+                               check(std::isfinite(h.noise_precision) && h.noise_precision > 0, "b4 must be > 0", h.noise_precision)})
+    if (!e.empty()) return e;
+  return {};
+}
+
+}  // namespace
+
 void Model::validate() const {
   const int D = channel_count(), J = style_count();
   auto bad = [](const std::string& m) { throw Error("model is inconsistent: " + m); };
-  if (D == 0) bad("no channels");
-  if (J == 0) bad("no style bases");
-  if (!(rate_hz > 0)) bad("rate_hz must be positive");
+  auto require = [&](bool ok, const std::string& what, double value) {
+    if (!ok) bad(what + ", got " + number_text(value));
+  };
+  auto finite = [&](const Eigen::Ref<const Eigen::MatrixXd>& v, const std::string& what) {
+    if (const Eigen::Index i = first_non_finite(v); i >= 0)
+      bad(what + " has a non-finite value at entry " + std::to_string(i) + " (" + number_text(v.data()[i]) + ")");
+  };
+  require(D >= 1 && D <= kMaxChannels, "channels must number 1-" + std::to_string(kMaxChannels), D);
+  require(J >= 1 && J <= kMaxStyles, "style bases must number 1-" + std::to_string(kMaxStyles), J);
+  require(phases >= 2 && phases <= kMaxPhases, "phases must be 2-" + std::to_string(kMaxPhases), phases);
+  std::set<std::string_view> names;
+  for (const auto& c : channels)
+    if (c.empty() || !names.insert(c).second) bad("channel name '" + c + "' is empty or given twice");
+  require(rate_hz > 0 && rate_hz <= kMaxRateHz, "rate_hz must be in (0, " + number_text(kMaxRateHz) + "]", rate_hz);
   for (int j = 0; j < J; ++j) {
     const auto& b = bases[static_cast<size_t>(j)];
+    const std::string name = "basis " + std::to_string(j);
     if (b.channels() != D || b.phases() != phases)
-      bad("basis " + std::to_string(j) + " is " + std::to_string(b.phases()) + " x " + std::to_string(b.channels()) +
+      bad(name + " is " + std::to_string(b.phases()) + " x " + std::to_string(b.channels()) +
           ", expected phases x channels = " + std::to_string(phases) + " x " + std::to_string(D));
+    finite(b.weights(), name + "'s weights");
+    if (const std::string e = hyper_error(b.hyper()); !e.empty()) bad(name + ": " + e);
   }
   if (mean_style.size() != J) bad("mean_style has " + std::to_string(mean_style.size()) + " entries, expected J = " + std::to_string(J));
+  finite(mean_style, "mean_style");
+  finite(singular_values, "singular_values");
   if (r_deg2.size() != D) bad("R has " + std::to_string(r_deg2.size()) + " entries, expected D = " + std::to_string(D));
-  for (const auto& t : training)
+  finite(r_deg2, "R");
+  require(r_deg2.minCoeff() >= 0, "R must be >= 0", r_deg2.minCoeff());
+  for (const auto& t : training) {
     if (t.style.size() != J) bad("training style of " + t.trial + " has the wrong length");
-  if (!(omega_min > 0) || omega_max < omega_min) bad("omega range must satisfy 0 < omega_min <= omega_max");
+    finite(t.style, "training style of " + t.trial);
+    require(std::isfinite(t.period_s) && t.period_s > 0, "training period of " + t.trial + " must be > 0", t.period_s);
+  }
+  require(std::isfinite(q_omega) && q_omega >= 0, "q_omega must be >= 0", q_omega);
+  require(std::isfinite(q_phase) && q_phase >= 0, "q_phase must be >= 0", q_phase);
+  require(omega_min > 0 && omega_min <= omega_max && omega_max <= kMaxOmegaRadS,
+          "omega range must satisfy 0 < omega_min <= omega_max <= " + number_text(kMaxOmegaRadS) + " rad/s",
+          omega_min > 0 && omega_min <= omega_max ? omega_max : omega_min);
 }
 
 std::vector<std::uint8_t> encode_model(const Model& m) {
@@ -273,14 +390,26 @@ Model decode_model(const std::vector<std::uint8_t>& bytes, const std::string& so
   m.producer = f.str("producer");
   m.channels = f.strings("channels");
   m.rate_hz = f.number("rate_hz");
-  m.phases = static_cast<int>(f.integer("phases"));
-  const int64_t J = f.integer("styles");
+  const int64_t phases = f.integer("phases"), J = f.integer("styles");
+  if (phases < 2 || phases > Model::kMaxPhases) f.fail("phases", "must be 2-" + std::to_string(Model::kMaxPhases));
+  if (J < 1 || J > Model::kMaxStyles) f.fail("styles", "must be 1-" + std::to_string(Model::kMaxStyles));
+  if (m.channels.empty() || m.channels.size() > static_cast<size_t>(Model::kMaxChannels))
+    f.fail("channels", "must number 1-" + std::to_string(Model::kMaxChannels));
+  m.phases = static_cast<int>(phases);
   const auto& bases = f.array("bases");
   if (static_cast<int64_t>(bases.size) != J) f.fail("bases", "has " + std::to_string(bases.size) + " entries, expected styles = " + std::to_string(J));
   for (uint32_t j = 0; j < bases.size; ++j) {
     const Fields b(bases.ptr[j], source, "bases[" + std::to_string(j) + "]");
+    Eigen::MatrixXd weights = b.matrix("weights");
+    if (weights.rows() != m.phases || weights.cols() != m.channel_count())
+      b.fail("weights", "is " + std::to_string(weights.rows()) + " x " + std::to_string(weights.cols()) +
+                            ", expected phases x channels = " + std::to_string(m.phases) + " x " +
+                            std::to_string(m.channel_count()));
+    const GpHyper hyper = b.hyper("hyper");
+    if (const std::string e = hyper_error(hyper); !e.empty())  // before K is built from it
+      throw Error(source + ": model is inconsistent: basis " + std::to_string(j) + ": " + e);
     try {
-      m.bases.push_back(PhaseGp::from_weights(b.hyper("hyper"), b.matrix("weights")));
+      m.bases.push_back(PhaseGp::from_weights(hyper, std::move(weights)));
     } catch (const Error& e) {
       b.fail("", e.what());
     }
@@ -323,11 +452,8 @@ void save_model(const Model& model, const std::filesystem::path& path) {
   if (ec) throw Error(path.string() + ": cannot rename " + tmp.string() + " into place: " + ec.message());
 }
 
-Model load_model(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path.string() + ": cannot open model file");
-  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  return decode_model(bytes, path.string());
+Model load_model(const std::filesystem::path& path, bool follow_symlink) {
+  return decode_model(read_model_bytes(path, follow_symlink), path.string());
 }
 
 }  // namespace phasecast

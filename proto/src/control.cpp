@@ -27,6 +27,10 @@ Decoded<ControlRequest> decode_control(std::span<const std::uint8_t> payload,
             return reject(DecodeError::kWrongType, "'model' must be a non-empty string (a model file path)");
           c.model = std::string(m->via.str.ptr, m->via.str.size);
         }
+        if (const auto* f = r.map.find("force")) {
+          if (f->type != msgpack::type::BOOLEAN) return reject(DecodeError::kWrongType, "'force' must be a bool");
+          c.force = f->via.boolean;
+        }
         if (c.cmd == "reset" && !c.stream)
           return reject(DecodeError::kMissingKey, "'reset' needs a 'stream'");
         return c;
@@ -35,10 +39,11 @@ Decoded<ControlRequest> decode_control(std::span<const std::uint8_t> payload,
 
 std::vector<std::uint8_t> encode_control(const ControlRequest& c) {
   return packed([&](Packer& pk) {
-    pk.pack_map(1 + c.stream.has_value() + c.model.has_value());
+    pk.pack_map(1 + c.stream.has_value() + c.model.has_value() + c.force);
     field(pk, "cmd", c.cmd);
     if (c.stream) field(pk, "stream", *c.stream);
     if (c.model) field(pk, "model", *c.model);
+    if (c.force) field(pk, "force", true);
   });
 }
 
@@ -142,11 +147,13 @@ Decoded<DaemonStatus> decode_status(std::span<const std::uint8_t> payload, std::
 
 std::vector<std::uint8_t> encode_control_reply(const ControlReply& c) {
   return packed([&](Packer& pk) {
-    pk.pack_map(1 + !c.ok + c.status.has_value() + c.existed.has_value() + c.model.has_value());
+    pk.pack_map(1 + !c.ok + c.status.has_value() + c.existed.has_value() + c.model.has_value() +
+                c.channels_changed.has_value());
     field(pk, "ok", c.ok);
     if (!c.ok) field(pk, "error", c.error);
     if (c.existed) field(pk, "existed", *c.existed);
     if (c.model) field(pk, "model", *c.model);
+    if (c.channels_changed) field(pk, "channels_changed", *c.channels_changed);
     if (c.status) {
       pk.pack(std::string_view("status"));
       pack_status(pk, *c.status);
@@ -166,6 +173,8 @@ Decoded<ControlReply> decode_control_reply(std::span<const std::uint8_t> payload
     if (const auto* e = r.map.find("existed"); e && e->type == msgpack::type::BOOLEAN)
       c.existed = e->via.boolean;
     if (r.map.find("model")) c.model = r.str("model");
+    if (const auto* e = r.map.find("channels_changed"); e && e->type == msgpack::type::BOOLEAN)
+      c.channels_changed = e->via.boolean;
     if (const auto* st = r.map.find("status")) {
       auto view = MapView::of(*st);
       if (auto* rej = std::get_if<Rejection>(&view)) return *rej;

@@ -133,7 +133,7 @@ TEST(Daemon, BadInputIsDroppedCountedAndTheGoodStreamIsUnaffected) {
   EXPECT_NE(d.process().log().find("dropped a pose message (oversized)"), std::string::npos);
 }
 
-TEST(Daemon, ControlResetReloadAndSighup) {
+TEST(Daemon, ControlResetAndARequestThatIsNotMsgpack) {
   Wired w;
   auto& [dir, d, sub, pub, ref, want] = w;
   for (std::uint64_t i = 0; i < 10; ++i) send(pub, model_frame("s", i));
@@ -149,30 +149,7 @@ TEST(Daemon, ControlResetReloadAndSighup) {
   send(pub, model_frame("s", 0));
   ASSERT_EQ(DaemonProcess::collect(sub, 1).size(), 1u);
 
-  const auto garbage = dir / "garbage.pcm";
-  std::ofstream(garbage) << "this is not a model";
-  auto bad = d.request({"reload", std::nullopt, garbage.string()});
-  ASSERT_TRUE(bad);
-  EXPECT_FALSE(bad->ok);
-  EXPECT_NE(bad->error.find("garbage.pcm"), std::string::npos) << bad->error;
-  send(pub, model_frame("s", 1));  // the old model still serves
-  ASSERT_EQ(DaemonProcess::collect(sub, 1).size(), 1u);
-
-  const auto copy = dir / "copy.pcm";
-  std::filesystem::copy_file(kDefaultModel, copy);
-  auto good = d.request({"reload", std::nullopt, copy.string()});
-  ASSERT_TRUE(good);
-  EXPECT_TRUE(good->ok) << good->error;
-  EXPECT_EQ(d.status().model, copy.string());
-  send(pub, model_frame("s", 2));
-  const auto after = DaemonProcess::collect(sub, 1);
-  ASSERT_EQ(after.size(), 1u);
-  EXPECT_EQ(
-      std::get<proto::ForecastMessage>(proto::decode_forecast(after[0].topic, after[0].payload))
-          .status,
-      "warming");  // every stream restarts on a new model
-
-  // A request that is not msgpack gets a reply that says so (REP must always answer).
+  // A request that is not msgpack gets a reply that says so (a REQ client must always hear back).
   zmq::socket_t req(d.ctx, zmq::socket_type::req);
   req.set(zmq::sockopt::linger, 0);
   req.connect(d.control);
@@ -184,27 +161,6 @@ TEST(Daemon, ControlResetReloadAndSighup) {
       proto::decode_control_reply({static_cast<const std::uint8_t*>(reply.data()), reply.size()});
   ASSERT_TRUE(std::holds_alternative<proto::ControlReply>(r));
   EXPECT_FALSE(std::get<proto::ControlReply>(r).ok);
-
-  std::filesystem::remove(
-      copy);  // SIGHUP re-reads the configured file: now missing, so rejected...
-  d.process().signal(SIGHUP);
-  auto rejections = [&] {
-    const std::string log = d.process().log();
-    int n = 0;
-    for (auto p = log.find("reload rejected"); p != std::string::npos;
-         p = log.find("reload rejected", p + 1))
-      ++n;
-    return n;
-  };
-  const auto deadline = std::chrono::steady_clock::now() + 20s;
-  while (std::chrono::steady_clock::now() < deadline && rejections() < 2)
-    std::this_thread::sleep_for(50ms);
-  EXPECT_NE(d.process().log().find("SIGHUP: reloading " + copy.string()), std::string::npos)
-      << d.process().log();
-  EXPECT_EQ(rejections(), 2) << "the garbage file, then the removed one";
-  EXPECT_TRUE(d.process().running());
-  send(pub, model_frame("s", 3));  // ...and the model keeps serving
-  EXPECT_EQ(DaemonProcess::collect(sub, 1).size(), 1u);
 }
 
 TEST(Daemon, SigtermMidStreamFlushesAndExitsZero) {

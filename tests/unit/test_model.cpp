@@ -1,11 +1,14 @@
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cstdio>
 #include <fstream>
+#include <limits>
 
 #include "phasecast/error.h"
+#include "model_files.h"
 #include "phasecast/model.h"
 #include "synthetic.h"
 
@@ -110,6 +113,78 @@ TEST(ModelFile, InconsistentModelsAreRefusedOnSave) {
 
 TEST(ModelFile, MissingFileIsAClearError) {
   EXPECT_THROW(load_model("/nonexistent/model.pcm"), Error);
+}
+
+/// load_model's error for `path`, or "" if it loaded.
+std::string load_error(const std::filesystem::path& path, bool follow_symlink = true) {
+  try {
+    load_model(path, follow_symlink);
+    return "";
+  } catch (const Error& e) {
+    return e.what();
+  }
+}
+
+TEST(ModelFile, OnlyARegularFileIsReadAndAFifoDoesNotBlock) {
+  const auto fifo = temp_path("fifo.pcm");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  // No writer: a blocking open would wait for ever; this one returns and refuses it.
+  EXPECT_NE(load_error(fifo).find("it is a FIFO"), std::string::npos) << load_error(fifo);
+  std::filesystem::remove(fifo);
+  EXPECT_NE(load_error("/dev/zero").find("it is a character device"), std::string::npos);
+  EXPECT_NE(load_error(std::filesystem::temp_directory_path()).find("it is a directory"), std::string::npos);
+}
+
+TEST(ModelFile, ASymbolicLinkIsRefusedWhenAsked) {
+  const auto target = temp_path("target.pcm"), link = temp_path("link.pcm");
+  save_model(small_model(), target);
+  std::filesystem::create_symlink(target, link);
+  EXPECT_EQ(load_error(link), "");
+  EXPECT_NE(load_error(link, false).find("is a symbolic link"), std::string::npos) << load_error(link, false);
+  std::filesystem::remove(link);
+  std::filesystem::remove(target);
+}
+
+TEST(ModelFile, HeadersThatAskForHugeTablesAreRefusedWithoutAllocatingThem) {
+  // A map32 of 2^32 - 1 entries, an array32 of 2^27: msgpack would reserve 256 GiB and 4 GB.
+  expect_decode_error({0xdf, 0xff, 0xff, 0xff, 0xff}, "declares more entries than a model holds");
+  expect_decode_error({0xdd, 0x08, 0x00, 0x00, 0x00}, "declares more entries than a model holds");
+}
+
+TEST(ModelFile, ANonFiniteNumberWithAValidChecksumIsRefusedByName) {
+  const auto good = encode_model(small_model());
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  expect_decode_error(test::with_payload_number(good, {"bases", 0, "weights", "data", 5}, nan),
+                      "basis 0's weights has a non-finite value at entry 5");
+  expect_decode_error(test::with_payload_number(good, {"r_deg2", 2}, inf), "R has a non-finite value at entry 2");
+  expect_decode_error(test::with_payload_number(good, {"bases", 1, "hyper", "b2_inv_length_sq"}, -1.0),
+                      "basis 1: b2 must be > 0, got -1");
+  expect_decode_error(test::with_payload_number(good, {"omega_range", 1}, 1e9), "omega range must satisfy");
+  expect_decode_error(test::with_payload_number(good, {"phases"}, 1e9), "phases");
+}
+
+TEST(Model, ValidateNamesTheFirstWrongValue) {
+  auto error = [](const Model& m) {
+    try {
+      m.validate();
+      return std::string();
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+  };
+  EXPECT_EQ(error(small_model()), "");
+  Model m = small_model();
+  m.channels[2] = m.channels[1];
+  EXPECT_NE(error(m).find("channel name 'bone.r1' is empty or given twice"), std::string::npos) << error(m);
+  m = small_model();
+  m.mean_style(1) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_NE(error(m).find("mean_style has a non-finite value at entry 1"), std::string::npos) << error(m);
+  m = small_model();
+  m.rate_hz = 0.0;
+  EXPECT_NE(error(m).find("rate_hz must be in (0, 10000], got 0"), std::string::npos) << error(m);
+  m = small_model();
+  m.q_phase = -1.0;
+  EXPECT_NE(error(m).find("q_phase must be >= 0, got -1"), std::string::npos) << error(m);
 }
 
 TEST(Model, MeanAndVarianceFollowEquation12) {

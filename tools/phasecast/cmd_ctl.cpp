@@ -16,6 +16,7 @@ struct CtlArgs {
   std::string control = kControlEndpoint;
   std::string cmd;
   std::optional<std::string> arg;
+  bool force = false;
   double timeout_s = 3.0;
 };
 
@@ -46,9 +47,9 @@ void run_ctl(const CtlArgs& a) {
   if (a.cmd == "reset") {
     if (!a.arg) throw Error("ctl reset needs a stream id");
     req.stream = a.arg;
-  } else if (a.cmd == "reload" && a.arg) {
-    req.model =
-        std::filesystem::absolute(*a.arg).string();  // the daemon may run elsewhere in the tree
+  } else if (a.cmd == "reload") {
+    req.model = a.arg;  // a name in the daemon's models directory, resolved there
+    req.force = a.force;
   }
   const auto reply = control_request(
       ctx, a.control, req, std::chrono::milliseconds(static_cast<int>(a.timeout_s * 1000)));
@@ -60,7 +61,9 @@ void run_ctl(const CtlArgs& a) {
   if (a.cmd == "reset")
     fmt::print("reset '{}'{}\n", *a.arg,
                reply->existed.value_or(false) ? "" : " (it did not exist)");
-  if (a.cmd == "reload") fmt::print("now serving {}\n", reply->model.value_or("?"));
+  if (a.cmd == "reload")
+    fmt::print("now serving {}{}\n", reply->model.value_or("?"),
+               reply->channels_changed.value_or(false) ? " (a new channel layout: every stream restarted)" : "");
 }
 
 }  // namespace
@@ -73,12 +76,17 @@ void add_ctl(CLI::App& app) {
                          "drop reason), reset STREAM, reload [MODEL].");
   cmd->footer(
       "Exit status 0 on success, 1 if the daemon does not answer or refuses.\n"
-      "Examples: phasecast ctl status | phasecast ctl reset walker | phasecast ctl reload new.pcm");
+      "Examples: phasecast ctl status | phasecast ctl reset walker | phasecast ctl reload new.pcm\n"
+      "A reload names a file in the daemon's models directory ([model] dir); without one the daemon\n"
+      "reloads only its configured model (what SIGHUP reloads).");
   cmd->add_option("command", a->cmd, "status, reset or reload")
       ->required()
       ->check(CLI::IsMember({"status", "reset", "reload"}));
   cmd->add_option("argument", a->arg,
-                  "reset: the stream id; reload: a model file (default: the daemon's own)");
+                  "reset: the stream id; reload: a model file in the daemon's models directory (default: its "
+                  "configured model)");
+  cmd->add_flag("--force", a->force,
+                "reload: serve a model whose channels differ from the served one's, restarting every stream");
   cmd->add_option("--control", a->control, "the daemon's control endpoint")->capture_default_str();
   cmd->add_option("--timeout", a->timeout_s, "seconds to wait for the reply")
       ->capture_default_str();

@@ -29,6 +29,14 @@ struct TrainingStyle {
 
 struct Model {
   static constexpr int kFormatVersion = 1;
+  // Bounds on what a file may declare: every buffer of the estimator is sized from them,
+  // and a basis's K^-1 is C x C, so a file cannot make a loader allocate without bound.
+  static constexpr int kMaxChannels = 4096;  ///< D
+  static constexpr int kMaxStyles = 32;      ///< J
+  static constexpr int kMaxPhases = 1024;    ///< C
+  static constexpr double kMaxRateHz = 10000.0;
+  static constexpr double kMaxOmegaRadS = 100.0;  ///< 16 cycles a second: no human motion is faster
+  static constexpr std::size_t kMaxFileBytes = std::size_t{256} << 20;  ///< the shipped model is 136 KB
 
   std::vector<std::string> channels;  ///< D channel names, `bone.dof`
   double rate_hz = 60.0;              ///< frame rate the model was trained at
@@ -55,7 +63,9 @@ struct Model {
   /// Style-specific variance sum_j w_j^2 s_j(g(phi)) + R (eq. 12), D channels, degrees^2.
   Eigen::VectorXd variance(double phi, const Eigen::VectorXd& style) const;
 
-  /// Throws Error if the dimensions disagree with each other.
+  /// Throws Error naming the first field that is wrong: dimensions that disagree or exceed
+  /// the bounds above, a value that is not finite, or one out of its range (a rate,
+  /// speed, noise or GP hyperparameter that is not positive, duplicate channel names).
   void validate() const;
 };
 
@@ -66,6 +76,11 @@ std::vector<std::uint8_t> encode_model(const Model& model);
 Model decode_model(const std::vector<std::uint8_t>& bytes, const std::string& source);
 
 void save_model(const Model& model, const std::filesystem::path& path);
-Model load_model(const std::filesystem::path& path);
+
+/// Read and decode a model file. Only a regular file of at most kMaxFileBytes is read
+/// (a FIFO, device or directory is refused before any read, and opening never blocks);
+/// with follow_symlink false, a path whose last component is a symbolic link is refused.
+/// Throws Error naming the file and the problem.
+Model load_model(const std::filesystem::path& path, bool follow_symlink = true);
 
 }  // namespace phasecast

@@ -181,6 +181,7 @@ struct ControlRequest {
   std::string cmd;
   std::optional<std::string> stream;
   std::optional<std::string> model;
+  bool force = false;  ///< reload: a model of another channel layout may replace the served one
 };
 Decoded<ControlRequest> decode_control(std::span<const std::uint8_t> payload,
                                        std::size_t max_payload = kDefaultMaxPayload);
@@ -194,6 +195,7 @@ struct ControlReply {
   std::optional<DaemonStatus> status;
   std::optional<bool> existed;
   std::optional<std::string> model;
+  std::optional<bool> channels_changed;  ///< reload: the new model's channels differ (forced)
 };
 std::vector<std::uint8_t> encode_control_reply(const ControlReply& reply);
 Decoded<ControlReply> decode_control_reply(std::span<const std::uint8_t> payload,
