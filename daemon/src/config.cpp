@@ -3,7 +3,9 @@
 #include <fmt/format.h>
 #include <toml++/toml.h>
 
+#include <charconv>
 #include <functional>
+#include <limits>
 #include <map>
 #include <set>
 #include <sstream>
@@ -30,6 +32,9 @@ Setter number(T DaemonConfig::*field) {
           if (!n.is_integer()) return "must be an integer";
           const std::int64_t v = *n.value<std::int64_t>();
           if (v < 0) return "must not be negative";
+          // Exactly representable or an error: 4294967297 must not become 1.
+          if (static_cast<std::uint64_t>(v) > static_cast<std::uint64_t>(std::numeric_limits<T>::max()))
+            return fmt::format("must be at most {}", std::numeric_limits<T>::max());
           c.*field = static_cast<T>(v);
         }
         return {};
@@ -69,6 +74,7 @@ const std::map<std::string, std::map<std::string, Setter>>& schema() {
       {"streams",
        {{"idle_timeout_s", number(&DaemonConfig::idle_timeout_s)},
         {"max_streams", number(&DaemonConfig::max_streams)},
+        {"create_rate_hz", number(&DaemonConfig::create_rate_hz)},
         {"max_payload_bytes", number(&DaemonConfig::max_payload_bytes)}}},
       {"runtime",
        {{"threads", number(&DaemonConfig::threads)},
@@ -93,6 +99,32 @@ std::string where(const std::filesystem::path& file, const toml::node& n) {
 
 }  // namespace
 
+namespace {
+
+/// What is wrong with a bind endpoint ("" if nothing). tcp://HOST:PORT with HOST an IPv4 or
+/// bracketed IPv6 address, `*`, or an interface name, and PORT 1-65535 or `*` (any free
+/// one); ipc:// and inproc:// as ZeroMQ takes them. `localhost` is a name ZeroMQ would
+/// look up as an interface, and fails with "No such device": it is refused with the fix.
+std::string endpoint_error(const std::string& ep) {
+  const auto scheme = ep.find("://");
+  if (scheme == std::string::npos) return "is not a ZeroMQ endpoint (e.g. tcp://127.0.0.1:5555)";
+  const std::string kind = ep.substr(0, scheme), rest = ep.substr(scheme + 3);
+  if (kind == "ipc" || kind == "inproc") return rest.empty() ? "names no address" : "";
+  if (kind != "tcp") return "has an unknown transport (expected tcp://, ipc:// or inproc://)";
+  const auto colon = rest.rfind(':');
+  if (colon == std::string::npos || colon == 0) return "needs HOST:PORT after tcp:// (e.g. tcp://127.0.0.1:5555)";
+  const std::string host = rest.substr(0, colon), port = rest.substr(colon + 1);
+  if (host == "localhost") return "binds by address: write 127.0.0.1 (or [::1]) for localhost";
+  if (port == "*") return "";
+  unsigned value = 0;
+  const auto [end, err] = std::from_chars(port.data(), port.data() + port.size(), value);
+  if (err != std::errc() || end != port.data() + port.size() || value < 1 || value > 65535)
+    return "has a port outside 1-65535";
+  return "";
+}
+
+}  // namespace
+
 void DaemonConfig::validate() const {
   auto fail = [](const std::string& key, const std::string& why) {
     throw Error(fmt::format("invalid configuration: {} {}", key, why));
@@ -100,8 +132,7 @@ void DaemonConfig::validate() const {
   for (const auto& [key, ep] : {std::pair{"endpoints.pose", pose_endpoint},
                                 {"endpoints.forecast", forecast_endpoint},
                                 {"endpoints.control", control_endpoint}})
-    if (ep.find("://") == std::string::npos)
-      fail(key, fmt::format("= '{}' is not a ZeroMQ endpoint (e.g. tcp://127.0.0.1:5555)", ep));
+    if (const std::string why = endpoint_error(ep); !why.empty()) fail(key, fmt::format("= '{}' {}", ep, why));
   if (pose_endpoint == forecast_endpoint || pose_endpoint == control_endpoint ||
       forecast_endpoint == control_endpoint)
     fail("endpoints", "must be three different endpoints");
@@ -114,15 +145,20 @@ void DaemonConfig::validate() const {
   } catch (const Error& e) {
     throw Error(fmt::format("invalid configuration: [estimator] {}", e.what()));
   }
-  if (!(idle_timeout_s > 0.0)) fail("streams.idle_timeout_s", "must be positive");
+  if (!(idle_timeout_s >= 0.1 && idle_timeout_s <= 86400.0))
+    fail("streams.idle_timeout_s", "must be in [0.1, 86400] seconds");
   if (max_streams < 1) fail("streams.max_streams", "must be at least 1");
+  if (!(create_rate_hz >= 1.0 && create_rate_hz <= 1e6)) fail("streams.create_rate_hz", "must be in [1, 1e6] per second");
   if (max_payload_bytes < 64) fail("streams.max_payload_bytes", "must be at least 64");
   if (max_payload_bytes > hard_max_message_bytes)
     fail("streams.max_payload_bytes", "must not exceed zmq.hard_max_message_bytes");
   if (threads < 0 || threads > 256)
     fail("runtime.threads", "must be in [0, 256] (0 = the number of cores)");
-  if (!(status_interval_s > 0.0)) fail("runtime.status_interval_s", "must be positive");
-  if (!(stats_log_interval_s >= 0.0)) fail("runtime.stats_log_interval_s", "must not be negative");
+  // A status gathers every worker's streams: more often than 20 Hz is load, not news.
+  if (!(status_interval_s >= 0.05 && status_interval_s <= 3600.0))
+    fail("runtime.status_interval_s", "must be in [0.05, 3600] seconds");
+  if (!(stats_log_interval_s == 0.0 || (stats_log_interval_s >= 1.0 && stats_log_interval_s <= 86400.0)))
+    fail("runtime.stats_log_interval_s", "must be 0 (never) or in [1, 86400] seconds");
   static const std::set<std::string> levels = {"trace", "debug",    "info", "warn",
                                                "error", "critical", "off"};
   if (!levels.count(log_level)) fail("runtime.log_level", "must be one of " + spdlog_levels());
@@ -204,8 +240,8 @@ std::string DaemonConfig::to_toml() const {
          return lines;
        }()
     << "\n[streams]\n"
-    << fmt::format("idle_timeout_s = {}\nmax_streams = {}\nmax_payload_bytes = {}\n",
-                   idle_timeout_s, max_streams, max_payload_bytes)
+    << fmt::format("idle_timeout_s = {}\nmax_streams = {}\ncreate_rate_hz = {}\nmax_payload_bytes = {}\n",
+                   idle_timeout_s, max_streams, create_rate_hz, max_payload_bytes)
     << "\n[runtime]\n"
     << fmt::format(
            "threads = {}\nstatus_interval_s = {}\nstats_log_interval_s = {}\nlog_level = \"{}\"\n",

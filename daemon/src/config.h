@@ -33,7 +33,8 @@ struct DaemonConfig {
   std::map<std::string, EstimatorValue> estimator_overrides;
   // [streams]
   double idle_timeout_s = 30.0;  ///< wall seconds without a frame before a stream is dropped
-  int max_streams = 10000;       ///< new streams beyond this are refused (memory bound)
+  int max_streams = 5000;        ///< streams at a time, daemon-wide; new ones beyond are refused (about 95 KB each)
+  double create_rate_hz = 500.0;  ///< new streams per second at most, on average (a burst of as many at once)
   std::size_t max_payload_bytes = 1 << 20;  ///< larger pose payloads are dropped (sender kept)
   // [runtime]
   int threads = 0;                     ///< worker threads; 0 = the number of cores

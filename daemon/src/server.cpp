@@ -84,8 +84,9 @@ Server::Server(DaemonConfig config)
   outbox_.set(zmq::sockopt::rcvhwm, config_.worker_queue);
   bind_or_throw(outbox_, kOutbox, "outbox");
   main_outbox_.connect(kOutbox);
+  const auto budget = std::make_shared<StreamBudget>(config_);  // max_streams is the daemon's, not a worker's
   for (int i = 0; i < threads; ++i) {
-    workers_.push_back(std::make_unique<Worker>(i, context_, model_, config_));
+    workers_.push_back(std::make_unique<Worker>(i, context_, model_, config_, budget));
     main_to_worker_.emplace_back(context_, zmq::socket_type::push);
     main_to_worker_.back().set(zmq::sockopt::linger, 0);
     main_to_worker_.back().connect(worker_endpoint(i));
@@ -107,9 +108,9 @@ Server::Server(DaemonConfig config)
   spdlog::info("pose in {} (SUB), forecasts out {} (PUB), control {} (ROUTER); {} worker threads",
                config_.pose_endpoint, config_.forecast_endpoint, config_.control_endpoint, threads);
   spdlog::info(
-      "limits: payload {} bytes, {} streams, idle timeout {} s, pose queue {}, worker queue {}, "
+      "limits: payload {} bytes, {} streams (new ones at {:g}/s), idle timeout {} s, pose queue {}, worker queue {}, "
       "subscriber queue {}",
-      config_.max_payload_bytes, config_.max_streams, config_.idle_timeout_s, config_.rcvhwm,
+      config_.max_payload_bytes, config_.max_streams, config_.create_rate_hz, config_.idle_timeout_s, config_.rcvhwm,
       config_.worker_queue, config_.sndhwm);
 }
 
@@ -154,6 +155,7 @@ proto::DaemonStatus Server::gather_status(bool expire) {
   total.channels = model_->model->channels;
   total.rss_bytes = resident_bytes();
   total.threads = static_cast<int>(workers_.size());
+  total.max_streams = static_cast<std::uint64_t>(config_.max_streams);
   for (auto& c : cmds) {
     if (c->done.get_future().wait_for(5s) != std::future_status::ready) {
       spdlog::error("a worker did not answer a status request within 5 s");

@@ -186,12 +186,12 @@ class Server::CommandQueue {
 };
 
 struct Server::Worker {
-  Worker(int i, zmq::context_t& ctx, std::shared_ptr<const ServingModel> model,
-         const DaemonConfig& config)
+  Worker(int i, zmq::context_t& ctx, std::shared_ptr<const ServingModel> model, const DaemonConfig& config,
+         std::shared_ptr<StreamBudget> budget)
       : index(i),
         inbox(ctx, zmq::socket_type::pull),
         outbox(ctx, zmq::socket_type::push),
-        table(std::move(model), config) {
+        table(std::move(model), config, std::move(budget)) {
     inbox.set(zmq::sockopt::rcvhwm,
               0);  // bounded in frames by `queued` (the receiver sheds beyond it)
     inbox.set(zmq::sockopt::linger, 0);

@@ -1,6 +1,7 @@
 #include "streams.h"
 
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 
 #include <cmath>
 
@@ -74,6 +75,8 @@ const char* to_string(Drop d) {
       return "t_not_increasing";
     case Drop::kTooManyStreams:
       return "too_many_streams";
+    case Drop::kImplausibleJump:
+      return "implausible_jump";
     case Drop::kOverloaded:
       return "overloaded";
     case Drop::kInternal:
@@ -101,6 +104,42 @@ std::shared_ptr<const ServingModel> ServingModel::load(const std::filesystem::pa
   return m;
 }
 
+namespace {
+
+// The order of a stream's frames (docs/protocol.md, "Order and restarts").
+constexpr double kRestartBackS = 1.0;         ///< t this far back (and seq back) is a restarted source
+constexpr double kMaxForwardS = 3600.0;       ///< t further ahead than this of the last is implausible...
+constexpr std::uint64_t kMaxSeqStep = 1u << 24;  ///< ...and so is a seq step beyond this (39 h at 120 Hz)
+constexpr std::uint64_t kMaxReorderFrames = 120;  ///< a seq further back than this is not a late frame
+constexpr int kJumpFrames = 3;                ///< frames in a row, in order among themselves, that confirm a jump
+
+}  // namespace
+
+StreamBudget::StreamBudget(const DaemonConfig& config)
+    : max_(config.max_streams),
+      rate_hz_(config.create_rate_hz),
+      burst_(config.create_rate_hz),
+      tokens_(config.create_rate_hz),
+      refilled_(Clock::now()) {}
+
+bool StreamBudget::take(Clock::time_point now, std::string& why) {
+  if (used_.fetch_add(1, std::memory_order_relaxed) >= max_) {
+    used_.fetch_sub(1, std::memory_order_relaxed);
+    why = fmt::format("{} streams already (streams.max_streams)", max_);
+    return false;
+  }
+  std::lock_guard lock(mutex_);
+  tokens_ = std::min(burst_, tokens_ + rate_hz_ * std::chrono::duration<double>(now - refilled_).count());
+  refilled_ = std::max(refilled_, now);
+  if (tokens_ < 1.0) {
+    used_.fetch_sub(1, std::memory_order_relaxed);
+    why = fmt::format("new streams come faster than {:g} per second (streams.create_rate_hz)", rate_hz_);
+    return false;
+  }
+  tokens_ -= 1.0;
+  return true;
+}
+
 struct StreamTable::Stream {
   Stream(const ServingModel& m, std::string stream_id)
       : id(std::move(stream_id)),
@@ -114,16 +153,24 @@ struct StreamTable::Stream {
   bool has_last = false;
   std::uint64_t last_seq = 0;
   double last_t = 0.0;
-  std::uint64_t frames = 0, forecasts = 0, dropped = 0;
+  std::uint64_t frames = 0, forecasts = 0, dropped = 0, restarts = 0;
+  int jump_run = 0;                   // frames in a row refused as an implausible jump...
+  std::uint64_t jump_seq = 0;         // ...and the last of them, which the next must follow
+  double jump_t = 0.0;
   Clock::time_point last_seen;
   std::vector<std::string> channel_names;  // the last `channels` list seen, and its mapping:
   std::vector<int> channel_map;            // incoming position -> model channel
   std::string error;                       // last per-stream error, for status
 };
 
-StreamTable::StreamTable(std::shared_ptr<const ServingModel> model, const DaemonConfig& config)
-    : model_(std::move(model)), config_(config) {}
-StreamTable::~StreamTable() = default;
+StreamTable::StreamTable(std::shared_ptr<const ServingModel> model, const DaemonConfig& config,
+                         std::shared_ptr<StreamBudget> budget)
+    : model_(std::move(model)),
+      config_(config),
+      budget_(budget ? std::move(budget) : std::make_shared<StreamBudget>(config)) {}
+StreamTable::~StreamTable() {
+  if (budget_) budget_->give_back(streams_.size());  // a moved-from table has none
+}
 StreamTable::StreamTable(StreamTable&&) noexcept = default;
 
 StreamTable::Stream* StreamTable::find(std::string_view id) {
@@ -158,7 +205,7 @@ bool StreamTable::map_channels(Stream& s, const proto::PoseFrame& f, std::string
       why = fmt::format("q has {} values, the model has {} channels", f.q.size(), D);
       return false;
     }
-    for (int d = 0; d < D; ++d) s.q[d] = f.q[d];
+    for (int d = 0; d < D; ++d) s.q[d] = bounded(f.q[d]);
     return true;
   }
   if (*f.channels != s.channel_names) {  // a new layout: build (and check) its mapping once
@@ -186,7 +233,7 @@ bool StreamTable::map_channels(Stream& s, const proto::PoseFrame& f, std::string
     s.channel_names = *f.channels;
     s.channel_map = std::move(map);
   }
-  for (std::size_t i = 0; i < s.channel_map.size(); ++i) s.q[s.channel_map[i]] = f.q[i];
+  for (std::size_t i = 0; i < s.channel_map.size(); ++i) s.q[s.channel_map[i]] = bounded(f.q[i]);
   return true;
 }
 
@@ -211,10 +258,7 @@ Outcome StreamTable::handle(std::string_view topic, std::span<const std::uint8_t
 
   const bool created_now = !s;
   if (created_now) {
-    if (streams_.size() >= static_cast<std::size_t>(config_.max_streams))
-      return drop(Drop::kTooManyStreams,
-                  fmt::format("{} streams already (streams.max_streams)", streams_.size()),
-                  f.stream, nullptr);
+    if (std::string why; !budget_->take(now, why)) return drop(Drop::kTooManyStreams, std::move(why), f.stream, nullptr);
     auto fresh = std::make_unique<Stream>(*model_, f.stream);
     s = fresh.get();
     s->last_seen = now;
@@ -232,14 +276,26 @@ Outcome StreamTable::update(Stream& s, const proto::PoseFrame& f, bool created_n
     Outcome o = drop(reason, std::move(why), f.stream, &s);
     if (created_now) {  // a stream is only created by a good frame
       streams_.erase(f.stream);
+      budget_->give_back();
       --created_;
     }
     return o;
   };
-  if (s.has_last && f.seq <= s.last_seq)
-    return reject(Drop::kSeqNotIncreasing, fmt::format("seq {} after {}", f.seq, s.last_seq));
-  if (s.has_last && !(f.t > s.last_t))
-    return reject(Drop::kTimeNotIncreasing, fmt::format("t {:.6f} s after {:.6f} s", f.t, s.last_t));
+  switch (order_of(s, f)) {
+    case Order::kNext:
+      break;
+    case Order::kStale:
+      if (f.seq <= s.last_seq) return reject(Drop::kSeqNotIncreasing, fmt::format("seq {} after {}", f.seq, s.last_seq));
+      return reject(Drop::kTimeNotIncreasing, fmt::format("t {:.6f} s after {:.6f} s", f.t, s.last_t));
+    case Order::kJump:
+      return reject(Drop::kImplausibleJump,
+                    fmt::format("seq {} at t {:.6g} s is far from seq {} at t {:.6f} s (refused; {} such frames in "
+                                "order restart the stream)",
+                                f.seq, f.t, s.last_seq, s.last_t, kJumpFrames));
+    case Order::kRestart:
+      restart(s, f);
+      break;
+  }
   std::string why;
   if (!map_channels(s, f, why))
     return reject(f.channels ? Drop::kChannelMismatch : Drop::kWrongChannelCount, std::move(why));
@@ -255,10 +311,40 @@ Outcome StreamTable::update(Stream& s, const proto::PoseFrame& f, bool created_n
   s.has_last = true;
   s.last_seq = f.seq;
   s.last_t = f.t;
+  s.jump_run = 0;
   s.last_seen = now;
   ++s.frames;
   s.error.clear();
   return Outcome{true, Drop::kCount, {}, {}};
+}
+
+StreamTable::Order StreamTable::order_of(Stream& s, const proto::PoseFrame& f) const {
+  if (!s.has_last) return Order::kNext;
+  const bool ahead = f.seq > s.last_seq && f.t > s.last_t;
+  if (ahead && f.t - s.last_t <= kMaxForwardS && f.seq - s.last_seq <= kMaxSeqStep) return Order::kNext;
+  const bool t_far_back = f.t < s.last_t - kRestartBackS;
+  if (t_far_back && f.seq < s.last_seq) return Order::kRestart;  // both back: a restarted source
+  const bool seq_far_back = f.seq < s.last_seq && s.last_seq - f.seq > kMaxReorderFrames;
+  if (!ahead && !t_far_back && !seq_far_back) return Order::kStale;  // a duplicate or a small reordering
+  // Far off the mark in one of the two, or far ahead in both: one such frame (t = 1e300,
+  // seq = 2^64 - 1) must not become the mark every later frame is refused against. Several
+  // in order among themselves are a source whose clock or counter really moved (or was
+  // reset alone): the stream restarts on them.
+  const bool follows = s.jump_run > 0 && f.seq > s.jump_seq && f.t > s.jump_t && f.t - s.jump_t <= kRestartBackS;
+  s.jump_run = follows ? s.jump_run + 1 : 1;
+  s.jump_seq = f.seq;
+  s.jump_t = f.t;
+  return s.jump_run >= kJumpFrames ? Order::kRestart : Order::kJump;
+}
+
+void StreamTable::restart(Stream& s, const proto::PoseFrame& f) {
+  spdlog::info("stream '{}': its source restarted (seq {} at t {:.3f} s after seq {} at t {:.3f} s); it starts afresh",
+               s.id, f.seq, f.t, s.last_seq, s.last_t);
+  s.estimator.reset();
+  s.has_last = false;
+  s.jump_run = 0;
+  ++s.restarts;
+  ++restarts_;
 }
 
 void StreamTable::publish(Stream& s, const proto::PoseFrame& f, std::string& topic_out,
@@ -280,7 +366,11 @@ void StreamTable::publish(Stream& s, const proto::PoseFrame& f, std::string& top
   ++forecasts_out_;
 }
 
-bool StreamTable::reset(const std::string& stream) { return streams_.erase(stream) > 0; }
+bool StreamTable::reset(const std::string& stream) {
+  if (streams_.erase(stream) == 0) return false;
+  budget_->give_back();
+  return true;
+}
 
 void StreamTable::set_model(std::shared_ptr<const ServingModel> model) {
   model_ = std::move(model);
@@ -292,6 +382,7 @@ void StreamTable::set_model(std::shared_ptr<const ServingModel> model) {
     fresh->frames = s->frames;
     fresh->forecasts = s->forecasts;
     fresh->dropped = s->dropped;
+    fresh->restarts = s->restarts;
     fresh->last_seen = s->last_seen;
     s = std::move(fresh);
   }
@@ -309,6 +400,7 @@ int StreamTable::expire(Clock::time_point now) {
     }
   }
   expired_ += static_cast<std::uint64_t>(n);
+  budget_->give_back(static_cast<std::size_t>(n));
   return n;
 }
 
@@ -317,6 +409,8 @@ void StreamTable::snapshot(Clock::time_point now, proto::DaemonStatus& status) c
   status.forecasts_out += forecasts_out_;
   status.streams_created += created_;
   status.streams_expired += expired_;
+  status.restarts += restarts_;
+  status.values_out_of_range += out_of_range_;
   for (int r = 0; r < kDropReasons; ++r)
     if (drops_[r]) status.dropped[to_string(static_cast<Drop>(r))] += drops_[r];
   for (const auto& [id, s] : streams_) {
@@ -332,6 +426,7 @@ void StreamTable::snapshot(Clock::time_point now, proto::DaemonStatus& status) c
     st.phase = s->estimator.phase();
     st.omega = s->estimator.omega();
     st.error = s->error;
+    st.restarts = s->restarts;
     status.streams.push_back(std::move(st));
   }
 }

@@ -5,9 +5,13 @@
 #pragma once
 
 #include <array>
+#include <atomic>
+#include <cmath>
+#include <limits>
 #include <chrono>
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <span>
 #include <string>
 #include <string_view>
@@ -45,7 +49,8 @@ enum class Drop : int {
   kChannelMismatch,    ///< `channels` names a channel the model lacks, or omits one it has
   kSeqNotIncreasing,
   kTimeNotIncreasing,
-  kTooManyStreams,  ///< a new stream beyond streams.max_streams
+  kTooManyStreams,  ///< a new stream beyond streams.max_streams, or beyond the creation rate
+  kImplausibleJump,  ///< t or seq far ahead of the stream's last (refused; the mark is kept)
   kOverloaded,      ///< a worker's queue was full (counted by the receiver)
   kInternal,        ///< the estimator threw: a bug; the stream is reset
   kCount
@@ -72,6 +77,29 @@ struct ServingModel {
                                                   bool follow_symlink = true);
 };
 
+/// The daemon-wide budget of streams, shared by every worker's table: at most
+/// streams.max_streams at a time, and new ones at most streams.create_rate_hz on average
+/// (a burst of as many as one second's worth), so that a flood of new ids cannot take
+/// the memory or the workers' time.
+class StreamBudget {
+ public:
+  explicit StreamBudget(const DaemonConfig& config);
+  /// Room for one more stream at `now`; false (and nothing taken) if the daemon is full or
+  /// creating too fast. `why` says which.
+  bool take(Clock::time_point now, std::string& why);
+  /// Streams that have gone (reset, expired, or never kept).
+  void give_back(std::size_t n = 1) { used_.fetch_sub(static_cast<std::int64_t>(n), std::memory_order_relaxed); }
+  std::int64_t used() const { return used_.load(std::memory_order_relaxed); }
+
+ private:
+  const std::int64_t max_;
+  const double rate_hz_, burst_;
+  std::atomic<std::int64_t> used_{0};
+  std::mutex mutex_;  // the token bucket: taken only when a stream is created
+  double tokens_;
+  Clock::time_point refilled_;
+};
+
 /// What handling one message did.
 struct Outcome {
   bool published = false;  ///< a forecast was encoded into the output buffer
@@ -82,7 +110,9 @@ struct Outcome {
 
 class StreamTable {
  public:
-  StreamTable(std::shared_ptr<const ServingModel> model, const DaemonConfig& config);
+  /// `budget`: the daemon's, shared by its tables; none gives the table one of its own.
+  StreamTable(std::shared_ptr<const ServingModel> model, const DaemonConfig& config,
+              std::shared_ptr<StreamBudget> budget = nullptr);
   ~StreamTable();
   StreamTable(StreamTable&&) noexcept;
 
@@ -117,8 +147,21 @@ class StreamTable {
   Outcome drop(Drop reason, std::string detail, std::string_view stream, Stream* s);
   /// Charge a drop to the stream only (its dropped count and last error).
   Outcome charge(Drop reason, std::string detail, std::string_view stream, Stream* s);
+  /// An angle as the estimator takes it: NaN (unobserved, and counted) beyond kMaxAbsAngleDeg.
+  double bounded(double angle_deg) {
+    if (std::abs(angle_deg) <= proto::kMaxAbsAngleDeg || std::isnan(angle_deg)) return angle_deg;
+    ++out_of_range_;
+    return std::numeric_limits<double>::quiet_NaN();
+  }
   /// Map the frame's q into model order (by name when it has `channels`); false on a mismatch.
   bool map_channels(Stream& s, const proto::PoseFrame& frame, std::string& why);
+  /// Where the frame stands against the stream's last: in order, stale (a duplicate or a
+  /// reordering: dropped), a restarted source (seq and t far back: the stream starts
+  /// afresh), or an implausible jump ahead (refused unless kJumpFrames in a row agree).
+  enum class Order { kNext, kStale, kRestart, kJump };
+  Order order_of(Stream& s, const proto::PoseFrame& f) const;
+  /// The stream afresh on a restarted source: a new estimator, its mark forgotten, counted.
+  void restart(Stream& s, const proto::PoseFrame& f);
   /// The frame's update and forecast on a stream that exists (`published`: publish() encodes
   /// it next), or the drop that rejects the frame.
   Outcome update(Stream& s, const proto::PoseFrame& f, bool created_now, Clock::time_point now);
@@ -132,9 +175,10 @@ class StreamTable {
     std::size_t operator()(std::string_view id) const { return std::hash<std::string_view>{}(id); }
   };
   std::unordered_map<std::string, std::unique_ptr<Stream>, IdHash, std::equal_to<>> streams_;
+  std::shared_ptr<StreamBudget> budget_;
   proto::PoseDecoder decoder_;  // reused for every frame: decoding allocates nothing
   DropCounts drops_{};
-  std::uint64_t frames_in_ = 0, forecasts_out_ = 0, created_ = 0, expired_ = 0;
+  std::uint64_t frames_in_ = 0, forecasts_out_ = 0, created_ = 0, expired_ = 0, restarts_ = 0, out_of_range_ = 0;
 };
 
 }  // namespace phasecast::daemon

@@ -50,7 +50,7 @@ std::vector<std::uint8_t> encode_control(const ControlRequest& c) {
 namespace {
 
 void pack_status(Packer& pk, const DaemonStatus& s) {
-  pk.pack_map(12);
+  pk.pack_map(15);
   field(pk, "v", kVersion);
   field(pk, "uptime_s", s.uptime_s);
   field(pk, "rss_bytes", s.rss_bytes);
@@ -61,13 +61,16 @@ void pack_status(Packer& pk, const DaemonStatus& s) {
   field(pk, "forecasts_out", s.forecasts_out);
   field(pk, "streams_created", s.streams_created);
   field(pk, "streams_expired", s.streams_expired);
+  field(pk, "max_streams", s.max_streams);
+  field(pk, "restarts", s.restarts);
+  field(pk, "values_out_of_range", s.values_out_of_range);
   pk.pack(std::string_view("dropped"));
   pk.pack_map(static_cast<uint32_t>(s.dropped.size()));
   for (const auto& [reason, count] : s.dropped) field(pk, reason.c_str(), count);
   pk.pack(std::string_view("streams"));
   pk.pack_array(static_cast<uint32_t>(s.streams.size()));
   for (const StreamStatus& st : s.streams) {
-    pk.pack_map(11);
+    pk.pack_map(12);
     field(pk, "stream", st.stream);
     field(pk, "frames", st.frames);
     field(pk, "forecasts", st.forecasts);
@@ -79,8 +82,12 @@ void pack_status(Packer& pk, const DaemonStatus& s) {
     field(pk, "phase", st.phase);
     field(pk, "omega", st.omega);
     field(pk, "error", st.error);
+    field(pk, "restarts", st.restarts);
   }
 }
+
+/// An unsigned counter that a daemon of an earlier release does not send (0 then).
+std::uint64_t optional_uint(Reader& r, const char* key) { return r.map.find(key) ? r.uint(key) : 0; }
 
 Decoded<DaemonStatus> read_status(Reader& r) {
   DaemonStatus s;
@@ -99,6 +106,9 @@ Decoded<DaemonStatus> read_status(Reader& r) {
   s.forecasts_out = r.uint("forecasts_out");
   s.streams_created = r.uint("streams_created");
   s.streams_expired = r.uint("streams_expired");
+  s.max_streams = optional_uint(r, "max_streams");
+  s.restarts = optional_uint(r, "restarts");
+  s.values_out_of_range = optional_uint(r, "values_out_of_range");
   if (r.error) return *r.error;
   const auto* dropped = r.need("dropped");
   const auto* streams = r.need("streams");
@@ -129,6 +139,7 @@ Decoded<DaemonStatus> read_status(Reader& r) {
     st.phase = e.number("phase");
     st.omega = e.number("omega");
     st.error = e.str("error");
+    st.restarts = optional_uint(e, "restarts");
     if (e.error) return *e.error;
     s.streams.push_back(std::move(st));
   }

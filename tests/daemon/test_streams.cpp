@@ -1,4 +1,5 @@
 // The daemon's per-stream logic and configuration, without sockets.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -338,6 +339,106 @@ TEST(DaemonStreams, StreamLimitRefusesNewStreamsOnly) {
   EXPECT_TRUE(feed(table, walk_frame("a", 1)).outcome.published);
 }
 
+TEST(DaemonStreams, TheStreamLimitIsTheDaemonsAcrossItsTablesAndFreedStreamsMakeRoom) {
+  DaemonConfig cfg;
+  cfg.max_streams = 3;
+  auto budget = std::make_shared<StreamBudget>(cfg);
+  StreamTable one(serving(), cfg, budget), two(serving(), cfg, budget);  // two workers
+  int accepted = 0;
+  for (int i = 0; i < 4; ++i) {
+    accepted += feed(one, walk_frame(fmt::format("a{}", i), 0)).outcome.published;
+    accepted += feed(two, walk_frame(fmt::format("b{}", i), 0)).outcome.published;
+  }
+  EXPECT_EQ(accepted, 3);
+  EXPECT_EQ(budget->used(), 3);
+  EXPECT_TRUE(one.reset("a0"));
+  proto::PoseFrame bad = walk_frame("c", 0);
+  bad.q.pop_back();  // a new stream's first frame refused: it takes no room
+  EXPECT_EQ(feed(one, bad).outcome.reason, Drop::kWrongChannelCount);
+  EXPECT_EQ(budget->used(), 2);
+  EXPECT_TRUE(feed(two, walk_frame("b9", 0)).outcome.published);  // the room the reset freed
+  EXPECT_EQ(feed(two, walk_frame("b10", 0)).outcome.reason, Drop::kTooManyStreams);
+}
+
+TEST(DaemonStreams, NewStreamsComeNoFasterThanTheCreationRate) {
+  DaemonConfig cfg;
+  cfg.create_rate_hz = 10.0;
+  StreamBudget budget(cfg);
+  const auto t0 = Clock::now();
+  std::string why;
+  int taken = 0;
+  for (int i = 0; i < 50; ++i) taken += budget.take(t0, why);
+  EXPECT_EQ(taken, 10);  // one second's worth at once
+  EXPECT_NE(why.find("faster than 10 per second (streams.create_rate_hz)"), std::string::npos) << why;
+  for (int i = 0; i < 50; ++i) taken += budget.take(t0 + std::chrono::milliseconds(500), why);
+  EXPECT_EQ(taken, 15);  // and then at the rate
+}
+
+TEST(DaemonStreams, ARestartedSourceStartsAfreshAndIsCountedWhileReorderingsAreStillDropped) {
+  StreamTable table(serving(), DaemonConfig{});
+  for (std::uint64_t i = 0; i < 120; ++i) ASSERT_TRUE(feed(table, walk_frame("s", i)).outcome.published);
+  EXPECT_EQ(feed(table, walk_frame("s", 118)).outcome.reason, Drop::kSeqNotIncreasing);  // a late frame
+  EXPECT_EQ(feed(table, walk_frame("s", 119)).outcome.reason, Drop::kSeqNotIncreasing);  // a duplicate
+  // The source restarts at seq 0 and t 0 without a reset: every frame of it is taken.
+  for (std::uint64_t i = 0; i < 30; ++i) {
+    const Result r = feed(table, walk_frame("s", i));
+    ASSERT_TRUE(r.outcome.published) << i << ": " << r.outcome.detail;
+    if (i == 0) {
+      EXPECT_EQ(forecast_of(r).status, "warming");  // a fresh estimator
+    }
+  }
+  proto::DaemonStatus st;
+  table.snapshot(Clock::now(), st);
+  EXPECT_EQ(st.restarts, 1u);
+  ASSERT_EQ(st.streams.size(), 1u);
+  EXPECT_EQ(st.streams[0].restarts, 1u);
+  EXPECT_EQ(st.streams[0].frames, 150u);
+}
+
+TEST(DaemonStreams, OneFrameFarAheadIsRefusedWithoutBecomingTheMarkAndSeveralInOrderRestart) {
+  StreamTable table(serving(), DaemonConfig{});
+  for (std::uint64_t i = 0; i < 10; ++i) ASSERT_TRUE(feed(table, walk_frame("s", i)).outcome.published);
+  proto::PoseFrame far = walk_frame("s", 10);
+  far.t = 1e300;
+  EXPECT_EQ(feed(table, far).outcome.reason, Drop::kImplausibleJump);
+  far = walk_frame("s", 11);
+  far.seq = std::numeric_limits<std::uint64_t>::max();
+  EXPECT_EQ(feed(table, far).outcome.reason, Drop::kImplausibleJump);
+  EXPECT_TRUE(feed(table, walk_frame("s", 12)).outcome.published) << "the mark is still seq 9";
+  // A clock that really moved ahead by two hours: three frames in order confirm it.
+  for (std::uint64_t i = 0; i < 3; ++i) {
+    proto::PoseFrame f = walk_frame("s", 13 + i);
+    f.t += 7200.0;
+    EXPECT_EQ(feed(table, f).outcome.published, i == 2) << i;
+  }
+  // A source whose clock was reset but whose seq carries on: three frames in order restart it too.
+  for (std::uint64_t i = 0; i < 3; ++i) {
+    proto::PoseFrame f = walk_frame("s", 100 + i);
+    EXPECT_EQ(feed(table, f).outcome.published, i == 2) << i;
+  }
+  proto::DaemonStatus st;
+  table.snapshot(Clock::now(), st);
+  EXPECT_EQ(st.restarts, 2u);
+  EXPECT_EQ(st.dropped.at("implausible_jump"), 6u);
+}
+
+TEST(DaemonStreams, AnglesBeyondTheBoundAreUnobservedAndCountedAndForecastsStayBounded) {
+  StreamTable table(serving(), DaemonConfig{});
+  for (std::uint64_t i = 0; i < 60; ++i) ASSERT_TRUE(feed(table, walk_frame("s", i)).outcome.published);
+  float largest = 0.0f;
+  for (std::uint64_t i = 60; i < 70; ++i) {
+    proto::PoseFrame f = walk_frame("s", i);
+    for (double& q : f.q) q = (i % 2 ? 1.0 : -1.0) * 1e6;
+    const Result r = feed(table, f);
+    ASSERT_TRUE(r.outcome.published);
+    for (float m : forecast_of(r).mean) largest = std::max(largest, std::abs(m));
+  }
+  EXPECT_LT(largest, 360.0f) << "a forecast of frames that observed nothing is the model's";
+  proto::DaemonStatus st;
+  table.snapshot(Clock::now(), st);
+  EXPECT_EQ(st.values_out_of_range, 10u * serving()->model->channel_count());
+}
+
 TEST(DaemonStreams, AShedFrameIsChargedToItsStreamButNotToTheTotals) {
   StreamTable table(serving(), DaemonConfig{});
   ASSERT_TRUE(feed(table, walk_frame("a", 0)).outcome.published);
@@ -397,6 +498,17 @@ TEST(DaemonConfig, ErrorsNameTheFileLineAndKey) {
   expect_error("[estimator.change]\nframes = 2.5\n", "bad.toml:2: estimator.change.frames must be an integer");
   expect_error("[estimator]\nhold.enabled = 1\n", "estimator.hold.enabled must be true or false");
   expect_error("[estimator]\nchange.frames = 0\n", "change.frames must be >= 1, got 0");
+  // To the last bit: a 64-bit value that a 32-bit field would truncate (to 1) is refused.
+  expect_error("[streams]\nmax_streams = 4294967297\n", "bad.toml:2: streams.max_streams must be at most 2147483647");
+  expect_error("[endpoints]\ncontrol = \"tcp://127.0.0.1:99999\"\n", "has a port outside 1-65535");
+  expect_error("[endpoints]\ncontrol = \"tcp://127.0.0.1:0\"\n", "has a port outside 1-65535");
+  expect_error("[endpoints]\ncontrol = \"tcp://localhost:5557\"\n", "write 127.0.0.1 (or [::1]) for localhost");
+  expect_error("[endpoints]\ncontrol = \"udp://127.0.0.1:5557\"\n", "unknown transport");
+  expect_error("[runtime]\nstatus_interval_s = 1e-6\n", "runtime.status_interval_s must be in [0.05, 3600] seconds");
+  expect_error("[runtime]\nstats_log_interval_s = 0.001\n", "must be 0 (never) or in [1, 86400] seconds");
+  DaemonConfig any_port;
+  any_port.control_endpoint = "tcp://*:*";
+  EXPECT_NO_THROW(any_port.validate());
   std::filesystem::remove_all(dir);
 }
 

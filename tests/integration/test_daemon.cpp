@@ -163,6 +163,19 @@ TEST(Daemon, ControlResetAndARequestThatIsNotMsgpack) {
   EXPECT_FALSE(std::get<proto::ControlReply>(r).ok);
 }
 
+TEST(Daemon, TheStreamLimitHoldsForTheWholeDaemonNotEachWorker) {
+  TempDir dir;
+  DaemonProcess d(dir, {}, "[streams]\nmax_streams = 10\n");  // two worker threads
+  auto sub = d.subscriber();
+  auto pub = d.publisher();
+  for (int s = 0; s < 40; ++s) send(pub, model_frame(fmt::format("s{}", s), 0));
+  EXPECT_EQ(DaemonProcess::collect(sub, 40, 2s).size(), 10u);
+  const auto st = d.status();
+  EXPECT_EQ(st.streams.size(), 10u);
+  EXPECT_EQ(st.max_streams, 10u);
+  EXPECT_EQ(st.dropped.at("too_many_streams"), 30u);
+}
+
 TEST(Daemon, SigtermMidStreamFlushesAndExitsZero) {
   Wired w;
   auto& [dir, d, sub, pub, ref, want] = w;

@@ -29,8 +29,8 @@ void print_status(const proto::DaemonStatus& s) {
   fmt::print("pose messages in {}, forecasts out {}, dropped {}", s.frames_in, s.forecasts_out,
              dropped);
   for (const auto& [r, n] : s.dropped) fmt::print(" {}={}", r, n);
-  fmt::print("\nstreams: {} active, {} created, {} expired\n", s.streams.size(), s.streams_created,
-             s.streams_expired);
+  fmt::print("\nstreams: {} active of at most {}, {} created, {} expired, {} restarted; {} angles out of range\n",
+             s.streams.size(), s.max_streams, s.streams_created, s.streams_expired, s.restarts, s.values_out_of_range);
   if (s.streams.empty()) return;
   fmt::print("  {:<24} {:>9} {:>9} {:>7} {:>9} {:>10} {:>8} {:<8} {:>6} {:>6}  {}\n", "stream",
              "frames", "forecasts", "dropped", "last_seq", "last_t_s", "idle_s", "status", "phase",

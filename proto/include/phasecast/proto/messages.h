@@ -24,6 +24,10 @@ namespace phasecast::proto {
 inline constexpr int kVersion = 1;
 inline constexpr std::size_t kDefaultMaxPayload = 1 << 20;  ///< 1 MiB
 
+/// A joint angle beyond this magnitude, degrees, means nothing about a pose (a wrapped
+/// angle is at most a few turns): the daemon takes it as unobserved for that frame.
+inline constexpr double kMaxAbsAngleDeg = 1e5;
+
 /// Pose frame, topic `pose/<stream>`.
 struct PoseFrame {
   std::string stream;
@@ -155,6 +159,7 @@ struct StreamStatus {
   double phase = 0.0;           ///< rad
   double omega = 0.0;           ///< rad/s
   std::string error;            ///< last per-stream error (e.g. a channel-name mismatch), or empty
+  std::uint64_t restarts = 0;   ///< times its source restarted (seq and t far back) and it started afresh
 };
 
 /// Daemon-wide status: topic `status` once a second, and the reply to `{"cmd": "status"}`.
@@ -167,6 +172,9 @@ struct DaemonStatus {
   std::uint64_t forecasts_out = 0;
   std::uint64_t streams_created = 0;
   std::uint64_t streams_expired = 0;  ///< dropped after the idle timeout
+  std::uint64_t max_streams = 0;      ///< the daemon-wide stream limit (streams.max_streams)
+  std::uint64_t restarts = 0;         ///< streams started afresh on a restarted source
+  std::uint64_t values_out_of_range = 0;  ///< angles beyond kMaxAbsAngleDeg, taken as unobserved
   std::uint64_t rss_bytes = 0;        ///< the daemon's resident memory
   std::map<std::string, std::uint64_t> dropped;  ///< reason name -> messages dropped
   std::vector<StreamStatus> streams;
