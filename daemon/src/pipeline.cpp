@@ -125,11 +125,24 @@ void Server::hand_out(Receiver& rx) {
 void Server::worker_loop(Worker& w) {
   name_this_thread(fmt::format("pcd-worker-{}", w.index));
   for (;;) {
+    read_inbox(w, /*wait=*/w.fast.empty() && w.slow.empty() && !w.stopping);
+    handle_fast(w);
+    handle_slow(w);
+    if (w.stopping && w.fast.empty() && w.slow.empty()) {
+      w.outbox.send(meta(Kind::kDone), zmq::send_flags::none);
+      return;
+    }
+  }
+}
+
+void Server::read_inbox(Worker& w, bool wait) {
+  for (;;) {
     zmq::message_t head;
-    if (!w.inbox.recv(head)) continue;
+    if (!w.inbox.recv(head, wait ? zmq::recv_flags::none : zmq::recv_flags::dontwait)) return;
+    wait = false;
     const Meta m = read_meta(head);
     if (m.kind == Kind::kFrame) {
-      handle_frames(w, m.parts);
+      queue_frames(w, m.parts);
     } else if (m.kind == Kind::kShed) {  // m.parts topics
       const auto now = Clock::now();
       for (std::uint32_t i = 0; i < m.parts; ++i) {
@@ -138,39 +151,78 @@ void Server::worker_loop(Worker& w) {
         w.log.dropped(w.table.shed(topic.to_string_view()), now);
       }
     } else if (m.kind == Kind::kCommand) {
-      run_in_worker(w, *w.commands.pop());
+      run_in_worker(w, *w.commands.pop());  // now, not behind queued frames: status never waits for a burst
     } else if (m.kind == Kind::kStop) {
-      w.outbox.send(meta(Kind::kDone), zmq::send_flags::none);
-      return;
+      w.stopping = true;
     }
   }
 }
 
-void Server::handle_frames(Worker& w, std::uint32_t frames) {
-  // `frames` frames of [parts received, topic, payload]; their forecasts go back as one batch.
+void Server::queue_frames(Worker& w, std::uint32_t frames) {
+  // `frames` frames of [parts received, topic, payload].
   const auto now = Clock::now();
   for (std::uint32_t i = 0; i < frames; ++i) {
-    zmq::message_t count, topic, payload;
+    zmq::message_t count;
+    PendingFrame p;
     (void)w.inbox.recv(count);
-    (void)w.inbox.recv(topic);
-    (void)w.inbox.recv(payload);
-    std::uint32_t parts = 0;
-    if (count.size() == sizeof parts) std::memcpy(&parts, count.data(), sizeof parts);
-    const Outcome o = w.table.handle(topic.to_string_view(),
-                                     {static_cast<const std::uint8_t*>(payload.data()), payload.size()}, parts, now,
-                                     w.topic_out, w.payload_out);
-    if (!o.published) {
-      w.log.dropped(o, now);
-      continue;
-    }
-    // Hand the encoded forecast to ZeroMQ without a copy; it returns the buffer to the
-    // pool once the last subscriber's copy is on the wire.
-    auto* owned = new std::vector<std::uint8_t>(std::move(w.payload_out));
-    w.published.emplace_back(w.topic_out.data(), w.topic_out.size());
-    w.published.emplace_back(owned->data(), owned->size(), &BufferPool::release, new BufferPool::Hint{&w.buffers, owned});
-    w.payload_out = std::move(*w.buffers.take());
+    (void)w.inbox.recv(p.topic);
+    (void)w.inbox.recv(p.payload);
+    if (count.size() == sizeof p.parts) std::memcpy(&p.parts, count.data(), sizeof p.parts);
+    p.arrived = now;
+    if (w.table.lane_of(p.topic.to_string_view(), p.payload.size()) == StreamTable::Lane::kFast)
+      w.fast.push_back(std::move(p));
+    else
+      w.slow.push_back(std::move(p));
   }
-  w.queued.fetch_sub(frames, std::memory_order_relaxed);
+}
+
+void Server::handle_fast(Worker& w) {
+  if (w.fast.empty()) return;
+  for (PendingFrame& p : w.fast) handle(w, p, StreamTable::Lane::kFast);
+  w.queued.fetch_sub(w.fast.size(), std::memory_order_relaxed);
+  w.fast.clear();
+  publish_batch(w);
+}
+
+void Server::handle_slow(Worker& w) {
+  // A frame that waited longer than this behind other work is shed: its forecast would
+  // come too late to be of use (the horizon is 0.5 s), and handling it would delay more.
+  constexpr auto kMaxWait = std::chrono::milliseconds(250);
+  const auto now = Clock::now();
+  while (!w.slow.empty() && now - w.slow.front().arrived > kMaxWait) {
+    PendingFrame& p = w.slow.front();
+    w.table.left_lane(p.topic.to_string_view(), StreamTable::Lane::kSlow);
+    w.log.dropped(w.table.shed(p.topic.to_string_view()), now);
+    overloaded_.fetch_add(1, std::memory_order_relaxed);
+    w.queued.fetch_sub(1, std::memory_order_relaxed);
+    w.slow.pop_front();
+  }
+  if (w.slow.empty()) return;
+  handle(w, w.slow.front(), StreamTable::Lane::kSlow);
+  w.slow.pop_front();
+  w.queued.fetch_sub(1, std::memory_order_relaxed);
+  publish_batch(w);
+}
+
+void Server::handle(Worker& w, PendingFrame& p, StreamTable::Lane lane) {
+  const auto now = Clock::now();
+  w.table.left_lane(p.topic.to_string_view(), lane);
+  const Outcome o = w.table.handle(p.topic.to_string_view(),
+                                   {static_cast<const std::uint8_t*>(p.payload.data()), p.payload.size()}, p.parts,
+                                   now, w.topic_out, w.payload_out);
+  if (!o.published) {
+    w.log.dropped(o, now);
+    return;
+  }
+  // Hand the encoded forecast to ZeroMQ without a copy; it returns the buffer to the
+  // pool once the last subscriber's copy is on the wire.
+  auto* owned = new std::vector<std::uint8_t>(std::move(w.payload_out));
+  w.published.emplace_back(w.topic_out.data(), w.topic_out.size());
+  w.published.emplace_back(owned->data(), owned->size(), &BufferPool::release, new BufferPool::Hint{&w.buffers, owned});
+  w.payload_out = std::move(*w.buffers.take());
+}
+
+void Server::publish_batch(Worker& w) {
   if (w.published.empty()) return;
   w.outbox.send(meta(Kind::kPublish, static_cast<std::uint32_t>(w.published.size() / 2)), zmq::send_flags::sndmore);
   for (std::size_t i = 0; i < w.published.size(); ++i)
@@ -180,9 +232,14 @@ void Server::handle_frames(Worker& w, std::uint32_t frames) {
 
 void Server::run_in_worker(Worker& w, Command& c) {
   switch (c.op) {
-    case Op::kReset:
+    case Op::kReset: {
+      // Frames of the stream still queued were sent before the reset: they go with it.
+      auto of_stream = [&](const PendingFrame& p) { return proto::pose_topic_stream(p.topic.to_string_view()) == c.stream; };
+      const auto fast = std::erase_if(w.fast, of_stream), slow = std::erase_if(w.slow, of_stream);
+      w.queued.fetch_sub(fast + slow, std::memory_order_relaxed);
       c.existed = w.table.reset(c.stream);
       break;
+    }
     case Op::kSetModel:
       w.table.set_model(c.model);
       break;

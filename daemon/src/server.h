@@ -39,6 +39,7 @@ class Server {
 
  private:
   struct Worker;
+  struct PendingFrame;  // a frame read off a worker's inbox, waiting in one of its lanes
   enum class Op { kReset, kSetModel, kSnapshot };  // what a Command asks a worker to do
   struct Command;
   class CommandQueue;
@@ -48,7 +49,14 @@ class Server {
   void read_poses(Receiver& rx);      // a burst of pose frames into per-worker batches
   void hand_out(Receiver& rx);        // the batches to the workers, or shed when a queue is full
   void worker_loop(Worker& w);
-  void handle_frames(Worker& w, std::uint32_t frames);  // a batch of frames in, its forecasts out
+  /// Everything on the worker's inbox into its lanes, commands run (waiting for the first
+  /// message when `wait`).
+  void read_inbox(Worker& w, bool wait);
+  void queue_frames(Worker& w, std::uint32_t frames);  // a batch off the inbox into the lanes
+  void handle_fast(Worker& w);                         // every fast frame, its forecasts out as one batch
+  void handle_slow(Worker& w);                         // one slow frame, or shed those waiting too long
+  void handle(Worker& w, PendingFrame& p, StreamTable::Lane lane);  // one frame, its forecast to the batch
+  void publish_batch(Worker& w);
   void run_in_worker(Worker& w, Command& c);            // a command, on the worker's thread
   // Control (control.cpp). An envelope is the routing frames a reply goes back with.
   using Envelope = std::vector<zmq::message_t>;

@@ -185,6 +185,12 @@ class Server::CommandQueue {
   std::deque<std::shared_ptr<Command>> queue_;
 };
 
+struct Server::PendingFrame {
+  std::uint32_t parts = 0;  // ZeroMQ frames the message had
+  zmq::message_t topic, payload;
+  Clock::time_point arrived;  // read off the inbox
+};
+
 struct Server::Worker {
   Worker(int i, zmq::context_t& ctx, std::shared_ptr<const ServingModel> model, const DaemonConfig& config,
          std::shared_ptr<StreamBudget> budget)
@@ -207,6 +213,10 @@ struct Server::Worker {
   std::atomic<std::uint64_t> queued{0};  // frames handed to this worker and not yet handled
   CommandQueue commands;                 // main -> worker; each push is followed by one kCommand
   threads::BufferPool buffers;
+  // The frames read off the inbox and not yet handled, by lane (StreamTable::lane_of).
+  std::vector<PendingFrame> fast;  // handled in one go, oldest first (its capacity is kept)
+  std::deque<PendingFrame> slow;   // one at a time between reads of the inbox; shed when too old
+  bool stopping = false;      // kStop came: finish what is queued, then report done
   std::string topic_out;                   // work space of handle_frames: a forecast's topic...
   std::vector<std::uint8_t> payload_out;   // ...and its encoding
   std::vector<zmq::message_t> published;   // (topic, payload) pairs of one batch

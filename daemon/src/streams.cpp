@@ -154,6 +154,7 @@ struct StreamTable::Stream {
   std::uint64_t last_seq = 0;
   double last_t = 0.0;
   std::uint64_t frames = 0, forecasts = 0, dropped = 0, restarts = 0;
+  int waiting_fast = 0, waiting_slow = 0;  // its frames queued in a worker's lanes (lane_of)
   int jump_run = 0;                   // frames in a row refused as an implausible jump...
   std::uint64_t jump_seq = 0;         // ...and the last of them, which the next must follow
   double jump_t = 0.0;
@@ -189,6 +190,33 @@ Outcome StreamTable::charge(Drop reason, std::string detail, std::string_view st
     s->error = fmt::format("{}: {}", to_string(reason), detail);
   }
   return Outcome{false, reason, std::move(detail), std::string(stream)};
+}
+
+StreamTable::Lane StreamTable::lane_of(std::string_view topic, std::size_t payload_bytes) {
+  const std::string_view id = proto::pose_topic_stream(topic);
+  Stream* s = find(id);
+  // A stream that does not exist yet, or whose first frames still wait to create it: its
+  // frames queue behind those, in order.
+  if (auto it = unborn_.find(id); !s || it != unborn_.end()) {
+    if (it == unborn_.end()) it = unborn_.emplace(std::string(id), 0).first;
+    ++it->second;
+    return Lane::kSlow;
+  }
+  const bool fast = payload_bytes <= kFastPayloadBytes && s->waiting_slow == 0 && s->waiting_fast < kFastPerStream;
+  ++(fast ? s->waiting_fast : s->waiting_slow);
+  return fast ? Lane::kFast : Lane::kSlow;
+}
+
+void StreamTable::left_lane(std::string_view topic, Lane lane) {
+  const std::string_view id = proto::pose_topic_stream(topic);
+  if (auto it = unborn_.find(id); lane == Lane::kSlow && it != unborn_.end()) {
+    if (--it->second <= 0) unborn_.erase(it);
+    return;
+  }
+  Stream* s = find(id);
+  if (!s) return;  // reset or expired meanwhile
+  int& waiting = lane == Lane::kFast ? s->waiting_fast : s->waiting_slow;
+  waiting = std::max(0, waiting - 1);
 }
 
 Outcome StreamTable::shed(std::string_view topic) {
@@ -367,6 +395,7 @@ void StreamTable::publish(Stream& s, const proto::PoseFrame& f, std::string& top
 }
 
 bool StreamTable::reset(const std::string& stream) {
+  unborn_.erase(stream);  // its queued frames are gone with it (the worker's reset)
   if (streams_.erase(stream) == 0) return false;
   budget_->give_back();
   return true;
@@ -383,6 +412,8 @@ void StreamTable::set_model(std::shared_ptr<const ServingModel> model) {
     fresh->forecasts = s->forecasts;
     fresh->dropped = s->dropped;
     fresh->restarts = s->restarts;
+    fresh->waiting_fast = s->waiting_fast;
+    fresh->waiting_slow = s->waiting_slow;
     fresh->last_seen = s->last_seen;
     s = std::move(fresh);
   }

@@ -122,6 +122,18 @@ class StreamTable {
                  Clock::time_point now, std::string& topic_out,
                  std::vector<std::uint8_t>& payload_out);
 
+  /// Which lane a worker queues a frame in, before it is decoded (docs/design.md, "Fair
+  /// work"): fast for a small frame of a stream that exists, with fewer than
+  /// kFastPerStream of its frames already waiting there; slow for a new stream's, a large
+  /// one, or any frame of a stream with frames in the slow lane (its frames keep their
+  /// order). The worker serves the fast lane first and sheds slow frames that wait too long.
+  enum class Lane { kFast, kSlow };
+  static constexpr std::size_t kFastPayloadBytes = 16 << 10;  ///< a frame of 1000 named channels is smaller
+  static constexpr int kFastPerStream = 4;  ///< a 60 Hz stream has one or two frames waiting at most
+  Lane lane_of(std::string_view topic, std::size_t payload_bytes);
+  /// A frame queued by lane_of() has been handled or shed: it no longer waits in `lane`.
+  void left_lane(std::string_view topic, Lane lane);
+
   /// A frame on `topic` was shed before it reached this table (`overloaded`, counted in
   /// the totals by the receiver): charge it to the stream, if the stream exists.
   Outcome shed(std::string_view topic);
@@ -176,6 +188,8 @@ class StreamTable {
   };
   std::unordered_map<std::string, std::unique_ptr<Stream>, IdHash, std::equal_to<>> streams_;
   std::shared_ptr<StreamBudget> budget_;
+  // Ids without a stream whose frames wait in the slow lane, and how many (lane_of).
+  std::unordered_map<std::string, int, IdHash, std::equal_to<>> unborn_;
   proto::PoseDecoder decoder_;  // reused for every frame: decoding allocates nothing
   DropCounts drops_{};
   std::uint64_t frames_in_ = 0, forecasts_out_ = 0, created_ = 0, expired_ = 0, restarts_ = 0, out_of_range_ = 0;

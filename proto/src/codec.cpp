@@ -5,15 +5,13 @@ namespace phasecast::proto::codec {
 /// Unpack exactly one msgpack object covering the whole payload into `zone` (which the
 /// caller may reuse: clearing it keeps its first chunk), within sane limits so that a
 /// hostile message cannot make us allocate without bound.
-std::variant<msgpack::object, Rejection> unpack(std::span<const std::uint8_t> payload,
-                                                std::size_t max_payload, msgpack::zone& zone) {
+std::variant<msgpack::object, Rejection> unpack(std::span<const std::uint8_t> payload, std::size_t max_payload,
+                                                msgpack::zone& zone, const UnpackLimits& limits) {
   if (payload.size() > max_payload)
     return reject(DecodeError::kOversized, "payload of " + std::to_string(payload.size()) +
                                                " bytes exceeds the limit of " +
                                                std::to_string(max_payload));
-  const msgpack::unpack_limit limit(/*array=*/1 << 22, /*map=*/1024, /*str=*/1 << 16,
-                                    /*bin=*/1 << 24, /*ext=*/0,
-                                    /*depth=*/8);
+  const msgpack::unpack_limit limit(limits.array, limits.map, limits.str, /*bin=*/1 << 24, /*ext=*/0, limits.depth);
   std::size_t offset = 0;
   bool referenced = false;
   zone.clear();
@@ -26,6 +24,13 @@ std::variant<msgpack::object, Rejection> unpack(std::span<const std::uint8_t> pa
     return o;
   } catch (const msgpack::insufficient_bytes&) {
     return reject(DecodeError::kTruncated, "payload ends inside a msgpack value");
+  } catch (const msgpack::depth_size_overflow&) {
+    return reject(DecodeError::kOversized, "nested deeper than " + std::to_string(limits.depth) + " levels");
+  } catch (const msgpack::size_overflow& e) {
+    return reject(DecodeError::kOversized, "a container holds more than the message allows (at most " +
+                                               std::to_string(limits.array) + " array entries, " +
+                                               std::to_string(limits.map) + " map keys, " + std::to_string(limits.str) +
+                                               "-byte strings): " + e.what());
   } catch (const std::exception& e) {
     return reject(DecodeError::kNotMsgpack, std::string("not msgpack: ") + e.what());
   }

@@ -83,11 +83,24 @@ std::vector<std::uint8_t> packed(Fill&& fill) {
 
 inline Rejection reject(DecodeError e, std::string detail) { return Rejection{e, std::move(detail)}; }
 
+/// How large the containers of one message may be: msgpack refuses a header beyond them
+/// before it reads (or allocates for) one element, so decoding costs at most what they
+/// allow, whatever the payload.
+struct UnpackLimits {
+  std::size_t array, map, str, depth;
+};
+/// Forecasts, control and status: a status lists every stream.
+inline constexpr UnpackLimits kMessageLimits{1 << 22, 1024, 1 << 16, 8};
+/// A pose frame: a map of a few keys whose arrays (q, channels) hold at most
+/// kMaxPoseValues, one level deep. A 1 MiB payload of a million small ints took 90 ms to
+/// unpack; within these a pose frame takes at most 16 x 4096 elements.
+inline constexpr UnpackLimits kPoseLimits{kMaxPoseValues, 16, 1024, 3};
+
 /// Unpack exactly one msgpack object covering the whole payload into `zone` (which the
-/// caller may reuse: clearing it keeps its first chunk), within sane limits so that a
-/// hostile message cannot make us allocate without bound.
-std::variant<msgpack::object, Rejection> unpack(std::span<const std::uint8_t> payload,
-                                                std::size_t max_payload, msgpack::zone& zone);
+/// caller may reuse: clearing it keeps its first chunk), within `limits`, so that a
+/// hostile message cannot make us allocate or work without bound.
+std::variant<msgpack::object, Rejection> unpack(std::span<const std::uint8_t> payload, std::size_t max_payload,
+                                                msgpack::zone& zone, const UnpackLimits& limits = kMessageLimits);
 
 /// The string-keyed entries of a msgpack map (unknown keys are simply not looked up; of
 /// a key given twice the first counts). Looks keys up in the map itself: a protocol map
@@ -193,9 +206,9 @@ std::optional<Rejection> check_header(Reader& r, std::string_view topic, std::st
 
 /// Unpack into `zone`, require a map, and hand its fields to `fill`, which reads the message.
 template <typename Fill>
-auto read_map(std::span<const std::uint8_t> payload, std::size_t max_payload, msgpack::zone& zone,
-              Fill&& fill) -> decltype(fill(std::declval<Reader&>())) {
-  auto unpacked = unpack(payload, max_payload, zone);
+auto read_map(std::span<const std::uint8_t> payload, std::size_t max_payload, msgpack::zone& zone, Fill&& fill,
+              const UnpackLimits& limits = kMessageLimits) -> decltype(fill(std::declval<Reader&>())) {
+  auto unpacked = unpack(payload, max_payload, zone, limits);
   if (auto* rej = std::get_if<Rejection>(&unpacked)) return *rej;
   auto view = MapView::of(std::get<msgpack::object>(unpacked));
   if (auto* rej = std::get_if<Rejection>(&view)) return *rej;

@@ -101,7 +101,7 @@ std::optional<Rejection> PoseDecoder::decode(std::string_view topic,
                                                 " channels but 'q' has " +
                                                 std::to_string(f.q.size()));
     return std::nullopt;
-  });
+  }, kPoseLimits);
 }
 
 Decoded<PoseFrame> decode_pose(std::string_view topic, std::span<const std::uint8_t> payload,

@@ -439,6 +439,29 @@ TEST(DaemonStreams, AnglesBeyondTheBoundAreUnobservedAndCountedAndForecastsStayB
   EXPECT_EQ(st.values_out_of_range, 10u * serving()->model->channel_count());
 }
 
+TEST(DaemonStreams, LanesKeepEachStreamsFramesInOrderAndPutNewLargeOrPiledUpFramesInTheSlowOne) {
+  using Lane = StreamTable::Lane;
+  StreamTable table(serving(), DaemonConfig{});
+  // A new stream: slow, and so are its later frames while its first still waits.
+  EXPECT_EQ(table.lane_of("pose/a", 600), Lane::kSlow);
+  EXPECT_EQ(table.lane_of("pose/a", 600), Lane::kSlow);
+  ASSERT_TRUE(feed(table, walk_frame("a", 0)).outcome.published);  // the first creates it...
+  table.left_lane("pose/a", Lane::kSlow);
+  EXPECT_EQ(table.lane_of("pose/a", 600), Lane::kSlow) << "...but its second has not been handled";
+  table.left_lane("pose/a", Lane::kSlow);
+  table.left_lane("pose/a", Lane::kSlow);
+  EXPECT_EQ(table.lane_of("pose/a", 600), Lane::kFast);  // an existing stream's small frame
+  table.left_lane("pose/a", Lane::kFast);
+  // A large frame goes slow, and the small ones after it follow it there.
+  EXPECT_EQ(table.lane_of("pose/a", StreamTable::kFastPayloadBytes + 1), Lane::kSlow);
+  EXPECT_EQ(table.lane_of("pose/a", 600), Lane::kSlow);
+  table.left_lane("pose/a", Lane::kSlow);
+  table.left_lane("pose/a", Lane::kSlow);
+  // More than kFastPerStream frames of one stream waiting: the rest go slow.
+  for (int i = 0; i < StreamTable::kFastPerStream; ++i) EXPECT_EQ(table.lane_of("pose/a", 600), Lane::kFast) << i;
+  EXPECT_EQ(table.lane_of("pose/a", 600), Lane::kSlow);
+}
+
 TEST(DaemonStreams, AShedFrameIsChargedToItsStreamButNotToTheTotals) {
   StreamTable table(serving(), DaemonConfig{});
   ASSERT_TRUE(feed(table, walk_frame("a", 0)).outcome.published);

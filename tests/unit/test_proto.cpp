@@ -172,6 +172,30 @@ TEST(Proto, EveryBadInputOfTheProtocolIsRejectedWithItsReason) {
   expect_rejected(decode_pose(topic, good, good.size() - 1), DecodeError::kOversized);
 }
 
+TEST(Proto, APoseFrameBeyondItsBoundsIsRefusedUnreadAndOneWithinThemIsRead) {
+  PoseFrame f;
+  f.stream = "s";
+  f.q.assign(kMaxPoseValues, 1.0);
+  EXPECT_TRUE(std::holds_alternative<PoseFrame>(decode_pose(pose_topic("s"), encode_pose(f))));
+  f.q.push_back(1.0);
+  const auto big = decode_pose(pose_topic("s"), encode_pose(f));
+  ASSERT_TRUE(std::holds_alternative<Rejection>(big));
+  EXPECT_EQ(std::get<Rejection>(big).reason, DecodeError::kOversized);
+  EXPECT_NE(std::get<Rejection>(big).detail.find("at most 4096 array entries"), std::string::npos)
+      << std::get<Rejection>(big).detail;
+  // A value nested in q: deeper than a pose frame goes.
+  msgpack::sbuffer buf;
+  msgpack::packer<msgpack::sbuffer> pk(buf);
+  pk.pack_map(5);
+  pk.pack("v"), pk.pack(1), pk.pack("stream"), pk.pack("s"), pk.pack("seq"), pk.pack(0), pk.pack("t"),
+      pk.pack_double(0.0), pk.pack("q");
+  pk.pack_array(1), pk.pack_array(1), pk.pack_array(1), pk.pack(1.0);
+  const auto deep = decode_pose(pose_topic("s"), {reinterpret_cast<const std::uint8_t*>(buf.data()),
+                                                   reinterpret_cast<const std::uint8_t*>(buf.data()) + buf.size()});
+  ASSERT_TRUE(std::holds_alternative<Rejection>(deep));
+  EXPECT_EQ(std::get<Rejection>(deep).reason, DecodeError::kOversized);
+}
+
 TEST(Proto, RandomBytesNeverCrashAndAreRejected) {
   std::mt19937 rng(17);
   std::uniform_int_distribution<int> byte(0, 255), length(0, 300);

@@ -27,6 +27,9 @@ inline constexpr std::size_t kDefaultMaxPayload = 1 << 20;  ///< 1 MiB
 /// A joint angle beyond this magnitude, degrees, means nothing about a pose (a wrapped
 /// angle is at most a few turns): the daemon takes it as unobserved for that frame.
 inline constexpr double kMaxAbsAngleDeg = 1e5;
+/// The most entries a pose frame's `q` (or `channels`) may hold: a frame with more is
+/// refused unread (`oversized`), so that decoding one costs little whatever it holds.
+inline constexpr std::size_t kMaxPoseValues = 4096;
 
 /// Pose frame, topic `pose/<stream>`.
 struct PoseFrame {
