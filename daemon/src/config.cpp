@@ -83,7 +83,7 @@ const std::map<std::string, std::map<std::string, Setter>>& schema() {
         {"log_level", text(&DaemonConfig::log_level)}}},
       {"zmq",
        {{"rcvhwm", number(&DaemonConfig::rcvhwm)},
-        {"sndhwm", number(&DaemonConfig::sndhwm)},
+        {"subscriber_queue_bytes", number(&DaemonConfig::subscriber_queue_bytes)},
         {"worker_queue", number(&DaemonConfig::worker_queue)},
         {"linger_ms", number(&DaemonConfig::linger_ms)},
         {"heartbeat_ivl_ms", number(&DaemonConfig::heartbeat_ivl_ms)},
@@ -162,8 +162,9 @@ void DaemonConfig::validate() const {
   static const std::set<std::string> levels = {"trace", "debug",    "info", "warn",
                                                "error", "critical", "off"};
   if (!levels.count(log_level)) fail("runtime.log_level", "must be one of " + spdlog_levels());
-  if (rcvhwm < 1 || sndhwm < 1 || worker_queue < 1)
-    fail("zmq", "high-water marks and worker_queue must be at least 1");
+  if (rcvhwm < 1 || worker_queue < 1) fail("zmq", "rcvhwm and worker_queue must be at least 1");
+  if (subscriber_queue_bytes < (64 << 10) || subscriber_queue_bytes > (std::int64_t{1} << 34))
+    fail("zmq.subscriber_queue_bytes", "must be in [64 KiB, 16 GiB]");
   if (heartbeat_ivl_ms > 0 && heartbeat_timeout_ms <= heartbeat_ivl_ms)
     fail("zmq.heartbeat_timeout_ms", "must exceed heartbeat_ivl_ms");
 }
@@ -248,9 +249,9 @@ std::string DaemonConfig::to_toml() const {
            threads, status_interval_s, stats_log_interval_s, log_level)
     << "\n[zmq]\n"
     << fmt::format(
-           "rcvhwm = {}\nsndhwm = {}\nworker_queue = {}\nlinger_ms = {}\nheartbeat_ivl_ms = {}\n"
+           "rcvhwm = {}\nsubscriber_queue_bytes = {}\nworker_queue = {}\nlinger_ms = {}\nheartbeat_ivl_ms = {}\n"
            "heartbeat_timeout_ms = {}\nhard_max_message_bytes = {}\n",
-           rcvhwm, sndhwm, worker_queue, linger_ms, heartbeat_ivl_ms, heartbeat_timeout_ms,
+           rcvhwm, subscriber_queue_bytes, worker_queue, linger_ms, heartbeat_ivl_ms, heartbeat_timeout_ms,
            hard_max_message_bytes);
   return o.str();
 }

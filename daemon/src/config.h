@@ -43,7 +43,9 @@ struct DaemonConfig {
   std::string log_level = "info";
   // [zmq] (docs/design.md says why each is set)
   int rcvhwm = 100000;              ///< pose SUB receive high-water mark, messages
-  int sndhwm = 10000;               ///< forecast PUB send high-water mark per subscriber, messages
+  /// Forecasts queued per subscriber, bytes: a slower subscriber loses its own beyond it
+  /// (the PUB's high-water mark is this over one forecast's size)
+  std::int64_t subscriber_queue_bytes = 16 << 20;
   int worker_queue = 20000;         ///< frames queued per worker before the daemon sheds load
   int linger_ms = 500;              ///< on shutdown, how long queued forecasts may take to leave
   int heartbeat_ivl_ms = 2000;      ///< ZMTP heartbeats: a dead peer is noticed...

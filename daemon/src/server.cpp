@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
+#include <malloc.h>
 #include <pthread.h>
 #include <sys/signalfd.h>
 #include <unistd.h>
@@ -70,7 +71,7 @@ Server::Server(DaemonConfig config)
   bind_or_throw(pose_, config_.pose_endpoint, "pose (SUB)");
   // Forecasts out: a PUB never blocks; a subscriber that falls sndhwm messages behind
   // loses messages (its own), never the daemon's time. Linger bounds the shutdown flush.
-  forecast_.set(zmq::sockopt::sndhwm, config_.sndhwm);
+  forecast_.set(zmq::sockopt::sndhwm, subscriber_hwm());
   forecast_.set(zmq::sockopt::linger, config_.linger_ms);
   set_heartbeats(forecast_, config_);
   bind_or_throw(forecast_, config_.forecast_endpoint, "forecast (PUB)");
@@ -111,7 +112,7 @@ Server::Server(DaemonConfig config)
       "limits: payload {} bytes, {} streams (new ones at {:g}/s), idle timeout {} s, pose queue {}, worker queue {}, "
       "subscriber queue {}",
       config_.max_payload_bytes, config_.max_streams, config_.create_rate_hz, config_.idle_timeout_s, config_.rcvhwm,
-      config_.worker_queue, config_.sndhwm);
+      config_.worker_queue, fmt::format("{} MiB ({} forecasts)", config_.subscriber_queue_bytes >> 20, subscriber_hwm()));
 }
 
 Server::~Server() {
@@ -127,6 +128,21 @@ Server::~Server() {
   outbox_.close();
   main_outbox_.close();
   context_.close();
+}
+
+void Server::return_memory() {
+  // glibc keeps what was freed (a stalled subscriber's queue, expired streams) for reuse;
+  // trimming hands it back. It walks the heap: seconds apart, on the main thread only.
+  constexpr auto kTrimEvery = 5s;
+  const auto now = Clock::now();
+  if (now - last_trim_ < kTrimEvery) return;
+  last_trim_ = now;
+  ::malloc_trim(0);
+}
+
+int Server::subscriber_hwm() const {
+  const auto per = static_cast<std::int64_t>(std::max<std::size_t>(model_->forecast_bytes, 1));
+  return static_cast<int>(std::clamp<std::int64_t>(config_.subscriber_queue_bytes / per, 16, 1 << 30));
 }
 
 void Server::run_command(const std::shared_ptr<Command>& cmd, int worker) {
@@ -253,6 +269,7 @@ int Server::run(int signal_fd) {
         log_stats(s, since);
         last_stats = Clock::now();
       }
+      return_memory();
       next_status += status_every;
       if (next_status < Clock::now()) next_status = Clock::now() + status_every;
     }

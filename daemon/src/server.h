@@ -77,6 +77,11 @@ class Server {
   /// The same command (filled in by `fill`) to every worker.
   std::vector<std::shared_ptr<Command>> broadcast(Op op, const std::function<void(Command&)>& fill);
   void shutdown();
+  /// The forecast PUB's high-water mark: zmq.subscriber_queue_bytes over one forecast's size.
+  int subscriber_hwm() const;
+  /// Give freed heap back to the system (malloc_trim), at most every kTrimEvery: memory a
+  /// burst or a stalled subscriber took returns once they are gone.
+  void return_memory();
 
   DaemonConfig config_;
   std::shared_ptr<const ServingModel> model_;
@@ -95,6 +100,7 @@ class Server {
   ModelLoader loader_;
   std::optional<Envelope> reload_waiter_;  // the request the load in progress answers
   bool sighup_pending_ = false;            // a SIGHUP came during a load: reload after it
+  Clock::time_point last_trim_{};          // return_memory()
 };
 
 }  // namespace phasecast::daemon

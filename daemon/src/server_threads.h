@@ -118,7 +118,9 @@ class BufferPool {
   };
 
  private:
-  static constexpr std::size_t kMaxFree = 4096;
+  // Enough for the forecasts in flight at full load (a few per stream and subscriber
+  // batch); what a burst or a stalled subscriber took beyond it is freed, not kept.
+  static constexpr std::size_t kMaxFree = 256;
   std::mutex mutex_;
   std::vector<std::unique_ptr<Buffer>> free_;
 };

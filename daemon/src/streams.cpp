@@ -101,6 +101,14 @@ std::shared_ptr<const ServingModel> ServingModel::load(const std::filesystem::pa
                             config.horizon_s, m->model->rate_hz));
   for (int d = 0; d < m->model->channel_count(); ++d)
     m->channel_index.emplace(m->model->channels[d], d);
+  const auto D = static_cast<std::size_t>(m->model->channel_count()), cells = D * static_cast<std::size_t>(m->steps);
+  const std::vector<float> zeros(cells, 0.0f);
+  const std::vector<double> style(static_cast<std::size_t>(m->model->style_count()), 0.0), q(D, 0.0);
+  std::vector<std::uint8_t> encoded;
+  proto::encode_forecast({std::string(64, 's'), 0, 0.0, m->dt_s, m->steps, static_cast<int>(D), zeros, zeros, 0.0,
+                          0.0, style, "tracking", q},
+                         encoded);
+  m->forecast_bytes = encoded.size();
   return m;
 }
 

@@ -70,6 +70,7 @@ struct ServingModel {
   int steps = 0;                                       ///< forecast steps: horizon * rate
   double dt_s = 0.0;                                   ///< seconds per step: 1 / rate
   std::unordered_map<std::string, int> channel_index;  ///< name -> model channel
+  std::size_t forecast_bytes = 0;                      ///< one forecast's encoding, for a stream id of 64 characters
 
   /// Load and check a model file (load_model: a regular file of capped size; with
   /// follow_symlink false, not a symbolic link); throws Error (the file named) on any problem.

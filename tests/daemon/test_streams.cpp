@@ -529,6 +529,7 @@ TEST(DaemonConfig, ErrorsNameTheFileLineAndKey) {
   expect_error("[endpoints]\ncontrol = \"udp://127.0.0.1:5557\"\n", "unknown transport");
   expect_error("[runtime]\nstatus_interval_s = 1e-6\n", "runtime.status_interval_s must be in [0.05, 3600] seconds");
   expect_error("[runtime]\nstats_log_interval_s = 0.001\n", "must be 0 (never) or in [1, 86400] seconds");
+  expect_error("[zmq]\nsubscriber_queue_bytes = 1000\n", "zmq.subscriber_queue_bytes must be in [64 KiB, 16 GiB]");
   DaemonConfig any_port;
   any_port.control_endpoint = "tcp://*:*";
   EXPECT_NO_THROW(any_port.validate());
