@@ -17,6 +17,8 @@ endif()
 option(PHASECAST_WERROR "Treat compiler warnings as errors" OFF)
 option(PHASECAST_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
 option(PHASECAST_BUILD_TESTS "Build the GoogleTest suites and benchmarks" ON)
+option(PHASECAST_FUZZ "Build the libFuzzer targets (clang; tests/fuzz/README.md)" OFF)
+set(PHASECAST_FUZZ_SECONDS 20 CACHE STRING "How long ctest runs each fuzz target, seconds")
 set(PHASECAST_ARCH "" CACHE STRING "Target CPU for -march (e.g. x86-64-v3, native); empty: the compiler's portable default")
 if(PHASECAST_ARCH)
   add_compile_options(-march=${PHASECAST_ARCH})
@@ -31,6 +33,15 @@ if(PHASECAST_SANITIZE)
   # -g1: line tables only. The sanitizers' reports keep file:line and function names,
   # and the build (the test command's, with both sanitizers) takes 30 % less CPU.
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined -g1)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(PHASECAST_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "PHASECAST_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  # Coverage for libFuzzer in every object; the fuzz binaries link its driver.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
                       -fno-sanitize-recover=undefined -g1)
   add_link_options(-fsanitize=address,undefined)
 endif()

@@ -103,3 +103,62 @@ set_tests_properties(Tools.DeveloperScripts PROPERTIES LABELS integration TIMEOU
 add_test(NAME Tools.DemoRunsEndToEndOnTheShippedModel
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_demo.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
 set_tests_properties(Tools.DemoRunsEndToEndOnTheShippedModel PROPERTIES LABELS integration TIMEOUT 120 RUN_SERIAL TRUE)
+
+# Fuzz targets (tests/fuzz/README.md). Their entry points are built into every build, and
+# the suite replays the recorded inputs through them; with PHASECAST_FUZZ (clang), each is
+# also a libFuzzer binary that ctest runs for PHASECAST_FUZZ_SECONDS (label fuzz).
+add_library(phasecast_fuzz_entries STATIC fuzz/entries.cpp)
+target_link_libraries(phasecast_fuzz_entries PUBLIC phasecastd_core PRIVATE phasecast_warnings)
+target_compile_definitions(phasecast_fuzz_entries PRIVATE PHASECAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_executable(phasecast_fuzz_replay fuzz/test_fuzz_inputs.cpp)
+target_link_libraries(phasecast_fuzz_replay PRIVATE phasecast_fuzz_entries GTest::gtest_main phasecast_warnings)
+target_compile_definitions(phasecast_fuzz_replay PRIVATE PHASECAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(phasecast_fuzz_replay DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+
+if(PHASECAST_FUZZ)
+  add_executable(phasecast_fuzz_seeds fuzz/make_seeds.cpp)
+  target_link_libraries(phasecast_fuzz_seeds PRIVATE phasecast_proto phasecast_warnings)
+  target_compile_definitions(phasecast_fuzz_seeds PRIVATE PHASECAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_test(NAME Fuzz.Seeds COMMAND phasecast_fuzz_seeds ${PROJECT_BINARY_DIR}/corpus)
+  set_tests_properties(Fuzz.Seeds PROPERTIES LABELS fuzz FIXTURES_SETUP fuzz_seeds)
+  add_custom_target(phasecast_fuzzers)
+  add_dependencies(phasecast_fuzzers phasecast_fuzz_seeds)
+  foreach(target pose control model mocap config frame)
+    add_executable(fuzz_${target} fuzz/fuzz_main.cpp)
+    target_compile_definitions(fuzz_${target} PRIVATE PHASECAST_FUZZ_TARGET=${target})
+    target_link_libraries(fuzz_${target} PRIVATE phasecast_fuzz_entries)
+    target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
+    add_dependencies(phasecast_fuzzers fuzz_${target})
+    # A writable corpus in the build tree (libFuzzer adds what it finds to the first
+    # directory), then the text seeds of the source tree; a crash's input lands in
+    # fuzz-artifacts/ and fails the test.
+    set(corpus ${PROJECT_BINARY_DIR}/corpus/${target})
+    file(MAKE_DIRECTORY ${corpus} ${PROJECT_BINARY_DIR}/fuzz-artifacts)
+    set(seeds ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${target})
+    if(NOT EXISTS ${seeds})
+      set(seeds "")
+    endif()
+    add_test(NAME Fuzz.${target}
+             COMMAND fuzz_${target} -max_total_time=${PHASECAST_FUZZ_SECONDS} -rss_limit_mb=2048 -timeout=10
+                     -dict=${CMAKE_CURRENT_SOURCE_DIR}/fuzz/msgpack.dict
+                     -artifact_prefix=${PROJECT_BINARY_DIR}/fuzz-artifacts/${target}- ${corpus} ${seeds})
+    set_tests_properties(Fuzz.${target} PROPERTIES LABELS fuzz FIXTURES_REQUIRED fuzz_seeds
+                         TIMEOUT 600)
+  endforeach()
+endif()
+
+# In the suite's own build: the fuzzing build made and run for a few seconds per target
+# when clang is there (tools/setup.sh installs it), else a visible skip.
+if(NOT PHASECAST_FUZZ)
+  find_program(PHASECAST_CLANGXX NAMES clang++-14 clang++)
+  if(PHASECAST_CLANGXX)
+    add_test(NAME Fuzz.AllTargetsForAFewSeconds
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_fuzzers.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/fuzz
+                     ${PHASECAST_CLANGXX} 10)
+  else()
+    add_test(NAME Fuzz.AllTargetsForAFewSeconds
+             COMMAND sh -c "echo 'SKIPPED: clang++ not found: the fuzz targets do not run (tools/setup.sh deps installs clang-14)'; exit 77")
+    set_tests_properties(Fuzz.AllTargetsForAFewSeconds PROPERTIES SKIP_RETURN_CODE 77)
+  endif()
+  set_tests_properties(Fuzz.AllTargetsForAFewSeconds PROPERTIES LABELS fuzz TIMEOUT 900)
+endif()

@@ -4,6 +4,7 @@
 #include <toml++/toml.h>
 
 #include <charconv>
+#include <fstream>
 #include <functional>
 #include <limits>
 #include <map>
@@ -259,9 +260,16 @@ std::string DaemonConfig::to_toml() const {
 void load_config_file(const std::filesystem::path& path, DaemonConfig& config) {
   if (!std::filesystem::exists(path))
     throw Error(fmt::format("{}: configuration file not found", path.string()));
+  std::ifstream in(path, std::ios::binary);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (!in.good() && !in.eof()) throw Error(fmt::format("{}: cannot read the configuration file", path.string()));
+  load_config_text(text, path, config);
+}
+
+void load_config_text(std::string_view text, const std::filesystem::path& path, DaemonConfig& config) {
   toml::table root;
   try {
-    root = toml::parse_file(path.string());
+    root = toml::parse(text, path.string());
   } catch (const toml::parse_error& e) {
     throw Error(fmt::format("{}:{}: {}", path.string(), e.source().begin.line, e.description()));
   }

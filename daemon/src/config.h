@@ -68,6 +68,8 @@ struct DaemonConfig {
 /// and out-of-range values are errors naming the file, line and key. A relative
 /// model path is taken relative to the file's directory.
 void load_config_file(const std::filesystem::path& path, DaemonConfig& config);
+/// The same for the text of such a file; `path` names it in errors and anchors relative paths.
+void load_config_text(std::string_view text, const std::filesystem::path& path, DaemonConfig& config);
 
 /// The shipped default model: the source tree's config/default.pcm when run from a
 /// build tree, else the installed share/phasecast/default.pcm. Throws Error if neither exists.
