@@ -160,5 +160,6 @@ if(NOT PHASECAST_FUZZ)
              COMMAND sh -c "echo 'SKIPPED: clang++ not found: the fuzz targets do not run (tools/setup.sh deps installs clang-14)'; exit 77")
     set_tests_properties(Fuzz.AllTargetsForAFewSeconds PROPERTIES SKIP_RETURN_CODE 77)
   endif()
-  set_tests_properties(Fuzz.AllTargetsForAFewSeconds PROPERTIES LABELS fuzz TIMEOUT 900)
+  # COST: started first, so that its clang build runs beside the other tests, not after them.
+  set_tests_properties(Fuzz.AllTargetsForAFewSeconds PROPERTIES LABELS fuzz TIMEOUT 900 COST 100000)
 endif()

@@ -43,8 +43,8 @@ struct CommandLine {
   CLI::App app{
       "phasecastd: forecasts human periodic motion (walking, running) 0.5 s ahead for many streams.\n"
       "Subscribes to pose frames (topic pose/<stream>), publishes one forecast per accepted frame\n"
-      "(forecast/<stream>) and a status message once a second (status); control over REQ/REP\n"
-      "(status, reset, reload) on a ROUTER socket that REQ clients talk to. Wire contract: docs/protocol.md. With no arguments it serves the\n"
+      "(forecast/<stream>) and a status message once a second (status); control requests from REQ\n"
+      "clients (status, reset, reload). Wire contract: docs/protocol.md. With no arguments it serves the\n"
       "shipped default model on the default loopback endpoints. Settings come from the built-in\n"
       "defaults, then --config FILE (TOML, see config/phasecastd.toml), then these flags.\n"
       "Signals: SIGHUP reloads the model file, SIGINT/SIGTERM flush and exit 0."};

@@ -69,7 +69,7 @@ Server::Server(DaemonConfig config)
   pose_.set(zmq::sockopt::linger, 0);
   set_heartbeats(pose_, config_);
   bind_or_throw(pose_, config_.pose_endpoint, "pose (SUB)");
-  // Forecasts out: a PUB never blocks; a subscriber that falls sndhwm messages behind
+  // Forecasts out: a PUB never blocks; a subscriber that falls subscriber_hwm() messages behind
   // loses messages (its own), never the daemon's time. Linger bounds the shutdown flush.
   forecast_.set(zmq::sockopt::sndhwm, subscriber_hwm());
   forecast_.set(zmq::sockopt::linger, config_.linger_ms);
