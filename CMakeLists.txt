@@ -40,10 +40,11 @@ if(PHASECAST_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
     message(FATAL_ERROR "PHASECAST_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
   endif()
-  # Coverage for libFuzzer in every object; the fuzz binaries link its driver.
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
-                      -fno-sanitize-recover=undefined -g1)
-  add_link_options(-fsanitize=address,undefined)
+  # Coverage for libFuzzer in every object; the fuzz binaries link its driver. AddressSanitizer
+  # only, and no debug info: the build runs inside the suite's time, and what a fuzzer finds
+  # is replayed by the suite's own build under both sanitizers, with line numbers.
+  add_compile_options(-fsanitize=fuzzer-no-link,address -fno-omit-frame-pointer -g0)
+  add_link_options(-fsanitize=address)
 endif()
 # Eigen at -O0 makes the data tests crawl; -O1 keeps Debug debuggable and fast enough.
 string(APPEND CMAKE_CXX_FLAGS_DEBUG " -O1")

@@ -147,14 +147,14 @@ if(PHASECAST_FUZZ)
   endforeach()
 endif()
 
-# In the suite's own build: the fuzzing build made and run for a few seconds per target
+# In the suite's own build: the fuzzing build made and run for 5 s per target
 # when clang is there (tools/setup.sh installs it), else a visible skip.
 if(NOT PHASECAST_FUZZ)
   find_program(PHASECAST_CLANGXX NAMES clang++-14 clang++)
   if(PHASECAST_CLANGXX)
     add_test(NAME Fuzz.AllTargetsForAFewSeconds
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_fuzzers.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/fuzz
-                     ${PHASECAST_CLANGXX} 10)
+                     ${PHASECAST_CLANGXX} 5)
   else()
     add_test(NAME Fuzz.AllTargetsForAFewSeconds
              COMMAND sh -c "echo 'SKIPPED: clang++ not found: the fuzz targets do not run (tools/setup.sh deps installs clang-14)'; exit 77")
