@@ -111,6 +111,7 @@ class Process {
   Process& operator=(const Process&) = delete;
 
   void signal(int sig) const { ::kill(pid_, sig); }
+  pid_t pid() const { return pid_; }
 
   /// The exit code (128 + signal if killed by one), or nullopt if still running after `timeout`.
   std::optional<int> wait_for(std::chrono::milliseconds timeout) {

@@ -17,6 +17,7 @@ add_executable(phasecast_cli
   phasecast/cmd_synth.cpp
   phasecast/cmd_loadgen.cpp
   phasecast/cmd_ctl.cpp
+  phasecast/cmd_keys.cpp
   phasecast/inputs.cpp
   phasecast/plot.cpp
 )

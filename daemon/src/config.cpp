@@ -61,6 +61,25 @@ Setter file_path(std::filesystem::path DaemonConfig::*field) {
   };
 }
 
+/// A list of paths: one string or an array of them, each relative to the file's directory.
+Setter path_list(std::vector<std::filesystem::path> DaemonConfig::*field) {
+  return [field](const toml::node& n, DaemonConfig& c, const std::filesystem::path& dir) -> std::string {
+    std::vector<const toml::node*> items;
+    if (const toml::array* a = n.as_array())
+      for (const toml::node& item : *a) items.push_back(&item);
+    else
+      items.push_back(&n);
+    std::vector<std::filesystem::path> paths;
+    for (const toml::node* item : items) {
+      if (!item->is_string() || item->value<std::string>()->empty()) return "must be a path or an array of paths";
+      const std::filesystem::path p = *item->value<std::string>();
+      paths.push_back(p.is_absolute() ? p : std::filesystem::absolute(dir / p).lexically_normal());
+    }
+    c.*field = std::move(paths);
+    return {};
+  };
+}
+
 const std::map<std::string, std::map<std::string, Setter>>& schema() {
   static const std::map<std::string, std::map<std::string, Setter>> s = {
       {"endpoints",
@@ -82,6 +101,10 @@ const std::map<std::string, std::map<std::string, Setter>>& schema() {
         {"status_interval_s", number(&DaemonConfig::status_interval_s)},
         {"stats_log_interval_s", number(&DaemonConfig::stats_log_interval_s)},
         {"log_level", text(&DaemonConfig::log_level)}}},
+      {"security",
+       {{"server_key", file_path(&DaemonConfig::server_key)},
+        {"clients", path_list(&DaemonConfig::clients)},
+        {"control_clients", path_list(&DaemonConfig::control_clients)}}},
       {"zmq",
        {{"rcvhwm", number(&DaemonConfig::rcvhwm)},
         {"subscriber_queue_bytes", number(&DaemonConfig::subscriber_queue_bytes)},
@@ -89,6 +112,8 @@ const std::map<std::string, std::map<std::string, Setter>>& schema() {
         {"linger_ms", number(&DaemonConfig::linger_ms)},
         {"heartbeat_ivl_ms", number(&DaemonConfig::heartbeat_ivl_ms)},
         {"heartbeat_timeout_ms", number(&DaemonConfig::heartbeat_timeout_ms)},
+        {"max_connections", number(&DaemonConfig::max_connections)},
+        {"handshake_timeout_ms", number(&DaemonConfig::handshake_timeout_ms)},
         {"hard_max_message_bytes", number(&DaemonConfig::hard_max_message_bytes)}}},
   };
   return s;
@@ -124,6 +149,14 @@ std::string endpoint_error(const std::string& ep) {
   return "";
 }
 
+}  // namespace
+
+namespace {
+std::string toml_paths(const std::vector<std::filesystem::path>& paths) {
+  std::string out = "[";
+  for (const auto& p : paths) out += fmt::format("{}\"{}\"", out.size() > 1 ? ", " : "", p.string());
+  return out + "]";
+}
 }  // namespace
 
 void DaemonConfig::validate() const {
@@ -168,6 +201,12 @@ void DaemonConfig::validate() const {
     fail("zmq.subscriber_queue_bytes", "must be in [64 KiB, 16 GiB]");
   if (heartbeat_ivl_ms > 0 && heartbeat_timeout_ms <= heartbeat_ivl_ms)
     fail("zmq.heartbeat_timeout_ms", "must exceed heartbeat_ivl_ms");
+  if (max_connections < 1 || max_connections > 1000000) fail("zmq.max_connections", "must be in [1, 1000000]");
+  // 0 would be ZeroMQ's "never": a connection that sends nothing would hold its descriptor for good.
+  if (handshake_timeout_ms < 100 || handshake_timeout_ms > 600000)
+    fail("zmq.handshake_timeout_ms", "must be in [100, 600000] ms");
+  if (server_key.empty() && !(clients.empty() && control_clients.empty()))
+    fail("security.clients", "needs security.server_key: client keys mean nothing without CURVE");
 }
 
 EstimatorConfig DaemonConfig::estimator() const {
@@ -248,12 +287,15 @@ std::string DaemonConfig::to_toml() const {
     << fmt::format(
            "threads = {}\nstatus_interval_s = {}\nstats_log_interval_s = {}\nlog_level = \"{}\"\n",
            threads, status_interval_s, stats_log_interval_s, log_level)
+    << "\n[security]\n"
+    << fmt::format("{}server_key = \"{}\"\nclients = {}\ncontrol_clients = {}\n", server_key.empty() ? "# " : "",
+                   server_key.string(), toml_paths(clients), toml_paths(control_clients))
     << "\n[zmq]\n"
     << fmt::format(
            "rcvhwm = {}\nsubscriber_queue_bytes = {}\nworker_queue = {}\nlinger_ms = {}\nheartbeat_ivl_ms = {}\n"
-           "heartbeat_timeout_ms = {}\nhard_max_message_bytes = {}\n",
+           "heartbeat_timeout_ms = {}\nmax_connections = {}\nhandshake_timeout_ms = {}\nhard_max_message_bytes = {}\n",
            rcvhwm, subscriber_queue_bytes, worker_queue, linger_ms, heartbeat_ivl_ms, heartbeat_timeout_ms,
-           hard_max_message_bytes);
+           max_connections, handshake_timeout_ms, hard_max_message_bytes);
   return o.str();
 }
 

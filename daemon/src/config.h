@@ -9,6 +9,7 @@
 #include <optional>
 #include <string>
 #include <variant>
+#include <vector>
 
 #include "phasecast/estimator.h"
 
@@ -18,7 +19,7 @@ struct DaemonConfig {
   // [endpoints] (docs/protocol.md; the daemon binds all three)
   std::string pose_endpoint = "tcp://127.0.0.1:5555";      ///< SUB, pose frames in
   std::string forecast_endpoint = "tcp://127.0.0.1:5556";  ///< PUB, forecasts and status out
-  std::string control_endpoint = "tcp://127.0.0.1:5557";   ///< REP, control
+  std::string control_endpoint = "tcp://127.0.0.1:5557";   ///< ROUTER, control
   // [model]
   std::filesystem::path model_path;  ///< empty: the shipped default (see default_model_path); SIGHUP reloads it
   /// The only directory a control request's reload may take a model file from, by name
@@ -41,6 +42,10 @@ struct DaemonConfig {
   double status_interval_s = 1.0;      ///< `status` topic period
   double stats_log_interval_s = 10.0;  ///< period of the stats log line (0: never)
   std::string log_level = "info";
+  // [security] (docs/protocol.md, "Security")
+  std::filesystem::path server_key;  ///< the daemon's secret certificate; set: CURVE on every public socket
+  std::vector<std::filesystem::path> clients;          ///< certificates (or directories of them) let in on pose and forecast
+  std::vector<std::filesystem::path> control_clients;  ///< let in on control, and on pose and forecast
   // [zmq] (docs/design.md says why each is set)
   int rcvhwm = 100000;              ///< pose SUB receive high-water mark, messages
   /// Forecasts queued per subscriber, bytes: a slower subscriber loses its own beyond it
@@ -50,6 +55,8 @@ struct DaemonConfig {
   int linger_ms = 500;              ///< on shutdown, how long queued forecasts may take to leave
   int heartbeat_ivl_ms = 2000;      ///< ZMTP heartbeats: a dead peer is noticed...
   int heartbeat_timeout_ms = 6000;  ///< ...after this long without traffic
+  int max_connections = 1000;       ///< per public socket; a connection beyond is refused at its handshake
+  int handshake_timeout_ms = 5000;  ///< a connection that has not finished its handshake by then is closed
   std::size_t hard_max_message_bytes =
       64u << 20;  ///< ZMQ_MAXMSGSIZE: beyond this ZeroMQ drops the connection
 

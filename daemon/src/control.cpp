@@ -92,6 +92,14 @@ proto::ControlReply Server::reset(const std::string& stream) {
   return r;
 }
 
+void Server::reload_keys_on_signal() {
+  try {
+    gatekeeper_->reload_keys();
+  } catch (const Error& e) {
+    spdlog::error("SIGHUP: client keys not re-read, the previous ones stay in force: {}", e.what());
+  }
+}
+
 void Server::reload_on_signal() {
   if (!loader_.start({config_.model_path, true, false, "SIGHUP"})) {
     spdlog::info("SIGHUP: a reload is in progress; {} is reloaded after it", config_.model_path.string());

@@ -3,6 +3,7 @@
 #include <signal.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
+#include <sys/resource.h>
 #include <sys/signalfd.h>
 #include <unistd.h>
 
@@ -49,7 +50,8 @@ struct CommandLine {
       "defaults, then --config FILE (TOML, see config/phasecastd.toml), then these flags.\n"
       "Signals: SIGHUP reloads the model file, SIGINT/SIGTERM flush and exit 0."};
   std::vector<std::function<void(DaemonConfig&)>> overrides;  // one per flag given
-  std::string config_file, model, models_dir;
+  std::string config_file, model, models_dir, server_key;
+  std::vector<std::string> clients, control_clients;
   bool print_config = false;
 
   CommandLine();
@@ -96,7 +98,7 @@ CommandLine::CommandLine() {
   flag("--pose-endpoint", &DaemonConfig::pose_endpoint, "SUB endpoint for pose frames", "endpoints.pose");
   flag("--forecast-endpoint", &DaemonConfig::forecast_endpoint, "PUB endpoint for forecasts and status",
        "endpoints.forecast");
-  flag("--control-endpoint", &DaemonConfig::control_endpoint, "REP endpoint for control", "endpoints.control");
+  flag("--control-endpoint", &DaemonConfig::control_endpoint, "ROUTER endpoint for control (REQ clients)", "endpoints.control");
   flag("--preset", &DaemonConfig::preset, "estimator preset: default or paper", "model.preset");
   flag("--horizon", &DaemonConfig::horizon_s, "forecast horizon, seconds", "forecast.horizon_s");
   estimator_flag("--lambda", "forgetting", "forgetting factor of the on-line EM, (0, 1]");
@@ -107,6 +109,19 @@ CommandLine::CommandLine() {
   flag("--max-streams", &DaemonConfig::max_streams, "refuse new streams beyond this", "streams.max_streams");
   flag("--max-payload", &DaemonConfig::max_payload_bytes, "largest pose payload accepted, bytes",
        "streams.max_payload_bytes");
+  flag("--max-connections", &DaemonConfig::max_connections,
+       "connections at a time to each socket; more are refused at their handshake", "zmq.max_connections");
+  app.add_option("--server-key", server_key,
+                 "the daemon's secret CURVE certificate ('phasecast keygen'): CURVE on every socket "
+                 "[security.server_key; default: none, plain text]")
+      ->group("Security");
+  app.add_option("--clients", clients,
+                 "certificates (or directories of *.key) of the clients let in on pose and forecast "
+                 "[security.clients]")
+      ->group("Security");
+  app.add_option("--control-clients", control_clients,
+                 "certificates (or directories) let in on control too [security.control_clients]")
+      ->group("Security");
   flag("-j,--threads", &DaemonConfig::threads, "worker threads, 0 = the number of cores", "runtime.threads");
   flag("--log-level", &DaemonConfig::log_level, "trace, debug, info, warn, error, critical or off",
        "runtime.log_level");
@@ -118,16 +133,45 @@ DaemonConfig CommandLine::config() const {
   if (!config_file.empty()) phasecast::daemon::load_config_file(config_file, config);
   if (!model.empty()) config.model_path = model;
   if (!models_dir.empty()) config.models_dir = models_dir;
+  if (!server_key.empty()) config.server_key = server_key;
+  if (!clients.empty()) config.clients.assign(clients.begin(), clients.end());
+  if (!control_clients.empty()) config.control_clients.assign(control_clients.begin(), control_clients.end());
   for (const auto& apply : overrides) apply(config);
   if (config.model_path.empty()) config.model_path = phasecast::daemon::default_model_path();
   config.validate();
   return config;
 }
 
+/// Raise the soft limit on open files to the hard one. Every connection holds a descriptor,
+/// and at the limit ZeroMQ's I/O thread can accept nothing (it spins, and control goes
+/// unreachable): the connection limits must fit well within it.
+void raise_file_limit(const DaemonConfig& config) {
+  constexpr rlim_t kCeiling = 1 << 20;
+  rlimit lim{};
+  if (::getrlimit(RLIMIT_NOFILE, &lim) != 0) return;
+  const rlim_t before = lim.rlim_cur;
+  const rlim_t want = lim.rlim_max == RLIM_INFINITY ? kCeiling : std::min(lim.rlim_max, kCeiling);
+  if (lim.rlim_cur < want) {
+    lim.rlim_cur = want;
+    if (::setrlimit(RLIMIT_NOFILE, &lim) != 0) lim.rlim_cur = before;
+  }
+  // Three public sockets, and room for the model loader, logs and ZeroMQ's own.
+  const auto needed = static_cast<rlim_t>(3 * static_cast<std::uint64_t>(config.max_connections) + 256);
+  if (lim.rlim_cur < needed)
+    spdlog::warn(
+        "file descriptors: the limit is {} but 3 sockets x zmq.max_connections {} (+256) need {}: a flood of "
+        "connections could exhaust them; raise the hard limit (ulimit -Hn, systemd LimitNOFILE) or lower "
+        "zmq.max_connections",
+        lim.rlim_cur, config.max_connections, needed);
+  else if (lim.rlim_cur != before)
+    spdlog::info("file descriptors: limit raised from {} to {}", before, lim.rlim_cur);
+}
+
 /// Serve until SIGINT or SIGTERM; the process's exit code.
 int serve(const DaemonConfig& config) {
   spdlog::set_level(spdlog::level::from_str(config.log_level));
   spdlog::flush_on(spdlog::level::info);
+  raise_file_limit(config);
   const int signal_fd = block_signals();
   phasecast::daemon::Server server(config);
   const int rc = server.run(signal_fd);

@@ -56,6 +56,8 @@ Server::Server(DaemonConfig config)
   config_.validate();
   if (config_.model_path.empty()) config_.model_path = default_model_path();
   model_ = ServingModel::load(config_.model_path, config_);
+  // The ZAP handler first: it must be there before any guarded socket binds.
+  gatekeeper_ = std::make_unique<Gatekeeper>(context_, config_);
   const int threads = config_.threads > 0
                           ? config_.threads
                           : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
@@ -68,18 +70,21 @@ Server::Server(DaemonConfig config)
   pose_.set(zmq::sockopt::maxmsgsize, static_cast<std::int64_t>(config_.hard_max_message_bytes));
   pose_.set(zmq::sockopt::linger, 0);
   set_heartbeats(pose_, config_);
+  gatekeeper_->guard(pose_, Gatekeeper::kPose);
   bind_or_throw(pose_, config_.pose_endpoint, "pose (SUB)");
   // Forecasts out: a PUB never blocks; a subscriber that falls subscriber_hwm() messages behind
   // loses messages (its own), never the daemon's time. Linger bounds the shutdown flush.
   forecast_.set(zmq::sockopt::sndhwm, subscriber_hwm());
   forecast_.set(zmq::sockopt::linger, config_.linger_ms);
   set_heartbeats(forecast_, config_);
+  gatekeeper_->guard(forecast_, Gatekeeper::kForecast);
   bind_or_throw(forecast_, config_.forecast_endpoint, "forecast (PUB)");
   // Control: ROUTER, so that a reload's reply may wait for the loader while other requests
   // are answered; REQ clients see no difference. Messages up to the pose socket's cap
   // arrive (and an oversized request gets its refusal) rather than cut the connection.
   control_.set(zmq::sockopt::maxmsgsize, static_cast<std::int64_t>(config_.hard_max_message_bytes));
   control_.set(zmq::sockopt::linger, 0);
+  gatekeeper_->guard(control_, Gatekeeper::kControl);
   bind_or_throw(control_, config_.control_endpoint, "control (ROUTER)");
 
   outbox_.set(zmq::sockopt::rcvhwm, config_.worker_queue);
@@ -94,6 +99,7 @@ Server::Server(DaemonConfig config)
   }
   // Sockets were made here; each is handed to exactly one thread (thread start is the
   // full memory barrier ZeroMQ asks for when a socket changes threads).
+  gatekeeper_->start();
   for (auto& w : workers_) w->thread = std::thread([this, &w] { worker_loop(*w); });
   receiver_ = std::thread([this] { receiver_loop(); });
 
@@ -110,9 +116,10 @@ Server::Server(DaemonConfig config)
                config_.pose_endpoint, config_.forecast_endpoint, config_.control_endpoint, threads);
   spdlog::info(
       "limits: payload {} bytes, {} streams (new ones at {:g}/s), idle timeout {} s, pose queue {}, worker queue {}, "
-      "subscriber queue {}",
+      "subscriber queue {}, {} connections a socket (handshake within {} ms)",
       config_.max_payload_bytes, config_.max_streams, config_.create_rate_hz, config_.idle_timeout_s, config_.rcvhwm,
-      config_.worker_queue, fmt::format("{} MiB ({} forecasts)", config_.subscriber_queue_bytes >> 20, subscriber_hwm()));
+      config_.worker_queue, fmt::format("{} MiB ({} forecasts)", config_.subscriber_queue_bytes >> 20, subscriber_hwm()),
+      config_.max_connections, config_.handshake_timeout_ms);
 }
 
 Server::~Server() {
@@ -127,6 +134,7 @@ Server::~Server() {
   control_.close();
   outbox_.close();
   main_outbox_.close();
+  gatekeeper_.reset();  // its thread answers handshakes until the public sockets are closed
   context_.close();
 }
 
@@ -172,6 +180,17 @@ proto::DaemonStatus Server::gather_status(bool expire) {
   total.rss_bytes = resident_bytes();
   total.threads = static_cast<int>(workers_.size());
   total.max_streams = static_cast<std::uint64_t>(config_.max_streams);
+  total.curve = gatekeeper_->curve();
+  std::int64_t handshaking = 0;
+  for (int d = 0; d < Gatekeeper::kDoors; ++d) {
+    const auto door = static_cast<Gatekeeper::Door>(d);
+    total.connections[Gatekeeper::door_name(door)] = static_cast<std::uint64_t>(std::max<std::int64_t>(0, gatekeeper_->established(door)));
+    handshaking += gatekeeper_->handshaking(door);
+  }
+  total.connections["handshaking"] = static_cast<std::uint64_t>(std::max<std::int64_t>(0, handshaking));
+  total.connections_refused = {{"limit", gatekeeper_->refused_full()},
+                               {"key", gatekeeper_->refused_key()},
+                               {"handshake_failed", gatekeeper_->failed_handshakes()}};
   for (auto& c : cmds) {
     if (c->done.get_future().wait_for(5s) != std::future_status::ready) {
       spdlog::error("a worker did not answer a status request within 5 s");
@@ -242,6 +261,7 @@ int Server::run(int signal_fd) {
       signalfd_siginfo info{};
       if (::read(signal_fd, &info, sizeof info) == static_cast<ssize_t>(sizeof info)) {
         if (info.ssi_signo == SIGHUP) {
+          reload_keys_on_signal();
           reload_on_signal();
         } else {
           spdlog::info("{}: shutting down (flushing queued frames)",

@@ -5,6 +5,7 @@
 ///                (routes by stream id)                                            v
 ///   forecast PUB <──────────────── receiver (also the only PUB user) <── outbox PULL
 ///   control ROUTER <──> main thread (status timer, reset, signals) <──> model loader thread
+///   every handshake on the three ──> gatekeeper thread (ZAP: connection limit, CURVE keys)
 ///
 /// Each stream id always goes to the same worker, so its frames stay in order and its
 /// state has one owner: no lock is shared by the streams on the hot path. A ZeroMQ
@@ -19,6 +20,7 @@
 #include <zmq.hpp>
 
 #include "config.h"
+#include "gatekeeper.h"
 #include "model_loader.h"
 #include "streams.h"
 
@@ -67,6 +69,7 @@ class Server {
   std::optional<proto::ControlReply> handle_control(std::span<const std::uint8_t> request, Envelope& envelope);
   proto::ControlReply reset(const std::string& stream);
   void reload_on_signal();  // SIGHUP: the configured model, now or after the load in progress
+  void reload_keys_on_signal();  // SIGHUP: the client certificate lists re-read (errors keep the old)
   void finish_reload();     // the loader's result installed (or refused) and answered
   proto::ControlReply install(const ModelLoader::Result& done);
   proto::DaemonStatus gather_status(bool expire);
@@ -86,6 +89,7 @@ class Server {
   DaemonConfig config_;
   std::shared_ptr<const ServingModel> model_;
   zmq::context_t context_;
+  std::unique_ptr<Gatekeeper> gatekeeper_;   // admits connections to the three public sockets
   zmq::socket_t pose_, forecast_, control_;  // the three public sockets (control: ROUTER)
   zmq::socket_t outbox_;                     // PULL: forecasts and markers for the PUB (receiver)
   zmq::socket_t main_outbox_;                // PUSH into outbox_ (main thread: status, stop)

@@ -49,8 +49,15 @@ std::vector<std::uint8_t> encode_control(const ControlRequest& c) {
 
 namespace {
 
+/// A map of names to counts (dropped, connections, ...).
+void pack_counts(Packer& pk, const char* key, const std::map<std::string, std::uint64_t>& counts) {
+  pk.pack(std::string_view(key));
+  pk.pack_map(static_cast<uint32_t>(counts.size()));
+  for (const auto& [name, count] : counts) field(pk, name.c_str(), count);
+}
+
 void pack_status(Packer& pk, const DaemonStatus& s) {
-  pk.pack_map(15);
+  pk.pack_map(18);
   field(pk, "v", kVersion);
   field(pk, "uptime_s", s.uptime_s);
   field(pk, "rss_bytes", s.rss_bytes);
@@ -64,9 +71,10 @@ void pack_status(Packer& pk, const DaemonStatus& s) {
   field(pk, "max_streams", s.max_streams);
   field(pk, "restarts", s.restarts);
   field(pk, "values_out_of_range", s.values_out_of_range);
-  pk.pack(std::string_view("dropped"));
-  pk.pack_map(static_cast<uint32_t>(s.dropped.size()));
-  for (const auto& [reason, count] : s.dropped) field(pk, reason.c_str(), count);
+  field(pk, "curve", s.curve);
+  pack_counts(pk, "connections", s.connections);
+  pack_counts(pk, "connections_refused", s.connections_refused);
+  pack_counts(pk, "dropped", s.dropped);
   pk.pack(std::string_view("streams"));
   pk.pack_array(static_cast<uint32_t>(s.streams.size()));
   for (const StreamStatus& st : s.streams) {
@@ -84,6 +92,19 @@ void pack_status(Packer& pk, const DaemonStatus& s) {
     field(pk, "error", st.error);
     field(pk, "restarts", st.restarts);
   }
+}
+
+/// `counts` from a map of names to unsigned counts; a rejection naming `key` otherwise.
+std::optional<Rejection> read_counts(const msgpack::object& o, const char* key,
+                                     std::map<std::string, std::uint64_t>& counts) {
+  const auto bad = [&] { return reject(DecodeError::kWrongType, std::string("'") + key + "' must map names to counts"); };
+  if (o.type != msgpack::type::MAP) return bad();
+  for (uint32_t i = 0; i < o.via.map.size; ++i) {
+    const auto& kv = o.via.map.ptr[i];
+    if (kv.key.type != msgpack::type::STR || kv.val.type != msgpack::type::POSITIVE_INTEGER) return bad();
+    counts[std::string(kv.key.via.str.ptr, kv.key.via.str.size)] = kv.val.via.u64;
+  }
+  return std::nullopt;
 }
 
 /// An unsigned counter that a daemon of an earlier release does not send (0 then).
@@ -109,18 +130,16 @@ Decoded<DaemonStatus> read_status(Reader& r) {
   s.max_streams = optional_uint(r, "max_streams");
   s.restarts = optional_uint(r, "restarts");
   s.values_out_of_range = optional_uint(r, "values_out_of_range");
+  if (const auto* c = r.map.find("curve"); c && c->type == msgpack::type::BOOLEAN) s.curve = c->via.boolean;
   if (r.error) return *r.error;
   const auto* dropped = r.need("dropped");
   const auto* streams = r.need("streams");
   if (r.error) return *r.error;
-  if (dropped->type != msgpack::type::MAP)
-    return reject(DecodeError::kWrongType, "'dropped' must be a map");
-  for (uint32_t i = 0; i < dropped->via.map.size; ++i) {
-    const auto& kv = dropped->via.map.ptr[i];
-    if (kv.key.type != msgpack::type::STR || kv.val.type != msgpack::type::POSITIVE_INTEGER)
-      return reject(DecodeError::kWrongType, "'dropped' must map reason names to counts");
-    s.dropped[std::string(kv.key.via.str.ptr, kv.key.via.str.size)] = kv.val.via.u64;
-  }
+  if (auto why = read_counts(*dropped, "dropped", s.dropped)) return *why;
+  for (const auto& [key, counts] : {std::pair{"connections", &s.connections},
+                                    std::pair{"connections_refused", &s.connections_refused}})
+    if (const auto* m = r.map.find(key))  // absent from a daemon of an earlier release
+      if (auto why = read_counts(*m, key, *counts)) return *why;
   if (streams->type != msgpack::type::ARRAY)
     return reject(DecodeError::kWrongType, "'streams' must be an array");
   for (uint32_t i = 0; i < streams->via.array.size; ++i) {

@@ -530,9 +530,35 @@ TEST(DaemonConfig, ErrorsNameTheFileLineAndKey) {
   expect_error("[runtime]\nstatus_interval_s = 1e-6\n", "runtime.status_interval_s must be in [0.05, 3600] seconds");
   expect_error("[runtime]\nstats_log_interval_s = 0.001\n", "must be 0 (never) or in [1, 86400] seconds");
   expect_error("[zmq]\nsubscriber_queue_bytes = 1000\n", "zmq.subscriber_queue_bytes must be in [64 KiB, 16 GiB]");
+  expect_error("[zmq]\nmax_connections = 0\n", "zmq.max_connections must be in [1, 1000000]");
+  expect_error("[zmq]\nhandshake_timeout_ms = 0\n", "zmq.handshake_timeout_ms must be in [100, 600000] ms");
+  expect_error("[security]\nclients = \"planner.key\"\n", "security.clients needs security.server_key");
+  expect_error("[security]\nclients = [\"a.key\", 3]\n", "bad.toml:2: security.clients must be a path or an array of paths");
+  expect_error("[security]\nserver_kee = \"d.key_secret\"\n", "unknown key 'server_kee' in [security]");
   DaemonConfig any_port;
   any_port.control_endpoint = "tcp://*:*";
   EXPECT_NO_THROW(any_port.validate());
+  std::filesystem::remove_all(dir);
+}
+
+TEST(DaemonConfig, SecurityPathsAreTakenRelativeToTheFileAndListsAcceptOneOrMany) {
+  const auto dir = std::filesystem::temp_directory_path() / ("phasecast-sec-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir / "d.toml") << "[security]\nserver_key = \"keys/d.key_secret\"\nclients = \"clients\"\n"
+                                   "control_clients = [\"ops/a.key\", \"/etc/b.key\"]\n";
+  DaemonConfig c;
+  load_config_file(dir / "d.toml", c);
+  EXPECT_EQ(c.server_key, dir / "keys" / "d.key_secret");
+  ASSERT_EQ(c.clients.size(), 1u);
+  EXPECT_EQ(c.clients[0], dir / "clients");
+  ASSERT_EQ(c.control_clients.size(), 2u);
+  EXPECT_EQ(c.control_clients[0], dir / "ops" / "a.key");
+  EXPECT_EQ(c.control_clients[1], std::filesystem::path("/etc/b.key"));
+  // What --print-config shows is read back to the same settings.
+  std::ofstream(dir / "again.toml") << c.to_toml();
+  DaemonConfig again;
+  load_config_file(dir / "again.toml", again);
+  EXPECT_EQ(again.to_toml(), c.to_toml());
   std::filesystem::remove_all(dir);
 }
 

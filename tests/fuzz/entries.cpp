@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "config.h"
+#include "phasecast/proto/curve.h"
 #include "phasecast/error.h"
 #include "phasecast/mocap.h"
 #include "phasecast/model.h"
@@ -72,6 +73,10 @@ void config(const std::uint8_t* data, std::size_t size) {
   daemon::DaemonConfig c;
   try {
     daemon::load_config_text(text(data, size), "/nonexistent/fuzz.toml", c);
+  } catch (const Error&) {
+  }
+  try {  // the CURVE certificates the configuration names are text files of its own kind
+    (void)proto::parse_certificate(text(data, size), "fuzz.key");
   } catch (const Error&) {
   }
 }

@@ -53,7 +53,7 @@ struct Lateness {
 Lateness during(DaemonProcess& d, double seconds, const std::function<void(zmq::socket_t&)>& attack) {
   auto sub = d.subscriber({"forecast/good"});
   auto pub = d.publisher();
-  zmq::socket_t evil = cli::connect_pose_publisher(d.ctx, d.pose, 20s, 0);  // unbounded: all of it goes
+  zmq::socket_t evil = cli::connect_pose_publisher(d.ctx, d.pose, 20s, {}, 0);  // unbounded: all of it goes
   const int frames = static_cast<int>(seconds * 60);
   std::vector<Clock::time_point> sent(static_cast<std::size_t>(frames));
   std::atomic<int> sent_count{0};

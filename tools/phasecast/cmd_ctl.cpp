@@ -18,6 +18,7 @@ struct CtlArgs {
   std::optional<std::string> arg;
   bool force = false;
   double timeout_s = 3.0;
+  KeyFiles keys;
 };
 
 void print_status(const proto::DaemonStatus& s) {
@@ -31,6 +32,15 @@ void print_status(const proto::DaemonStatus& s) {
   for (const auto& [r, n] : s.dropped) fmt::print(" {}={}", r, n);
   fmt::print("\nstreams: {} active of at most {}, {} created, {} expired, {} restarted; {} angles out of range\n",
              s.streams.size(), s.max_streams, s.streams_created, s.streams_expired, s.restarts, s.values_out_of_range);
+  const auto count = [](const std::map<std::string, std::uint64_t>& m, const char* k) {
+    const auto it = m.find(k);
+    return it == m.end() ? std::uint64_t{0} : it->second;
+  };
+  fmt::print("connections ({}): pose {}, forecast {}, control {}, {} in their handshake; refused at the handshake: {} "
+             "over the limit, {} keys not allowed; {} handshakes failed\n",
+             s.curve ? "CURVE" : "plain text", count(s.connections, "pose"), count(s.connections, "forecast"),
+             count(s.connections, "control"), count(s.connections, "handshaking"), count(s.connections_refused, "limit"),
+             count(s.connections_refused, "key"), count(s.connections_refused, "handshake_failed"));
   if (s.streams.empty()) return;
   fmt::print("  {:<24} {:>9} {:>9} {:>7} {:>9} {:>10} {:>8} {:<8} {:>6} {:>6}  {}\n", "stream",
              "frames", "forecasts", "dropped", "last_seq", "last_t_s", "idle_s", "status", "phase",
@@ -51,11 +61,13 @@ void run_ctl(const CtlArgs& a) {
     req.model = a.arg;  // a name in the daemon's models directory, resolved there
     req.force = a.force;
   }
-  const auto reply = control_request(
-      ctx, a.control, req, std::chrono::milliseconds(static_cast<int>(a.timeout_s * 1000)));
+  const ClientKeys keys = ClientKeys::from_files(a.keys.server, a.keys.own);
+  const auto reply = control_request(ctx, a.control, req,
+                                     std::chrono::milliseconds(static_cast<int>(a.timeout_s * 1000)), keys);
   if (!reply)
-    throw Error(fmt::format("no reply from phasecastd at {} within {} s (is it running?)",
-                            a.control, a.timeout_s));
+    throw Error(fmt::format("no reply from phasecastd at {} within {} s (is it running?{})", a.control, a.timeout_s,
+                            keys.curve() ? " is this --key among its security.control_clients?"
+                                         : " with CURVE on, it answers only --server-key and --key"));
   if (!reply->ok) throw Error(fmt::format("phasecastd refused '{}': {}", a.cmd, reply->error));
   if (a.cmd == "status" && reply->status) print_status(*reply->status);
   if (a.cmd == "reset")
@@ -90,6 +102,7 @@ void add_ctl(CLI::App& app) {
   cmd->add_option("--control", a->control, "the daemon's control endpoint")->capture_default_str();
   cmd->add_option("--timeout", a->timeout_s, "seconds to wait for the reply")
       ->capture_default_str();
+  add_key_options(cmd, a->keys);
   cmd->callback([a] { run_ctl(*a); });
 }
 

@@ -22,6 +22,7 @@ namespace {
 struct ListenArgs {
   std::string endpoint = kForecastEndpoint;
   std::string control = kControlEndpoint;
+  KeyFiles keys;
   std::vector<std::string> streams;
   std::optional<std::filesystem::path> record, summary_json, model;
   std::string format = "text";
@@ -87,10 +88,10 @@ struct Score {
   double rmse_zero() const { return values ? std::sqrt(sse_zero / values) : NAN; }
 };
 
-std::vector<std::string> channel_names(zmq::context_t& ctx, const ListenArgs& a) {
+std::vector<std::string> channel_names(zmq::context_t& ctx, const ListenArgs& a, const ClientKeys& keys) {
   if (a.model) return load_model(*a.model).channels;
   if (const auto r = control_request(ctx, a.control, {"status", std::nullopt, std::nullopt},
-                                     std::chrono::milliseconds(1500));
+                                     std::chrono::milliseconds(1500), keys);
       r && r->status && !r->status->channels.empty())
     return r->status->channels;
   spdlog::warn(
@@ -171,12 +172,13 @@ void summarise(const ListenArgs& a, const std::map<std::string, Score>& scores, 
 void run_listen(const ListenArgs& a) {
   install_stop_handler();
   zmq::context_t ctx(1);
-  const std::vector<std::string> names = channel_names(ctx, a);
+  const ClientKeys keys = ClientKeys::from_files(a.keys.server, a.keys.own);
+  const std::vector<std::string> names = channel_names(ctx, a, keys);
   const Joints joints = shown_joints(a, names);
   std::vector<std::string> prefixes;
   for (const auto& s : a.streams) prefixes.push_back(proto::forecast_topic(s));
   if (prefixes.empty()) prefixes.push_back("forecast/");
-  zmq::socket_t sub = connect_subscriber(ctx, a.endpoint, prefixes);
+  zmq::socket_t sub = connect_subscriber(ctx, a.endpoint, prefixes, keys);
   std::unique_ptr<RecordingWriter> recorder;
   if (a.record) recorder = std::make_unique<RecordingWriter>(*a.record, names);
   spdlog::info("listening on {} for {}{}", a.endpoint,
@@ -236,6 +238,7 @@ void add_listen(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--control", a->control, "the daemon's control endpoint (for channel names)")
       ->capture_default_str();
+  add_key_options(cmd, a->keys);
   cmd->add_option("--stream", a->streams, "only these streams (repeatable; default: all)");
   cmd->add_option("--record", a->record, "record every forecast to this file (replayable)");
   cmd->add_option("--format", a->format, "text or csv")

@@ -29,6 +29,8 @@ struct LoadArgs {
   std::string endpoint = kPoseEndpoint;
   std::string forecast = kForecastEndpoint;
   std::string control = kControlEndpoint;
+  KeyFiles key_files;
+  ClientKeys keys;  // read from key_files; for the daemon's sockets (the echo is plain text)
   std::filesystem::path model;
   int streams = 100;
   int sources = 0;  // streams grouped into this many sources (0: one per stream)
@@ -238,9 +240,9 @@ Ceiling transport_ceiling(std::string kind, const std::vector<std::uint8_t>& pay
   return c;
 }
 
-std::optional<proto::DaemonStatus> daemon_status(zmq::context_t& ctx, const std::string& control) {
-  auto r = control_request(ctx, control, {"status", std::nullopt, std::nullopt},
-                           std::chrono::milliseconds(3000));
+std::optional<proto::DaemonStatus> daemon_status(zmq::context_t& ctx, const std::string& control,
+                                                 const ClientKeys& keys) {
+  auto r = control_request(ctx, control, {"status", std::nullopt, std::nullopt}, std::chrono::milliseconds(3000), keys);
   if (!r || !r->status) return std::nullopt;
   return r->status;
 }
@@ -360,9 +362,12 @@ RunResult measure(zmq::context_t& ctx, const std::string& target, const std::str
   const std::string prefix = fmt::format("lg{}x{}-", ::getpid() % 10000, run_id++);
   const auto cycle = walk_cycle(model);  // each stream starts at its own phase
   std::optional<proto::DaemonStatus> before;
-  if (control) before = daemon_status(ctx, *control);
-  zmq::socket_t sub = connect_subscriber(ctx, forecast_ep, {"forecast/" + prefix});
+  const ClientKeys plain;
+  const ClientKeys& keys = control ? a.keys : plain;  // the echo is in this process, in plain text
+  if (control) before = daemon_status(ctx, *control, keys);
+  zmq::socket_t sub = connect_subscriber(ctx, forecast_ep, {"forecast/" + prefix}, keys);
   zmq::socket_t pub(ctx, zmq::socket_type::pub);
+  keys.apply(pub);
   pub.set(zmq::sockopt::sndhwm, 1000000);
   pub.set(zmq::sockopt::linger, 1000);
   pub.connect(pose_ep);
@@ -383,7 +388,7 @@ RunResult measure(zmq::context_t& ctx, const std::string& target, const std::str
   r.seconds = a.duration_s;
   std::sort(r.latency_ms.begin(), r.latency_ms.end());
   if (control)
-    if (auto after = daemon_status(ctx, *control)) daemon_delta(before, *after, a.streams, r);
+    if (auto after = daemon_status(ctx, *control, keys)) daemon_delta(before, *after, a.streams, r);
   return r;
 }
 
@@ -480,7 +485,7 @@ std::vector<RunResult> run_load(const LoadArgs& a, const Model& model, zmq::cont
     print(results.back());
   }
   if (a.echo_only) return results;
-  if (!daemon_status(ctx, a.control))
+  if (!daemon_status(ctx, a.control, a.keys))
     throw Error(fmt::format("no phasecastd answers on {} (start it, or use --echo-only)", a.control));
   results.push_back(measure(ctx, "phasecastd", a.endpoint, a.forecast, a.control, model, a));
   print(results.back());
@@ -532,6 +537,7 @@ void add_loadgen(CLI::App& app) {
   cmd->add_option("--forecast-endpoint", a->forecast, "the daemon's forecast endpoint")
       ->capture_default_str();
   cmd->add_option("--control", a->control, "the daemon's control endpoint")->capture_default_str();
+  add_key_options(cmd, a->key_files);
   cmd->add_option("--streams", a->streams, "streams")
       ->capture_default_str()
       ->check(CLI::Range(1, 100000));
@@ -553,7 +559,10 @@ void add_loadgen(CLI::App& app) {
                 "ZeroMQ PUB -> SUB over loopback TCP as fast as they go, for --duration s (no "
                 "daemon needed)");
   cmd->add_option("--json", a->json, "write the results as JSON");
-  cmd->callback([a] { run_loadgen(*a); });
+  cmd->callback([a] {
+    a->keys = ClientKeys::from_files(a->key_files.server, a->key_files.own);
+    run_loadgen(*a);
+  });
 }
 
 }  // namespace phasecast::cli

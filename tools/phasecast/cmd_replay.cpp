@@ -19,6 +19,7 @@ namespace {
 struct ReplayArgs {
   std::string endpoint = kPoseEndpoint;
   std::string control = kControlEndpoint;
+  KeyFiles keys;
   std::string stream = "replay";
   int streams = 1;
   double speed = 1.0;
@@ -91,10 +92,11 @@ std::vector<std::string> stream_ids(const ReplayArgs& a) {
 }
 
 /// A fresh start on the daemon's side, so that seq and t may begin again at 0.
-void reset_streams(zmq::context_t& ctx, const ReplayArgs& a, const std::vector<std::string>& ids) {
+void reset_streams(zmq::context_t& ctx, const ReplayArgs& a, const std::vector<std::string>& ids,
+                   const ClientKeys& keys) {
   int done = 0;
   for (const auto& id : ids) {
-    if (!control_request(ctx, a.control, {"reset", id, std::nullopt}, std::chrono::milliseconds(2000))) {
+    if (!control_request(ctx, a.control, {"reset", id, std::nullopt}, std::chrono::milliseconds(2000), keys)) {
       spdlog::warn(
           "no reply from the control endpoint {}: streams not reset (frames whose seq and t do not increase past "
           "what the daemon saw last will be dropped)",
@@ -152,9 +154,10 @@ void run_replay(const ReplayArgs& a) {
   const std::vector<std::string> ids = stream_ids(a);
   install_stop_handler();
   zmq::context_t ctx(1);
-  if (a.reset) reset_streams(ctx, a, ids);
+  const ClientKeys keys = ClientKeys::from_files(a.keys.server, a.keys.own);
+  if (a.reset) reset_streams(ctx, a, ids, keys);
   zmq::socket_t pub =
-      connect_pose_publisher(ctx, a.endpoint, std::chrono::milliseconds(static_cast<int>(a.wait_s * 1000)));
+      connect_pose_publisher(ctx, a.endpoint, std::chrono::milliseconds(static_cast<int>(a.wait_s * 1000)), keys);
   spdlog::info("replaying {} file(s), {} frames ({:.1f} s at {} Hz) on {} stream(s) '{}'{}, {}", takes.size(), total,
                total / a.rate_hz, a.rate_hz, ids.size(), ids.front(), ids.size() > 1 ? "..." : "",
                a.max_rate ? "as fast as possible" : fmt::format("at {}x speed", a.speed));
@@ -183,6 +186,7 @@ void add_replay(CLI::App& app) {
   cmd->add_option("--endpoint", a->endpoint, "the daemon's pose endpoint")->capture_default_str();
   cmd->add_option("--control", a->control, "the daemon's control endpoint (for the reset)")
       ->capture_default_str();
+  add_key_options(cmd, a->keys);
   cmd->add_option("--stream", a->stream, "stream id (with --streams N: ID-0 .. ID-(N-1))")
       ->capture_default_str();
   cmd->add_option("--streams", a->streams, "streams sending the same frames at once")

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <string>
 
 namespace phasecast::cli {
 
@@ -15,5 +16,15 @@ void add_listen(CLI::App& app);
 void add_synth(CLI::App& app);
 void add_loadgen(CLI::App& app);
 void add_ctl(CLI::App& app);
+void add_keygen(CLI::App& app);
+
+/// The CURVE certificate files a command authenticates to phasecastd with (both or neither;
+/// wire.h's ClientKeys::from_files reads them).
+struct KeyFiles {
+  std::string server;  ///< the daemon's public certificate
+  std::string own;     ///< this client's secret certificate
+};
+/// --server-key and --key (or PHASECAST_SERVER_KEY and PHASECAST_KEY) on `cmd`.
+void add_key_options(CLI::App* cmd, KeyFiles& files);
 
 }  // namespace phasecast::cli

@@ -32,6 +32,7 @@ int main(int argc, char** argv) {
   phasecast::cli::add_synth(app);
   phasecast::cli::add_loadgen(app);
   phasecast::cli::add_ctl(app);
+  phasecast::cli::add_keygen(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -24,9 +24,29 @@ void install_stop_handler() {
   std::signal(SIGTERM, on_stop_signal);
 }
 
+ClientKeys ClientKeys::from_files(const std::string& server_certificate, const std::string& own_certificate) {
+  if (server_certificate.empty() != own_certificate.empty())
+    throw Error(server_certificate.empty()
+                    ? "--key needs --server-key (the daemon's public certificate) too"
+                    : "--server-key needs --key (this client's secret certificate, from 'phasecast keygen') too");
+  ClientKeys keys;
+  if (server_certificate.empty()) return keys;
+  keys.server_public = proto::read_certificate(server_certificate, false).public_key;
+  keys.own = proto::read_certificate(own_certificate, true);
+  return keys;
+}
+
+void ClientKeys::apply(zmq::socket_t& socket) const {
+  if (!curve()) return;
+  socket.set(zmq::sockopt::curve_serverkey, server_public);
+  socket.set(zmq::sockopt::curve_publickey, own.public_key);
+  socket.set(zmq::sockopt::curve_secretkey, own.secret_key);
+}
+
 zmq::socket_t connect_pose_publisher(zmq::context_t& ctx, const std::string& endpoint,
-                                     std::chrono::milliseconds timeout, int sndhwm) {
+                                     std::chrono::milliseconds timeout, const ClientKeys& keys, int sndhwm) {
   zmq::socket_t pub(ctx, zmq::socket_type::xpub);
+  keys.apply(pub);
   pub.set(zmq::sockopt::sndhwm, sndhwm);
   pub.set(zmq::sockopt::linger, 2000);  // let the last frames leave on exit
   pub.set(zmq::sockopt::reconnect_ivl, 100);
@@ -40,15 +60,18 @@ zmq::socket_t connect_pose_publisher(zmq::context_t& ctx, const std::string& end
         static_cast<const char*>(sub.data())[0] == 1)
       return pub;
   }
-  throw Error(
-      fmt::format("no phasecastd subscribed at {} within {:.1f} s (is it running? start it with "
-                  "'phasecastd', or point --endpoint at it)",
-                  endpoint, timeout.count() / 1000.0));
+  throw Error(fmt::format(
+      "no phasecastd subscribed at {} within {:.1f} s (is it running? start it with 'phasecastd', or point "
+      "--endpoint at it{})",
+      endpoint, timeout.count() / 1000.0,
+      keys.curve() ? "; with CURVE: is this --key among its security.clients, and --server-key its own?"
+                   : "; a daemon with CURVE on needs --server-key and --key"));
 }
 
 zmq::socket_t connect_subscriber(zmq::context_t& ctx, const std::string& endpoint,
-                                 const std::vector<std::string>& prefixes) {
+                                 const std::vector<std::string>& prefixes, const ClientKeys& keys) {
   zmq::socket_t sub(ctx, zmq::socket_type::sub);
+  keys.apply(sub);
   sub.set(zmq::sockopt::rcvhwm, 100000);
   sub.set(zmq::sockopt::linger, 0);
   sub.set(zmq::sockopt::reconnect_ivl, 100);
@@ -60,8 +83,9 @@ zmq::socket_t connect_subscriber(zmq::context_t& ctx, const std::string& endpoin
 
 std::optional<proto::ControlReply> control_request(zmq::context_t& ctx, const std::string& endpoint,
                                                    const proto::ControlRequest& request,
-                                                   std::chrono::milliseconds timeout) {
+                                                   std::chrono::milliseconds timeout, const ClientKeys& keys) {
   zmq::socket_t req(ctx, zmq::socket_type::req);
+  keys.apply(req);
   req.set(zmq::sockopt::linger, 0);
   req.connect(endpoint);
   const auto bytes = proto::encode_control(request);

@@ -179,6 +179,13 @@ struct DaemonStatus {
   std::uint64_t restarts = 0;         ///< streams started afresh on a restarted source
   std::uint64_t values_out_of_range = 0;  ///< angles beyond kMaxAbsAngleDeg, taken as unobserved
   std::uint64_t rss_bytes = 0;        ///< the daemon's resident memory
+  bool curve = false;                 ///< CurveZMQ on every public socket
+  /// socket (pose, forecast, control) -> connections through their handshake; handshaking ->
+  /// connections of any socket accepted and not yet through it
+  std::map<std::string, std::uint64_t> connections;
+  /// why -> connections refused at their handshake: limit (zmq.max_connections), key
+  /// (not an allowed CURVE key), handshake_failed (every failed handshake, the refused included)
+  std::map<std::string, std::uint64_t> connections_refused;
   std::map<std::string, std::uint64_t> dropped;  ///< reason name -> messages dropped
   std::vector<StreamStatus> streams;
 };
