@@ -118,9 +118,11 @@ class BufferPool {
   };
 
  private:
-  // Enough for the forecasts in flight at full load (a few per stream and subscriber
-  // batch); what a burst or a stalled subscriber took beyond it is freed, not kept.
-  static constexpr std::size_t kMaxFree = 256;
+  // Enough for the forecasts in flight at full load (one batch of a worker: at 6000
+  // forecasts/s and 1 ms in flight, about 6); what a burst or a stalled subscriber took
+  // beyond it is freed, not kept. 256 kept 4.4 MB per worker, and its scattered buffers
+  // pinned as much again of the arena after a stalled subscriber had gone (64: 1.5 MB).
+  static constexpr std::size_t kMaxFree = 64;
   std::mutex mutex_;
   std::vector<std::unique_ptr<Buffer>> free_;
 };
