@@ -16,6 +16,8 @@ add_executable(phasecast_cli
   phasecast/cmd_listen.cpp
   phasecast/cmd_synth.cpp
   phasecast/cmd_loadgen.cpp
+  phasecast/load.cpp
+  phasecast/soak.cpp
   phasecast/cmd_ctl.cpp
   phasecast/cmd_keys.cpp
   phasecast/inputs.cpp

@@ -201,6 +201,8 @@ proto::DaemonStatus Server::gather_status(bool expire) {
     total.forecasts_out += s.forecasts_out;
     total.streams_created += s.streams_created;
     total.streams_expired += s.streams_expired;
+    total.restarts += s.restarts;
+    total.values_out_of_range += s.values_out_of_range;
     for (const auto& [reason, count] : s.dropped) total.dropped[reason] += count;
     std::move(s.streams.begin(), s.streams.end(), std::back_inserter(total.streams));
   }

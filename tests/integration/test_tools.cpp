@@ -159,6 +159,32 @@ TEST(Tools, LoadgenScoresEveryForecastOfPacedStreamsAndMeasuresTheTransportCeili
   EXPECT_NE(slurp(dir / "ceiling.log").find("cores of this machine"), std::string::npos);
 }
 
+// A minute of the soak (the README reports 30): every forecast of the well-behaved streams
+// arrives, through source restarts, reloads, bursts of new ids and a slow subscriber.
+TEST(Tools, ASoakMinuteLosesNoForecastOfTheWellBehavedStreams) {
+  TempDir dir;
+  DaemonProcess d(dir);
+  const auto out = dir / "soak.json";
+  ASSERT_EQ(run({PHASECAST_CLI, "loadgen", "--model", kDefaultModel.string(), "--endpoint", d.pose,
+                 "--forecast-endpoint", d.forecast, "--control", d.control, "--soak", "1", "--event-every", "9",
+                 "--burst", "1000", "--json", out.string()},
+                dir / "soak.log", 180s),
+            0)
+      << slurp(dir / "soak.log");
+  const auto r = read_json(out);
+  EXPECT_NEAR(r["sent"].get<double>(), 10 * 60 * 60, 400) << "10 streams at 60 Hz for a minute";
+  EXPECT_EQ(r["received"], r["sent"]);
+  EXPECT_EQ(r["lost"].get<int>(), 0);
+  EXPECT_EQ(r["bad"].get<int>(), 0);
+  for (const char* event : {"restart", "reload", "burst"}) EXPECT_EQ(r["events"][event].get<int>(), 2) << event;
+  EXPECT_TRUE(r["failures"].empty()) << r.dump();
+  EXPECT_LT(r["lateness_ms"]["max"].get<double>(), 500.0) << "under the sanitizers, on a loaded machine";
+  EXPECT_GT(r["slow_subscriber_received"].get<int>(), 300) << "it read all along";
+  const proto::DaemonStatus st = d.status();
+  EXPECT_EQ(st.restarts, 2u) << "each source restart started its stream afresh";
+  EXPECT_LT(r["rss_mb"]["max"].get<double>() - r["rss_mb"]["start"].get<double>(), 512.0);
+}
+
 TEST(ToolsData, AReplayedCmuTrialGetsEveryForecastAndTheErrorsOfEval) {
   PHASECAST_REQUIRE_DATA();
   TempDir dir;

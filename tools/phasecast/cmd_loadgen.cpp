@@ -17,6 +17,7 @@
 #include "commands.h"
 #include "phasecast/error.h"
 #include "phasecast/model.h"
+#include "load.h"
 #include "wire.h"
 
 namespace phasecast::cli {
@@ -40,6 +41,9 @@ struct LoadArgs {
   bool echo = false;  // measure the bare echo too, in the same run
   bool echo_only = false;
   bool ceiling = false;  // measure the transport's own ceiling instead
+  std::optional<double> soak_minutes;  // run the soak instead (load.h)
+  double event_every_s = 120.0;
+  int burst_streams = 2000;
   std::optional<std::filesystem::path> json;
 };
 
@@ -60,41 +64,6 @@ struct RunResult {
   }
   std::uint64_t lost() const { return sent > received ? sent - received : 0; }
 };
-
-/// seq of a pose frame or forecast without decoding the whole map: our encoders write
-/// "v", "stream", "seq" first, so the key is found within the first bytes. (The
-/// receiver still decodes 1 in 100 messages fully to check them.)
-std::optional<std::uint64_t> quick_seq(const std::uint8_t* p, std::size_t n) {
-  const std::size_t limit = std::min<std::size_t>(n, 128);
-  for (std::size_t i = 0; i + 5 < limit; ++i) {
-    if (p[i] != 0xa3 || p[i + 1] != 's' || p[i + 2] != 'e' || p[i + 3] != 'q') continue;
-    const std::uint8_t* v = p + i + 4;
-    const std::size_t left = n - (i + 4);
-    auto be = [&](int bytes) -> std::optional<std::uint64_t> {
-      if (left < static_cast<std::size_t>(bytes) + 1) return std::nullopt;
-      std::uint64_t x = 0;
-      for (int b = 1; b <= bytes; ++b) x = (x << 8) | v[b];
-      return x;
-    };
-    if (v[0] <= 0x7f) return v[0];
-    if (v[0] == 0xcc) return be(1);
-    if (v[0] == 0xcd) return be(2);
-    if (v[0] == 0xce) return be(4);
-    if (v[0] == 0xcf) return be(8);
-    return std::nullopt;
-  }
-  return std::nullopt;
-}
-
-std::optional<int> stream_index(std::string_view topic, std::string_view prefix) {
-  if (!topic.starts_with(prefix)) return std::nullopt;
-  int i = 0;
-  for (char c : topic.substr(prefix.size())) {
-    if (c < '0' || c > '9') return std::nullopt;
-    i = i * 10 + (c - '0');
-  }
-  return i;
-}
 
 /// The bare baseline: receive a pose frame, publish a forecast-sized message for it.
 class Echo {
@@ -245,17 +214,6 @@ std::optional<proto::DaemonStatus> daemon_status(zmq::context_t& ctx, const std:
   auto r = control_request(ctx, control, {"status", std::nullopt, std::nullopt}, std::chrono::milliseconds(3000), keys);
   if (!r || !r->status) return std::nullopt;
   return r->status;
-}
-
-/// One 1 s walk cycle of the model's mean style, frame by frame at its rate.
-std::vector<std::vector<double>> walk_cycle(const Model& model) {
-  const int T = static_cast<int>(std::lround(model.rate_hz));
-  std::vector<std::vector<double>> cycle;
-  for (int i = 0; i < T; ++i) {
-    const Eigen::VectorXd y = model.mean(2 * std::numbers::pi * i / T, model.mean_style);
-    cycle.emplace_back(y.data(), y.data() + y.size());
-  }
-  return cycle;
 }
 
 /// What the sender and the receiver of one measurement share: the streams, the send time
@@ -499,9 +457,24 @@ std::vector<RunResult> run_load(const LoadArgs& a, const Model& model, zmq::cont
   return results;
 }
 
-void run_loadgen(const LoadArgs& a) {
+void run_loadgen(const LoadArgs& a, bool streams_given) {
   install_stop_handler();
   const Model model = load_model(a.model);
+  if (a.soak_minutes) {
+    SoakOptions o;
+    o.pose = a.endpoint;
+    o.forecast = a.forecast;
+    o.control = a.control;
+    o.keys = a.keys;
+    o.streams = streams_given ? a.streams : 10;
+    o.rate_hz = a.rate_hz;
+    o.minutes = *a.soak_minutes;
+    o.event_every_s = a.event_every_s;
+    o.burst_streams = a.burst_streams;
+    o.json = a.json;
+    run_soak(o, model);
+    return;
+  }
   if (a.ceiling) {
     run_ceiling(a, model);
     return;
@@ -529,7 +502,10 @@ void add_loadgen(CLI::App& app) {
       "this host's steady clock; frames sent in the warm-up are not scored. --echo first runs\n"
       "the same load through a bare ZeroMQ SUB -> PUB echo (in this process) that answers each\n"
       "frame with a message of a forecast's size, the floor any daemon could reach.\n"
-      "Example: phasecast loadgen --model config/default.pcm --streams 100 --echo");
+      "--soak MIN instead keeps well-behaved streams going for MIN minutes through restarts, reloads,\n"
+      "bursts and a slow subscriber, and reports every forecast's lateness and the daemon's memory.\n"
+      "Example: phasecast loadgen --model config/default.pcm --streams 100 --echo\n"
+      "         phasecast loadgen --model config/default.pcm --soak 30");
   cmd->add_option("--model,-m", a->model, "model the frames are drawn from (the daemon's)")
       ->required()
       ->check(CLI::ExistingFile);
@@ -558,10 +534,27 @@ void add_loadgen(CLI::App& app) {
                 "measure only the transport's ceiling: forecast-sized messages through a bare "
                 "ZeroMQ PUB -> SUB over loopback TCP as fast as they go, for --duration s (no "
                 "daemon needed)");
+  auto* soak = cmd->add_option("--soak", a->soak_minutes,
+                               "run for this many minutes with what service brings: well-behaved streams (10 unless "
+                               "--streams) and a slow subscriber, while a source restarts, the model is reloaded and a "
+                               "burst of new ids arrives, in turn every --event-every s; fails if a well-behaved "
+                               "stream loses a forecast")
+                  ->check(CLI::PositiveNumber)
+                  ->group("Soak");
+  cmd->add_option("--event-every", a->event_every_s, "soak: seconds between events")
+      ->capture_default_str()
+      ->check(CLI::Range(1.0, 86400.0))
+      ->needs(soak)
+      ->group("Soak");
+  cmd->add_option("--burst", a->burst_streams, "soak: new stream ids in a burst, one frame each")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1000000))
+      ->needs(soak)
+      ->group("Soak");
   cmd->add_option("--json", a->json, "write the results as JSON");
-  cmd->callback([a] {
+  cmd->callback([a, cmd] {
     a->keys = ClientKeys::from_files(a->key_files.server, a->key_files.own);
-    run_loadgen(*a);
+    run_loadgen(*a, cmd->count("--streams") > 0);
   });
 }
 
