@@ -1,15 +1,14 @@
-# The engine: mocap I/O, alignment, factorisation, GP bases, model file.
-# No sockets here (ZeroMQ lives in daemon/ and tools/).
+# The engine, in two libraries. `phasecast`: what serving a model needs (mocap I/O, the
+# model file and its GP bases, the filter, the estimator); the daemon and the fuzz targets
+# link only this. `phasecast_training`: what making and judging one needs (period
+# estimation, alignment, the factorisation, training, the offline EM, evaluation).
+# No sockets in either (ZeroMQ lives in daemon/ and tools/).
 add_library(phasecast
   src/error.cpp
   src/version.cpp
   src/mocap.cpp
-  src/signal.cpp
-  src/alignment.cpp
-  src/factorisation.cpp
   src/gp.cpp
   src/model.cpp
-  src/training.cpp
   src/filter.cpp
   src/basis.cpp
   src/estimator.cpp
@@ -24,25 +23,34 @@ add_library(phasecast
   src/estimator/online_em.cpp
   src/estimator/residual_carry.cpp
   src/estimator/settings.cpp
+)
+add_library(phasecast::phasecast ALIAS phasecast)
+add_library(phasecast_training
+  src/signal.cpp
+  src/alignment.cpp
+  src/factorisation.cpp
+  src/training.cpp
   src/evaluation.cpp
   src/offline.cpp
 )
-add_library(phasecast::phasecast ALIAS phasecast)
-target_include_directories(phasecast PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_include_directories(phasecast SYSTEM PRIVATE ${LBFGSPP_INCLUDE_DIR})
-target_compile_definitions(phasecast PUBLIC MSGPACK_NO_BOOST)
-# sqrt without errno lets the forecast's standard-deviation loop vectorise. Without trapping
-# math GCC may compute both arms of a select on a comparison and blend them, so per-channel
-# loops with selects vectorise too (the offsets' inputs). Neither changes a result: nothing
-# here reads errno or the floating-point exception flags, and neither lets the compiler
-# reorder arithmetic (that is -ffast-math's -fassociative-math).
-target_compile_options(phasecast PRIVATE -fno-math-errno -fno-trapping-math)
+add_library(phasecast::training ALIAS phasecast_training)
+target_link_libraries(phasecast_training PUBLIC phasecast)
+
 # SLEEF's pure-C scalar functions: training's results the same on every x86-64 CPU
 # (src/portable_math.h says why glibc's are not).
 find_library(SLEEF_LIBRARY sleef REQUIRED DOC "SLEEF (Debian: libsleef-dev)")
 find_path(SLEEF_INCLUDE_DIR sleef.h REQUIRED DOC "SLEEF (Debian: libsleef-dev)")
-target_include_directories(phasecast SYSTEM PRIVATE ${SLEEF_INCLUDE_DIR})
-target_link_libraries(phasecast
-  PUBLIC Eigen3::Eigen
-  PRIVATE msgpackc-cxx ZLIB::ZLIB ${SLEEF_LIBRARY} phasecast_warnings)
+target_include_directories(phasecast PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_compile_definitions(phasecast PUBLIC MSGPACK_NO_BOOST)
+target_link_libraries(phasecast PUBLIC Eigen3::Eigen)
+foreach(engine phasecast phasecast_training)
+  target_include_directories(${engine} SYSTEM PRIVATE ${LBFGSPP_INCLUDE_DIR} ${SLEEF_INCLUDE_DIR})
+  # sqrt without errno lets the forecast's standard-deviation loop vectorise. Without
+  # trapping math GCC may compute both arms of a select on a comparison and blend them, so
+  # per-channel loops with selects vectorise too (the offsets' inputs). Neither changes a
+  # result: nothing here reads errno or the floating-point exception flags, and neither
+  # lets the compiler reorder arithmetic (that is -ffast-math's -fassociative-math).
+  target_compile_options(${engine} PRIVATE -fno-math-errno -fno-trapping-math)
+  target_link_libraries(${engine} PRIVATE msgpackc-cxx ZLIB::ZLIB ${SLEEF_LIBRARY} phasecast_warnings)
+endforeach()
 set_source_files_properties(src/version.cpp PROPERTIES COMPILE_DEFINITIONS PHASECAST_VERSION="${PROJECT_VERSION}")

@@ -28,7 +28,7 @@ add_executable(phasecast_unit_tests
   unit/estimator/test_measurement.cpp
   unit/estimator/test_acquisition.cpp
 )
-target_link_libraries(phasecast_unit_tests PRIVATE phasecast msgpackc-cxx ZLIB::ZLIB GTest::gtest_main phasecast_warnings)
+target_link_libraries(phasecast_unit_tests PRIVATE phasecast_training msgpackc-cxx ZLIB::ZLIB GTest::gtest_main phasecast_warnings)
 # lib/src for the white-box test of the kernels' internal helpers (test_kernel.cpp).
 target_include_directories(phasecast_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/lib/src)
 gtest_discover_tests(phasecast_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
@@ -67,14 +67,14 @@ gtest_discover_tests(phasecast_integration_tests DISCOVERY_TIMEOUT 60 PROPERTIES
 # Run-time properties (allocation counting replaces malloc: its own binary).
 find_package(Threads REQUIRED)
 add_executable(phasecast_runtime_tests unit/test_estimator_runtime.cpp)
-target_link_libraries(phasecast_runtime_tests PRIVATE phasecast GTest::gtest_main Threads::Threads phasecast_warnings)
+target_link_libraries(phasecast_runtime_tests PRIVATE phasecast_training GTest::gtest_main Threads::Threads phasecast_warnings)
 target_include_directories(phasecast_runtime_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 gtest_discover_tests(phasecast_runtime_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
 # Data tests on the real CMU trials (PHASECAST_DATA, default ../shared/data beside the
 # checkout). They skip with a visible message when the data is absent.
 add_executable(phasecast_data_tests data/test_cmu.cpp)
-target_link_libraries(phasecast_data_tests PRIVATE phasecast GTest::gtest_main nlohmann_json::nlohmann_json
+target_link_libraries(phasecast_data_tests PRIVATE phasecast_training GTest::gtest_main nlohmann_json::nlohmann_json
                       phasecast_warnings)
 target_include_directories(phasecast_data_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(phasecast_data_tests PRIVATE
@@ -87,7 +87,7 @@ gtest_discover_tests(phasecast_data_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS
 # Benchmarks (numbers in README.md come from a Release build of these).
 find_package(benchmark REQUIRED)
 add_executable(phasecast_bench bench/bench_estimator.cpp)
-target_link_libraries(phasecast_bench PRIVATE phasecast benchmark::benchmark phasecast_warnings)
+target_link_libraries(phasecast_bench PRIVATE phasecast_training benchmark::benchmark phasecast_warnings)
 target_include_directories(phasecast_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 set_target_properties(phasecast_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/bench)
 

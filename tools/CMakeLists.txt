@@ -24,7 +24,7 @@ add_executable(phasecast_cli
   phasecast/plot.cpp
 )
 set_target_properties(phasecast_cli PROPERTIES OUTPUT_NAME phasecast)
-target_link_libraries(phasecast_cli PRIVATE phasecast_client CLI11::CLI11 spdlog::spdlog
+target_link_libraries(phasecast_cli PRIVATE phasecast_client phasecast_training CLI11::CLI11 spdlog::spdlog
                       nlohmann_json::nlohmann_json phasecast_warnings)
 # The plot helper: installed beside the binary; a build tree finds it in the sources
 # (phasecast/plot.h).
