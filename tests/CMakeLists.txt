@@ -147,19 +147,20 @@ if(PHASECAST_FUZZ)
   endforeach()
 endif()
 
-# In the suite's own build: the fuzzing build made and run for 5 s per target
-# when clang is there (tools/setup.sh installs it), else a visible skip.
+# In the suite's own build: the fuzzing build made and run for PHASECAST_SUITE_FUZZ_SECONDS
+# per target when clang is there (tools/setup.sh installs it), else a visible skip.
+set(PHASECAST_SUITE_FUZZ_SECONDS 30 CACHE STRING "How long the suite's Fuzz.EveryTargetRunsCleanForItsTime runs each fuzz target, seconds")
 if(NOT PHASECAST_FUZZ)
   find_program(PHASECAST_CLANGXX NAMES clang++-14 clang++)
   if(PHASECAST_CLANGXX)
-    add_test(NAME Fuzz.AllTargetsForAFewSeconds
+    add_test(NAME Fuzz.EveryTargetRunsCleanForItsTime
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_fuzzers.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/fuzz
-                     ${PHASECAST_CLANGXX} 5)
+                     ${PHASECAST_CLANGXX} ${PHASECAST_SUITE_FUZZ_SECONDS})
   else()
-    add_test(NAME Fuzz.AllTargetsForAFewSeconds
+    add_test(NAME Fuzz.EveryTargetRunsCleanForItsTime
              COMMAND sh -c "echo 'SKIPPED: clang++ not found: the fuzz targets do not run (tools/setup.sh deps installs clang-14)'; exit 77")
-    set_tests_properties(Fuzz.AllTargetsForAFewSeconds PROPERTIES SKIP_RETURN_CODE 77)
+    set_tests_properties(Fuzz.EveryTargetRunsCleanForItsTime PROPERTIES SKIP_RETURN_CODE 77)
   endif()
   # COST: started first, so that its clang build runs beside the other tests, not after them.
-  set_tests_properties(Fuzz.AllTargetsForAFewSeconds PROPERTIES LABELS fuzz TIMEOUT 900 COST 100000)
+  set_tests_properties(Fuzz.EveryTargetRunsCleanForItsTime PROPERTIES LABELS fuzz TIMEOUT 900 COST 100000)
 endif()

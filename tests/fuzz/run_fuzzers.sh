@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets with clang in their own tree and runs each for a few
-# seconds (the suite's Fuzz.AllTargetsForAFewSeconds). A crash fails it, with its input in
+# seconds (the suite's Fuzz.EveryTargetRunsCleanForItsTime). A crash fails it, with its input in
 # BUILD/fuzz-artifacts/.
 # Usage: run_fuzzers.sh SOURCE_DIR BUILD_DIR CLANGXX SECONDS
 set -euo pipefail
