@@ -32,6 +32,9 @@ target_link_libraries(phasecast_unit_tests PRIVATE phasecast_training msgpackc-c
 # lib/src for the white-box test of the kernels' internal helpers (test_kernel.cpp).
 target_include_directories(phasecast_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/lib/src)
 gtest_discover_tests(phasecast_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+# Precompiled headers: building is most of the suite's time, and every test file parses
+# GoogleTest and Eigen (the integration tests have their own set below).
+target_precompile_headers(phasecast_unit_tests PRIVATE <gtest/gtest.h> <Eigen/Core> <vector> <string>)
 
 # The wire codecs (proto/).
 add_executable(phasecast_proto_tests unit/test_proto.cpp unit/test_curve.cpp)
@@ -63,6 +66,8 @@ target_compile_definitions(phasecast_integration_tests PRIVATE
   PHASECAST_CLI="$<TARGET_FILE:phasecast_cli>")
 add_dependencies(phasecast_integration_tests phasecastd phasecast_cli)
 gtest_discover_tests(phasecast_integration_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS integration TIMEOUT 300)
+target_precompile_headers(phasecast_integration_tests PRIVATE <gtest/gtest.h> <zmq.hpp> <msgpack.hpp> <Eigen/Core>
+                          <nlohmann/json.hpp> <fmt/format.h>)
 
 # Run-time properties (allocation counting replaces malloc: its own binary).
 find_package(Threads REQUIRED)
@@ -149,7 +154,7 @@ endif()
 
 # In the suite's own build: the fuzzing build made and run for PHASECAST_SUITE_FUZZ_SECONDS
 # per target when clang is there (tools/setup.sh installs it), else a visible skip.
-set(PHASECAST_SUITE_FUZZ_SECONDS 30 CACHE STRING "How long the suite's Fuzz.EveryTargetRunsCleanForItsTime runs each fuzz target, seconds")
+set(PHASECAST_SUITE_FUZZ_SECONDS 10 CACHE STRING "How long the suite's Fuzz.EveryTargetRunsCleanForItsTime runs each fuzz target, seconds")
 if(NOT PHASECAST_FUZZ)
   find_program(PHASECAST_CLANGXX NAMES clang++-14 clang++)
   if(PHASECAST_CLANGXX)

@@ -1,5 +1,7 @@
 #include "codec.h"
 
+#include <algorithm>
+
 namespace phasecast::proto::codec {
 
 /// Unpack exactly one msgpack object covering the whole payload into `zone` (which the
@@ -11,10 +13,26 @@ std::variant<msgpack::object, Rejection> unpack(std::span<const std::uint8_t> pa
     return reject(DecodeError::kOversized, "payload of " + std::to_string(payload.size()) +
                                                " bytes exceeds the limit of " +
                                                std::to_string(max_payload));
-  const msgpack::unpack_limit limit(limits.array, limits.map, limits.str, /*bin=*/1 << 24, /*ext=*/0, limits.depth);
+  // msgpack sizes a container when it reads its header, before its elements: a 5-byte
+  // header claiming 4 million entries would take 96 MB. An entry takes at least a byte
+  // of the payload (a map's, two), so a claim beyond that is refused before any allocation.
+  const std::size_t n = payload.size();
+  const UnpackLimits capped{std::min(limits.array, n), std::min(limits.map, n / 2), std::min(limits.str, n),
+                            limits.depth};
+  const msgpack::unpack_limit limit(capped.array, capped.map, capped.str, /*bin=*/std::min<std::size_t>(1 << 24, n),
+                                    /*ext=*/0, limits.depth);
   std::size_t offset = 0;
   bool referenced = false;
   zone.clear();
+  const auto beyond = [&](std::size_t cap, std::size_t allowed, const char* what) {
+    if (cap < allowed)  // the payload's own size was the bound: it cannot hold what it claims
+      return reject(DecodeError::kTruncated, std::string("a ") + what + " claims more than the " + std::to_string(n) +
+                                                 "-byte payload holds");
+    return reject(DecodeError::kOversized, std::string("a ") + what + " holds more than the message allows (at most " +
+                                               std::to_string(limits.array) + " array entries, " +
+                                               std::to_string(limits.map) + " map keys, " + std::to_string(limits.str) +
+                                               "-byte strings)");
+  };
   try {
     msgpack::object o = msgpack::unpack(zone, reinterpret_cast<const char*>(payload.data()),
                                         payload.size(), offset, referenced, nullptr, nullptr, limit);
@@ -26,11 +44,14 @@ std::variant<msgpack::object, Rejection> unpack(std::span<const std::uint8_t> pa
     return reject(DecodeError::kTruncated, "payload ends inside a msgpack value");
   } catch (const msgpack::depth_size_overflow&) {
     return reject(DecodeError::kOversized, "nested deeper than " + std::to_string(limits.depth) + " levels");
+  } catch (const msgpack::array_size_overflow&) {
+    return beyond(capped.array, limits.array, "array");
+  } catch (const msgpack::map_size_overflow&) {
+    return beyond(capped.map, limits.map, "map");
+  } catch (const msgpack::str_size_overflow&) {
+    return beyond(capped.str, limits.str, "string");
   } catch (const msgpack::size_overflow& e) {
-    return reject(DecodeError::kOversized, "a container holds more than the message allows (at most " +
-                                               std::to_string(limits.array) + " array entries, " +
-                                               std::to_string(limits.map) + " map keys, " + std::to_string(limits.str) +
-                                               "-byte strings): " + e.what());
+    return reject(DecodeError::kOversized, std::string("a container holds more than the message allows: ") + e.what());
   } catch (const std::exception& e) {
     return reject(DecodeError::kNotMsgpack, std::string("not msgpack: ") + e.what());
   }

@@ -172,7 +172,7 @@ TEST(Tools, ASoakMinuteLosesNoForecastOfTheWellBehavedStreams) {
             0)
       << slurp(dir / "soak.log");
   const auto r = read_json(out);
-  EXPECT_NEAR(r["sent"].get<double>(), 10 * 60 * 60, 400) << "10 streams at 60 Hz for a minute";
+  EXPECT_EQ(r["sent"].get<int>(), 10 * 60 * 60) << "10 streams at 60 Hz for a minute";
   EXPECT_EQ(r["received"], r["sent"]);
   EXPECT_EQ(r["lost"].get<int>(), 0);
   EXPECT_EQ(r["bad"].get<int>(), 0);

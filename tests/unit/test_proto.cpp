@@ -347,3 +347,29 @@ TEST(Proto, ReasonNamesAreStable) {
 
 }  // namespace
 }  // namespace phasecast::proto
+
+namespace phasecast::proto {
+namespace {
+
+// A container header claims its entries before they are read: a claim the payload cannot
+// hold (an entry takes at least a byte) is refused as truncated, before msgpack sizes it.
+TEST(Proto, AHeaderClaimingMoreThanThePayloadHoldsIsRefusedUnsized) {
+  const std::vector<std::uint8_t> array32 = {0xdd, 0x00, 0x40, 0x00, 0x00};  // 4,194,304 entries, none there
+  const std::vector<std::uint8_t> map32 = {0xdf, 0x00, 0x00, 0x04, 0x00};    // 1024 pairs
+  const std::vector<std::uint8_t> str32 = {0xdb, 0x00, 0x00, 0x10, 0x00, 'a'};
+  for (const auto& payload : {array32, map32, str32}) {
+    for (const Rejection& decoded : {std::get<Rejection>(decode_control(payload)),
+                                     std::get<Rejection>(decode_status(payload))}) {
+      EXPECT_EQ(decoded.reason, DecodeError::kTruncated) << decoded.detail;
+      // A string is sized only once its bytes are there (msgpack waits for them first).
+      if (payload != str32) EXPECT_NE(decoded.detail.find("-byte payload holds"), std::string::npos) << decoded.detail;
+    }
+  }
+  // Within a payload that could hold it, the message's own limit still applies.
+  std::vector<std::uint8_t> many_keys = {0xde, 0x04, 0x01};  // map16 of 1025 pairs
+  many_keys.resize(3 + 2 * 1025, 0xc0);
+  EXPECT_EQ(std::get<Rejection>(decode_status(many_keys)).reason, DecodeError::kOversized);
+}
+
+}  // namespace
+}  // namespace phasecast::proto

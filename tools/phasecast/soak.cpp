@@ -63,13 +63,15 @@ void send_frame(zmq::socket_t& pub, proto::PoseFrame& f, const std::string& stre
   send_message(pub, proto::pose_topic(f.stream), proto::encode_pose(f));
 }
 
-/// The well-behaved streams, spread over each frame period; stream 0 restarts on request.
+/// The well-behaved streams, spread over each frame period, for the soak's minutes; stream
+/// 0 restarts on request. The soak ends when they have all been sent.
 void send_streams(Soak& soak, zmq::socket_t& pub, const std::vector<std::vector<double>>& cycle) {
   const int N = soak.o.streams;
   const double event_s = 1.0 / (soak.o.rate_hz * N);
+  const auto frames = static_cast<std::uint64_t>(std::llround(soak.o.minutes * 60.0 * soak.o.rate_hz)) * N;
   std::vector<std::uint64_t> seq(static_cast<std::size_t>(N), 0);
   proto::PoseFrame f;
-  for (std::uint64_t e = 0;; ++e) {
+  for (std::uint64_t e = 0; e < frames; ++e) {
     const auto due = soak.start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(e * event_s));
     if (Clock::now() < due) std::this_thread::sleep_until(due);
     if (!soak.running()) break;
@@ -80,6 +82,7 @@ void send_streams(Soak& soak, zmq::socket_t& pub, const std::vector<std::vector<
     ++seq[s];
     soak.sent.fetch_add(1, std::memory_order_relaxed);
   }
+  soak.sending = false;
 }
 
 /// The well-behaved subscriber: each forecast's lateness from its frame's send time.
@@ -175,14 +178,14 @@ void report(Soak& soak, const Memory& mem) {
   std::fflush(stdout);
 }
 
-/// The daemon's status every second (its memory), a line every report_s; until the end.
+/// The daemon's status every second (its memory), a line every report_s; while the streams are sent.
 Memory sample(Soak& soak, zmq::context_t& ctx) {
   Memory mem;
   const double total_s = soak.o.minutes * 60.0;
   const double report_s = total_s >= 600 ? 60.0 : std::max(5.0, total_s / 6);
   double next_report = report_s;
   int silent = 0;
-  while (!g_stop && soak.ns_now() * 1e-9 < total_s) {
+  while (soak.running()) {
     std::this_thread::sleep_for(std::chrono::seconds(1));
     const auto r = control_request(ctx, soak.o.control, {"status", std::nullopt, std::nullopt},
                                    std::chrono::seconds(2), soak.o.keys);
