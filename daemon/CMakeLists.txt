@@ -7,7 +7,6 @@ find_package(Threads REQUIRED)
 add_library(phasecastd_core STATIC src/config.cpp src/control.cpp src/gatekeeper.cpp src/model_loader.cpp src/streams.cpp src/server.cpp
             src/pipeline.cpp)
 target_include_directories(phasecastd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_precompile_headers(phasecastd_core PRIVATE <spdlog/spdlog.h> <fmt/format.h> <zmq.hpp> <Eigen/Core>)
 target_link_libraries(phasecastd_core PUBLIC phasecast phasecast_proto cppzmq spdlog::spdlog Threads::Threads
                       PRIVATE tomlplusplus::tomlplusplus phasecast_warnings)
 include(GNUInstallDirs)

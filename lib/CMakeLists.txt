@@ -52,6 +52,5 @@ foreach(engine phasecast phasecast_training)
   # lets the compiler reorder arithmetic (that is -ffast-math's -fassociative-math).
   target_compile_options(${engine} PRIVATE -fno-math-errno -fno-trapping-math)
   target_link_libraries(${engine} PRIVATE msgpackc-cxx ZLIB::ZLIB ${SLEEF_LIBRARY} phasecast_warnings)
-  target_precompile_headers(${engine} PRIVATE <Eigen/Core> <vector> <string>)  # every engine file parses Eigen
 endforeach()
 set_source_files_properties(src/version.cpp PROPERTIES COMPILE_DEFINITIONS PHASECAST_VERSION="${PROJECT_VERSION}")

@@ -32,9 +32,6 @@ target_link_libraries(phasecast_unit_tests PRIVATE phasecast_training msgpackc-c
 # lib/src for the white-box test of the kernels' internal helpers (test_kernel.cpp).
 target_include_directories(phasecast_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/lib/src)
 gtest_discover_tests(phasecast_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
-# Precompiled headers: building is most of the suite's time, and every test file parses
-# GoogleTest and Eigen (the integration tests have their own set below).
-target_precompile_headers(phasecast_unit_tests PRIVATE <gtest/gtest.h> <Eigen/Core> <vector> <string>)
 
 # The wire codecs (proto/).
 add_executable(phasecast_proto_tests unit/test_proto.cpp unit/test_curve.cpp)
@@ -66,8 +63,6 @@ target_compile_definitions(phasecast_integration_tests PRIVATE
   PHASECAST_CLI="$<TARGET_FILE:phasecast_cli>")
 add_dependencies(phasecast_integration_tests phasecastd phasecast_cli)
 gtest_discover_tests(phasecast_integration_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS integration TIMEOUT 300)
-target_precompile_headers(phasecast_integration_tests PRIVATE <gtest/gtest.h> <zmq.hpp> <msgpack.hpp> <Eigen/Core>
-                          <nlohmann/json.hpp> <fmt/format.h>)
 
 # Run-time properties (allocation counting replaces malloc: its own binary).
 find_package(Threads REQUIRED)

@@ -24,9 +24,6 @@ add_executable(phasecast_cli
   phasecast/plot.cpp
 )
 set_target_properties(phasecast_cli PROPERTIES OUTPUT_NAME phasecast)
-# Every subcommand parses CLI11, spdlog, ZeroMQ and Eigen: once, precompiled.
-target_precompile_headers(phasecast_cli PRIVATE <CLI/CLI.hpp> <spdlog/spdlog.h> <fmt/format.h> <zmq.hpp> <Eigen/Core>
-                          <nlohmann/json.hpp>)
 target_link_libraries(phasecast_cli PRIVATE phasecast_client phasecast_training CLI11::CLI11 spdlog::spdlog
                       nlohmann_json::nlohmann_json phasecast_warnings)
 # The plot helper: installed beside the binary; a build tree finds it in the sources

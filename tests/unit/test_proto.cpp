@@ -362,7 +362,9 @@ TEST(Proto, AHeaderClaimingMoreThanThePayloadHoldsIsRefusedUnsized) {
                                      std::get<Rejection>(decode_status(payload))}) {
       EXPECT_EQ(decoded.reason, DecodeError::kTruncated) << decoded.detail;
       // A string is sized only once its bytes are there (msgpack waits for them first).
-      if (payload != str32) EXPECT_NE(decoded.detail.find("-byte payload holds"), std::string::npos) << decoded.detail;
+      if (payload != str32) {
+        EXPECT_NE(decoded.detail.find("-byte payload holds"), std::string::npos) << decoded.detail;
+      }
     }
   }
   // Within a payload that could hold it, the message's own limit still applies.
