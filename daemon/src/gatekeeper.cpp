@@ -130,6 +130,12 @@ std::int64_t Gatekeeper::established(Door d) const {
          (t.disconnected.load(std::memory_order_relaxed) - t.failed.load(std::memory_order_relaxed));
 }
 
+std::uint64_t Gatekeeper::failed_handshakes() const {
+  std::int64_t failed = 0;
+  for (const Tally& t : tally_) failed += t.failed.load(std::memory_order_relaxed);
+  return static_cast<std::uint64_t>(failed);
+}
+
 std::int64_t Gatekeeper::handshaking(Door d) const {
   const Tally& t = tally_[d];
   return t.accepted.load(std::memory_order_relaxed) - t.succeeded.load(std::memory_order_relaxed) -
@@ -145,7 +151,7 @@ std::int64_t Gatekeeper::room_taken(Door d) {
 
 std::string Gatekeeper::refusal(Door door, std::int64_t taken, int max_connections, bool curve,
                                 const std::string& mechanism, const std::string& raw_key, const Keys& keys) {
-  if (taken > max_connections)
+  if (full(taken, max_connections))
     return fmt::format("{} connections already (zmq.max_connections = {})", taken - 1, max_connections);
   if (!curve) return {};
   if (mechanism != "CURVE") return fmt::format("mechanism {}, not CURVE", mechanism);
@@ -195,7 +201,6 @@ void Gatekeeper::drain_monitor(Monitor& m) {
       if (!admitted_[m.door].empty()) admitted_[m.door].pop_front();  // now among the established
     } else {
       t.failed.fetch_add(1, std::memory_order_relaxed);
-      failed_handshakes_.fetch_add(1, std::memory_order_relaxed);
     }
   }
 }
@@ -223,10 +228,9 @@ void Gatekeeper::answer_zap() {
     std::lock_guard lock(keys_mutex_);
     keys = keys_;
   }
+  const std::int64_t taken = door == kDoors ? 0 : room_taken(door) + 1;
   const std::string why = door == kDoors ? "unknown ZAP domain"
-                                         : refusal(door, room_taken(door) + 1, config_.max_connections, curve(), mechanism,
-                                                   key, *keys);
-  const bool full = why.find("max_connections") != std::string::npos;
+                                         : refusal(door, taken, config_.max_connections, curve(), mechanism, key, *keys);
   zap_.send(zmq::str_buffer("1.0"), zmq::send_flags::sndmore);
   zap_.send(req[1], zmq::send_flags::sndmore);
   zap_.send(zmq::buffer(std::string_view(why.empty() ? "200" : "400")), zmq::send_flags::sndmore);
@@ -235,7 +239,7 @@ void Gatekeeper::answer_zap() {
   zap_.send(zmq::message_t(), zmq::send_flags::none);
   if (why.empty()) admitted_[door].push_back(std::chrono::steady_clock::now());
   if (why.empty() || door == kDoors) return;
-  (full ? refused_full_ : refused_key_).fetch_add(1, std::memory_order_relaxed);
+  (full(taken, config_.max_connections) ? refused_full_ : refused_key_).fetch_add(1, std::memory_order_relaxed);
   log_refusal(door, req[3].to_string(), key, why);
 }
 

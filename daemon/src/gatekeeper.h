@@ -63,7 +63,7 @@ class Gatekeeper {
   std::int64_t handshaking(Door d) const;
   std::uint64_t refused_full() const { return refused_full_.load(std::memory_order_relaxed); }
   std::uint64_t refused_key() const { return refused_key_.load(std::memory_order_relaxed); }
-  std::uint64_t failed_handshakes() const { return failed_handshakes_.load(std::memory_order_relaxed); }
+  std::uint64_t failed_handshakes() const;  ///< every door's, refused ones included
 
   /// The raw 32-byte keys let in on each door; what answer() checks against.
   struct Keys {
@@ -71,6 +71,7 @@ class Gatekeeper {
   };
   /// What the handler answers a handshake: empty if it may proceed, else why not.
   /// `taken` is the room taken on the door, this connection included.
+  static bool full(std::int64_t taken, int max_connections) { return taken > max_connections; }
   static std::string refusal(Door door, std::int64_t taken, int max_connections, bool curve,
                              const std::string& mechanism, const std::string& raw_key, const Keys& keys);
 
@@ -101,7 +102,7 @@ class Gatekeeper {
   /// Per door, when each recent admission was answered: it takes room until its handshake
   /// succeeds (the oldest is retired on each success) or a second has passed.
   std::array<std::deque<std::chrono::steady_clock::time_point>, kDoors> admitted_;  // handler thread
-  std::atomic<std::uint64_t> refused_full_{0}, refused_key_{0}, failed_handshakes_{0};
+  std::atomic<std::uint64_t> refused_full_{0}, refused_key_{0};
   std::array<std::chrono::steady_clock::time_point, kDoors> last_logged_{};  // handler thread
   std::array<std::uint64_t, kDoors> unlogged_{};                             // handler thread
   std::thread thread_;
