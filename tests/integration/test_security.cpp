@@ -235,7 +235,8 @@ TEST(ConnectionLimit, ThousandsOfSilentConnectionsNeitherExhaustDescriptorsNorSp
     EXPECT_LT(Clock::now() - asked, 1s);
     accepted = count(reply->status->connections, "handshaking");
   }
-  EXPECT_EQ(accepted, static_cast<std::uint64_t>(kSilent)) << "descriptors ran out before every connection was taken";
+  // At least: a control request of this test's own may be in its handshake too.
+  EXPECT_GE(accepted, static_cast<std::uint64_t>(kSilent)) << "descriptors ran out before every connection was taken";
   const double cpu_before = cpu_seconds(d.process().pid());
   std::this_thread::sleep_for(500ms);
   const double cpu_used = cpu_seconds(d.process().pid()) - cpu_before;
