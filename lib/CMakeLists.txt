@@ -7,6 +7,8 @@ add_library(phasecast
   src/error.cpp
   src/version.cpp
   src/mocap.cpp
+  src/skeleton.cpp
+  src/bvh.cpp
   src/gp.cpp
   src/model.cpp
   src/filter.cpp
@@ -51,6 +53,6 @@ foreach(engine phasecast phasecast_training)
   # result: nothing here reads errno or the floating-point exception flags, and neither
   # lets the compiler reorder arithmetic (that is -ffast-math's -fassociative-math).
   target_compile_options(${engine} PRIVATE -fno-math-errno -fno-trapping-math)
-  target_link_libraries(${engine} PRIVATE msgpackc-cxx ZLIB::ZLIB ${SLEEF_LIBRARY} phasecast_warnings)
+  target_link_libraries(${engine} PRIVATE msgpackc-cxx ZLIB::ZLIB fmt::fmt ${SLEEF_LIBRARY} phasecast_warnings)
 endforeach()
 set_source_files_properties(src/version.cpp PROPERTIES COMPILE_DEFINITIONS PHASECAST_VERSION="${PROJECT_VERSION}")

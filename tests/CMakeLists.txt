@@ -4,6 +4,8 @@ include(GoogleTest)
 # Fast unit tests on synthetic data made inside each test.
 add_executable(phasecast_unit_tests
   unit/test_mocap.cpp
+  unit/test_skeleton.cpp
+  unit/test_bvh.cpp
   unit/test_signal.cpp
   unit/test_alignment.cpp
   unit/test_gp.cpp
@@ -66,14 +68,14 @@ gtest_discover_tests(phasecast_integration_tests DISCOVERY_TIMEOUT 60 PROPERTIES
 
 # Run-time properties (allocation counting replaces malloc: its own binary).
 find_package(Threads REQUIRED)
-add_executable(phasecast_runtime_tests unit/test_estimator_runtime.cpp)
+add_executable(phasecast_runtime_tests unit/test_runtime.cpp)
 target_link_libraries(phasecast_runtime_tests PRIVATE phasecast_training GTest::gtest_main Threads::Threads phasecast_warnings)
 target_include_directories(phasecast_runtime_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 gtest_discover_tests(phasecast_runtime_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
 # Data tests on the real CMU trials (PHASECAST_DATA, default ../shared/data beside the
 # checkout). They skip with a visible message when the data is absent.
-add_executable(phasecast_data_tests data/test_cmu.cpp)
+add_executable(phasecast_data_tests data/test_cmu.cpp data/test_kinematics.cpp)
 target_link_libraries(phasecast_data_tests PRIVATE phasecast_training GTest::gtest_main nlohmann_json::nlohmann_json
                       phasecast_warnings)
 target_include_directories(phasecast_data_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -49,6 +49,115 @@ Eigen::MatrixXd joints_in_layout(const MotionClip& clip, const std::vector<std::
   return out;
 }
 
+Eigen::MatrixXd skeleton_frames(const MotionClip& clip) {
+  if (!clip.skeleton) throw Error("trial " + clip.name + " has no skeleton, so its joints have no positions");
+  const Skeleton& skeleton = *clip.skeleton;
+  Eigen::MatrixXd out = skeleton.rest_values.transpose().replicate(clip.frames(), 1);
+  auto place = [&](const std::vector<std::string>& names, const Eigen::MatrixXd& values) {
+    for (size_t i = 0; i < names.size(); ++i) {
+      const int c = skeleton.find_channel(names[i]);
+      if (c < 0) throw Error("trial " + clip.name + ": channel '" + names[i] + "' is not in its skeleton " + skeleton.name);
+      out.col(c) = values.col(static_cast<Eigen::Index>(i));
+    }
+  };
+  place(clip.root_channels, clip.root);
+  place(clip.joint_channels, clip.joints);
+  return out;
+}
+
+namespace {
+
+Axis axis_of(char letter) { return letter == 'x' || letter == 'X' ? Axis::x : letter == 'y' || letter == 'Y' ? Axis::y : Axis::z; }
+
+/// C from ASF `axis` angles: order "XYZ" means Rz(az) Ry(ay) Rx(ax).
+Eigen::Matrix3d asf_axis_rotation(const Eigen::Vector3d& angles_deg, const std::string& order) {
+  Eigen::Matrix3d c = Eigen::Matrix3d::Identity();
+  for (char letter : order) c = axis_rotation(axis_of(letter), angles_deg(static_cast<int>(axis_of(letter)))) * c;
+  return c;
+}
+
+/// Joint `joint` of `skeleton` takes the dofs in the listed order as channels named
+/// `<joint>.<dof>`; its rotations multiply in the reverse order (d1 d2 d3: R_d3 R_d2 R_d1).
+void add_asf_channels(Skeleton& skeleton, int joint, const std::vector<std::string>& dofs) {
+  SkeletonJoint& j = skeleton.joints[static_cast<size_t>(joint)];
+  for (const std::string& dof : dofs) {
+    const int c = skeleton.channel_count();
+    const Axis axis = axis_of(dof[1]);
+    skeleton.channels.push_back({j.name + "." + dof, joint, dof[0] == 'r', axis});
+    if (dof[0] == 'r') j.rotation_channels.insert(j.rotation_channels.begin(), c);
+    else j.translation_channel[static_cast<size_t>(axis)] = c;
+  }
+}
+
+/// How deep :hierarchy may nest (a human skeleton is about 10 bones deep); deeper is an error.
+constexpr int kMaxAsfDepth = 256;
+
+struct AsfWalk {
+  const AsfSkeleton& asf;
+  double unit_m;
+  std::vector<char> reached;  ///< per ASF bone
+};
+
+void add_asf_bone(AsfWalk& walk, const std::string& bone_name, int parent, const Eigen::Vector3d& offset_m, int depth,
+                  Skeleton& skeleton) {
+  const AsfSkeleton& asf = walk.asf;
+  const AsfBone& bone = *asf.find_bone(bone_name);
+  char& reached = walk.reached[static_cast<size_t>(&bone - asf.bones.data())];
+  if (reached) throw Error(asf.source + ": :hierarchy reaches bone '" + bone.name + "' twice (two parents or a cycle)");
+  if (depth > kMaxAsfDepth) throw Error(asf.source + ": :hierarchy nests deeper than " + std::to_string(kMaxAsfDepth) + " bones");
+  reached = 1;
+  for (const std::string& dof : bone.dofs)
+    if (dof[0] != 'r')
+      throw Error(asf.source + ": bone '" + bone.name + "' has dof '" + dof +
+                  "'; forward kinematics supports rotation dofs only below the root");
+  const int joint = skeleton.joint_count();
+  SkeletonJoint j;
+  j.name = bone.name;
+  j.parent = parent;
+  j.offset_m = offset_m;
+  j.pre_rotation = asf_axis_rotation(bone.axis_deg, bone.axis_order);
+  skeleton.joints.push_back(std::move(j));
+  add_asf_channels(skeleton, joint, bone.dofs);
+  const Eigen::Vector3d bone_m = bone.direction * bone.length * walk.unit_m;
+  bool has_children = false;
+  for (const auto& [name, children] : asf.hierarchy) {
+    if (name != bone.name) continue;
+    for (const std::string& child : children) add_asf_bone(walk, child, joint, bone_m, depth + 1, skeleton);
+    has_children = has_children || !children.empty();
+  }
+  if (!has_children) {
+    SkeletonJoint end;
+    end.name = bone.name + "_end";
+    end.parent = joint;
+    end.end_site = true;
+    end.offset_m = bone_m;
+    skeleton.joints.push_back(std::move(end));
+  }
+}
+
+}  // namespace
+
+Skeleton skeleton_from_asf(const AsfSkeleton& asf) {
+  Skeleton skeleton;
+  skeleton.name = asf.source;
+  skeleton.length_unit_m = 0.0254 / asf.length_unit;
+  SkeletonJoint root;
+  root.name = "root";
+  root.offset_m = asf.root_position * skeleton.length_unit_m;
+  root.pre_rotation = asf_axis_rotation(asf.root_orientation_deg, asf.root_axis);
+  skeleton.joints.push_back(std::move(root));
+  add_asf_channels(skeleton, 0, asf.root_order);
+  AsfWalk walk{asf, skeleton.length_unit_m, std::vector<char>(asf.bones.size(), 0)};
+  for (const auto& [name, children] : asf.hierarchy)
+    if (name == "root")
+      for (const std::string& child : children) add_asf_bone(walk, child, 0, Eigen::Vector3d::Zero(), 1, skeleton);
+  for (size_t b = 0; b < asf.bones.size(); ++b)
+    if (!walk.reached[b]) throw Error(asf.source + ": bone '" + asf.bones[b].name + "' is not reached from the root in :hierarchy");
+  finish_skeleton(skeleton);
+  skeleton.validate();
+  return skeleton;
+}
+
 const AsfBone* AsfSkeleton::find_bone(std::string_view bone_name) const {
   for (const auto& b : bones)
     if (b.name == bone_name) return &b;
@@ -464,6 +573,7 @@ MotionClip parse_amc_text(std::string_view text, const std::string& source,
   MotionClip clip = amc_clip(frames, layout, order, skeleton, degrees);
   clip.name = std::filesystem::path(source).stem().string();
   clip.rate_hz = rate_hz;
+  clip.skeleton = std::make_shared<const Skeleton>(skeleton_from_asf(skeleton));
   return clip;
 }
 

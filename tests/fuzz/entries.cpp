@@ -6,6 +6,7 @@
 #include "config.h"
 #include "phasecast/proto/curve.h"
 #include "phasecast/error.h"
+#include "phasecast/bvh.h"
 #include "phasecast/mocap.h"
 #include "phasecast/model.h"
 #include "phasecast/proto/messages.h"
@@ -60,7 +61,16 @@ void model(const std::uint8_t* data, std::size_t size) {
 
 void mocap(const std::uint8_t* data, std::size_t size) {
   try {
-    (void)parse_asf_text(text(data, size), "fuzz.asf");
+    (void)skeleton_from_asf(parse_asf_text(text(data, size), "fuzz.asf"));
+  } catch (const Error&) {
+  }
+  try {  // a BVH file, its clip and its pose in the first frame
+    const BvhMotion motion = parse_bvh_text(text(data, size), "fuzz.bvh");
+    SkeletonPose pose(motion.skeleton);
+    if (motion.frames.rows() > 0) {
+      forward_kinematics(motion.skeleton, motion.frames.row(0).transpose(), pose);
+      (void)motion_clip(motion, "fuzz");
+    }
   } catch (const Error&) {
   }
   try {

@@ -14,7 +14,7 @@ namespace phasecast::fuzz {
 void pose(const std::uint8_t* data, std::size_t size);     ///< the pose decoder, topic from the first bytes
 void control(const std::uint8_t* data, std::size_t size);  ///< control requests, replies and status
 void model(const std::uint8_t* data, std::size_t size);    ///< the model file decoder
-void mocap(const std::uint8_t* data, std::size_t size);    ///< the ASF parser, then AMC on a fixed skeleton
+void mocap(const std::uint8_t* data, std::size_t size);    ///< the ASF and BVH parsers, then AMC on a fixed skeleton
 void config(const std::uint8_t* data, std::size_t size);   ///< the daemon's TOML configuration, and a CURVE certificate
 void frame(const std::uint8_t* data, std::size_t size);    ///< the daemon's per-frame path on the shipped model
 

@@ -1,5 +1,5 @@
-// Run-time properties of the estimator: no heap allocation per frame after warm-up
-// (malloc counted, so Eigen's temporaries count too),
+// Run-time properties of the engine: no heap allocation per frame after warm-up in the
+// estimator and in forward kinematics (malloc counted, so Eigen's temporaries count too),
 // and independent estimators on many threads giving the same results as one thread.
 #include <gtest/gtest.h>
 
@@ -8,11 +8,43 @@
 #include "malloc_counting.h"
 #include "model_fixture.h"
 #include "phasecast/estimator.h"
+#include "phasecast/skeleton.h"
 
 namespace phasecast {
 namespace {
 
 using test::kTwoPi;
+
+TEST(SkeletonRuntime, ForwardKinematicsAndItsJacobianAllocateNothing) {
+  ASSERT_TRUE(test::counting_works());
+  Skeleton s;
+  s.name = "chain";
+  for (int j = 0; j < 20; ++j) {
+    SkeletonJoint joint;
+    joint.name = "j";
+    joint.name += std::to_string(j);
+    joint.parent = j - 1;
+    joint.offset_m = Eigen::Vector3d(0.1, 0.02, 0.0);
+    for (Axis axis : {Axis::z, Axis::x, Axis::y}) {
+      joint.rotation_channels.push_back(s.channel_count());
+      s.channels.push_back({joint.name + ".r" + "xyz"[static_cast<int>(axis)], j, true, axis});
+    }
+    s.joints.push_back(joint);
+  }
+  finish_skeleton(s);
+  s.validate();
+  SkeletonPose pose(s);
+  Eigen::MatrixXd dx_dv(3 * s.joint_count(), s.channel_count());
+  Eigen::VectorXd values = Eigen::VectorXd::LinSpaced(s.channel_count(), -40.0, 40.0);
+  const long before = test::allocations();
+  for (int frame = 0; frame < 100; ++frame) {
+    values.array() += 0.5;
+    forward_kinematics(s, values, pose);
+    position_jacobian(s, pose, dx_dv);
+  }
+  EXPECT_EQ(test::allocations() - before, 0) << "heap allocations in 100 frames of forward kinematics and Jacobian";
+  EXPECT_GT(pose.positions_m.col(19).norm(), 0.1);
+}
 
 std::vector<Eigen::VectorXd> stream(const Model& m, const Eigen::VectorXd& w, double omega, int frames) {
   std::vector<Eigen::VectorXd> out;
