@@ -61,6 +61,42 @@ void pack_hyper(Packer& pk, const GpHyper& h) {
   field(pk, "b4_noise_precision", h.noise_precision);
 }
 
+Eigen::VectorXd as_numbers(const std::vector<int>& v) {
+  Eigen::VectorXd out(static_cast<Eigen::Index>(v.size()));
+  for (size_t i = 0; i < v.size(); ++i) out(static_cast<Eigen::Index>(i)) = v[i];
+  return out;
+}
+
+/// The skeleton as a map: its joints (parents, offsets, pre-rotations, which channels they
+/// take), each channel's joint and dof, and the rest values.
+void pack_skeleton(Packer& pk, const Skeleton& s) {
+  pk.pack_map(6);
+  field(pk, "name", s.name);
+  field(pk, "length_unit_m", s.length_unit_m);
+  pk.pack(std::string("joints"));
+  pk.pack_array(static_cast<uint32_t>(s.joints.size()));
+  for (const SkeletonJoint& j : s.joints) {
+    pk.pack_map(7);
+    field(pk, "name", j.name);
+    field(pk, "parent", static_cast<int64_t>(j.parent));
+    field(pk, "end_site", static_cast<int64_t>(j.end_site));
+    field(pk, "offset_m", Eigen::VectorXd(j.offset_m));
+    field(pk, "pre_rotation", Eigen::VectorXd(j.pre_rotation.reshaped()));
+    field(pk, "translation_channels", as_numbers({j.translation_channel.begin(), j.translation_channel.end()}));
+    field(pk, "rotation_channels", as_numbers(j.rotation_channels));
+  }
+  std::vector<std::string> dofs;
+  Eigen::VectorXd joints(s.channel_count());
+  for (int c = 0; c < s.channel_count(); ++c) {
+    const SkeletonChannel& ch = s.channels[static_cast<size_t>(c)];
+    joints(c) = ch.joint;
+    dofs.push_back(std::string(ch.rotation ? "r" : "t") + "xyz"[static_cast<int>(ch.axis)]);
+  }
+  field(pk, "channel_joints", joints);
+  field(pk, "channel_dofs", dofs);
+  field(pk, "rest_values", s.rest_values);
+}
+
 uint32_t crc32_of(const char* data, size_t size) {
   return static_cast<uint32_t>(crc32(0L, reinterpret_cast<const Bytef*>(data), static_cast<uInt>(size)));
 }
@@ -89,6 +125,7 @@ class Fields {
     return *it->second;
   }
   Fields map(const std::string& key) const { return Fields(get(key), source_, join(key)); }
+  bool has(const std::string& key) const { return fields_.count(key) > 0; }
 
   double number(const std::string& key) const {
     const auto& o = get(key);
@@ -160,6 +197,65 @@ class Fields {
   std::string source_, path_;
   std::map<std::string, const msgpack::object*> fields_;
 };
+
+/// Entries of `key` as indices: whole numbers in [-1, limit).
+std::vector<int> indices(const Fields& f, const std::string& key, int limit) {
+  std::vector<int> out;
+  const Eigen::VectorXd v = f.vector(key);
+  for (Eigen::Index i = 0; i < v.size(); ++i) {
+    if (!(v(i) >= -1 && v(i) < limit) || v(i) != std::floor(v(i)))
+      f.fail(key, "element " + std::to_string(i) + " is not an index below " + std::to_string(limit));
+    out.push_back(static_cast<int>(v(i)));
+  }
+  return out;
+}
+
+SkeletonJoint read_joint(const Fields& j, int limit) {
+  SkeletonJoint joint;
+  joint.name = j.str("name");
+  joint.parent = static_cast<int>(j.integer("parent") < -1 || j.integer("parent") >= limit ? -2 : j.integer("parent"));
+  joint.end_site = j.integer("end_site") != 0;
+  const Eigen::VectorXd offset = j.vector("offset_m"), pre = j.vector("pre_rotation");
+  if (offset.size() != 3) j.fail("offset_m", "expected 3 numbers");
+  if (pre.size() != 9) j.fail("pre_rotation", "expected 9 numbers (3 x 3, column-major)");
+  joint.offset_m = offset;
+  joint.pre_rotation = pre.reshaped(3, 3);
+  const std::vector<int> translation = indices(j, "translation_channels", limit);
+  if (translation.size() != 3) j.fail("translation_channels", "expected 3 entries");
+  std::copy(translation.begin(), translation.end(), joint.translation_channel.begin());
+  joint.rotation_channels = indices(j, "rotation_channels", limit);
+  return joint;
+}
+
+std::shared_ptr<const Skeleton> read_skeleton(const Fields& f) {
+  constexpr int kMaxEntries = 3 * Model::kMaxChannels;  // joints and channels both
+  auto s = std::make_shared<Skeleton>();
+  s->name = f.str("name");
+  s->length_unit_m = f.number("length_unit_m");
+  const auto& joints = f.array("joints");
+  if (joints.size > static_cast<uint32_t>(kMaxEntries)) f.fail("joints", "more than " + std::to_string(kMaxEntries));
+  for (uint32_t j = 0; j < joints.size; ++j)
+    s->joints.push_back(read_joint(Fields(joints.ptr[j], f.source(), f.join("joints[" + std::to_string(j) + "]")), kMaxEntries));
+  const std::vector<int> channel_joints = indices(f, "channel_joints", s->joint_count());
+  const std::vector<std::string> dofs = f.strings("channel_dofs");
+  if (dofs.size() != channel_joints.size()) f.fail("channel_dofs", "must be as many as channel_joints");
+  for (size_t c = 0; c < dofs.size(); ++c) {
+    const std::string& dof = dofs[c];
+    if (dof.size() != 2 || (dof[0] != 'r' && dof[0] != 't') || dof[1] < 'x' || dof[1] > 'z' || channel_joints[c] < 0)
+      f.fail("channel_dofs", "entry " + std::to_string(c) + " ('" + dof + "') is not one of rx ry rz tx ty tz of a joint");
+    const SkeletonJoint& joint = s->joints[static_cast<size_t>(channel_joints[c])];
+    s->channels.push_back({joint.name + "." + dof, channel_joints[c], dof[0] == 'r', static_cast<Axis>(dof[1] - 'x')});
+  }
+  const Eigen::VectorXd rest = f.vector("rest_values");
+  finish_skeleton(*s);  // the subtree ends follow from the parents; the rest values are the file's
+  s->rest_values = rest;
+  try {
+    s->validate();
+  } catch (const Error& e) {
+    f.fail("", e.what());
+  }
+  return s;
+}
 
 msgpack::object_handle unpack_whole(const char* data, size_t size, const std::string& source,
                                     const std::string& what) {
@@ -311,6 +407,11 @@ void Model::validate() const {
   }
   require(std::isfinite(q_omega) && q_omega >= 0, "q_omega must be >= 0", q_omega);
   require(std::isfinite(q_phase) && q_phase >= 0, "q_phase must be >= 0", q_phase);
+  if (skeleton) {
+    skeleton->validate();
+    for (const auto& c : channels)
+      if (skeleton->find_channel(c) < 0) bad("channel '" + c + "' is not a channel of the skeleton " + skeleton->name);
+  }
   require(omega_min > 0 && omega_min <= omega_max && omega_max <= kMaxOmegaRadS,
           "omega range must satisfy 0 < omega_min <= omega_max <= " + number_text(kMaxOmegaRadS) + " rad/s",
           omega_min > 0 && omega_min <= omega_max ? omega_max : omega_min);
@@ -320,7 +421,7 @@ std::vector<std::uint8_t> encode_model(const Model& m) {
   m.validate();
   msgpack::sbuffer payload;
   Packer pk(payload);
-  pk.pack_map(13);
+  pk.pack_map(m.skeleton ? 14 : 13);
   field(pk, "producer", m.producer);
   field(pk, "channels", m.channels);
   field(pk, "rate_hz", m.rate_hz);
@@ -351,6 +452,10 @@ std::vector<std::uint8_t> encode_model(const Model& m) {
   field(pk, "q_phase", m.q_phase);
   field(pk, "r_deg2", m.r_deg2);
   field(pk, "omega_range", Eigen::VectorXd(Eigen::Vector2d(m.omega_min, m.omega_max)));
+  if (m.skeleton) {
+    pk.pack(std::string("skeleton"));
+    pack_skeleton(pk, *m.skeleton);
+  }
 
   msgpack::sbuffer file;
   Packer outer(file);
@@ -429,6 +534,7 @@ Model decode_model(const std::vector<std::uint8_t>& bytes, const std::string& so
   if (range.size() != 2) f.fail("omega_range", "expected [min, max]");
   m.omega_min = range(0);
   m.omega_max = range(1);
+  if (f.has("skeleton")) m.skeleton = read_skeleton(f.map("skeleton"));
   try {
     m.validate();
   } catch (const Error& e) {

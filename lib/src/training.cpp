@@ -397,6 +397,7 @@ Model train_model(const std::vector<MotionClip>& clips, const TrainOptions& opt,
   const BilinearFactors factors = factorise(pl, cycles);                 // 3. factorise (eq. 6-10)
   Model model = fit_bases(pl, factors, layout);                          // 4. GP bases (eq. 11)
   fit_styles_and_noise(pl, trials, factors, model);                      // 5. styles, R, Q
+  model.skeleton = clips[0].skeleton;  // the layout's own: every channel is one of its channels
   model.validate();
   if (report_out) *report_out = std::move(pl.report);
   return model;

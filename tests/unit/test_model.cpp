@@ -163,6 +163,68 @@ TEST(ModelFile, ANonFiniteNumberWithAValidChecksumIsRefusedByName) {
   expect_decode_error(test::with_payload_number(good, {"phases"}, 1e9), "phases");
 }
 
+/// small_model() with its four channels those of a chain of four joints (j0..j3, each
+/// with rz; j0 also with tx and ty), the skeleton it names.
+Model model_on_skeleton() {
+  Model m = small_model();
+  auto s = std::make_shared<Skeleton>();
+  s->name = "four.bvh";
+  s->length_unit_m = 0.01;
+  m.channels.clear();
+  for (int j = 0; j < 4; ++j) {
+    SkeletonJoint joint;
+    joint.name = "j" + std::to_string(j);
+    joint.parent = j - 1;
+    joint.offset_m = Eigen::Vector3d(0.1 * j, 0.0, 0.02);
+    joint.pre_rotation = axis_rotation(Axis::y, 10.0 * j);
+    if (j == 0) {
+      joint.translation_channel = {0, 1, -1};
+      s->channels.push_back({"j0.tx", 0, false, Axis::x});
+      s->channels.push_back({"j0.ty", 0, false, Axis::y});
+    }
+    joint.rotation_channels.push_back(s->channel_count());
+    s->channels.push_back({joint.name + ".rz", j, true, Axis::z});
+    m.channels.push_back(joint.name + ".rz");
+    s->joints.push_back(joint);
+  }
+  finish_skeleton(*s);
+  m.skeleton = s;
+  return m;
+}
+
+TEST(ModelFile, TheSkeletonRoundTripsAndIsOptional) {
+  const Model m = model_on_skeleton();
+  const Model back = decode_model(encode_model(m), "m.pcm");
+  ASSERT_TRUE(back.skeleton);
+  EXPECT_EQ(encode_model(back), encode_model(m));
+  SkeletonPose a(*m.skeleton), b(*back.skeleton);
+  const Eigen::VectorXd v = Eigen::VectorXd::LinSpaced(m.skeleton->channel_count(), -30.0, 50.0);
+  forward_kinematics(*m.skeleton, v, a);
+  forward_kinematics(*back.skeleton, v, b);
+  EXPECT_EQ(a.positions_m, b.positions_m);
+  EXPECT_EQ(back.skeleton->rest_values, m.skeleton->rest_values);
+  EXPECT_FALSE(decode_model(encode_model(small_model()), "m.pcm").skeleton) << "a model without one stays without";
+}
+
+TEST(ModelFile, ABrokenSkeletonIsRefusedByName) {
+  const auto good = encode_model(model_on_skeleton());
+  expect_decode_error(test::with_payload_number(good, {"skeleton", "joints", 2, "parent"}, 7.0), "skeleton");
+  expect_decode_error(test::with_payload_number(good, {"skeleton", "joints", 1, "rotation_channels", 0}, 1e12),
+                      "model field 'skeleton.joints[1].rotation_channels': element 0 is not an index");
+  expect_decode_error(test::with_payload_number(good, {"skeleton", "joints", 1, "pre_rotation", 0}, 3.0),
+                      "pre-rotation is not a rotation");
+  expect_decode_error(test::with_payload_number(good, {"skeleton", "rest_values", 0}, std::nan("")), "rest values");
+  Model lacking = model_on_skeleton();
+  lacking.channels[3] = "elsewhere.rz";
+  try {
+    lacking.validate();
+    FAIL() << "a channel outside the skeleton passed";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("channel 'elsewhere.rz' is not a channel of the skeleton four.bvh"), std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(Model, ValidateNamesTheFirstWrongValue) {
   auto error = [](const Model& m) {
     try {

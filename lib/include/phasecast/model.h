@@ -11,10 +11,12 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "phasecast/gp.h"
+#include "phasecast/skeleton.h"
 
 namespace phasecast {
 
@@ -53,6 +55,10 @@ struct Model {
   double omega_min = 0.0;             ///< slowest training cycle, rad/s
   double omega_max = 0.0;             ///< fastest training cycle, rad/s
   std::string producer;               ///< program and version that trained it
+  /// The skeleton of the first training trial (every channel above is one of its
+  /// channels), or null for a model trained on clips without one. Optional in the file:
+  /// a model written before it existed loads without it, and older readers skip it.
+  std::shared_ptr<const Skeleton> skeleton;
   std::uint32_t crc32 = 0;            ///< payload checksum as read from / written to the file
 
   int style_count() const { return static_cast<int>(bases.size()); }
@@ -65,7 +71,8 @@ struct Model {
 
   /// Throws Error naming the first field that is wrong: dimensions that disagree or exceed
   /// the bounds above, a value that is not finite, or one out of its range (a rate,
-  /// speed, noise or GP hyperparameter that is not positive, duplicate channel names).
+  /// speed, noise or GP hyperparameter that is not positive, duplicate channel names, a
+  /// skeleton that is inconsistent or lacks a channel).
   void validate() const;
 };
 
