@@ -75,7 +75,7 @@ gtest_discover_tests(phasecast_runtime_tests DISCOVERY_TIMEOUT 60 PROPERTIES LAB
 
 # Data tests on the real CMU trials (PHASECAST_DATA, default ../shared/data beside the
 # checkout). They skip with a visible message when the data is absent.
-add_executable(phasecast_data_tests data/test_cmu.cpp data/test_kinematics.cpp)
+add_executable(phasecast_data_tests data/test_cmu.cpp data/test_kinematics.cpp data/test_bandai.cpp)
 target_link_libraries(phasecast_data_tests PRIVATE phasecast_training GTest::gtest_main nlohmann_json::nlohmann_json
                       phasecast_warnings)
 target_include_directories(phasecast_data_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -23,6 +23,40 @@ inline std::filesystem::path cmu_dir() { return data_root() / "cmu"; }
 
 inline bool have_cmu() { return std::filesystem::exists(cmu_dir() / "MANIFEST.tsv"); }
 
+inline std::filesystem::path bandai_dir() { return data_root() / "bandai"; }
+
+inline bool have_bandai() { return std::filesystem::exists(bandai_dir() / "MANIFEST.tsv"); }
+
+#define PHASECAST_REQUIRE_BANDAI()                                                                   \
+  do {                                                                                               \
+    if (!::phasecast::test::have_bandai())                                                           \
+      GTEST_SKIP() << "Bandai Namco data not found at " << ::phasecast::test::bandai_dir()           \
+                   << " (set PHASECAST_DATA to the folder holding bandai/MANIFEST.tsv)";             \
+  } while (0)
+
+/// One take of bandai/MANIFEST.tsv.
+struct BandaiTake {
+  std::string file, motion, style, take;
+  int frames = 0;
+  double frame_time_s = 0;
+};
+
+inline std::vector<BandaiTake> bandai_manifest() {
+  std::ifstream in(bandai_dir() / "MANIFEST.tsv");
+  std::vector<BandaiTake> rows;
+  std::string line;
+  std::getline(in, line);  // header: file motion style take frames frame_time_s sha256
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    std::string cell;
+    while (std::getline(ss, cell, '\t')) f.push_back(cell);
+    if (f.size() < 6) continue;
+    rows.push_back({f[0], f[1], f[2], f[3], std::stoi(f[4]), std::stod(f[5])});
+  }
+  return rows;
+}
+
 #define PHASECAST_REQUIRE_DATA()                                                                     \
   do {                                                                                               \
     if (!::phasecast::test::have_cmu())                                                              \

@@ -262,6 +262,11 @@ void parse_motion(LineCursor& in, const std::string& source, BvhMotion& motion) 
 
 }  // namespace
 
+double BvhMotion::rate_hz() const {
+  const double rate = 1.0 / frame_time_s;
+  return std::abs(rate - std::round(rate)) < 1e-4 * rate ? std::round(rate) : rate;
+}
+
 bool is_bvh_text(std::string_view text) {
   const size_t first = text.find_first_not_of(" \t\r\n");
   return first != std::string_view::npos && text.substr(first, 9) == "HIERARCHY";

@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
+#include <filesystem>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -385,6 +386,15 @@ void fit_styles_and_noise(Pipeline& pl, const std::vector<PreparedTrial>& trials
   pl.say(msg.str());
 }
 
+/// The first clip's skeleton, the layout's own (every channel is one of its channels),
+/// named by its file's name alone: the model's bytes do not depend on where the data sat.
+std::shared_ptr<const Skeleton> recorded_skeleton(const MotionClip& clip) {
+  if (!clip.skeleton) return nullptr;
+  auto skeleton = std::make_shared<Skeleton>(*clip.skeleton);
+  skeleton->name = std::filesystem::path(skeleton->name).filename().string();
+  return skeleton;
+}
+
 }  // namespace
 
 Model train_model(const std::vector<MotionClip>& clips, const TrainOptions& opt, TrainReport* report_out,
@@ -397,7 +407,7 @@ Model train_model(const std::vector<MotionClip>& clips, const TrainOptions& opt,
   const BilinearFactors factors = factorise(pl, cycles);                 // 3. factorise (eq. 6-10)
   Model model = fit_bases(pl, factors, layout);                          // 4. GP bases (eq. 11)
   fit_styles_and_noise(pl, trials, factors, model);                      // 5. styles, R, Q
-  model.skeleton = clips[0].skeleton;  // the layout's own: every channel is one of its channels
+  model.skeleton = recorded_skeleton(clips[0]);
   model.validate();
   if (report_out) *report_out = std::move(pl.report);
   return model;

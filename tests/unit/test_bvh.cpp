@@ -112,7 +112,7 @@ TEST(Bvh, ClipSplitsTheRootChainFromTheJoints) {
   const std::vector<std::string> expected{"Left Leg.001.rx", "Left Leg.001.ry", "Left Leg.001.rz", "Spine.rz", "Spine.rx",
                                           "Spine.ry"};
   EXPECT_EQ(clip.joint_channels, expected);
-  EXPECT_DOUBLE_EQ(clip.rate_hz, 1 / 0.0333333);
+  EXPECT_EQ(clip.rate_hz, 30.0) << "0.0333333 s is 1/30 s written with 6 digits";
   EXPECT_EQ(clip.joints.rows(), 2);
   EXPECT_DOUBLE_EQ(clip.joints(0, 0), 90.0);
   // Every frame of the clip back on its skeleton: Spine's translation from the first frame.

@@ -25,10 +25,10 @@ struct EvalArgs {
   double horizon_s = 0.5;
   std::optional<double> lambda;
   double adapt_s = 1.67;
-  double input_rate_hz = 120.0;
   std::optional<double> stream_rate_hz;
   bool bounds = false;
-  std::optional<std::filesystem::path> asf, json, csv, plot;
+  std::optional<std::filesystem::path> json, csv, plot;
+  MotionInputs inputs;
   std::vector<std::filesystem::path> files;
 };
 
@@ -112,7 +112,7 @@ EstimatorConfig estimator_config(const EvalArgs& a) {
 /// The files as segments in the model's channel layout, at its rate (and at --stream-rate).
 std::vector<Segment> load_segments(const EvalArgs& a, const Model& model) {
   std::vector<Segment> segments;
-  for (const auto& clip : load_trials(a.files, a.asf, a.input_rate_hz)) {
+  for (const auto& clip : load_trials(a.files, a.inputs)) {
     const Eigen::MatrixXd joints = joints_in_layout(clip, model.channels);
     segments.push_back({clip.name, resample(joints, clip.rate_hz, model.rate_hz),
                         a.stream_rate_hz ? resample(joints, clip.rate_hz, *a.stream_rate_hz) : Eigen::MatrixXd()});
@@ -214,7 +214,7 @@ void run_eval(const EvalArgs& a) {
 
 void add_eval(CLI::App& app) {
   auto args = std::make_shared<EvalArgs>();
-  CLI::App* cmd = app.add_subcommand("eval", "Forecast accuracy on AMC trials against zero-velocity, constant-velocity "
+  CLI::App* cmd = app.add_subcommand("eval", "Forecast accuracy on motion trials (BVH or AMC) against zero-velocity, constant-velocity "
                                              "and average-model baselines.");
   cmd->footer(
       "online: the files are played back to back as one stream (no reset at the switches),\n"
@@ -237,9 +237,6 @@ void add_eval(CLI::App& app) {
       ->check(CLI::IsMember({"default", "paper"}));
   cmd->add_option("--horizon", args->horizon_s, "forecast horizon, seconds")->capture_default_str()->check(CLI::PositiveNumber);
   cmd->add_option("--lambda", args->lambda, "forgetting factor of the on-line EM, (0, 1]")->check(CLI::Range(1e-6, 1.0));
-  cmd->add_option("--input-rate", args->input_rate_hz, "capture rate of the AMC files, Hz")
-      ->capture_default_str()
-      ->check(CLI::PositiveNumber);
   cmd->add_option("--stream-rate", args->stream_rate_hz,
                   "online: feed the files at this many frames per second (a mocap system's rate; default the "
                   "model's); forecasts keep the model's step and are scored on the frames that fall on its grid")
@@ -249,14 +246,14 @@ void add_eval(CLI::App& app) {
                 "phase the filter reached and at the phase it forecast, and from its other cycles only (each true "
                 "frame's own half-cycle either side left out) at the phase reached: what knowing the person's "
                 "cycle would give");
-  cmd->add_option("--asf", args->asf, "skeleton for every file (default <subject>.asf beside each)")->check(CLI::ExistingFile);
+  add_motion_options(cmd, args->inputs);
   cmd->add_option("--json", args->json, "write the results as JSON");
   cmd->add_option("--csv", args->csv,
                   "write per-frame horizon errors as CSV (for plots): the model's and the baselines' RMSE, the "
                   "model's stated sd and its +-2 std coverage; joint traces beside it in <stem>-joints.csv");
   cmd->add_option("--plot", args->plot, "draw the 0.5 s error over time (like the paper's Fig. 4) to a PNG, "
                                         "and three joints' traces to <stem>-joints.png (plot_eval.py, matplotlib)");
-  cmd->add_option("files", args->files, "AMC files")->required()->check(CLI::ExistingFile);
+  cmd->add_option("files", args->files, "trials: BVH or AMC files")->required()->check(CLI::ExistingFile);
   cmd->callback([args] { run_eval(*args); });
 }
 

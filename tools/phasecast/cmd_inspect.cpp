@@ -1,4 +1,5 @@
-// phasecast inspect: everything a model file holds, for people (text) and programs (JSON).
+// phasecast inspect: everything a model file holds, and how phasecast reads a motion file
+// (BVH, AMC, ASF), for people (text) and programs (JSON).
 #include <fmt/format.h>
 
 #include <memory>
@@ -6,6 +7,8 @@
 #include <numbers>
 
 #include "commands.h"
+#include "inputs.h"
+#include "phasecast/error.h"
 #include "phasecast/model.h"
 
 namespace phasecast::cli {
@@ -18,6 +21,19 @@ std::vector<std::vector<double>> rows_of(const Eigen::MatrixXd& m) {
   std::vector<std::vector<double>> out;
   for (Eigen::Index r = 0; r < m.rows(); ++r) out.push_back(to_std(m.row(r).transpose()));
   return out;
+}
+
+nlohmann::ordered_json skeleton_json(const Skeleton& s) {
+  nlohmann::ordered_json j{{"name", s.name}, {"length_unit_m", s.length_unit_m}};
+  j["joints"] = nlohmann::ordered_json::array();
+  for (const auto& joint : s.joints) {
+    const std::string parent = joint.parent < 0 ? "" : s.joints[static_cast<size_t>(joint.parent)].name;
+    j["joints"].push_back({{"name", joint.name}, {"parent", parent}, {"end_site", joint.end_site},
+                           {"offset_m", {joint.offset_m.x(), joint.offset_m.y(), joint.offset_m.z()}}});
+  }
+  j["channels"] = nlohmann::ordered_json::array();
+  for (const auto& c : s.channels) j["channels"].push_back(c.name);
+  return j;
 }
 
 nlohmann::ordered_json to_json(const Model& m, bool weights) {
@@ -54,6 +70,7 @@ nlohmann::ordered_json to_json(const Model& m, bool weights) {
   j["q_phase_rad2_per_s"] = m.q_phase;
   j["r_deg2"] = to_std(m.r_deg2);
   j["omega_range_rad_per_s"] = {m.omega_min, m.omega_max};
+  if (m.skeleton) j["skeleton"] = skeleton_json(*m.skeleton);
   return j;
 }
 
@@ -64,6 +81,11 @@ void print_text(const Model& m) {
   fmt::print("  omega {:.3f}..{:.3f} rad/s (periods {:.3f}..{:.3f} s)\n", m.omega_min, m.omega_max,
              2 * std::numbers::pi / m.omega_max, 2 * std::numbers::pi / m.omega_min);
   fmt::print("  Q: q_omega {:.4g} rad^2/s^3, q_phase {:.4g} rad^2/s\n", m.q_omega, m.q_phase);
+  if (m.skeleton)
+    fmt::print("  skeleton: {} ({} joints, {} channels)\n", m.skeleton->name, m.skeleton->joint_count(),
+               m.skeleton->channel_count());
+  else
+    fmt::print("  skeleton: none recorded (joint positions unknown)\n");
   fmt::print("singular values:");
   for (Eigen::Index k = 0; k < m.singular_values.size(); ++k) fmt::print(" {:.4g}", m.singular_values(k));
   fmt::print("\nmean style:");
@@ -86,21 +108,119 @@ void print_text(const Model& m) {
                d % 3 == 2 || d + 1 == m.channel_count() ? "\n" : "   ");
 }
 
+void print_tree(const Skeleton& s, const std::vector<std::string>& root_channels) {
+  for (int j = 0; j < s.joint_count(); ++j) {
+    const SkeletonJoint& joint = s.joints[static_cast<size_t>(j)];
+    int depth = 0;
+    for (int p = joint.parent; p >= 0; p = s.joints[static_cast<size_t>(p)].parent) ++depth;
+    const size_t channels = joint.rotation_channels.size() + static_cast<size_t>(std::count_if(
+                                joint.translation_channel.begin(), joint.translation_channel.end(), [](int c) { return c >= 0; }));
+    const bool root = !joint.rotation_channels.empty() &&
+                      std::find(root_channels.begin(), root_channels.end(),
+                                s.channels[static_cast<size_t>(joint.rotation_channels[0])].name) != root_channels.end();
+    fmt::print("  {:<{}}{:<{}} {}\n", "", 2 * depth, joint.name, 28 - 2 * std::min(depth, 10),
+               joint.end_site ? "end site" : fmt::format("{} channels{}", channels, root ? " (root)" : ""));
+  }
+}
+
+/// Where the body is in the first frame and how far its root travels (Y up): a check of
+/// the length unit as much as of the take.
+void print_extent(const MotionClip& clip) {
+  const Skeleton& s = *clip.skeleton;
+  const Eigen::MatrixXd values = skeleton_frames(clip);
+  SkeletonPose pose(s);
+  forward_kinematics(s, values.row(0).transpose(), pose);
+  // The body: the last joint of the root (the hips) and everything below it; a scene root
+  // above may be metres away.
+  const int root = s.channels[static_cast<size_t>(s.find_channel(clip.root_channels.back()))].joint;
+  const auto body = pose.positions_m.middleCols(root, s.joints[static_cast<size_t>(root)].subtree_end - root);
+  const Eigen::Vector3d extent = body.rowwise().maxCoeff() - body.rowwise().minCoeff();
+  const auto step = std::max<Eigen::Index>(1, static_cast<Eigen::Index>(clip.rate_hz / 10));
+  double path_m = 0;
+  Eigen::Vector3d last = pose.positions_m.col(root);
+  for (Eigen::Index t = step; t < values.rows(); t += step) {
+    forward_kinematics(s, values.row(t).transpose(), pose);
+    path_m += Eigen::Vector2d(pose.positions_m(0, root) - last.x(), pose.positions_m(2, root) - last.z()).norm();
+    last = pose.positions_m.col(root);
+  }
+  const double span_s = static_cast<double>((values.rows() - 1) / step * step) / clip.rate_hz;
+  fmt::print("first frame: the joints span {:.2f} x {:.2f} x {:.2f} m (x y z); {} travels {:.2f} m{}\n", extent.x(),
+             extent.y(), extent.z(), s.joints[static_cast<size_t>(root)].name, path_m,
+             span_s > 0 ? fmt::format(", {:.2f} m/s over the ground (Y up)", path_m / span_s) : "");
+  if (extent.maxCoeff() < 0.5 || extent.maxCoeff() > 2.5)
+    fmt::print("warning: a person is 0.5-2.5 m tall, this one {:.2f} m: is the length unit right (--bvh-unit)?\n",
+               extent.maxCoeff());
+}
+
+void print_motion(const std::filesystem::path& path, const MotionClip& clip) {
+  const Skeleton& s = *clip.skeleton;
+  fmt::print("{}: {}, {} frames at {:g} Hz ({:.2f} s), length unit {:g} m\n", path.string(),
+             is_bvh_file(path) ? "BVH" : "AMC on " + s.name, clip.frames(), clip.rate_hz, clip.duration_s(),
+             s.length_unit_m);
+  fmt::print("skeleton: {} joints, {} channels\n", s.joint_count(), s.channel_count());
+  print_tree(s, clip.root_channels);
+  auto list = [](const std::vector<std::string>& names) {
+    std::string out;
+    for (const auto& n : names) out += " " + n;
+    return out;
+  };
+  fmt::print("root channels ({}), which place and turn the body:{}\n", clip.root_channels.size(), list(clip.root_channels));
+  fmt::print("joint channels ({}), which a model learns:{}\n", clip.joint_channels.size(), list(clip.joint_channels));
+  print_extent(clip);
+}
+
+nlohmann::ordered_json motion_json(const std::filesystem::path& path, const MotionClip& clip) {
+  return {{"file", path.string()},        {"format", is_bvh_file(path) ? "bvh" : "amc"},
+          {"frames", clip.frames()},      {"rate_hz", clip.rate_hz},
+          {"root_channels", clip.root_channels}, {"joint_channels", clip.joint_channels},
+          {"skeleton", skeleton_json(*clip.skeleton)}};
+}
+
+enum class FileKind { model, motion, asf };
+
+FileKind kind_of(const std::filesystem::path& path) {
+  if (is_bvh_file(path)) return FileKind::motion;
+  const std::string text = read_text_file(path);
+  if (text.find(":bonedata") != std::string::npos) return FileKind::asf;
+  if (text.find(":FULLY-SPECIFIED") != std::string::npos) return FileKind::motion;
+  return FileKind::model;
+}
+
 }  // namespace
 
 void add_inspect(CLI::App& app) {
   struct Args {
-    std::filesystem::path model;
+    std::filesystem::path file;
     bool json = false;
     bool weights = false;
+    MotionInputs inputs;
   };
   auto args = std::make_shared<Args>();
-  CLI::App* cmd = app.add_subcommand("inspect", "Show what a model file holds (text, or JSON with --json).");
-  cmd->add_option("model", args->model, "model file")->required()->check(CLI::ExistingFile);
+  CLI::App* cmd = app.add_subcommand(
+      "inspect", "Show what a model file holds, or how phasecast reads a motion file (BVH, AMC, ASF).");
+  cmd->footer(
+      "For a motion file: its skeleton, which channels place the body (root) and which a model\n"
+      "learns, and the body's size and speed by forward kinematics (to check --bvh-unit).\n"
+      "Examples:\n  phasecast inspect config/default.pcm\n  phasecast inspect --json take.bvh");
+  cmd->add_option("file", args->file, "model file, BVH, AMC or ASF file")->required()->check(CLI::ExistingFile);
   cmd->add_flag("--json", args->json, "print JSON (stable keys, for other tools)");
   cmd->add_flag("--weights", args->weights, "with --json: include the GP weights K^-1 Y (C x D per basis)");
+  add_motion_options(cmd, args->inputs);
   cmd->callback([args] {
-    const Model m = load_model(args->model);
+    const FileKind kind = kind_of(args->file);
+    if (kind == FileKind::asf) {
+      const Skeleton s = skeleton_from_asf(parse_asf(args->file));
+      if (args->json) return fmt::print("{}\n", skeleton_json(s).dump(2));
+      fmt::print("{}: ASF skeleton, {} joints, {} channels, length unit {:g} m\n", s.name, s.joint_count(),
+                 s.channel_count(), s.length_unit_m);
+      return print_tree(s, {});
+    }
+    if (kind == FileKind::motion) {
+      const MotionClip clip = load_trials({args->file}, args->inputs).front();
+      if (args->json) return fmt::print("{}\n", motion_json(args->file, clip).dump(2));
+      return print_motion(args->file, clip);
+    }
+    const Model m = load_model(args->file);
     if (args->json) fmt::print("{}\n", to_json(m, args->weights).dump(2));
     else print_text(m);
   });

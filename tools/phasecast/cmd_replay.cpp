@@ -1,4 +1,4 @@
-// phasecast replay: play AMC trials and recordings into phasecastd as pose streams.
+// phasecast replay: play motion files (BVH, AMC) and recordings into phasecastd as pose streams.
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
@@ -26,11 +26,10 @@ struct ReplayArgs {
   bool max_rate = false;
   bool loop = false;
   bool reset = true;
-  double rate_hz = 60.0;
-  double input_rate_hz = 120.0;
+  std::optional<double> rate_hz;
+  MotionInputs inputs;
   double wait_s = 5.0;
   std::optional<std::string> from_stream;
-  std::optional<std::filesystem::path> asf;
   std::vector<std::filesystem::path> files;
 };
 
@@ -41,14 +40,19 @@ struct Take {
   std::vector<double> t_s;
   std::vector<std::uint64_t> seq;  // relative to the first frame: a recording's gaps are kept
   std::vector<std::vector<double>> q;
+  double frame_s = 1.0 / 60.0;  // the step after its last frame, to the next take's first
+
+  double duration_s() const { return t_s.empty() ? 0.0 : t_s.back() + frame_s; }
 };
 
-Take from_amc(const std::filesystem::path& path, const ReplayArgs& a) {
-  const MotionClip clip = load_trials({path}, a.asf, a.input_rate_hz).front();
-  const Eigen::MatrixXd frames = resample(clip.joints, clip.rate_hz, a.rate_hz);  // T x D
-  Take take{clip.name, clip.joint_channels, {}, {}, {}};
+/// A BVH file at its own rate, an AMC file at 60 Hz (CMU's 120 halved), unless --rate says.
+Take from_motion(const std::filesystem::path& path, const ReplayArgs& a) {
+  const MotionClip clip = load_trials({path}, a.inputs).front();
+  const double rate_hz = a.rate_hz.value_or(is_bvh_file(path) ? clip.rate_hz : 60.0);
+  const Eigen::MatrixXd frames = resample(clip.joints, clip.rate_hz, rate_hz);  // T x D
+  Take take{clip.name, clip.joint_channels, {}, {}, {}, 1.0 / rate_hz};
   for (Eigen::Index i = 0; i < frames.rows(); ++i) {
-    take.t_s.push_back(static_cast<double>(i) / a.rate_hz);
+    take.t_s.push_back(static_cast<double>(i) / rate_hz);
     take.seq.push_back(static_cast<std::uint64_t>(i));
     std::vector<double>& q = take.q.emplace_back(static_cast<std::size_t>(frames.cols()));
     for (Eigen::Index d = 0; d < frames.cols(); ++d) q[static_cast<std::size_t>(d)] = frames(i, d);
@@ -70,7 +74,7 @@ Take from_recording(const std::filesystem::path& path, const ReplayArgs& a) {
     spdlog::warn("{}: {} streams recorded; replaying '{}' (choose with --from-stream)",
                  path.string(), rec.streams.size(), it->first);
   }
-  Take take{path.stem().string() + ":" + it->first, rec.channels, {}, {}, {}};
+  Take take{path.stem().string() + ":" + it->first, rec.channels, {}, {}, {}, 1.0 / a.rate_hz.value_or(60.0)};
   const double t0 = it->second.front().t;
   const std::uint64_t seq0 = it->second.front().seq;
   for (auto& f : it->second) {
@@ -78,6 +82,7 @@ Take from_recording(const std::filesystem::path& path, const ReplayArgs& a) {
     take.seq.push_back(f.seq - seq0);
     take.q.push_back(std::move(f.q));
   }
+  if (take.t_s.size() > 1 && !a.rate_hz) take.frame_s = take.t_s.back() / static_cast<double>(take.seq.back());
   return take;
 }
 
@@ -141,16 +146,17 @@ struct Player {
       }
     }
     if (take.t_s.empty()) return;
-    t_offset += take.t_s.back() + 1.0 / a.rate_hz;  // the next take starts one frame later
+    t_offset += take.duration_s();  // the next take starts one frame later
     seq_offset += take.seq.back() + 1;
   }
 };
 
 void run_replay(const ReplayArgs& a) {
   std::vector<Take> takes;
-  for (const auto& f : a.files) takes.push_back(is_recording(f) ? from_recording(f, a) : from_amc(f, a));
+  for (const auto& f : a.files) takes.push_back(is_recording(f) ? from_recording(f, a) : from_motion(f, a));
   std::size_t total = 0;
-  for (const auto& t : takes) total += t.t_s.size();
+  double total_s = 0;
+  for (const auto& t : takes) total += t.t_s.size(), total_s += t.duration_s();
   const std::vector<std::string> ids = stream_ids(a);
   install_stop_handler();
   zmq::context_t ctx(1);
@@ -158,8 +164,8 @@ void run_replay(const ReplayArgs& a) {
   if (a.reset) reset_streams(ctx, a, ids, keys);
   zmq::socket_t pub =
       connect_pose_publisher(ctx, a.endpoint, std::chrono::milliseconds(static_cast<int>(a.wait_s * 1000)), keys);
-  spdlog::info("replaying {} file(s), {} frames ({:.1f} s at {} Hz) on {} stream(s) '{}'{}, {}", takes.size(), total,
-               total / a.rate_hz, a.rate_hz, ids.size(), ids.front(), ids.size() > 1 ? "..." : "",
+  spdlog::info("replaying {} file(s), {} frames ({:.1f} s) on {} stream(s) '{}'{}, {}", takes.size(), total,
+               total_s, ids.size(), ids.front(), ids.size() > 1 ? "..." : "",
                a.max_rate ? "as fast as possible" : fmt::format("at {}x speed", a.speed));
   Player player{a, ids, pub};
   for (int pass = 0; !g_stop && (pass == 0 || a.loop); ++pass)
@@ -175,12 +181,13 @@ void add_replay(CLI::App& app) {
   auto a = std::make_shared<ReplayArgs>();
   CLI::App* cmd =
       app.add_subcommand("replay",
-                         "Play AMC trials or recordings (from 'listen --record' or 'synth') into "
+                         "Play motion files (BVH, AMC) or recordings (from 'listen --record' or 'synth') into "
                          "phasecastd as pose streams, paced by frame time.");
   cmd->footer(
       "Files play back to back as one stream: seq counts on, and each file starts one frame\n"
-      "after the previous one ends. AMC files are resampled to --rate (the model's rate) and\n"
-      "sent with their channel names, which the daemon matches to the model's. The streams are\n"
+      "after the previous one ends. A BVH file plays at its own rate, an AMC file at 60 Hz\n"
+      "(or both at --rate), sent with their channel names (<joint>.<dof>), which the daemon\n"
+      "matches to the model's; forecasts keep the model's rate. The streams are\n"
       "reset on the daemon first (control endpoint), so a replay may be repeated.\n"
       "Example: phasecast replay --stream walker 08_09.amc 35_18.amc");
   cmd->add_option("--endpoint", a->endpoint, "the daemon's pose endpoint")->capture_default_str();
@@ -198,20 +205,14 @@ void add_replay(CLI::App& app) {
   cmd->add_flag("--max-rate", a->max_rate, "send as fast as possible (no pacing)")->excludes(speed);
   cmd->add_flag("--loop", a->loop, "play the files again and again until interrupted");
   cmd->add_flag("!--no-reset", a->reset, "do not reset the streams on the daemon first");
-  cmd->add_option("--rate", a->rate_hz, "frame rate sent, Hz (the model's rate)")
-      ->capture_default_str()
+  cmd->add_option("--rate", a->rate_hz, "frame rate sent, Hz (default: a BVH file's own, 60 for AMC)")
       ->check(CLI::PositiveNumber);
-  cmd->add_option("--input-rate", a->input_rate_hz, "capture rate of the AMC files, Hz")
-      ->capture_default_str()
-      ->check(CLI::PositiveNumber);
-  cmd->add_option("--asf", a->asf,
-                  "skeleton for every AMC file (default <subject>.asf beside each)")
-      ->check(CLI::ExistingFile);
+  add_motion_options(cmd, a->inputs);
   cmd->add_option("--from-stream", a->from_stream,
                   "which stream of a recording to play (default: the first)");
   cmd->add_option("--wait", a->wait_s, "seconds to wait for the daemon to subscribe")
       ->capture_default_str();
-  cmd->add_option("files", a->files, "AMC files and recordings")
+  cmd->add_option("files", a->files, "BVH and AMC files, and recordings")
       ->required()
       ->check(CLI::ExistingFile);
   cmd->callback([a] { run_replay(*a); });

@@ -1,4 +1,4 @@
-// phasecast train: CMU ASF/AMC trials -> model file (docs/algorithm.md, section 2).
+// phasecast train: motion trials (AMC with its ASF, or BVH) -> model file (docs/algorithm.md, section 2).
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
@@ -17,9 +17,9 @@ namespace {
 
 struct TrainArgs {
   TrainOptions options;
-  double input_rate_hz = 120.0;
+  std::optional<double> rate_hz;
+  MotionInputs inputs;
   std::filesystem::path out;
-  std::optional<std::filesystem::path> asf;
   std::optional<std::filesystem::path> list;
   std::optional<std::filesystem::path> list_base;
   std::vector<std::filesystem::path> files;
@@ -55,25 +55,34 @@ void print_summary(const TrainReport& r, const Model& m, double seconds) {
              2 * std::numbers::pi / m.omega_max, 2 * std::numbers::pi / m.omega_min, seconds);
 }
 
+/// The BVH files' own rate (the first's) when every trial is BVH, else 60 Hz (CMU's 120 halved).
+double default_rate_hz(const std::vector<std::filesystem::path>& files, const std::vector<MotionClip>& clips) {
+  for (const auto& f : files)
+    if (!is_bvh_file(f)) return 60.0;
+  spdlog::info("training at the BVH files' own rate, {:g} Hz (choose another with --rate)", clips.front().rate_hz);
+  return clips.front().rate_hz;
+}
+
 }  // namespace
 
 void add_train(CLI::App& app) {
   auto args = std::make_shared<TrainArgs>();
-  CLI::App* cmd = app.add_subcommand("train", "Train a model from CMU ASF/AMC trials (walks, runs).");
+  CLI::App* cmd = app.add_subcommand("train", "Train a model from motion trials (walks, runs): BVH, or AMC with its ASF.");
   cmd->footer(
-      "Each FILE.amc uses the skeleton <subject>.asf beside it unless --asf is given.\n"
-      "Trials that are not periodic (e.g. a kick) are reported and excluded.\n"
-      "Example:\n  phasecast train --styles 4 --out walk-run.pcm data/cmu/08/08_02.amc data/cmu/35/35_20.amc ...");
+      "A BVH file is known by its content (it starts with HIERARCHY). Each AMC file uses the\n"
+      "skeleton <subject>.asf beside it unless --asf is given. The model learns every rotation\n"
+      "channel below the root (BVH: below the root joint and its single-child descendants, e.g.\n"
+      "a scene root and the hips), named <joint>.<dof> (Spine.rz), and records the first trial's\n"
+      "skeleton. Trials that are not periodic (e.g. a kick) are reported and excluded.\n"
+      "Examples:\n  phasecast train --styles 4 --out walk-run.pcm data/cmu/08/08_02.amc data/cmu/35/35_20.amc ...\n"
+      "  phasecast train --styles 4 --out studio.pcm takes/*.bvh      (trains at the files' own rate)");
   cmd->add_option("--styles,-J", args->options.styles, "style components J")->capture_default_str()->check(CLI::Range(1, 64));
   cmd->add_option("--phases,-C", args->options.phases, "phases per cycle C")->capture_default_str()->check(CLI::Range(8, 4096));
-  cmd->add_option("--rate", args->options.rate_hz, "model frame rate, Hz (trials are resampled)")
-      ->capture_default_str()
+  cmd->add_option("--rate", args->rate_hz,
+                  "model frame rate, Hz; trials are resampled to it (default: the BVH files' own rate, or 60 Hz for AMC)")
       ->check(CLI::PositiveNumber);
-  cmd->add_option("--input-rate", args->input_rate_hz, "capture rate of the AMC files, Hz (CMU: 120)")
-      ->capture_default_str()
-      ->check(CLI::PositiveNumber);
-  cmd->add_option("--asf", args->asf, "skeleton for every trial")->check(CLI::ExistingFile);
-  cmd->add_option("--list", args->list, "file listing AMC paths, one per line ('#' comments)")
+  add_motion_options(cmd, args->inputs);
+  cmd->add_option("--list", args->list, "file listing trial paths, one per line ('#' comments)")
       ->check(CLI::ExistingFile);
   cmd->add_option("--list-base", args->list_base, "directory that relative --list paths start from (default: the list file's)")
       ->check(CLI::ExistingDirectory);
@@ -82,17 +91,18 @@ void add_train(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::Range(1, 100000));
   cmd->add_option("--out,-o", args->out, "model file to write")->required();
-  cmd->add_option("files", args->files, "AMC trials")->check(CLI::ExistingFile);
+  cmd->add_option("files", args->files, "trials: BVH or AMC files")->check(CLI::ExistingFile);
   cmd->callback([args] {
     std::vector<std::filesystem::path> files = args->files;
     if (args->list) {
       const auto listed = read_path_list(*args->list, args->list_base);
       files.insert(files.end(), listed.begin(), listed.end());
     }
-    if (files.empty()) throw Error("train: no AMC files given (pass files or --list FILE)");
+    if (files.empty()) throw Error("train: no trials given (pass BVH or AMC files, or --list FILE)");
     const auto start = std::chrono::steady_clock::now();
     spdlog::info("reading {} trials", files.size());
-    const auto clips = load_trials(files, args->asf, args->input_rate_hz);
+    const auto clips = load_trials(files, args->inputs);
+    args->options.rate_hz = args->rate_hz.value_or(default_rate_hz(files, clips));
     args->options.map_refinement = !args->no_map;
     TrainReport report;
     const Model model = train_model(clips, args->options, &report, [](const std::string& s) { spdlog::info("{}", s); });

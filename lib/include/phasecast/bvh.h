@@ -32,7 +32,9 @@ struct BvhMotion {
   double frame_time_s = 0.0; ///< `Frame Time`
   Eigen::MatrixXd frames;    ///< T x channels, the file's length unit and degrees
 
-  double rate_hz() const { return 1.0 / frame_time_s; }
+  /// 1 / frame_time_s, snapped to a whole number of Hz when within 1e-4 of one: files
+  /// write 1/30 s as 0.0333333, which is 30 Hz, not 30.00003.
+  double rate_hz() const;
 };
 
 /// Parse a BVH file. Throws ParseError naming file, line and what was expected: an
