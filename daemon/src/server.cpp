@@ -205,7 +205,12 @@ proto::DaemonStatus Server::gather_status(bool expire) {
     total.values_out_of_range += s.values_out_of_range;
     for (const auto& [reason, count] : s.dropped) total.dropped[reason] += count;
     std::move(s.streams.begin(), s.streams.end(), std::back_inserter(total.streams));
+    std::move(s.recent_drops.begin(), s.recent_drops.end(), std::back_inserter(total.recent_drops));
   }
+  std::sort(total.recent_drops.begin(), total.recent_drops.end(),
+            [](const auto& a, const auto& b) { return a.age_s < b.age_s; });
+  if (total.recent_drops.size() > proto::DaemonStatus::kRecentDrops)
+    total.recent_drops.resize(proto::DaemonStatus::kRecentDrops);
   if (const auto shed = overloaded_.load(std::memory_order_relaxed)) {
     total.dropped[to_string(Drop::kOverloaded)] += shed;
     total.frames_in += shed;

@@ -152,7 +152,8 @@ struct StreamTable::Stream {
   Stream(const ServingModel& m, std::string stream_id)
       : id(std::move(stream_id)),
         estimator(m.model, m.table, m.estimator),
-        q(m.model->channel_count()) {}
+        q(m.model->channel_count()),
+        ever_sent(static_cast<std::size_t>(m.model->channel_count()), 0) {}
 
   std::string id;
   Estimator estimator;
@@ -169,6 +170,8 @@ struct StreamTable::Stream {
   Clock::time_point last_seen;
   std::vector<std::string> channel_names;  // the last `channels` list seen, and its mapping:
   std::vector<int> channel_map;            // incoming position -> model channel
+  std::vector<int> unnamed;                // model channels the layout leaves out: NaN each frame
+  std::vector<char> ever_sent;             // D: named (or sent by position) in some frame
   std::string error;                       // last per-stream error, for status
 };
 
@@ -189,6 +192,13 @@ StreamTable::Stream* StreamTable::find(std::string_view id) {
 
 Outcome StreamTable::drop(Drop reason, std::string detail, std::string_view stream, Stream* s) {
   ++drops_[static_cast<int>(reason)];
+  RecentDrop& recent = recent_[recent_next_];
+  recent_next_ = (recent_next_ + 1) % recent_.size();
+  recent_count_ = std::min(recent_count_ + 1, recent_.size());
+  recent.stream.assign(stream);
+  recent.reason = reason;
+  recent.detail = detail;
+  recent.at = std::chrono::system_clock::now();
   return charge(reason, std::move(detail), stream, s);
 }
 
@@ -242,34 +252,45 @@ bool StreamTable::map_channels(Stream& s, const proto::PoseFrame& f, std::string
       return false;
     }
     for (int d = 0; d < D; ++d) s.q[d] = bounded(f.q[d]);
+    std::fill(s.ever_sent.begin(), s.ever_sent.end(), 1);
     return true;
   }
-  if (*f.channels != s.channel_names) {  // a new layout: build (and check) its mapping once
-    std::vector<int> map(f.channels->size(), -1);
-    std::vector<bool> seen(D, false);
-    for (std::size_t i = 0; i < map.size(); ++i) {
-      const auto it = model_->channel_index.find((*f.channels)[i]);
-      if (it == model_->channel_index.end()) {
-        why = fmt::format("channel '{}' is not one of the model's", (*f.channels)[i]);
-        return false;
-      }
-      if (seen[it->second]) {
-        why = fmt::format("channel '{}' appears twice", (*f.channels)[i]);
-        return false;
-      }
-      seen[it->second] = true;
-      map[i] = it->second;
-    }
-    for (int d = 0; d < D; ++d)
-      if (!seen[d]) {
-        why = fmt::format("model channel '{}' is missing (send NaN for an unobserved channel)",
-                          model_->model->channels[d]);
-        return false;
-      }
-    s.channel_names = *f.channels;
-    s.channel_map = std::move(map);
-  }
+  if (*f.channels != s.channel_names && !map_layout(s, *f.channels, why)) return false;
+  for (int d : s.unnamed) s.q[d] = std::numeric_limits<double>::quiet_NaN();  // unobserved
   for (std::size_t i = 0; i < s.channel_map.size(); ++i) s.q[s.channel_map[i]] = bounded(f.q[i]);
+  return true;
+}
+
+bool StreamTable::map_layout(Stream& s, const std::vector<std::string>& names, std::string& why) {
+  const int D = model_->model->channel_count();
+  std::vector<int> map(names.size(), -1);
+  std::vector<char> named(static_cast<std::size_t>(D), 0);
+  for (std::size_t i = 0; i < map.size(); ++i) {
+    const auto it = model_->channel_index.find(names[i]);
+    if (it == model_->channel_index.end()) {
+      why = fmt::format("channel '{}' is not one of the model's", names[i]);
+      return false;
+    }
+    if (named[static_cast<std::size_t>(it->second)]) {
+      why = fmt::format("channel '{}' appears twice", names[i]);
+      return false;
+    }
+    named[static_cast<std::size_t>(it->second)] = 1;
+    map[i] = it->second;
+  }
+  if (map.empty()) {
+    why = "the frame names no channel";
+    return false;
+  }
+  // A source that tracks only some of the model's channels (no fingers, no toes): the rest
+  // are unobserved, as NaN would say.
+  s.unnamed.clear();
+  for (int d = 0; d < D; ++d) {
+    if (named[static_cast<std::size_t>(d)]) s.ever_sent[static_cast<std::size_t>(d)] = 1;
+    else s.unnamed.push_back(d);
+  }
+  s.channel_names = names;
+  s.channel_map = std::move(map);
   return true;
 }
 
@@ -466,7 +487,15 @@ void StreamTable::snapshot(Clock::time_point now, proto::DaemonStatus& status) c
     st.omega = s->estimator.omega();
     st.error = s->error;
     st.restarts = s->restarts;
+    for (std::size_t d = 0; d < s->ever_sent.size(); ++d)
+      if (!s->ever_sent[d]) st.channels_never_sent.push_back(model_->model->channels[d]);
     status.streams.push_back(std::move(st));
+  }
+  const auto wall = std::chrono::system_clock::now();
+  for (std::size_t k = 0; k < recent_count_; ++k) {  // newest first
+    const RecentDrop& d = recent_[(recent_next_ + recent_.size() - 1 - k) % recent_.size()];
+    status.recent_drops.push_back(
+        {d.stream, to_string(d.reason), d.detail, std::chrono::duration<double>(wall - d.at).count()});
   }
 }
 

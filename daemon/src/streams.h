@@ -46,7 +46,7 @@ enum class Drop : int {
   kBadValue,
   // Checks against the stream and the model.
   kWrongChannelCount,  ///< q has not the model's D values (and no `channels`)
-  kChannelMismatch,    ///< `channels` names a channel the model lacks, or omits one it has
+  kChannelMismatch,    ///< `channels` names a channel the model lacks, one twice, or none
   kSeqNotIncreasing,
   kTimeNotIncreasing,
   kTooManyStreams,  ///< a new stream beyond streams.max_streams, or beyond the creation rate
@@ -166,8 +166,11 @@ class StreamTable {
     ++out_of_range_;
     return std::numeric_limits<double>::quiet_NaN();
   }
-  /// Map the frame's q into model order (by name when it has `channels`); false on a mismatch.
+  /// Map the frame's q into model order (by name when it has `channels`; the channels a
+  /// named frame leaves out are unobserved); false on a name the model lacks or one given twice.
   bool map_channels(Stream& s, const proto::PoseFrame& frame, std::string& why);
+  /// Build and check the stream's mapping for a new `channels` list (once per layout).
+  bool map_layout(Stream& s, const std::vector<std::string>& names, std::string& why);
   /// Where the frame stands against the stream's last: in order, stale (a duplicate or a
   /// reordering: dropped), a restarted source (seq and t far back: the stream starts
   /// afresh), or an implausible jump ahead (refused unless kJumpFrames in a row agree).
@@ -194,6 +197,14 @@ class StreamTable {
   proto::PoseDecoder decoder_;  // reused for every frame: decoding allocates nothing
   DropCounts drops_{};
   std::uint64_t frames_in_ = 0, forecasts_out_ = 0, created_ = 0, expired_ = 0, restarts_ = 0, out_of_range_ = 0;
+  struct RecentDrop {  // the latest drops, for status (proto::DaemonStatus::recent_drops)
+    std::string stream;
+    Drop reason = Drop::kCount;
+    std::string detail;
+    std::chrono::system_clock::time_point at;
+  };
+  std::array<RecentDrop, proto::DaemonStatus::kRecentDrops> recent_{};
+  std::size_t recent_next_ = 0, recent_count_ = 0;
 };
 
 }  // namespace phasecast::daemon

@@ -57,7 +57,7 @@ void pack_counts(Packer& pk, const char* key, const std::map<std::string, std::u
 }
 
 void pack_status(Packer& pk, const DaemonStatus& s) {
-  pk.pack_map(18);
+  pk.pack_map(19);
   field(pk, "v", kVersion);
   field(pk, "uptime_s", s.uptime_s);
   field(pk, "rss_bytes", s.rss_bytes);
@@ -75,10 +75,19 @@ void pack_status(Packer& pk, const DaemonStatus& s) {
   pack_counts(pk, "connections", s.connections);
   pack_counts(pk, "connections_refused", s.connections_refused);
   pack_counts(pk, "dropped", s.dropped);
+  pk.pack(std::string_view("recent_drops"));
+  pk.pack_array(static_cast<uint32_t>(s.recent_drops.size()));
+  for (const RecentDrop& d : s.recent_drops) {
+    pk.pack_map(4);
+    field(pk, "stream", d.stream);
+    field(pk, "reason", d.reason);
+    field(pk, "detail", d.detail);
+    field(pk, "age_s", d.age_s);
+  }
   pk.pack(std::string_view("streams"));
   pk.pack_array(static_cast<uint32_t>(s.streams.size()));
   for (const StreamStatus& st : s.streams) {
-    pk.pack_map(12);
+    pk.pack_map(13);
     field(pk, "stream", st.stream);
     field(pk, "frames", st.frames);
     field(pk, "forecasts", st.forecasts);
@@ -91,6 +100,7 @@ void pack_status(Packer& pk, const DaemonStatus& s) {
     field(pk, "omega", st.omega);
     field(pk, "error", st.error);
     field(pk, "restarts", st.restarts);
+    field(pk, "channels_never_sent", st.channels_never_sent);
   }
 }
 
@@ -107,6 +117,31 @@ std::optional<Rejection> read_counts(const msgpack::object& o, const char* key,
   return std::nullopt;
 }
 
+/// The strings of an array (others skipped); nothing when `o` is absent or not an array
+/// (a daemon of an earlier release).
+std::vector<std::string> optional_strings(const msgpack::object* o) {
+  std::vector<std::string> out;
+  if (o && o->type == msgpack::type::ARRAY)
+    for (uint32_t i = 0; i < o->via.array.size; ++i)
+      if (o->via.array.ptr[i].type == msgpack::type::STR)
+        out.emplace_back(o->via.array.ptr[i].via.str.ptr, o->via.array.ptr[i].via.str.size);
+  return out;
+}
+
+/// `recent_drops` (absent from a daemon of an earlier release).
+std::optional<Rejection> read_recent_drops(const msgpack::object* o, std::vector<RecentDrop>& out) {
+  if (!o) return std::nullopt;
+  if (o->type != msgpack::type::ARRAY) return reject(DecodeError::kWrongType, "'recent_drops' must be an array");
+  for (uint32_t i = 0; i < o->via.array.size; ++i) {
+    auto view = MapView::of(o->via.array.ptr[i]);
+    if (auto* rej = std::get_if<Rejection>(&view)) return *rej;
+    Reader d{std::get<MapView>(view), std::nullopt};
+    out.push_back({d.str("stream"), d.str("reason"), d.str("detail"), d.number("age_s")});
+    if (d.error) return *d.error;
+  }
+  return std::nullopt;
+}
+
 /// An unsigned counter that a daemon of an earlier release does not send (0 then).
 std::uint64_t optional_uint(Reader& r, const char* key) { return r.map.find(key) ? r.uint(key) : 0; }
 
@@ -118,10 +153,7 @@ Decoded<DaemonStatus> read_status(Reader& r) {
   s.uptime_s = r.number("uptime_s");
   if (r.map.find("rss_bytes")) s.rss_bytes = r.uint("rss_bytes");
   s.model = r.str("model");
-  if (const auto* ch = r.map.find("channels"); ch && ch->type == msgpack::type::ARRAY)
-    for (uint32_t i = 0; i < ch->via.array.size; ++i)
-      if (ch->via.array.ptr[i].type == msgpack::type::STR)
-        s.channels.emplace_back(ch->via.array.ptr[i].via.str.ptr, ch->via.array.ptr[i].via.str.size);
+  s.channels = optional_strings(r.map.find("channels"));
   s.threads = static_cast<int>(r.uint("threads"));
   s.frames_in = r.uint("frames_in");
   s.forecasts_out = r.uint("forecasts_out");
@@ -140,6 +172,7 @@ Decoded<DaemonStatus> read_status(Reader& r) {
                                     std::pair{"connections_refused", &s.connections_refused}})
     if (const auto* m = r.map.find(key))  // absent from a daemon of an earlier release
       if (auto why = read_counts(*m, key, *counts)) return *why;
+  if (auto why = read_recent_drops(r.map.find("recent_drops"), s.recent_drops)) return *why;
   if (streams->type != msgpack::type::ARRAY)
     return reject(DecodeError::kWrongType, "'streams' must be an array");
   for (uint32_t i = 0; i < streams->via.array.size; ++i) {
@@ -159,6 +192,7 @@ Decoded<DaemonStatus> read_status(Reader& r) {
     st.omega = e.number("omega");
     st.error = e.str("error");
     st.restarts = optional_uint(e, "restarts");
+    st.channels_never_sent = optional_strings(e.map.find("channels_never_sent"));
     if (e.error) return *e.error;
     s.streams.push_back(std::move(st));
   }

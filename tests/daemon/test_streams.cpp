@@ -236,13 +236,74 @@ TEST(DaemonStreams, ChannelsAreMatchedByNameInAnyOrder) {
     ASSERT_TRUE(b.outcome.published) << b.outcome.detail;
     ASSERT_EQ(a.payload, b.payload);
   }
-  proto::PoseFrame missing = walk_frame("w", 30);
-  missing.channels = names;
-  missing.channels->pop_back();
-  missing.q.pop_back();
-  const Result r = feed(by_name, missing);
-  EXPECT_EQ(r.outcome.reason, Drop::kChannelMismatch);
-  EXPECT_NE(r.outcome.detail.find(names.back()), std::string::npos) << r.outcome.detail;
+  for (auto [what, channels] : {std::pair{"unknown", std::vector<std::string>{names[0], "rpinky.rx"}},
+                                 std::pair{"twice", std::vector<std::string>{names[0], names[1], names[0]}},
+                                 std::pair{"none", std::vector<std::string>{}}}) {
+    proto::PoseFrame bad = walk_frame("w", 30);
+    bad.q.resize(channels.size());
+    bad.channels = channels;
+    const Result r = feed(by_name, bad);
+    EXPECT_EQ(r.outcome.reason, Drop::kChannelMismatch) << what;
+  }
+}
+
+TEST(DaemonStreams, AFrameNamingSomeChannelsLeavesTheRestUnobserved) {
+  StreamTable with_nan(serving(), DaemonConfig{});
+  StreamTable partial(serving(), DaemonConfig{});
+  const auto& names = serving()->model->channels;
+  // A source without fingers or toes: the channels of hands, fingers, thumbs and toes left out.
+  auto left_out = [](const std::string& n) {
+    return n.find("hand") != std::string::npos || n.find("finger") != std::string::npos ||
+           n.find("thumb") != std::string::npos || n.find("toes") != std::string::npos;
+  };
+  std::vector<std::string> expected_unsent;
+  for (const auto& n : names)
+    if (left_out(n)) expected_unsent.push_back(n);
+  ASSERT_FALSE(expected_unsent.empty());
+  for (std::uint64_t i = 0; i < 30; ++i) {
+    proto::PoseFrame f = walk_frame("w", i);
+    proto::PoseFrame g = f;
+    g.channels.emplace();
+    g.q.clear();
+    for (std::size_t d = 0; d < names.size(); ++d) {
+      if (left_out(names[d])) {
+        f.q[d] = std::numeric_limits<double>::quiet_NaN();  // what an unobserved channel says by position
+      } else {
+        g.channels->push_back(names[d]);
+        g.q.push_back(f.q[d]);
+      }
+    }
+    const Result a = feed(with_nan, f), b = feed(partial, g);
+    ASSERT_TRUE(b.outcome.published) << b.outcome.detail;
+    ASSERT_EQ(a.payload, b.payload) << "frame " << i << ": left out is unobserved";
+  }
+  proto::DaemonStatus status;
+  partial.snapshot(Clock::now(), status);
+  ASSERT_EQ(status.streams.size(), 1u);
+  EXPECT_EQ(status.streams[0].channels_never_sent, expected_unsent);
+  proto::DaemonStatus full;
+  with_nan.snapshot(Clock::now(), full);
+  EXPECT_TRUE(full.streams[0].channels_never_sent.empty()) << "a frame by position sends every channel";
+}
+
+TEST(DaemonStreams, StatusKeepsTheLatestDropsWhenNoStreamExists) {
+  StreamTable table(serving(), DaemonConfig{});
+  for (std::uint64_t i = 0; i < 12; ++i) {
+    proto::PoseFrame f = walk_frame("mocap-" + std::to_string(i), i);
+    f.channels = std::vector<std::string>(f.q.size(), "Hips.rz");  // another system's names, and twice
+    EXPECT_EQ(feed(table, f).outcome.reason, Drop::kChannelMismatch);
+  }
+  proto::DaemonStatus status;
+  table.snapshot(Clock::now(), status);
+  EXPECT_TRUE(status.streams.empty()) << "a rejected frame makes no stream";
+  ASSERT_EQ(status.recent_drops.size(), proto::DaemonStatus::kRecentDrops);
+  EXPECT_EQ(status.recent_drops[0].stream, "mocap-11") << "newest first";
+  EXPECT_EQ(status.recent_drops[7].stream, "mocap-4");
+  EXPECT_EQ(status.recent_drops[0].reason, "channel_mismatch");
+  EXPECT_NE(status.recent_drops[0].detail.find("channel 'Hips.rz' is not one of the model's"), std::string::npos)
+      << status.recent_drops[0].detail;
+  EXPECT_GE(status.recent_drops[0].age_s, 0.0);
+  EXPECT_LT(status.recent_drops[0].age_s, 60.0);
 }
 
 TEST(DaemonStreams, ResetForgetsSeqAndTimeAndGivesTheSameForecastsAgain) {

@@ -115,6 +115,64 @@ TEST(Tools, ThePythonExampleClientPrintsTheKneeForecast) {
   EXPECT_NE(out.find("in 0.50 s"), std::string::npos) << out;
 }
 
+// Another capture system, live: a model trained on BVH takes, and the example source
+// streaming a take of the same skeleton by channel name, without the toes it does not track.
+TEST(Tools, ThePythonBvhSourceStreamsByNameAndTheChannelsItLeavesOutAreUnobserved) {
+  PHASECAST_REQUIRE_BANDAI();
+  TempDir dir;
+  auto take = [](const std::string& which) { return (test::bandai_dir() / ("dataset-1_walk_" + which + ".bvh")).string(); };
+  const auto model = dir / "bandai.pcm";
+  ASSERT_EQ(run({PHASECAST_CLI, "train", "--styles", "2", "--out", model.string(), take("normal_001"), take("happy_001"),
+                 take("old_001"), take("proud_001")},
+                dir / "train.log"),
+            0)
+      << slurp(dir / "train.log");
+  DaemonProcess d(dir, {"--model", model.string()});
+  const auto script = std::filesystem::path(PHASECAST_SOURCE_DIR) / "proto" / "examples" / "bvh_source.py";
+  Process py({"/usr/bin/python3", script.string(), take("active_002"), "--stream", "studio", "--pose", d.pose,
+              "--control", d.control, "--leave-out", "Toes_*", "--speed", "3"},
+             dir / "py.log");
+  const auto rc = py.wait_for(30s);
+  ASSERT_TRUE(rc) << py.log();
+  ASSERT_EQ(*rc, 0) << py.log();
+  EXPECT_NE(py.log().find("sending 54 of the model's 60 channels, not Toes_L.rx Toes_L.ry Toes_L.rz Toes_R.rx"),
+            std::string::npos)
+      << py.log();
+  std::optional<proto::StreamStatus> studio;
+  for (int i = 0; i < 50 && !studio; ++i) {  // the last frames may still be on their way
+    const auto reply = d.request({"status", std::nullopt, std::nullopt}, 2s);
+    ASSERT_TRUE(reply && reply->status);
+    for (const auto& st : reply->status->streams)
+      if (st.stream == "studio" && st.frames >= 120) studio = st;
+    std::this_thread::sleep_for(100ms);
+  }
+  ASSERT_TRUE(studio) << "the take's 145 frames did not arrive; the source said: " << py.log();
+  EXPECT_EQ(studio->dropped, 0u) << studio->error;
+  EXPECT_EQ(studio->forecasts, studio->frames);
+  const std::vector<std::string> toes{"Toes_L.rz", "Toes_L.rx", "Toes_L.ry", "Toes_R.rz", "Toes_R.rx", "Toes_R.ry"};
+  EXPECT_EQ(studio->channels_never_sent, toes) << "in the model's order";
+}
+
+TEST(Tools, CtlStatusSaysWhyFramesAreRefusedWhenNoStreamExists) {
+  TempDir dir;
+  DaemonProcess d(dir);
+  auto pub = d.publisher();
+  proto::PoseFrame f = model_frame("vicon", 0);
+  f.channels = std::vector<std::string>(f.q.size());
+  for (std::size_t i = 0; i < f.q.size(); ++i) (*f.channels)[i] = "LeftArm.r" + std::to_string(i);  // not the model's names
+  std::string out;
+  for (int i = 0; i < 100 && out.find("channel_mismatch") == std::string::npos; ++i) {
+    f.seq = static_cast<std::uint64_t>(i);
+    cli::send_message(pub, "pose/vicon", proto::encode_pose(f));
+    std::this_thread::sleep_for(50ms);
+    run({PHASECAST_CLI, "ctl", "status", "--control", d.control, "--timeout", "2"}, dir / "ctl.log");
+    out = slurp(dir / "ctl.log");
+  }
+  EXPECT_NE(out.find("latest drops"), std::string::npos) << out;
+  EXPECT_NE(out.find("vicon"), std::string::npos) << out;
+  EXPECT_NE(out.find("channel 'LeftArm.r0' is not one of the model's"), std::string::npos) << out;
+}
+
 TEST(Tools, LoadgenScoresEveryForecastOfPacedStreamsAndMeasuresTheTransportCeiling) {
   TempDir dir;
   DaemonProcess d(dir);

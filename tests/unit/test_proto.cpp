@@ -282,7 +282,10 @@ TEST(Proto, StatusAndControlRepliesRoundTrip) {
   st.phase = 3.0;
   st.omega = 6.5;
   st.error = "";
+  st.channels_never_sent = {"rtibia.rx"};
   s.streams = {st};
+  s.recent_drops = {{"studio-1", "channel_mismatch", "channel 'Hips.rz' is not one of the model's", 0.25},
+                    {"", "not_msgpack", "payload is not msgpack", 3.5}};
   const auto d = decode_status(encode_status(s));
   ASSERT_TRUE(std::holds_alternative<DaemonStatus>(d)) << std::get<Rejection>(d).detail;
   const DaemonStatus& g = std::get<DaemonStatus>(d);
@@ -293,6 +296,11 @@ TEST(Proto, StatusAndControlRepliesRoundTrip) {
   EXPECT_EQ(g.streams[0].stream, "walker");
   EXPECT_EQ(g.streams[0].last_seq, 99u);
   EXPECT_DOUBLE_EQ(g.streams[0].omega, 6.5);
+  EXPECT_EQ(g.streams[0].channels_never_sent, st.channels_never_sent);
+  ASSERT_EQ(g.recent_drops.size(), 2u);
+  EXPECT_EQ(g.recent_drops[0].detail, s.recent_drops[0].detail);
+  EXPECT_EQ(g.recent_drops[1].reason, "not_msgpack");
+  EXPECT_DOUBLE_EQ(g.recent_drops[1].age_s, 3.5);
 
   ControlReply ok;
   ok.status = s;

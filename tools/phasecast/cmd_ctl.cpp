@@ -41,6 +41,10 @@ void print_status(const proto::DaemonStatus& s) {
              s.curve ? "CURVE" : "plain text", count(s.connections, "pose"), count(s.connections, "forecast"),
              count(s.connections, "control"), count(s.connections, "handshaking"), count(s.connections_refused, "limit"),
              count(s.connections_refused, "key"), count(s.connections_refused, "handshake_failed"));
+  if (!s.recent_drops.empty()) fmt::print("latest drops, newest first:\n");
+  for (const auto& d : s.recent_drops)
+    fmt::print("  {:>7.1f} s ago  {:<20} {:<18} {}\n", d.age_s, d.stream.empty() ? "(no stream id)" : d.stream, d.reason,
+               d.detail);
   if (s.streams.empty()) return;
   fmt::print("  {:<24} {:>9} {:>9} {:>7} {:>9} {:>10} {:>8} {:<8} {:>6} {:>6}  {}\n", "stream",
              "frames", "forecasts", "dropped", "last_seq", "last_t_s", "idle_s", "status", "phase",
@@ -49,6 +53,10 @@ void print_status(const proto::DaemonStatus& s) {
     fmt::print("  {:<24} {:>9} {:>9} {:>7} {:>9} {:>10.3f} {:>8.1f} {:<8} {:>6.2f} {:>6.2f}  {}\n",
                st.stream, st.frames, st.forecasts, st.dropped, st.last_seq, st.last_t, st.idle_s,
                st.status, st.phase, st.omega, st.error);
+  for (const auto& st : s.streams)
+    if (!st.channels_never_sent.empty())
+      fmt::print("  {}: {} of the model's channels never sent (unobserved): {}\n", st.stream,
+                 st.channels_never_sent.size(), fmt::join(st.channels_never_sent, " "));
 }
 
 void run_ctl(const CtlArgs& a) {

@@ -163,6 +163,18 @@ struct StreamStatus {
   double omega = 0.0;           ///< rad/s
   std::string error;            ///< last per-stream error (e.g. a channel-name mismatch), or empty
   std::uint64_t restarts = 0;   ///< times its source restarted (seq and t far back) and it started afresh
+  /// The model's channels no frame of the stream has named (a source that does not track
+  /// fingers or toes): they are unobserved. Empty once every channel has been sent.
+  std::vector<std::string> channels_never_sent;
+};
+
+/// One of the daemon's latest dropped messages, for `ctl status` to say why frames are
+/// refused even when no stream exists to carry the error (a wrong channel set on every frame).
+struct RecentDrop {
+  std::string stream;  ///< from the topic, or empty
+  std::string reason;  ///< a `dropped` reason name
+  std::string detail;
+  double age_s = 0.0;  ///< wall seconds since it was dropped
 };
 
 /// Daemon-wide status: topic `status` once a second, and the reply to `{"cmd": "status"}`.
@@ -187,7 +199,10 @@ struct DaemonStatus {
   /// (not an allowed CURVE key), handshake_failed (every failed handshake, the refused included)
   std::map<std::string, std::uint64_t> connections_refused;
   std::map<std::string, std::uint64_t> dropped;  ///< reason name -> messages dropped
+  std::vector<RecentDrop> recent_drops;          ///< the latest kRecentDrops, newest first
   std::vector<StreamStatus> streams;
+
+  static constexpr std::size_t kRecentDrops = 8;
 };
 std::vector<std::uint8_t> encode_status(const DaemonStatus& status);
 Decoded<DaemonStatus> decode_status(std::span<const std::uint8_t> payload,
