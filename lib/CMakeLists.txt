@@ -8,6 +8,7 @@ add_library(phasecast
   src/version.cpp
   src/mocap.cpp
   src/skeleton.cpp
+  src/reference_angles.cpp
   src/bvh.cpp
   src/gp.cpp
   src/model.cpp

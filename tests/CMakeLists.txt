@@ -6,6 +6,7 @@ add_executable(phasecast_unit_tests
   unit/test_mocap.cpp
   unit/test_skeleton.cpp
   unit/test_bvh.cpp
+  unit/test_reference_angles.cpp
   unit/test_signal.cpp
   unit/test_alignment.cpp
   unit/test_gp.cpp

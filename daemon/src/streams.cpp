@@ -101,6 +101,7 @@ std::shared_ptr<const ServingModel> ServingModel::load(const std::filesystem::pa
                             config.horizon_s, m->model->rate_hz));
   for (int d = 0; d < m->model->channel_count(); ++d)
     m->channel_index.emplace(m->model->channels[d], d);
+  m->angles = reference_angles_of(*m->model);
   const auto D = static_cast<std::size_t>(m->model->channel_count()), cells = D * static_cast<std::size_t>(m->steps);
   const std::vector<float> zeros(cells, 0.0f);
   const std::vector<double> style(static_cast<std::size_t>(m->model->style_count()), 0.0), q(D, 0.0);
@@ -253,11 +254,12 @@ bool StreamTable::map_channels(Stream& s, const proto::PoseFrame& f, std::string
     }
     for (int d = 0; d < D; ++d) s.q[d] = bounded(f.q[d]);
     std::fill(s.ever_sent.begin(), s.ever_sent.end(), 1);
-    return true;
+  } else {
+    if (*f.channels != s.channel_names && !map_layout(s, *f.channels, why)) return false;
+    for (int d : s.unnamed) s.q[d] = std::numeric_limits<double>::quiet_NaN();  // unobserved
+    for (std::size_t i = 0; i < s.channel_map.size(); ++i) s.q[s.channel_map[i]] = bounded(f.q[i]);
   }
-  if (*f.channels != s.channel_names && !map_layout(s, *f.channels, why)) return false;
-  for (int d : s.unnamed) s.q[d] = std::numeric_limits<double>::quiet_NaN();  // unobserved
-  for (std::size_t i = 0; i < s.channel_map.size(); ++i) s.q[s.channel_map[i]] = bounded(f.q[i]);
+  model_->angles.from_file(s.q);  // a BVH model's angles are from each joint's reference
   return true;
 }
 

@@ -22,6 +22,7 @@
 #include "phasecast/basis.h"
 #include "phasecast/estimator.h"
 #include "phasecast/model.h"
+#include "phasecast/reference_angles.h"
 #include "phasecast/proto/messages.h"
 
 namespace phasecast::daemon {
@@ -70,6 +71,7 @@ struct ServingModel {
   int steps = 0;                                       ///< forecast steps: horizon * rate
   double dt_s = 0.0;                                   ///< seconds per step: 1 / rate
   std::unordered_map<std::string, int> channel_index;  ///< name -> model channel
+  ReferenceAngles angles;                              ///< sources send file angles; the model's are these
   std::size_t forecast_bytes = 0;                      ///< one forecast's encoding, for a stream id of 64 characters
 
   /// Load and check a model file (load_model: a regular file of capped size; with

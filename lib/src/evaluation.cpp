@@ -44,6 +44,27 @@ double ErrorTable::rmse_body(int step) const {
 double ErrorTable::mean_rmse_all() const { return std::sqrt(sse_all.sum() / (count.sum() * channels_all)); }
 double ErrorTable::mean_rmse_body() const { return std::sqrt(sse_body.sum() / (count.sum() * channels_body)); }
 
+void PositionTable::resize(int steps) {
+  sum_m = Eigen::VectorXd::Zero(steps);
+  count = Eigen::VectorXd::Zero(steps);
+}
+
+void PositionTable::add(const PositionTable& o) {
+  if (o.steps() > steps()) {
+    PositionTable grown;
+    grown.resize(o.steps());
+    grown.sum_m.head(steps()) = sum_m;
+    grown.count.head(steps()) = count;
+    *this = grown;
+  }
+  sum_m.head(o.steps()) += o.sum_m;
+  count.head(o.steps()) += o.count;
+}
+
+double PositionTable::mpjpe_mm(int step) const {
+  return count(step - 1) > 0 ? 1000.0 * sum_m(step - 1) / count(step - 1) : std::numeric_limits<double>::quiet_NaN();
+}
+
 std::vector<bool> body_channel_mask(const std::vector<std::string>& channels) {
   std::vector<bool> body;
   for (const auto& c : channels) {
@@ -80,6 +101,54 @@ struct Scorer {
   }
 };
 
+/// Forward kinematics of a model's channel values on its skeleton, for MPJPE: the other
+/// channels at their rest values, and the joints the model's channels move.
+class PoseScorer {
+ public:
+  explicit PoseScorer(const Model& model) : skeleton_(model.skeleton) {
+    if (!skeleton_) return;
+    const Skeleton& s = *skeleton_;
+    values_ = s.rest_values;
+    std::vector<char> moved_by(s.joints.size(), 0);
+    for (const auto& name : model.channels) {
+      const int c = s.find_channel(name);
+      column_.push_back(c);
+      moved_by[static_cast<size_t>(s.channels[static_cast<size_t>(c)].joint)] = 1;
+    }
+    for (int j = 0; j < s.joint_count(); ++j)  // moved: below a joint with a model channel
+      for (int p = s.joints[static_cast<size_t>(j)].parent; p >= 0; p = s.joints[static_cast<size_t>(p)].parent)
+        if (moved_by[static_cast<size_t>(p)]) {
+          joints_.push_back(j);
+          break;
+        }
+    truth_.resize(s);
+    guess_.resize(s);
+  }
+  bool active() const { return skeleton_ && !joints_.empty(); }
+  int joints() const { return static_cast<int>(joints_.size()); }
+
+  /// Mean distance (m) over the joints between the poses of two frames of model channels.
+  double mean_distance_m(const Eigen::VectorXd& truth, const Eigen::VectorXd& guess) {
+    pose_of(truth, truth_);
+    pose_of(guess, guess_);
+    double sum = 0;
+    for (int j : joints_) sum += (truth_.positions_m.col(j) - guess_.positions_m.col(j)).norm();
+    return sum / static_cast<double>(joints_.size());
+  }
+
+ private:
+  void pose_of(const Eigen::VectorXd& q, SkeletonPose& pose) {
+    for (size_t d = 0; d < column_.size(); ++d) values_(column_[d]) = q(static_cast<Eigen::Index>(d));
+    forward_kinematics(*skeleton_, values_, pose);
+  }
+
+  std::shared_ptr<const Skeleton> skeleton_;
+  Eigen::VectorXd values_;
+  std::vector<int> column_;  // skeleton channel of each model channel
+  std::vector<int> joints_;
+  SkeletonPose truth_, guess_;
+};
+
 double convergence_time(const SegmentResult& s, double segment_start_s) {
   if (s.horizon_rmse.empty()) return std::numeric_limits<double>::quiet_NaN();
   std::vector<double> sorted = s.horizon_rmse;
@@ -101,6 +170,8 @@ void pool_overall(EvalResult& result) {
     all.model.add(s.model);
     for (const auto& [k, v] : s.baselines) all.baselines[k].add(v);
     for (const auto& [k, v] : s.bounds) all.bounds[k].add(v);
+    for (const auto& [k, v] : s.mpjpe) all.mpjpe[k].add(v);
+    all.mpjpe_joints = s.mpjpe_joints;
     if (all.channel_sse.size() == 0) all.channel_sse = Eigen::VectorXd::Zero(s.channel_sse.size());
     if (s.channel_sse.size() == all.channel_sse.size()) all.channel_sse += s.channel_sse;  // (empty offline)
     all.covered += s.covered;
@@ -236,6 +307,7 @@ struct OnlineRun {
   Estimator est, average;
   Forecast fc, fa;
   Scorer scorer;
+  PoseScorer poses;
   Eigen::Index skip;  // frames not scored at a segment's start
   std::vector<std::pair<std::string, Eigen::Index>> traced;  // channels whose traces are kept
 };
@@ -269,6 +341,7 @@ OnlineRun::OnlineRun(const std::shared_ptr<const Model>& m, const std::vector<Se
       est(m, table, config),
       average(m, table, average_model_config(config)),
       scorer{body},
+      poses(*m),
       skip(static_cast<Eigen::Index>(std::lround(o.skip_s * m->rate_hz))) {
   check_segments(segments, D, fed, feed_rate);
   Eigen::Index total = 0;
@@ -281,6 +354,27 @@ OnlineRun::OnlineRun(const std::shared_ptr<const Model>& m, const std::vector<Se
   for (const auto& name : opt.trace_channels)
     for (size_t c = 0; c < model.channels.size(); ++c)
       if (model.channels[c] == name) traced.emplace_back(name, static_cast<Eigen::Index>(c));
+}
+
+/// MPJPE of the forecast made at truth frame t and of zero velocity, at every step.
+/// Unobserved (NaN) truth channels take the forecast's value: they cannot be scored.
+void score_positions(OnlineRun& run, SegmentResult& seg, Eigen::Index t) {
+  PositionTable& model = seg.mpjpe["model"];
+  PositionTable& zero = seg.mpjpe["zero_velocity"];
+  Eigen::VectorXd truth(run.D), forecast(run.D), held(run.D);
+  for (int k = 1; k <= run.N; ++k) {
+    forecast = run.fc.mean.col(k - 1).cast<double>();
+    truth = run.Y.row(t + k).transpose();
+    held = run.Y.row(t).transpose();
+    for (Eigen::Index d = 0; d < run.D; ++d) {
+      if (std::isnan(truth(d))) truth(d) = forecast(d);
+      if (std::isnan(held(d))) held(d) = truth(d);
+    }
+    model.sum_m(k - 1) += run.poses.mean_distance_m(truth, forecast);
+    zero.sum_m(k - 1) += run.poses.mean_distance_m(truth, held);
+    model.count(k - 1) += 1;
+    zero.count(k - 1) += 1;
+  }
 }
 
 /// Score the forecasts made at fed frame j (truth frame t) of a segment fed as F.
@@ -307,6 +401,7 @@ void score_frame(OnlineRun& run, SegmentResult& seg, const Eigen::MatrixXd& F, E
   });
   const double e_avg = run.scorer.add(seg.baselines["average_model"], Y, t, N,
                                       [&](int k, Eigen::Index d) { return run.fa.mean(d, k - 1); });
+  if (run.poses.active()) score_positions(run, seg, t);
   if (!run.opt.keep_series) return;
   seg.t_s.push_back(time);
   seg.horizon_rmse.push_back(e_model);
@@ -364,6 +459,10 @@ SegmentResult run_segment(OnlineRun& run, const Segment& segment, Eigen::Index s
   seg.model.resize(run.N, run.D, run.n_body);
   seg.channel_sse = Eigen::VectorXd::Zero(run.D);
   for (const char* b : kBaselines) seg.baselines[b].resize(run.N, run.D, run.n_body);
+  if (run.poses.active()) {
+    for (const char* p : {"model", "zero_velocity"}) seg.mpjpe[p].resize(run.N);
+    seg.mpjpe_joints = run.poses.joints();
+  }
   if (run.opt.keep_series)
     for (const auto& [name, c] : run.traced) seg.traces.push_back(ChannelTrace{name, {}, {}, {}});
   const Eigen::Index s1 = s0 + segment.frames.rows();

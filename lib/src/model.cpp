@@ -76,12 +76,13 @@ void pack_skeleton(Packer& pk, const Skeleton& s) {
   pk.pack(std::string("joints"));
   pk.pack_array(static_cast<uint32_t>(s.joints.size()));
   for (const SkeletonJoint& j : s.joints) {
-    pk.pack_map(7);
+    pk.pack_map(8);
     field(pk, "name", j.name);
     field(pk, "parent", static_cast<int64_t>(j.parent));
     field(pk, "end_site", static_cast<int64_t>(j.end_site));
     field(pk, "offset_m", Eigen::VectorXd(j.offset_m));
     field(pk, "pre_rotation", Eigen::VectorXd(j.pre_rotation.reshaped()));
+    field(pk, "reference_rotation", Eigen::VectorXd(j.reference_rotation.reshaped()));
     field(pk, "translation_channels", as_numbers({j.translation_channel.begin(), j.translation_channel.end()}));
     field(pk, "rotation_channels", as_numbers(j.rotation_channels));
   }
@@ -220,6 +221,11 @@ SkeletonJoint read_joint(const Fields& j, int limit) {
   if (pre.size() != 9) j.fail("pre_rotation", "expected 9 numbers (3 x 3, column-major)");
   joint.offset_m = offset;
   joint.pre_rotation = pre.reshaped(3, 3);
+  if (j.has("reference_rotation")) {  // absent: angles from the file's zero pose
+    const Eigen::VectorXd reference = j.vector("reference_rotation");
+    if (reference.size() != 9) j.fail("reference_rotation", "expected 9 numbers (3 x 3, column-major)");
+    joint.reference_rotation = reference.reshaped(3, 3);
+  }
   const std::vector<int> translation = indices(j, "translation_channels", limit);
   if (translation.size() != 3) j.fail("translation_channels", "expected 3 entries");
   std::copy(translation.begin(), translation.end(), joint.translation_channel.begin());

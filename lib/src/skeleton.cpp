@@ -1,6 +1,7 @@
 #include "phasecast/skeleton.h"
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <set>
@@ -32,10 +33,11 @@ void validate_joint(const Skeleton& s, int j) {
   if (j > 0 && (joint.parent < 0 || joint.parent >= j || !parent_on_stack(s, j)))
     throw Error(fmt::format("{}: parent {} breaks the depth-first order (joint {})", where, joint.parent, j));
   if (!joint.offset_m.allFinite()) throw Error(where + ": offset is not finite");
-  const double orthonormal_error = (joint.pre_rotation.transpose() * joint.pre_rotation -
-                                    Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
-  if (!(orthonormal_error < 1e-9) || !(joint.pre_rotation.determinant() > 0))
-    throw Error(fmt::format("{}: pre-rotation is not a rotation (|C^T C - I| = {:.3g})", where, orthonormal_error));
+  for (const auto& [what, r] : {std::pair{"pre-rotation", &joint.pre_rotation}, std::pair{"reference rotation", &joint.reference_rotation}}) {
+    const double orthonormal_error = (r->transpose() * *r - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+    if (!(orthonormal_error < 1e-9) || !(r->determinant() > 0))
+      throw Error(fmt::format("{}: {} is not a rotation (|R^T R - I| = {:.3g})", where, what, orthonormal_error));
+  }
   if (joint.end_site && (!joint.rotation_channels.empty() || joint.translation_channel != std::array<int, 3>{-1, -1, -1}))
     throw Error(where + " is an end site, which carries no channels");
 }
@@ -135,7 +137,14 @@ Eigen::Vector3d euler_angles_deg(const Eigen::Matrix3d& rotation, const std::arr
   if (a0 == a1 || a1 == a2 || a0 == a2)
     throw Error(fmt::format("euler_angles_deg: the axes must be distinct, got {}{}{}", axis_name(order[0]),
                             axis_name(order[1]), axis_name(order[2])));
-  return rotation.eulerAngles(a0, a1, a2) / kRadPerDeg;
+  // R = R_i(a) R_j(b) R_k(c): sin b = e R_ik, with e = +1 for an even permutation (i, j, k)
+  // of (x, y, z) and -1 for an odd one (Shoemake, Graphics Gems IV, "Euler angle conversion").
+  const double e = (a1 - a0 + 3) % 3 == 1 ? 1.0 : -1.0;
+  const Eigen::Matrix3d& r = rotation;
+  const double b = std::asin(std::clamp(e * r(a0, a2), -1.0, 1.0));
+  const double a = std::atan2(-e * r(a1, a2), r(a2, a2));
+  const double c = std::atan2(-e * r(a0, a1), r(a0, a0));
+  return Eigen::Vector3d(a, b, c) / kRadPerDeg;
 }
 
 void forward_kinematics(const Skeleton& skeleton, const Eigen::Ref<const Eigen::VectorXd>& values, SkeletonPose& pose) {
@@ -159,9 +168,9 @@ void forward_kinematics(const Skeleton& skeleton, const Eigen::Ref<const Eigen::
       }
     }
     pose.positions_m.col(j) = parent_position + parent_rotation * translation_m;
-    // W_j = W_p C R_a1(v_1) R_a2(v_2) ... C^T; a channel's world axis is the product so far
+    // W_j = W_p Q C R_a1(v_1) R_a2(v_2) ... C^T; a channel's world axis is the product so far
     // applied to its unit axis.
-    Eigen::Matrix3d rotation = parent_rotation * joint.pre_rotation;
+    Eigen::Matrix3d rotation = parent_rotation * joint.reference_rotation * joint.pre_rotation;
     for (int c : joint.rotation_channels) {
       const Axis axis = skeleton.channels[static_cast<size_t>(c)].axis;
       pose.channel_axes_world.col(c) = rotation.col(static_cast<int>(axis));

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <utility>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -397,9 +398,42 @@ std::shared_ptr<const Skeleton> recorded_skeleton(const MotionClip& clip) {
 
 }  // namespace
 
-Model train_model(const std::vector<MotionClip>& clips, const TrainOptions& opt, TrainReport* report_out,
+std::vector<MotionClip> with_reference_angles(const std::vector<MotionClip>& clips) {
+  if (clips.empty()) return {};
+  const auto& first = clips.front().skeleton;
+  std::vector<Eigen::MatrixXd> parts;
+  Eigen::Index rows = 0;
+  for (const MotionClip& clip : clips) {
+    if (!clip.skeleton || clip.skeleton->channel_count() != first->channel_count())
+      throw Error("trial " + clip.name + ": its skeleton is not that of " + clips.front().name);
+    const Eigen::MatrixXd own = skeleton_frames(clip);
+    Eigen::MatrixXd in_first(own.rows(), own.cols());  // its columns in the first skeleton's order
+    for (int c = 0; c < first->channel_count(); ++c) {
+      const int from = clip.skeleton->find_channel(first->channels[static_cast<size_t>(c)].name);
+      if (from < 0) throw Error("trial " + clip.name + " has no channel '" + first->channels[static_cast<size_t>(c)].name + "'");
+      in_first.col(c) = own.col(from);
+    }
+    rows += in_first.rows();
+    parts.push_back(std::move(in_first));
+  }
+  Eigen::MatrixXd all(rows, first->channel_count());
+  for (Eigen::Index r = 0; const auto& p : parts) all.middleRows(std::exchange(r, r + p.rows()), p.rows()) = p;
+  const auto referenced = std::make_shared<const Skeleton>(with_mean_references(*first, all));
+  std::vector<MotionClip> out = clips;
+  for (MotionClip& clip : out) {
+    ReferenceAngles(*referenced, clip.joint_channels).from_file_rows(clip.joints);
+    ReferenceAngles(*referenced, clip.root_channels).from_file_rows(clip.root);  // its skeleton's now
+    clip.skeleton = referenced;
+  }
+  return out;
+}
+
+Model train_model(const std::vector<MotionClip>& file_clips, const TrainOptions& opt, TrainReport* report_out,
                   const Progress& progress) {
-  check_options(clips, opt);
+  check_options(file_clips, opt);
+  std::vector<MotionClip> referenced;
+  if (opt.reference_angles) referenced = with_reference_angles(file_clips);
+  const std::vector<MotionClip>& clips = opt.reference_angles ? referenced : file_clips;
   Pipeline pl{clips, opt, progress, {}};
   const std::vector<std::string> layout = clips[0].joint_channels;
   std::vector<PreparedTrial> trials = prepare_trials(pl, layout);         // 1. condition, period (eq. 3)

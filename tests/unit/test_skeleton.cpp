@@ -92,10 +92,13 @@ TEST(Skeleton, EveryRotationOrderMultipliesInTheListedOrder) {
     forward_kinematics(s, angles_deg, pose);
     EXPECT_TRUE(pose.orientations[0].isApprox(expected, 1e-12)) << s.name;
     EXPECT_TRUE(pose.positions_m.col(1).isApprox(expected * Eigen::Vector3d(0.3, -0.2, 0.5), 1e-12)) << s.name;
-    // The decomposition gives angles of the same rotation (not always the same angles).
-    const Eigen::Vector3d back = euler_angles_deg(expected, axes);
-    forward_kinematics(s, back, pose);
-    EXPECT_TRUE(pose.orientations[0].isApprox(expected, 1e-12)) << s.name << " from its own Euler angles";
+    // The decomposition gives back the angles (the middle one is within +-90), and near the
+    // identity small angles, never their 180-degree twins.
+    EXPECT_TRUE(euler_angles_deg(expected, axes).isApprox(angles_deg, 1e-9)) << s.name;
+    const Eigen::Vector3d small(-5.0, 3.0, -2.0);
+    const Eigen::Matrix3d near_identity = axis_rotation(axes[0], small(0)) * axis_rotation(axes[1], small(1)) *
+                                          axis_rotation(axes[2], small(2));
+    EXPECT_TRUE(euler_angles_deg(near_identity, axes).isApprox(small, 1e-9)) << s.name;
   }
 }
 

@@ -11,6 +11,7 @@
 #include "inputs.h"
 #include "plot.h"
 #include "phasecast/error.h"
+#include "phasecast/reference_angles.h"
 #include "phasecast/evaluation.h"
 #include "phasecast/signal.h"
 
@@ -42,6 +43,12 @@ nlohmann::ordered_json rmse_json(const ErrorTable& t, const std::vector<int>& st
   return j;
 }
 
+nlohmann::ordered_json mpjpe_json(const PositionTable& t, const std::vector<int>& steps) {
+  nlohmann::ordered_json j;
+  for (size_t i = 0; i < steps.size() && i < 4; ++i) j[kStepKeys[i]] = steps[i] <= t.steps() ? t.mpjpe_mm(steps[i]) : NAN;
+  return j;
+}
+
 nlohmann::ordered_json segment_json(const SegmentResult& s, const std::vector<int>& steps,
                                     const std::vector<std::string>& channels) {
   nlohmann::ordered_json j;
@@ -57,10 +64,29 @@ nlohmann::ordered_json segment_json(const SegmentResult& s, const std::vector<in
   if (s.channel_sse.size() == static_cast<Eigen::Index>(channels.size()) && s.scored > 0)
     for (size_t d = 0; d < channels.size(); ++d)  // at the horizon, the order of the model's channels
       j["rmse_deg_by_channel"][channels[d]] = std::sqrt(s.channel_sse(static_cast<Eigen::Index>(d)) / s.scored);
+  if (!s.mpjpe.empty()) j["mpjpe_joints"] = s.mpjpe_joints;
+  for (const auto& [name, table] : s.mpjpe) j["mpjpe_mm"][name] = mpjpe_json(table, steps);
   for (const auto& [name, table] : s.bounds)
     j["hindsight_bounds"][name] = {{"rmse_deg", rmse_json(table, steps, false)},
                                    {"rmse_deg_body", rmse_json(table, steps, true)}};
   return j;
+}
+
+/// MPJPE (mm) of the model and of zero velocity, by forward kinematics of the model's skeleton.
+void print_mpjpe(const EvalResult& r, const std::vector<int>& steps) {
+  if (r.overall.mpjpe.empty()) return;
+  fmt::print("MPJPE in mm over the {} joints the model's channels move (root-relative), model [zero velocity]\n",
+             r.overall.mpjpe_joints);
+  fmt::print("  {:<10} {:>15} {:>15} {:>15} {:>15}\n", "segment", "0.1 s", "0.2 s", "0.4 s", "0.5 s");
+  auto row = [&](const SegmentResult& s) {
+    const PositionTable &m = s.mpjpe.at("model"), &z = s.mpjpe.at("zero_velocity");
+    auto cell = [&](int k) { return fmt::format("{:6.1f} [{:6.1f}]", m.mpjpe_mm(k), z.mpjpe_mm(k)); };
+    const int n = m.steps();
+    fmt::print("  {:<10} {:>15} {:>15} {:>15} {:>15}\n", s.name, cell(std::min(steps[0], n)), cell(std::min(steps[1], n)),
+               cell(std::min(steps[2], n)), cell(std::min(steps[3], n)));
+  };
+  for (const auto& s : r.segments) row(s);
+  row(r.overall);
 }
 
 void print_table(const EvalResult& r, const std::vector<int>& steps, const std::string& preset) {
@@ -82,6 +108,7 @@ void print_table(const EvalResult& r, const std::vector<int>& steps, const std::
   };
   for (const auto& s : r.segments) row(s);
   row(r.overall);
+  print_mpjpe(r, steps);
   if (r.overall.bounds.empty()) return;
   fmt::print("Hindsight bounds at {:.2f} s (not predictors: each segment's own mean cycle, from all its frames,\n"
              "read at the phase the filter reached / at the phase it forecast; and from its other cycles only,\n"
@@ -112,8 +139,10 @@ EstimatorConfig estimator_config(const EvalArgs& a) {
 /// The files as segments in the model's channel layout, at its rate (and at --stream-rate).
 std::vector<Segment> load_segments(const EvalArgs& a, const Model& model) {
   std::vector<Segment> segments;
+  const ReferenceAngles angles = reference_angles_of(model);
   for (const auto& clip : load_trials(a.files, a.inputs)) {
-    const Eigen::MatrixXd joints = joints_in_layout(clip, model.channels);
+    Eigen::MatrixXd joints = joints_in_layout(clip, model.channels);
+    angles.from_file_rows(joints);  // as the daemon takes a source's file angles
     segments.push_back({clip.name, resample(joints, clip.rate_hz, model.rate_hz),
                         a.stream_rate_hz ? resample(joints, clip.rate_hz, *a.stream_rate_hz) : Eigen::MatrixXd()});
   }
@@ -201,6 +230,9 @@ void run_eval(const EvalArgs& a) {
   const std::vector<Segment> segments = load_segments(a, *model);
   EvalOptions opt;
   opt.horizon_s = a.horizon_s;
+  opt.report_steps.clear();  // the steps of kStepKeys' times at the model's rate (30 Hz: 3 6 12 15)
+  for (const char* key : kStepKeys)
+    opt.report_steps.push_back(std::max(1, static_cast<int>(std::lround(std::stod(key) * model->rate_hz))));
   if (a.stream_rate_hz) opt.stream_rate_hz = *a.stream_rate_hz;
   opt.hindsight_bounds = a.bounds;
   spdlog::info("evaluating {} segments ({} protocol, preset {})", segments.size(), a.protocol, a.preset);

@@ -12,6 +12,7 @@
 #include "phasecast/constants.h"
 #include "phasecast/error.h"
 #include "phasecast/model.h"
+#include "phasecast/reference_angles.h"
 #include "wire.h"
 
 namespace phasecast::cli {
@@ -58,6 +59,7 @@ void run_synth(const SynthArgs& a) {
   std::normal_distribution<double> noise(0.0, a.noise_deg);
   std::uniform_real_distribution<double> uniform(0.0, 1.0);
   RecordingWriter out(a.out, model.channels);
+  const ReferenceAngles angles = reference_angles_of(model);
   const double dt = 1.0 / model.rate_hz;
   const auto frames = static_cast<std::uint64_t>(std::llround(a.duration_s * model.rate_hz));
   double phi = 0.0;
@@ -72,7 +74,8 @@ void run_synth(const SynthArgs& a) {
     if (i > 0) phi = std::fmod(phi + omega * dt, kTwoPi);
     // A frame lost upstream (seq skips); never the first or last, so the span is as asked.
     if (a.drop > 0 && i > 0 && i + 1 < frames && uniform(rng) < a.drop) continue;
-    const Eigen::VectorXd y = model.mean(phi, w);
+    Eigen::VectorXd y = model.mean(phi, w);
+    angles.to_file(y);  // a source sends its file's angles
     f.seq = i;
     f.t = t;
     f.q.resize(static_cast<std::size_t>(y.size()));

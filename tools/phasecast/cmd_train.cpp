@@ -2,6 +2,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
 #include <memory>
 #include <numbers>
@@ -24,6 +25,7 @@ struct TrainArgs {
   std::optional<std::filesystem::path> list_base;
   std::vector<std::filesystem::path> files;
   bool no_map = false;
+  bool file_angles = false;
 };
 
 void print_summary(const TrainReport& r, const Model& m, double seconds) {
@@ -55,10 +57,13 @@ void print_summary(const TrainReport& r, const Model& m, double seconds) {
              2 * std::numbers::pi / m.omega_max, 2 * std::numbers::pi / m.omega_min, seconds);
 }
 
+bool all_bvh(const std::vector<std::filesystem::path>& files) {
+  return std::all_of(files.begin(), files.end(), [](const auto& f) { return is_bvh_file(f); });
+}
+
 /// The BVH files' own rate (the first's) when every trial is BVH, else 60 Hz (CMU's 120 halved).
 double default_rate_hz(const std::vector<std::filesystem::path>& files, const std::vector<MotionClip>& clips) {
-  for (const auto& f : files)
-    if (!is_bvh_file(f)) return 60.0;
+  if (!all_bvh(files)) return 60.0;
   spdlog::info("training at the BVH files' own rate, {:g} Hz (choose another with --rate)", clips.front().rate_hz);
   return clips.front().rate_hz;
 }
@@ -87,6 +92,8 @@ void add_train(CLI::App& app) {
   cmd->add_option("--list-base", args->list_base, "directory that relative --list paths start from (default: the list file's)")
       ->check(CLI::ExistingDirectory);
   cmd->add_flag("--no-map", args->no_map, "skip the MAP refinement (SVD factors only)");
+  cmd->add_flag("--file-angles", args->file_angles,
+                "BVH: learn the file's own Euler angles, not each joint's angles from its mean orientation");
   cmd->add_option("--map-iterations", args->options.map_iterations, "L-BFGS iteration limit of the MAP step")
       ->capture_default_str()
       ->check(CLI::Range(1, 100000));
@@ -103,6 +110,7 @@ void add_train(CLI::App& app) {
     spdlog::info("reading {} trials", files.size());
     const auto clips = load_trials(files, args->inputs);
     args->options.rate_hz = args->rate_hz.value_or(default_rate_hz(files, clips));
+    args->options.reference_angles = !args->file_angles && all_bvh(files);
     args->options.map_refinement = !args->no_map;
     TrainReport report;
     const Model model = train_model(clips, args->options, &report, [](const std::string& s) { spdlog::info("{}", s); });

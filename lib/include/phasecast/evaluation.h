@@ -67,6 +67,19 @@ struct ErrorTable {
   double mean_rmse_body() const;
 };
 
+/// Mean per-joint position error by horizon step: the mean over the joints of the
+/// distance between forecast and true positions, by forward kinematics of the model's
+/// skeleton, root-relative (the root channels, which the model does not forecast, at
+/// their rest values in both). The joints are those the model's channels move.
+struct PositionTable {
+  Eigen::VectorXd sum_m;  ///< per step k = 1..N: summed over forecasts, metres
+  Eigen::VectorXd count;
+  void resize(int steps);
+  void add(const PositionTable& o);
+  int steps() const { return static_cast<int>(sum_m.size()); }
+  double mpjpe_mm(int step) const;  ///< step in 1..N; NaN if nothing was scored
+};
+
 struct SegmentResult {
   std::string name;
   int frames = 0, scored = 0;
@@ -82,6 +95,10 @@ struct SegmentResult {
   /// reached; the first bound reads a trial of two or three cycles back to itself, this
   /// one says how well the person's other cycles, before and after, foretell this one.
   std::map<std::string, ErrorTable> bounds;
+  /// With a model that has a skeleton (on-line protocol): MPJPE of the model and of
+  /// zero velocity, keys "model" and "zero_velocity". Empty otherwise.
+  std::map<std::string, PositionTable> mpjpe;
+  int mpjpe_joints = 0;  ///< joints the MPJPE averages over
   double convergence_s = 0.0;  ///< NaN if the error never settles
   double coverage_2std = 0.0;  ///< fraction of true values inside mean +- 2 std
   double covered = 0, counted = 0;

@@ -7,13 +7,15 @@
 /// order, so a joint's descendants are the joints after it up to `subtree_end`. Joint j
 /// has a rest offset o_j (m) from its parent p, in the parent's frame, and channels:
 ///
-///   local rotation   L_j = C_j R_a1(v_1) R_a2(v_2) ... C_j^T    (elementary rotations in
-///                                                               multiplication order)
+///   local rotation   L_j = Q_j C_j R_a1(v_1) R_a2(v_2) ... C_j^T  (elementary rotations
+///                                                                 in multiplication order)
 ///   world rotation   W_j = W_p L_j                              (W of the root's parent = I)
 ///   world position   x_j = x_p + W_p t_j,  t_j = o_j with each axis a translation channel
 ///                                          gives replaced by that channel's value (m)
 ///
-/// C_j is a constant pre-rotation: the identity for BVH, the `axis` of an ASF bone. Where
+/// C_j is a constant pre-rotation: the identity for BVH, the `axis` of an ASF bone. Q_j is
+/// the reference the angles are measured from: the identity for a file's own angles, a
+/// mean orientation for a model's (reference_angles.h). Where
 /// a joint has translation channels their values replace its offset (BVH position
 /// channels and the ASF root); they never add to it.
 ///
@@ -48,6 +50,7 @@ struct SkeletonJoint {
   bool end_site = false;                               ///< a bone's end: no channels
   Eigen::Vector3d offset_m = Eigen::Vector3d::Zero();  ///< o_j, from the parent, in its frame
   Eigen::Matrix3d pre_rotation = Eigen::Matrix3d::Identity();  ///< C_j (orthonormal)
+  Eigen::Matrix3d reference_rotation = Eigen::Matrix3d::Identity();  ///< Q_j (orthonormal)
   std::array<int, 3> translation_channel{-1, -1, -1};  ///< channel of tx, ty, tz; -1: the offset's
   std::vector<int> rotation_channels;                  ///< in multiplication order (left first)
 };
@@ -105,7 +108,8 @@ void position_jacobian(const Skeleton& skeleton, const SkeletonPose& pose,
 /// The elementary rotation about `axis` by `angle_deg`.
 Eigen::Matrix3d axis_rotation(Axis axis, double angle_deg);
 
-/// Angles (degrees) of three distinct axes with R = R_a0(v0) R_a1(v1) R_a2(v2).
+/// Angles (degrees) of three distinct axes with R = R_a0(v0) R_a1(v1) R_a2(v2), the middle
+/// one in [-90, 90] and the others in (-180, 180]: near the identity all three are small.
 Eigen::Vector3d euler_angles_deg(const Eigen::Matrix3d& rotation, const std::array<Axis, 3>& order);
 
 }  // namespace phasecast

@@ -13,6 +13,7 @@
 #include "phasecast/factorisation.h"
 #include "phasecast/mocap.h"
 #include "phasecast/model.h"
+#include "phasecast/reference_angles.h"
 
 namespace phasecast {
 
@@ -24,6 +25,10 @@ struct TrainOptions {
   int alignment_phases = 512;  ///< fine phase grid used for alignment
   int alignment_iterations = 10; ///< rank-J re-alignment rounds after cross-correlation (0: paper)
   bool map_refinement = true;  ///< run the MAP step (eq. 7-10) after the SVD
+  /// Learn the joint angles from each joint's mean orientation over the trials rather than
+  /// from the file's zero pose (reference_angles.h; for BVH, whose zero pose is arbitrary).
+  /// The model's skeleton records the references; its channels are then such angles.
+  bool reference_angles = false;
   int map_iterations = 300;
   PeriodOptions period;
 };
@@ -53,6 +58,11 @@ struct TrainReport {
 };
 
 using Progress = std::function<void(const std::string&)>;
+
+/// The clips with their joint angles from the mean orientation of each joint over them
+/// all (reference_angles.h), on the first clip's skeleton with those references. Throws
+/// Error when a clip has no skeleton or one of other channels.
+std::vector<MotionClip> with_reference_angles(const std::vector<MotionClip>& clips);
 
 /// Train a model from clips recorded on compatible skeletons (joint channels
 /// matched by name to the first clip's layout). Non-periodic trials are excluded
