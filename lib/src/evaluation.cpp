@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <numbers>
 
+#include "phasecast/alignment.h"
 #include "phasecast/basis.h"
 #include "phasecast/constants.h"
 #include "phasecast/error.h"
@@ -63,6 +65,17 @@ void PositionTable::add(const PositionTable& o) {
 
 double PositionTable::mpjpe_mm(int step) const {
   return count(step - 1) > 0 ? 1000.0 * sum_m(step - 1) / count(step - 1) : std::numeric_limits<double>::quiet_NaN();
+}
+
+std::string too_short_to_score(const Model& model, const Eigen::MatrixXd& frames, double horizon_s) {
+  const double duration_s = static_cast<double>(frames.rows()) / model.rate_hz;
+  const PeriodEstimate period = frames.rows() > 8 ? estimate_period(frames, model.rate_hz) : PeriodEstimate{};
+  const double cycle_s = period.periodic ? period.period_frames / model.rate_hz : kTwoPi / model.omega_min;
+  if (duration_s >= cycle_s + horizon_s) return {};
+  char why[160];
+  std::snprintf(why, sizeof why, "%.2f s is shorter than a cycle (%.2f s%s) and the %.2f s horizon", duration_s, cycle_s,
+                period.periodic ? "" : ", the model's slowest", horizon_s);
+  return why;
 }
 
 std::vector<bool> body_channel_mask(const std::vector<std::string>& channels) {

@@ -143,6 +143,11 @@ std::vector<Segment> load_segments(const EvalArgs& a, const Model& model) {
   for (const auto& clip : load_trials(a.files, a.inputs)) {
     Eigen::MatrixXd joints = joints_in_layout(clip, model.channels);
     angles.from_file_rows(joints);  // as the daemon takes a source's file angles
+    if (const std::string why = too_short_to_score(model, resample(joints, clip.rate_hz, model.rate_hz), a.horizon_s);
+        !why.empty()) {
+      spdlog::warn("{}: skipped, {}", clip.name, why);
+      continue;
+    }
     segments.push_back({clip.name, resample(joints, clip.rate_hz, model.rate_hz),
                         a.stream_rate_hz ? resample(joints, clip.rate_hz, *a.stream_rate_hz) : Eigen::MatrixXd()});
   }
@@ -228,6 +233,7 @@ void run_eval(const EvalArgs& a) {
   const auto model = std::make_shared<const Model>(load_model(a.model));
   const EstimatorConfig cfg = estimator_config(a);
   const std::vector<Segment> segments = load_segments(a, *model);
+  if (segments.empty()) throw Error("eval: every file was skipped (too short to score), nothing to evaluate");
   EvalOptions opt;
   opt.horizon_s = a.horizon_s;
   opt.report_steps.clear();  // the steps of kStepKeys' times at the model's rate (30 Hz: 3 6 12 15)

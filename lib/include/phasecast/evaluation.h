@@ -122,6 +122,12 @@ struct EvalResult {
   SegmentResult overall;  ///< pooled over every scored frame
 };
 
+/// Why `frames` (T x D at the model's rate) are too short to score a forecast of
+/// `horizon_s` after one whole cycle, or "" when they are long enough. The cycle is the
+/// take's own period (estimate_period, eq. 3), or the model's slowest when the take is
+/// too short to show one.
+std::string too_short_to_score(const Model& model, const Eigen::MatrixXd& frames, double horizon_s);
+
 /// Body channels: every channel except hands, fingers and thumbs (46 of the CMU 56).
 std::vector<bool> body_channel_mask(const std::vector<std::string>& channels);
 
