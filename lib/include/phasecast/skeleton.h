@@ -3,7 +3,7 @@
 /// kinematics: where every joint is in metres for one frame of channel values, and how
 /// those positions move with each channel (the Jacobian).
 ///
-/// Model (docs/algorithm.md, section 9). Joints are listed parents first, in depth-first
+/// Model (docs/algorithm.md, section 8). Joints are listed parents first, in depth-first
 /// order, so a joint's descendants are the joints after it up to `subtree_end`. Joint j
 /// has a rest offset o_j (m) from its parent p, in the parent's frame, and channels:
 ///
