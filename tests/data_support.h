@@ -14,6 +14,21 @@
 
 namespace phasecast::test {
 
+/// The rows of a tab-separated file after its header, each split into its cells.
+inline std::vector<std::vector<std::string>> tsv_rows(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  std::vector<std::vector<std::string>> rows;
+  std::string line;
+  std::getline(in, line);  // the header
+  while (std::getline(in, line)) {
+    std::vector<std::string>& cells = rows.emplace_back();
+    std::stringstream ss(line);
+    std::string cell;
+    while (std::getline(ss, cell, '\t')) cells.push_back(cell);
+  }
+  return rows;
+}
+
 inline std::filesystem::path data_root() {
   if (const char* env = std::getenv("PHASECAST_DATA"); env && *env) return env;
   return PHASECAST_DEFAULT_DATA;
@@ -41,19 +56,11 @@ struct BandaiTake {
   double frame_time_s = 0;
 };
 
+/// bandai/MANIFEST.tsv: file motion style take frames frame_time_s sha256
 inline std::vector<BandaiTake> bandai_manifest() {
-  std::ifstream in(bandai_dir() / "MANIFEST.tsv");
   std::vector<BandaiTake> rows;
-  std::string line;
-  std::getline(in, line);  // header: file motion style take frames frame_time_s sha256
-  while (std::getline(in, line)) {
-    std::vector<std::string> f;
-    std::stringstream ss(line);
-    std::string cell;
-    while (std::getline(ss, cell, '\t')) f.push_back(cell);
-    if (f.size() < 6) continue;
-    rows.push_back({f[0], f[1], f[2], f[3], std::stoi(f[4]), std::stod(f[5])});
-  }
+  for (const auto& f : tsv_rows(bandai_dir() / "MANIFEST.tsv"))
+    if (f.size() >= 6) rows.push_back({f[0], f[1], f[2], f[3], std::stoi(f[4]), std::stod(f[5])});
   return rows;
 }
 
@@ -69,20 +76,11 @@ struct ManifestRow {
   int frames_120hz = 0;
 };
 
+/// cmu/MANIFEST.tsv: subject file frames_120hz label ...
 inline std::vector<ManifestRow> manifest() {
-  std::ifstream in(cmu_dir() / "MANIFEST.tsv");
   std::vector<ManifestRow> rows;
-  std::string line;
-  std::getline(in, line);  // header
-  while (std::getline(in, line)) {
-    std::vector<std::string> f;
-    std::stringstream ss(line);
-    std::string cell;
-    while (std::getline(ss, cell, '\t')) f.push_back(cell);
-    if (f.size() < 4) continue;
-    ManifestRow r{f[0], f[1], f[3], f[2].empty() ? 0 : std::stoi(f[2])};
-    rows.push_back(r);
-  }
+  for (const auto& f : tsv_rows(cmu_dir() / "MANIFEST.tsv"))
+    if (f.size() >= 4) rows.push_back({f[0], f[1], f[3], f[2].empty() ? 0 : std::stoi(f[2])});
   return rows;
 }
 

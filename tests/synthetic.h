@@ -14,6 +14,16 @@
 
 namespace phasecast::test {
 
+/// The text with every LF turned into CRLF, as some capture systems write their files.
+inline std::string with_crlf(const std::string& text) {
+  std::string out;
+  for (char c : text) {
+    if (c == '\n') out += '\r';
+    out += c;
+  }
+  return out;
+}
+
 using phasecast::kTwoPi;
 
 /// J smooth periodic bases over D channels: basis j, channel d at phase phi (degrees).

@@ -6,9 +6,12 @@
 
 #include "phasecast/bvh.h"
 #include "phasecast/error.h"
+#include "synthetic.h"
 
 namespace phasecast {
 namespace {
+
+using test::with_crlf;
 
 // A scene root above the hips (as Bandai Namco's files have), joints with 6 and 3
 // channels in different orders, a name with a space and a dot, End Sites.
@@ -47,15 +50,6 @@ const char* kBvh =
     "Frame Time: 0.0333333\n"
     "0 0 0 0 0 0  5 90 -3 0 0 0  90 0 0  0 10 0 0 0 0\n"
     "0 0 0 0 0 0  6 90 -3 0 0 90  0 0 0  0 10 0 0 0 0\n";
-
-std::string with_crlf(std::string s) {
-  std::string out;
-  for (char c : s) {
-    if (c == '\n') out += '\r';
-    out += c;
-  }
-  return out;
-}
 
 TEST(Bvh, ReadsTheHierarchyAndNamesChannelsByJoint) {
   const BvhMotion m = parse_bvh_text(kBvh, "walk.bvh");

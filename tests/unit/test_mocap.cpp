@@ -4,10 +4,13 @@
 #include <string>
 
 #include "phasecast/error.h"
+#include "synthetic.h"
 #include "phasecast/mocap.h"
 
 namespace phasecast {
 namespace {
+
+using test::with_crlf;
 
 const char* kAsf = R"(# comment line
 :version 1.10
@@ -71,15 +74,6 @@ root 1 2 3 4 5 6
 lfemur -2 3 31
 ltibia 11
 )";
-
-std::string with_crlf(std::string s) {
-  std::string out;
-  for (char c : s) {
-    if (c == '\n') out += '\r';
-    out += c;
-  }
-  return out;
-}
 
 /// Expect parse to throw a ParseError at `line` whose message contains `needle`.
 template <typename F>
