@@ -8,6 +8,7 @@
 #include "malloc_counting.h"
 #include "model_fixture.h"
 #include "phasecast/estimator.h"
+#include "phasecast/reference_angles.h"
 #include "phasecast/skeleton.h"
 
 namespace phasecast {
@@ -44,6 +45,20 @@ TEST(SkeletonRuntime, ForwardKinematicsAndItsJacobianAllocateNothing) {
   }
   EXPECT_EQ(test::allocations() - before, 0) << "heap allocations in 100 frames of forward kinematics and Jacobian";
   EXPECT_GT(pose.positions_m.col(19).norm(), 0.1);
+  // A BVH model's angle conversion on the daemon's per-frame path, too.
+  Eigen::MatrixXd frames = Eigen::MatrixXd::Constant(10, s.channel_count(), 80.0);
+  const Skeleton referenced = with_mean_references(s, frames);
+  std::vector<std::string> layout;
+  for (const auto& c : referenced.channels) layout.push_back(c.name);
+  const ReferenceAngles angles(referenced, layout);
+  ASSERT_EQ(angles.joints(), 20);
+  const long before_angles = test::allocations();
+  for (int frame = 0; frame < 100; ++frame) {
+    values.array() += 0.5;
+    angles.from_file(values);
+    angles.to_file(values);
+  }
+  EXPECT_EQ(test::allocations() - before_angles, 0) << "heap allocations in 100 frames of angle conversion";
 }
 
 std::vector<Eigen::VectorXd> stream(const Model& m, const Eigen::VectorXd& w, double omega, int frames) {

@@ -132,7 +132,8 @@ void print_extent(const MotionClip& clip) {
   forward_kinematics(s, values.row(0).transpose(), pose);
   // The body: the last joint of the root (the hips) and everything below it; a scene root
   // above may be metres away.
-  const int root = s.channels[static_cast<size_t>(s.find_channel(clip.root_channels.back()))].joint;
+  const int root =
+      clip.root_channels.empty() ? 0 : s.channels[static_cast<size_t>(s.find_channel(clip.root_channels.back()))].joint;
   const auto body = pose.positions_m.middleCols(root, s.joints[static_cast<size_t>(root)].subtree_end - root);
   const Eigen::Vector3d extent = body.rowwise().maxCoeff() - body.rowwise().minCoeff();
   const auto step = std::max<Eigen::Index>(1, static_cast<Eigen::Index>(clip.rate_hz / 10));
