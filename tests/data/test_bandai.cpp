@@ -4,8 +4,12 @@
 // speed in it.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
+#include <fstream>
+#include <nlohmann/json.hpp>
 #include <map>
 #include <thread>
 
@@ -201,6 +205,31 @@ TEST(BandaiData, LeaveOneStyleOutBeatsZeroVelocityOnEveryStyleItNeverSaw) {
     EXPECT_GE(s.zero_deg / s.rmse_deg, 2.5) << motion << "s: the mean 0.5 s error is not 2.5x below zero velocity";
     EXPECT_GE(scored.at(motion), motion == "walk" ? 29 : 14) << motion << "s: more than one take skipped";
   }
+}
+
+TEST(BandaiData, TheCliTrainsOnBvhAtItsRateAndEvaluatesWithMpjpeSkippingShortTakes) {
+  PHASECAST_REQUIRE_BANDAI();
+  const auto dir = std::filesystem::temp_directory_path() / ("phasecast_bandai_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  auto take = [](const std::string& name) { return (test::bandai_dir() / ("dataset-1_" + name + ".bvh")).string(); };
+  const std::string cli = std::string(PHASECAST_CLI) + " --log-level warn ";
+  const std::string train = cli + "train --styles 2 --out " + (dir / "m.pcm").string() + " " + take("walk_happy_001") + " " +
+                            take("walk_old_001") + " " + take("walk_proud_001") + " > " + (dir / "train.log").string() + " 2>&1";
+  ASSERT_EQ(std::system(train.c_str()), 0) << train;
+  const std::string eval = cli + "eval --model " + (dir / "m.pcm").string() + " --json " + (dir / "e.json").string() + " " +
+                           take("walk_sad_001") + " " + take("walk_normal_002") + " > " + (dir / "eval.log").string() + " 2>&1";
+  ASSERT_EQ(std::system(eval.c_str()), 0) << eval;
+  const auto j = nlohmann::json::parse(std::ifstream(dir / "e.json"));
+  std::filesystem::remove_all(dir);
+  EXPECT_EQ(j["rate_hz"], 30.0) << "a model at the files' own rate";
+  ASSERT_EQ(j["segments"].size(), 1u);
+  ASSERT_EQ(j["skipped"].size(), 1u);
+  EXPECT_EQ(j["skipped"][0]["file"], "dataset-1_walk_normal_002");
+  EXPECT_NE(j["skipped"][0]["why"].get<std::string>().find("shorter than a cycle"), std::string::npos);
+  const auto& o = j["overall"];
+  EXPECT_EQ(o["mpjpe_joints"], 22);
+  EXPECT_LT(o["mpjpe_mm"]["model"]["0.5"].get<double>(), o["mpjpe_mm"]["zero_velocity"]["0.5"].get<double>());
+  EXPECT_LT(o["rmse_deg"]["0.5"].get<double>(), o["baselines"]["zero_velocity"]["rmse_deg"]["0.5"].get<double>());
 }
 
 }  // namespace

@@ -137,7 +137,10 @@ EstimatorConfig estimator_config(const EvalArgs& a) {
 }
 
 /// The files as segments in the model's channel layout, at its rate (and at --stream-rate).
-std::vector<Segment> load_segments(const EvalArgs& a, const Model& model) {
+/// Files too short to score, with why.
+using Skipped = std::vector<std::pair<std::string, std::string>>;
+
+std::vector<Segment> load_segments(const EvalArgs& a, const Model& model, Skipped& skipped) {
   std::vector<Segment> segments;
   const ReferenceAngles angles = reference_angles_of(model);
   for (const auto& clip : load_trials(a.files, a.inputs)) {
@@ -146,6 +149,7 @@ std::vector<Segment> load_segments(const EvalArgs& a, const Model& model) {
     if (const std::string why = too_short_to_score(model, resample(joints, clip.rate_hz, model.rate_hz), a.horizon_s);
         !why.empty()) {
       spdlog::warn("{}: skipped, {}", clip.name, why);
+      skipped.emplace_back(clip.name, why);
       continue;
     }
     segments.push_back({clip.name, resample(joints, clip.rate_hz, model.rate_hz),
@@ -168,7 +172,8 @@ void finish_output(std::ofstream& out, const std::filesystem::path& path) {
   spdlog::info("wrote {}", path.string());
 }
 
-void write_json(const EvalArgs& a, const EvalResult& r, const EvalOptions& opt, const Model& model) {
+void write_json(const EvalArgs& a, const EvalResult& r, const EvalOptions& opt, const Model& model,
+                const Skipped& skipped) {
   nlohmann::ordered_json j;
   j["horizon_s"] = r.horizon_s;
   j["rate_hz"] = r.rate_hz;
@@ -179,6 +184,8 @@ void write_json(const EvalArgs& a, const EvalResult& r, const EvalOptions& opt, 
   j["segments"] = nlohmann::ordered_json::array();
   for (const auto& s : r.segments) j["segments"].push_back(segment_json(s, opt.report_steps, model.channels));
   j["overall"] = segment_json(r.overall, opt.report_steps, model.channels);
+  j["skipped"] = nlohmann::ordered_json::array();
+  for (const auto& [file, why] : skipped) j["skipped"].push_back({{"file", file}, {"why", why}});
   std::ofstream out = open_output(*a.json);
   out << j.dump(2) << '\n';
   finish_output(out, *a.json);
@@ -232,7 +239,8 @@ void run_eval(const EvalArgs& a) {
   if (a.plot && a.protocol != "online") throw Error("--plot draws the on-line protocol's figures; use --protocol online");
   const auto model = std::make_shared<const Model>(load_model(a.model));
   const EstimatorConfig cfg = estimator_config(a);
-  const std::vector<Segment> segments = load_segments(a, *model);
+  Skipped skipped;
+  const std::vector<Segment> segments = load_segments(a, *model, skipped);
   if (segments.empty()) throw Error("eval: every file was skipped (too short to score), nothing to evaluate");
   EvalOptions opt;
   opt.horizon_s = a.horizon_s;
@@ -245,7 +253,7 @@ void run_eval(const EvalArgs& a) {
   const EvalResult r = a.protocol == "offline" ? evaluate_offline(model, segments, cfg, a.adapt_s)
                                                : evaluate_online(model, segments, cfg, opt);
   print_table(r, opt.report_steps, a.preset);
-  if (a.json) write_json(a, r, opt, *model);
+  if (a.json) write_json(a, r, opt, *model, skipped);
   write_series(a, r);
 }
 }  // namespace
