@@ -69,20 +69,24 @@ Gait gait_of(const MotionClip& clip, double window_s) {
   return g;
 }
 
-std::vector<test::ManifestRow> periodic_trials() {
-  std::vector<test::ManifestRow> out;
-  for (const auto& row : test::manifest())
-    if (row.label == "walk" || row.label == "slow walk" || row.label == "run") out.push_back(row);
+/// Every walk, slow walk and run of the manifest, parsed on its subject's skeleton (each
+/// ASF parsed once).
+std::vector<std::pair<test::ManifestRow, MotionClip>> periodic_trials() {
+  std::map<std::string, AsfSkeleton> asfs;
+  std::vector<std::pair<test::ManifestRow, MotionClip>> out;
+  for (const auto& row : test::manifest()) {
+    if (row.label != "walk" && row.label != "slow walk" && row.label != "run") continue;
+    const auto path = test::trial_path(row.file.substr(0, row.file.find('.')));
+    auto it = asfs.find(row.subject);
+    if (it == asfs.end()) it = asfs.emplace(row.subject, parse_asf(default_asf_for(path))).first;
+    out.emplace_back(row, parse_amc(path, it->second));
+  }
   return out;
 }
 
 TEST(CmuKinematics, BonesKeepTheirLengthInEveryFrame) {
   PHASECAST_REQUIRE_DATA();
-  std::map<std::string, AsfSkeleton> asfs;
-  for (const auto& row : periodic_trials()) {
-    const auto path = test::trial_path(row.file.substr(0, row.file.find('.')));
-    auto it = asfs.try_emplace(row.subject, parse_asf(default_asf_for(path))).first;
-    const MotionClip clip = parse_amc(path, it->second);
+  for (const auto& [row, clip] : periodic_trials()) {
     const Skeleton& s = *clip.skeleton;
     double worst = 0;
     for (const auto& frame : positions(clip))
@@ -114,11 +118,8 @@ TEST(CmuKinematics, HeadIsAHumanHeightAboveTheFeetInTheZeroPose) {
 
 TEST(CmuKinematics, WalksAndRunsHaveHumanSpeedsAndPlantedFeet) {
   PHASECAST_REQUIRE_DATA();
-  std::map<std::string, AsfSkeleton> asfs;
-  for (const auto& row : periodic_trials()) {
-    const auto path = test::trial_path(row.file.substr(0, row.file.find('.')));
-    auto it = asfs.try_emplace(row.subject, parse_asf(default_asf_for(path))).first;
-    const Gait g = gait_of(parse_amc(path, it->second), row.label == "run" ? 1.0 : 1.5);
+  for (const auto& [row, clip] : periodic_trials()) {
+    const Gait g = gait_of(clip, row.label == "run" ? 1.0 : 1.5);
     std::cout << row.file << " (" << row.label << "): root " << g.root_speed_m_s << " m/s, stance toe slides "
               << g.stance_slide_m_s << " m/s, feet back within " << g.worst_return_m << " m of the floor\n";
     if (row.label == "run") {
