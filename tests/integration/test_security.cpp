@@ -259,10 +259,13 @@ TEST(ConnectionLimit, ThousandsOfSilentConnectionsNeitherExhaustDescriptorsNorSp
     ::close(fd);
   }
   EXPECT_EQ(closed, kSilent);
+  // Each reading comes from a control request of its own, whose handshake may still be
+  // counted when the reply is made (seen: 1 of 0): a reading of 0 within 5 s is the check.
+  std::uint64_t handshaking = 1;
   const auto settled = Clock::now() + 5s;
-  while (Clock::now() < settled && count(d.status().connections, "handshaking") > 0)
+  while (Clock::now() < settled && (handshaking = count(d.status().connections, "handshaking")) > 0)
     std::this_thread::sleep_for(100ms);
-  EXPECT_EQ(count(d.status().connections, "handshaking"), 0u);
+  EXPECT_EQ(handshaking, 0u);
   EXPECT_EQ(count(d.status().connections, "pose"), 0u);
 }
 
