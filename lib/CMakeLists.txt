@@ -9,6 +9,7 @@ add_library(phasecast
   src/mocap.cpp
   src/skeleton.cpp
   src/reference_angles.cpp
+  src/style_match.cpp
   src/bvh.cpp
   src/gp.cpp
   src/model.cpp

@@ -321,6 +321,7 @@ struct OnlineRun {
   Forecast fc, fa;
   Scorer scorer;
   PoseScorer poses;
+  std::optional<StyleMatcher> matcher;  // with opt.style_at_s and trial postures
   Eigen::Index skip;  // frames not scored at a segment's start
   std::vector<std::pair<std::string, Eigen::Index>> traced;  // channels whose traces are kept
 };
@@ -357,6 +358,7 @@ OnlineRun::OnlineRun(const std::shared_ptr<const Model>& m, const std::vector<Se
       poses(*m),
       skip(static_cast<Eigen::Index>(std::lround(o.skip_s * m->rate_hz))) {
   check_segments(segments, D, fed, feed_rate);
+  if (opt.style_at_s > 0.0 && StyleMatcher::unavailable_because(model).empty()) matcher.emplace(model);
   Eigen::Index total = 0;
   for (const auto& s : segments) total += s.frames.rows();
   Y.resize(total, D);
@@ -491,6 +493,11 @@ SegmentResult run_segment(OnlineRun& run, const Segment& segment, Eigen::Index s
       omega_at[static_cast<size_t>(j)] = run.est.omega();
     }
     run.average.update(time, F.row(j).transpose());
+    const double elapsed_s = static_cast<double>(j + 1) / run.feed_rate;
+    if (run.matcher && !seg.style && (elapsed_s >= run.opt.style_at_s - 1e-9 || j + 1 == F.rows())) {
+      seg.style = run.matcher->match(run.est.style(), run.est.offset());
+      seg.style_at_s_used = elapsed_s;
+    }
     // Scored where the frame falls on the model's grid (frame t of the truth).
     const double x = time * run.rate;
     const auto t = static_cast<Eigen::Index>(std::lround(x));

@@ -410,6 +410,13 @@ void Model::validate() const {
     if (t.style.size() != J) bad("training style of " + t.trial + " has the wrong length");
     finite(t.style, "training style of " + t.trial);
     require(std::isfinite(t.period_s) && t.period_s > 0, "training period of " + t.trial + " must be > 0", t.period_s);
+    if (t.posture_deg.size() != 0 && t.posture_deg.size() != D)
+      bad("training posture of " + t.trial + " has " + std::to_string(t.posture_deg.size()) + " entries, expected D = " +
+          std::to_string(D));
+    finite(t.posture_deg, "training posture of " + t.trial);
+    if ((t.posture_deg.size() == 0) != (training.front().posture_deg.size() == 0))
+      bad("training posture of " + t.trial + (t.posture_deg.size() == 0 ? " is missing" : " is present") +
+          ", unlike that of " + training.front().trial + ": every trial has one, or none does");
   }
   require(std::isfinite(q_omega) && q_omega >= 0, "q_omega must be >= 0", q_omega);
   require(std::isfinite(q_phase) && q_phase >= 0, "q_phase must be >= 0", q_phase);
@@ -445,12 +452,13 @@ std::vector<std::uint8_t> encode_model(const Model& m) {
   pk.pack(std::string("training"));
   pk.pack_array(static_cast<uint32_t>(m.training.size()));
   for (const auto& t : m.training) {
-    pk.pack_map(5);
+    pk.pack_map(t.posture_deg.size() > 0 ? 6 : 5);
     field(pk, "trial", t.trial);
     field(pk, "period_s", t.period_s);
     field(pk, "phase_shift_rad", t.phase_shift);
     field(pk, "rmse_deg", t.rmse_deg);
     field(pk, "style", t.style);
+    if (t.posture_deg.size() > 0) field(pk, "posture_deg", t.posture_deg);
   }
   field(pk, "mean_style", m.mean_style);
   field(pk, "singular_values", m.singular_values);
@@ -529,7 +537,8 @@ Model decode_model(const std::vector<std::uint8_t>& bytes, const std::string& so
   for (uint32_t s = 0; s < training.size; ++s) {
     const Fields t(training.ptr[s], source, "training[" + std::to_string(s) + "]");
     m.training.push_back(TrainingStyle{t.str("trial"), t.number("period_s"), t.number("phase_shift_rad"),
-                                       t.number("rmse_deg"), t.vector("style")});
+                                       t.number("rmse_deg"), t.vector("style"),
+                                       t.has("posture_deg") ? t.vector("posture_deg") : Eigen::VectorXd()});
   }
   m.mean_style = f.vector("mean_style");
   m.singular_values = f.vector("singular_values");

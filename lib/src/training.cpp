@@ -362,7 +362,8 @@ void fit_styles_and_noise(Pipeline& pl, const std::vector<PreparedTrial>& trials
     Eigen::MatrixXd recon(opt.phases, p.cycle.cols());
     for (int c = 0; c < opt.phases; ++c) recon.row(c) = model.mean(kTwoPi * c / opt.phases, w).transpose();
     tr.rmse_deg = std::sqrt((recon - p.cycle).array().square().mean());
-    model.training.push_back(TrainingStyle{tr.name, tr.period_s, tr.phase_shift_rad, tr.rmse_deg, w});
+    model.training.push_back(TrainingStyle{tr.name, tr.period_s, tr.phase_shift_rad, tr.rmse_deg, w,
+                                           p.cycle.colwise().mean().transpose()});
     const double omega = kTwoPi / (p.period_frames * dt);
     model.omega_min = std::min(model.omega_min, omega);
     model.omega_max = std::max(model.omega_max, omega);

@@ -14,11 +14,14 @@
 #include <thread>
 
 #include "data_support.h"
+#include "phasecast/basis.h"
 #include "phasecast/bvh.h"
+#include "phasecast/estimator.h"
 #include "phasecast/evaluation.h"
 #include "phasecast/reference_angles.h"
 #include "phasecast/signal.h"
 #include "phasecast/skeleton.h"
+#include "phasecast/style_match.h"
 #include "phasecast/training.h"
 
 namespace phasecast {
@@ -207,6 +210,80 @@ TEST(BandaiData, LeaveOneStyleOutBeatsZeroVelocityOnEveryStyleItNeverSaw) {
   }
 }
 
+/// Each `002` walk's nearest training style after `at_s` seconds of its own stream, from a
+/// model of the `001` walks: by posture (style_match.h), and by the style vector alone.
+struct StyleVotes {
+  std::vector<std::string> truth, by_posture, by_style_vector;
+  std::vector<std::string> trained;  ///< the model's trials' styles (a non-periodic take is left out)
+};
+
+StyleVotes classify_second_walks(double at_s) {
+  const auto takes = test::bandai_manifest();
+  std::vector<MotionClip> firsts;
+  std::vector<test::BandaiTake> seconds;
+  for (const auto& t : takes) {
+    if (t.motion != "walk") continue;
+    if (t.take == "001") firsts.push_back(motion_clip(parse_bvh(test::bandai_dir() / t.file), t.style));
+    if (t.take == "002") seconds.push_back(t);
+  }
+  TrainOptions options;
+  options.rate_hz = 30.0;
+  options.reference_angles = true;
+  const auto model = std::make_shared<const Model>(train_model(firsts, options));
+  const auto table = std::make_shared<const BasisTable>(*model);
+  const StyleMatcher matcher(*model);
+  const ReferenceAngles angles = reference_angles_of(*model);
+  StyleVotes v;
+  for (const auto& t : model->training) v.trained.push_back(t.trial);
+  for (const auto& take : seconds) {
+    const MotionClip clip = motion_clip(parse_bvh(test::bandai_dir() / take.file), take.file);
+    Eigen::MatrixXd frames = resample(joints_in_layout(clip, model->channels), clip.rate_hz, model->rate_hz);
+    angles.from_file_rows(frames);
+    Estimator est(model, table, EstimatorConfig{});
+    const auto T = std::min<Eigen::Index>(frames.rows(), std::lround(at_s * model->rate_hz));
+    for (Eigen::Index t = 0; t < T; ++t) est.update(static_cast<double>(t) / model->rate_hz, frames.row(t).transpose());
+    v.truth.push_back(take.style);
+    v.by_posture.push_back(model->training[static_cast<size_t>(matcher.match(est.style(), est.offset()).nearest)].trial);
+    size_t nearest = 0;
+    for (size_t i = 0; i < model->training.size(); ++i)
+      if ((est.style() - model->training[i].style).norm() < (est.style() - model->training[nearest].style).norm()) nearest = i;
+    v.by_style_vector.push_back(model->training[nearest].trial);
+  }
+  return v;
+}
+
+int right(const std::vector<std::string>& truth, const std::vector<std::string>& guess) {
+  int n = 0;
+  for (size_t i = 0; i < truth.size(); ++i) n += truth[i] == guess[i];
+  return n;
+}
+
+/// Rows the true style, columns the training style it was matched to.
+void print_confusion(const StyleVotes& v) {
+  std::cout << "confusion (rows: the 002 walk's style; columns: the nearest 001 walk's, in this order):\n ";
+  for (size_t c = 0; c < v.trained.size(); ++c) std::cout << " " << v.trained[c].substr(0, 3);
+  std::cout << "\n";
+  for (size_t r = 0; r < v.truth.size(); ++r) {
+    std::cout << v.truth[r].substr(0, 3) << (std::find(v.trained.begin(), v.trained.end(), v.truth[r]) == v.trained.end() ? "*" : " ");
+    for (const auto& c : v.trained) std::cout << "   " << (v.by_posture[r] == c ? (c == v.truth[r] ? "X" : "x") : ".");
+    std::cout << "\n";
+  }
+}
+
+// Docs' figures: `phasecast_data_tests --gtest_filter='BandaiData.Styles*'`.
+TEST(BandaiData, StylesAreToldApartAfterTwoSecondsByThePostureTheStreamLearned) {
+  PHASECAST_REQUIRE_BANDAI();
+  const StyleVotes v = classify_second_walks(2.0);
+  ASSERT_EQ(v.truth.size(), 15u);
+  print_confusion(v);
+  const int posture = right(v.truth, v.by_posture), style_vector = right(v.truth, v.by_style_vector);
+  std::cout << "right after 2 s: " << posture << " of 15 by posture, " << style_vector << " of 15 by the style vector alone ("
+            << v.trained.size() << " styles trained; * none trained)\n";
+  // Measured 10 of 15 (chance 1): the whole-take anchor in the same angles reads 10 as well.
+  EXPECT_GE(posture, 9);
+  EXPECT_GT(posture, style_vector + 2) << "the offsets, not the style vector, carry the posture";
+}
+
 TEST(BandaiData, TheCliTrainsOnBvhAtItsRateAndEvaluatesWithMpjpeSkippingShortTakes) {
   PHASECAST_REQUIRE_BANDAI();
   const auto dir = std::filesystem::temp_directory_path() / ("phasecast_bandai_" + std::to_string(::getpid()));
@@ -230,6 +307,11 @@ TEST(BandaiData, TheCliTrainsOnBvhAtItsRateAndEvaluatesWithMpjpeSkippingShortTak
   EXPECT_EQ(o["mpjpe_joints"], 22);
   EXPECT_LT(o["mpjpe_mm"]["model"]["0.5"].get<double>(), o["mpjpe_mm"]["zero_velocity"]["0.5"].get<double>());
   EXPECT_LT(o["rmse_deg"]["0.5"].get<double>(), o["baselines"]["zero_velocity"]["rmse_deg"]["0.5"].get<double>());
+  const auto& style = j["segments"][0]["style"];
+  EXPECT_EQ(style["at_s"], 2.0);
+  ASSERT_EQ(style["distances"].size(), 3u) << "one per training trial";
+  const double nearest = style["distances"][style["nearest"].get<std::string>()].get<double>();
+  for (const auto& [trial, d] : style["distances"].items()) EXPECT_LE(nearest, d.get<double>()) << trial;
 }
 
 }  // namespace

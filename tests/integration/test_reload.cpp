@@ -156,6 +156,7 @@ TEST(Reload, NonFiniteWeightsOrAnotherChannelLayoutAreRefusedAndTheStreamsKeepSe
   fewer.channels.resize(40);
   for (auto& b : fewer.bases) b = PhaseGp::from_weights(b.hyper(), b.weights().leftCols(40));
   fewer.r_deg2.conservativeResize(40);
+  for (auto& t : fewer.training) t.posture_deg.conservativeResize(40);
   save_model(fewer, w.models / "fewer.pcm");
   r = w.d.request(reload("fewer.pcm"));
   ASSERT_TRUE(r);

@@ -28,8 +28,8 @@ Model small_model() {
       for (int d = 0; d < D; ++d) y(c, d) = test::basis_value(j, d, kTwoPi * c / C);
     m.bases.emplace_back(GpHyper{100.0, 2.0, 1.0, 1e3}, y);
   }
-  m.training.push_back({"a_01", 1.0, 0.5, 0.2, Eigen::Vector2d(1.0, 0.2)});
-  m.training.push_back({"b_02", 0.7, 1.5, 0.3, Eigen::Vector2d(0.9, -0.1)});
+  m.training.push_back({"a_01", 1.0, 0.5, 0.2, Eigen::Vector2d(1.0, 0.2), Eigen::Vector4d(1.0, -2.0, 3.0, 0.5)});
+  m.training.push_back({"b_02", 0.7, 1.5, 0.3, Eigen::Vector2d(0.9, -0.1), Eigen::Vector4d(2.0, -1.0, 3.0, 0.0)});
   m.mean_style = Eigen::Vector2d(0.95, 0.05);
   m.singular_values = Eigen::Vector2d(10.0, 2.0);
   m.q_omega = 0.5;
@@ -225,6 +225,18 @@ TEST(ModelFile, ABrokenSkeletonIsRefusedByName) {
   }
 }
 
+TEST(ModelFile, TrialPosturesRoundTripAndAreOptional) {
+  const Model m = small_model();
+  const Model back = decode_model(encode_model(m), "m.pcm");
+  EXPECT_EQ(back.training[0].posture_deg, m.training[0].posture_deg);
+  EXPECT_EQ(back.training[1].posture_deg, m.training[1].posture_deg);
+  Model older = small_model();  // written before trials kept a posture
+  for (auto& t : older.training) t.posture_deg.resize(0);
+  EXPECT_EQ(decode_model(encode_model(older), "m.pcm").training[1].posture_deg.size(), 0);
+  expect_decode_error(test::with_payload_number(encode_model(m), {"training", 1, "posture_deg", 2}, std::nan("")),
+                      "training posture of b_02 has a non-finite value at entry 2");
+}
+
 TEST(Model, ValidateNamesTheFirstWrongValue) {
   auto error = [](const Model& m) {
     try {
@@ -247,6 +259,12 @@ TEST(Model, ValidateNamesTheFirstWrongValue) {
   m = small_model();
   m.q_phase = -1.0;
   EXPECT_NE(error(m).find("q_phase must be >= 0, got -1"), std::string::npos) << error(m);
+  m = small_model();
+  m.training[1].posture_deg.resize(3);
+  EXPECT_NE(error(m).find("training posture of b_02 has 3 entries, expected D = 4"), std::string::npos) << error(m);
+  m = small_model();
+  m.training[1].posture_deg.resize(0);
+  EXPECT_NE(error(m).find("training posture of b_02 is missing, unlike that of a_01"), std::string::npos) << error(m);
 }
 
 TEST(Model, MeanAndVarianceFollowEquation12) {

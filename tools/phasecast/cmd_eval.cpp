@@ -28,6 +28,7 @@ struct EvalArgs {
   double adapt_s = 1.67;
   std::optional<double> stream_rate_hz;
   bool bounds = false;
+  double style_at_s = 2.0;
   std::optional<std::filesystem::path> json, csv, plot;
   MotionInputs inputs;
   std::vector<std::filesystem::path> files;
@@ -49,8 +50,19 @@ nlohmann::ordered_json mpjpe_json(const PositionTable& t, const std::vector<int>
   return j;
 }
 
-nlohmann::ordered_json segment_json(const SegmentResult& s, const std::vector<int>& steps,
-                                    const std::vector<std::string>& channels) {
+/// The nearest training style and the distance to every training trial, nearest first.
+nlohmann::ordered_json style_json(const SegmentResult& s, const Model& model) {
+  const StyleMatch& m = *s.style;
+  nlohmann::ordered_json j;
+  j["at_s"] = s.style_at_s_used;
+  j["nearest"] = model.training[static_cast<size_t>(m.nearest)].trial;
+  j["distances"] = nlohmann::ordered_json::object();
+  for (const size_t i : nearest_first(m)) j["distances"][model.training[i].trial] = m.distance[i];
+  return j;
+}
+
+nlohmann::ordered_json segment_json(const SegmentResult& s, const std::vector<int>& steps, const Model& model) {
+  const std::vector<std::string>& channels = model.channels;
   nlohmann::ordered_json j;
   j["file"] = s.name;
   j["frames"] = s.frames;
@@ -66,6 +78,7 @@ nlohmann::ordered_json segment_json(const SegmentResult& s, const std::vector<in
       j["rmse_deg_by_channel"][channels[d]] = std::sqrt(s.channel_sse(static_cast<Eigen::Index>(d)) / s.scored);
   if (!s.mpjpe.empty()) j["mpjpe_joints"] = s.mpjpe_joints;
   for (const auto& [name, table] : s.mpjpe) j["mpjpe_mm"][name] = mpjpe_json(table, steps);
+  if (s.style) j["style"] = style_json(s, model);
   for (const auto& [name, table] : s.bounds)
     j["hindsight_bounds"][name] = {{"rmse_deg", rmse_json(table, steps, false)},
                                    {"rmse_deg_body", rmse_json(table, steps, true)}};
@@ -87,6 +100,21 @@ void print_mpjpe(const EvalResult& r, const std::vector<int>& steps) {
   };
   for (const auto& s : r.segments) row(s);
   row(r.overall);
+}
+
+/// Each segment's nearest training style, and the two after it.
+void print_styles(const EvalResult& r, const Model& model) {
+  bool header = false;
+  for (const auto& s : r.segments) {
+    if (!s.style) continue;
+    if (!header) fmt::print("Nearest training style (posture distance, RMS z-score; the next two after it)\n");
+    header = true;
+    std::string line = fmt::format("  {:<10} after {:.1f} s:", s.name, s.style_at_s_used);
+    const std::vector<size_t> order = nearest_first(*s.style);
+    for (size_t k = 0; k < order.size() && k < 3; ++k)
+      line += fmt::format(" {} {:.2f}", model.training[order[k]].trial, s.style->distance[order[k]]);
+    fmt::print("{}\n", line);
+  }
 }
 
 void print_table(const EvalResult& r, const std::vector<int>& steps, const std::string& preset) {
@@ -182,8 +210,8 @@ void write_json(const EvalArgs& a, const EvalResult& r, const EvalOptions& opt, 
   j["preset"] = a.preset;
   j["model"] = a.model.string();
   j["segments"] = nlohmann::ordered_json::array();
-  for (const auto& s : r.segments) j["segments"].push_back(segment_json(s, opt.report_steps, model.channels));
-  j["overall"] = segment_json(r.overall, opt.report_steps, model.channels);
+  for (const auto& s : r.segments) j["segments"].push_back(segment_json(s, opt.report_steps, model));
+  j["overall"] = segment_json(r.overall, opt.report_steps, model);
   j["skipped"] = nlohmann::ordered_json::array();
   for (const auto& [file, why] : skipped) j["skipped"].push_back({{"file", file}, {"why", why}});
   std::ofstream out = open_output(*a.json);
@@ -249,10 +277,14 @@ void run_eval(const EvalArgs& a) {
     opt.report_steps.push_back(std::max(1, static_cast<int>(std::lround(std::stod(key) * model->rate_hz))));
   if (a.stream_rate_hz) opt.stream_rate_hz = *a.stream_rate_hz;
   opt.hindsight_bounds = a.bounds;
+  opt.style_at_s = a.style_at_s;
+  if (const std::string why = StyleMatcher::unavailable_because(*model); a.style_at_s > 0 && !why.empty())
+    spdlog::warn("no nearest training style: {}", why);
   spdlog::info("evaluating {} segments ({} protocol, preset {})", segments.size(), a.protocol, a.preset);
   const EvalResult r = a.protocol == "offline" ? evaluate_offline(model, segments, cfg, a.adapt_s)
                                                : evaluate_online(model, segments, cfg, opt);
   print_table(r, opt.report_steps, a.preset);
+  print_styles(r, *model);
   if (a.json) write_json(a, r, opt, *model, skipped);
   write_series(a, r);
 }
@@ -292,6 +324,11 @@ void add_eval(CLI::App& app) {
                 "phase the filter reached and at the phase it forecast, and from its other cycles only (each true "
                 "frame's own half-cycle either side left out) at the phase reached: what knowing the person's "
                 "cycle would give");
+  cmd->add_option("--style-at", args->style_at_s,
+                  "online: match each file to the nearest training style this many seconds into it (or at its "
+                  "end), by the posture the stream has learned by then; 0: do not")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   add_motion_options(cmd, args->inputs);
   cmd->add_option("--json", args->json, "write the results as JSON");
   cmd->add_option("--csv", args->csv,

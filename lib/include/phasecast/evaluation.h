@@ -10,11 +10,13 @@
 
 #include <Eigen/Core>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "phasecast/estimator.h"
 #include "phasecast/model.h"
+#include "phasecast/style_match.h"
 
 namespace phasecast {
 
@@ -42,6 +44,10 @@ struct EvalOptions {
   /// made from all of its frames (the scored ones included) or from its other cycles.
   bool hindsight_bounds = false;
   int bound_bins = 32;  ///< phase bins of that mean cycle
+  /// On-line protocol: SegmentResult::style, the nearest training style this long into
+  /// each segment (or at its last frame, when shorter), from what the stream has learned
+  /// by then (style_match.h). 0: not matched.
+  double style_at_s = 2.0;
 };
 
 /// One channel's forecast at the horizon against the truth, per scored frame.
@@ -99,6 +105,10 @@ struct SegmentResult {
   /// zero velocity, keys "model" and "zero_velocity". Empty otherwise.
   std::map<std::string, PositionTable> mpjpe;
   int mpjpe_joints = 0;  ///< joints the MPJPE averages over
+  /// With EvalOptions::style_at_s and a model whose trials have postures: the nearest
+  /// training style, matched style_at_s seconds into the segment (after style_at_s_used).
+  std::optional<StyleMatch> style;
+  double style_at_s_used = 0.0;
   double convergence_s = 0.0;  ///< NaN if the error never settles
   double coverage_2std = 0.0;  ///< fraction of true values inside mean +- 2 std
   double covered = 0, counted = 0;

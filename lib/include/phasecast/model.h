@@ -27,6 +27,10 @@ struct TrainingStyle {
   double phase_shift = 0.0; ///< alignment shift, radians in [0, 2 pi)
   double rmse_deg = 0.0;    ///< mean-cycle reconstruction RMSE over D channels, degrees
   Eigen::VectorXd style;    ///< w_s, J
+  /// D, degrees: the trial's aligned mean cycle averaged over the phase, its posture.
+  /// What tells one style from another (style_match.h). Optional in the file: empty in a
+  /// model written before it existed.
+  Eigen::VectorXd posture_deg;
 };
 
 struct Model {
