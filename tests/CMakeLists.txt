@@ -86,7 +86,11 @@ target_compile_definitions(phasecast_data_tests PRIVATE
   PHASECAST_CLI="$<TARGET_FILE:phasecast_cli>"
   PHASECAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(phasecast_data_tests phasecast_cli)
-gtest_discover_tests(phasecast_data_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS data)
+# COST: the leave-one-style-out test trains 15 models (minutes under the sanitizers), so
+# it starts first, beside the fuzzing build, rather than last, alone.
+gtest_discover_tests(phasecast_data_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-BandaiData.LeaveOne*" PROPERTIES LABELS data)
+gtest_discover_tests(phasecast_data_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "BandaiData.LeaveOne*"
+                     PROPERTIES LABELS data COST 50000)
 
 # Benchmarks (numbers in README.md come from a Release build of these).
 find_package(benchmark REQUIRED)

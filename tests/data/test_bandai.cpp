@@ -10,6 +10,8 @@
 #include <atomic>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <iomanip>
+#include <limits>
 #include <map>
 #include <thread>
 
@@ -214,6 +216,7 @@ TEST(BandaiData, LeaveOneStyleOutBeatsZeroVelocityOnEveryStyleItNeverSaw) {
 /// model of the `001` walks: by posture (style_match.h), and by the style vector alone.
 struct StyleVotes {
   std::vector<std::string> truth, by_posture, by_style_vector;
+  std::vector<double> own_over_nearest;  ///< posture distance to the own style over the nearest's (NaN: not trained)
   std::vector<std::string> trained;  ///< the model's trials' styles (a non-periodic take is left out)
 };
 
@@ -243,7 +246,11 @@ StyleVotes classify_second_walks(double at_s) {
     const auto T = std::min<Eigen::Index>(frames.rows(), std::lround(at_s * model->rate_hz));
     for (Eigen::Index t = 0; t < T; ++t) est.update(static_cast<double>(t) / model->rate_hz, frames.row(t).transpose());
     v.truth.push_back(take.style);
-    v.by_posture.push_back(model->training[static_cast<size_t>(matcher.match(est.style(), est.offset()).nearest)].trial);
+    const StyleMatch m = matcher.match(est.style(), est.offset());
+    v.by_posture.push_back(model->training[static_cast<size_t>(m.nearest)].trial);
+    v.own_over_nearest.push_back(std::numeric_limits<double>::quiet_NaN());
+    for (size_t i = 0; i < model->training.size(); ++i)
+      if (model->training[i].trial == take.style) v.own_over_nearest.back() = m.distance[i] / m.distance[static_cast<size_t>(m.nearest)];
     size_t nearest = 0;
     for (size_t i = 0; i < model->training.size(); ++i)
       if ((est.style() - model->training[i].style).norm() < (est.style() - model->training[nearest].style).norm()) nearest = i;
@@ -261,11 +268,12 @@ int right(const std::vector<std::string>& truth, const std::vector<std::string>&
 /// Rows the true style, columns the training style it was matched to.
 void print_confusion(const StyleVotes& v) {
   std::cout << "confusion (rows: the 002 walk's style; columns: the nearest 001 walk's, in this order):\n ";
-  for (size_t c = 0; c < v.trained.size(); ++c) std::cout << " " << v.trained[c].substr(0, 3);
+  for (size_t c = 0; c < v.trained.size(); ++c) std::cout << " " << std::setw(4) << v.trained[c].substr(0, 4);
   std::cout << "\n";
   for (size_t r = 0; r < v.truth.size(); ++r) {
-    std::cout << v.truth[r].substr(0, 3) << (std::find(v.trained.begin(), v.trained.end(), v.truth[r]) == v.trained.end() ? "*" : " ");
-    for (const auto& c : v.trained) std::cout << "   " << (v.by_posture[r] == c ? (c == v.truth[r] ? "X" : "x") : ".");
+    std::cout << std::setw(4) << v.truth[r].substr(0, 4) << (std::find(v.trained.begin(), v.trained.end(), v.truth[r]) == v.trained.end() ? "*" : " ");
+    for (const auto& c : v.trained) std::cout << "    " << (v.by_posture[r] == c ? (c == v.truth[r] ? "X" : "x") : ".");
+    if (v.by_posture[r] != v.truth[r] && std::isfinite(v.own_over_nearest[r])) std::cout << "   own style " << v.own_over_nearest[r] << "x as far";
     std::cout << "\n";
   }
 }
