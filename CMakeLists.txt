@@ -17,6 +17,7 @@ endif()
 option(PHASECAST_WERROR "Treat compiler warnings as errors" OFF)
 option(PHASECAST_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
 option(PHASECAST_BUILD_TESTS "Build the GoogleTest suites and benchmarks" ON)
+option(PHASECAST_UNITY_BUILD "Compile the engine, codecs, daemon and tools in batches of sources (the test command's build)" OFF)
 option(PHASECAST_FUZZ "Build the libFuzzer targets (clang; tests/fuzz/README.md)" OFF)
 set(PHASECAST_FUZZ_SECONDS 20 CACHE STRING "How long ctest runs each fuzz target, seconds")
 set(PHASECAST_ARCH "" CACHE STRING "Target CPU for -march (e.g. x86-64-v3, native); empty: the compiler's portable default")
@@ -57,10 +58,16 @@ find_package(ZLIB REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_path(LBFGSPP_INCLUDE_DIR LBFGS.h REQUIRED DOC "LBFGSpp (Debian: liblbfgspp-dev)")
 
+# A unity build compiles each batch of sources as one, parsing the heavy headers (Eigen,
+# spdlog, CLI11, msgpack) once per batch: it halves the tools' build under the
+# sanitizers. Off by default, so that a developer's build still finds a missing include.
+set(CMAKE_UNITY_BUILD ${PHASECAST_UNITY_BUILD})
+set(CMAKE_UNITY_BUILD_BATCH_SIZE 8)
 add_subdirectory(lib)
 add_subdirectory(proto)
 add_subdirectory(daemon)
 add_subdirectory(tools)
+set(CMAKE_UNITY_BUILD OFF)  # the tests: each file keeps its own helpers in an anonymous namespace
 
 if(PHASECAST_BUILD_TESTS)
   enable_testing()

@@ -10,6 +10,7 @@ add_library(phasecast
   src/skeleton.cpp
   src/reference_angles.cpp
   src/style_match.cpp
+  src/root_motion.cpp
   src/bvh.cpp
   src/gp.cpp
   src/model.cpp

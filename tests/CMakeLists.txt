@@ -13,6 +13,7 @@ add_executable(phasecast_unit_tests
   unit/test_factorisation.cpp
   unit/test_model.cpp
   unit/test_style_match.cpp
+  unit/test_root_motion.cpp
   unit/test_training.cpp
   unit/test_filter.cpp
   unit/test_basis.cpp

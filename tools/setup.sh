@@ -127,7 +127,7 @@ case "$cmd" in
   test)
     install_deps
     dir=${BUILD_DIR:-build/debug-asan}
-    configure_build "$dir" -DCMAKE_BUILD_TYPE=Debug -DPHASECAST_SANITIZE=ON -DPHASECAST_WERROR=ON
+    configure_build "$dir" -DCMAKE_BUILD_TYPE=Debug -DPHASECAST_SANITIZE=ON -DPHASECAST_WERROR=ON -DPHASECAST_UNITY_BUILD=ON
     have_data || echo "setup: WARNING: no CMU data at $PHASECAST_DATA/cmu: data tests will be skipped"
     cd "$dir"
     ctest --output-on-failure -j "$jobs" --timeout 600

@@ -21,6 +21,7 @@
 #include "phasecast/estimator.h"
 #include "phasecast/evaluation.h"
 #include "phasecast/reference_angles.h"
+#include "phasecast/root_motion.h"
 #include "phasecast/signal.h"
 #include "phasecast/skeleton.h"
 #include "phasecast/style_match.h"
@@ -115,6 +116,34 @@ TEST(BandaiData, ForwardKinematicsGivesHumanHeightsAndSpeeds) {
       EXPECT_GT(b.speed_m_s, 1.5) << take.file;
       EXPECT_LT(b.speed_m_s, 9.0) << take.file;
     }
+  }
+}
+
+// The body root is the Hips under joint_Root; its forward axis, learned from all the
+// takes, is the same as each take's own, and every take goes forwards.
+TEST(BandaiData, RootMotionGoesForwardsAlongOneLearnedAxis) {
+  PHASECAST_REQUIRE_BANDAI();
+  const auto takes = test::bandai_manifest();
+  std::vector<BvhMotion> motions;
+  std::vector<Eigen::MatrixXd> frames;
+  for (const auto& t : takes) {
+    motions.push_back(parse_bvh(test::bandai_dir() / t.file));
+    frames.push_back(motions.back().frames);
+  }
+  const Skeleton& skeleton = motions.front().skeleton;
+  const RootFrame all = learn_root_frame(skeleton, frames, 30.0);
+  EXPECT_EQ(skeleton.joints[static_cast<size_t>(all.joint)].name, "Hips");
+  for (size_t i = 0; i < takes.size(); ++i) {
+    const RootFrame own = learn_root_frame(skeleton, {frames[i]}, 30.0);
+    const double apart_deg = std::acos(std::clamp(own.forward_local.dot(all.forward_local), -1.0, 1.0)) * 180.0 / M_PI;
+    const Eigen::VectorXd mean = root_motion(skeleton, all, frames[i], 30.0).colwise().mean().transpose();
+    std::cout << takes[i].file << ": own forward axis " << apart_deg << " deg from the learned one; forward " << mean(1)
+              << " m/s, lateral " << mean(2) << ", height " << mean(4) << " m, pitch " << mean(5) << " deg\n";
+    // Up to 19 deg apart (dashes and stooped styles): each take's lean of the hips, which
+    // the learned axis reads as pitch. A wrong axis would be tens of degrees off.
+    EXPECT_LT(apart_deg, 25.0) << takes[i].file;
+    EXPECT_GT(mean(1), 0.3) << takes[i].file << ": not going forwards";
+    EXPECT_LT(std::abs(mean(2)), 0.2 * mean(1)) << takes[i].file << ": going sideways";
   }
 }
 

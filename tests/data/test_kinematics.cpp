@@ -10,6 +10,7 @@
 #include "data_support.h"
 #include "phasecast/bvh.h"
 #include "phasecast/mocap.h"
+#include "phasecast/root_motion.h"
 #include "phasecast/skeleton.h"
 
 namespace phasecast {
@@ -133,6 +134,33 @@ TEST(CmuKinematics, WalksAndRunsHaveHumanSpeedsAndPlantedFeet) {
     // order (R_d1 R_d2 R_d3) slide the planted foot 0.09-0.31 m/s on walks, 0.70-0.84 on runs.
     EXPECT_LT(g.stance_slide_m_s, row.label == "run" ? 0.30 : 0.10) << row.file << ": the foot on the floor slides";
     EXPECT_LT(g.worst_return_m, 0.08) << row.file << ": a foot stays off the floor for a whole cycle";
+  }
+}
+
+// The root's forward axis is learned per subject from their walks and runs; every trial
+// then reads as a person going forwards at a human speed, upright, at hip height.
+TEST(CmuKinematics, RootMotionReadsAsWalkingForwardsUpright) {
+  PHASECAST_REQUIRE_DATA();
+  const auto trials = periodic_trials();
+  std::map<std::string, std::vector<Eigen::MatrixXd>> by_subject;
+  for (const auto& [row, clip] : trials) by_subject[row.subject].push_back(skeleton_frames(clip));
+  std::map<std::string, RootFrame> frames_of;
+  for (const auto& [row, clip] : trials)
+    if (!frames_of.count(row.subject))
+      frames_of[row.subject] = learn_root_frame(*clip.skeleton, by_subject[row.subject], clip.rate_hz);
+  for (const auto& [row, clip] : trials) {
+    const Eigen::MatrixXd m = root_motion(*clip.skeleton, frames_of[row.subject], skeleton_frames(clip), clip.rate_hz);
+    const Eigen::VectorXd mean = m.colwise().mean().transpose();
+    const Eigen::VectorXd sd = ((m.rowwise() - mean.transpose()).array().square().colwise().mean()).sqrt().transpose();
+    std::cout << row.file << " (" << row.label << "): forward " << mean(1) << " m/s, lateral " << mean(2)
+              << ", yaw rate " << mean(3) << " deg/s, height " << mean(4) << " m, pitch " << mean(5) << " +- " << sd(5)
+              << ", roll " << mean(6) << " +- " << sd(6) << " deg\n";
+    EXPECT_GT(mean(1), row.label == "run" ? 2.3 : 0.6) << row.file << ": not going forwards";
+    EXPECT_LT(std::abs(mean(2)), 0.15 * mean(1)) << row.file << ": going sideways";
+    EXPECT_GT(mean(4), 0.75) << row.file;
+    EXPECT_LT(mean(4), 1.15) << row.file;
+    EXPECT_LT(std::abs(mean(5)) + 2.0 * sd(5), 15.0) << row.file << ": not upright";
+    EXPECT_LT(std::abs(mean(6)) + 2.0 * sd(6), 15.0) << row.file << ": not upright";
   }
 }
 

@@ -6,6 +6,6 @@
 set -euo pipefail
 src=$1 build=$2 clangxx=$3 seconds=$4
 cmake -S "$src" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_COMPILER="$clangxx" \
-  -DPHASECAST_FUZZ=ON -DPHASECAST_FUZZ_SECONDS="$seconds" >/dev/null
+  -DPHASECAST_FUZZ=ON -DPHASECAST_FUZZ_SECONDS="$seconds" -DPHASECAST_UNITY_BUILD=ON >/dev/null
 cmake --build "$build" --target phasecast_fuzzers
 ctest --test-dir "$build" -L fuzz -j 2 --output-on-failure

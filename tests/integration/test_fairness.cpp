@@ -120,7 +120,7 @@ TEST(Fairness, AFloodOfNewStreamIdsDoesNotDelayAStreamThatWasThereFirst) {
     proto::PoseFrame f = model_frame("x", 0);
     for (int i = 0; i < 20000; ++i) {
       f.stream = fmt::format("burst-{}", i);
-      cli::send_message(evil, proto::pose_topic(f.stream), proto::encode_pose(f));
+      cli::send_pose(evil, f);
     }
   });
   expect_unharmed(d, l);

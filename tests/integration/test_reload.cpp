@@ -12,9 +12,6 @@
 namespace phasecast::test {
 namespace {
 
-void send(zmq::socket_t& pub, const proto::PoseFrame& f) {
-  cli::send_message(pub, proto::pose_topic(f.stream), proto::encode_pose(f));
-}
 
 proto::ControlRequest reload(std::optional<std::string> model, bool force = false) {
   proto::ControlRequest r{"reload", std::nullopt, std::move(model)};
@@ -35,7 +32,7 @@ struct WithModelsDir {
 
   /// Feed `n` frames of stream s from seq `from`; the forecasts that came back.
   std::vector<proto::ForecastMessage> feed(std::uint64_t from, int n) {
-    for (int i = 0; i < n; ++i) send(pub, model_frame("s", from + static_cast<std::uint64_t>(i)));
+    for (int i = 0; i < n; ++i) cli::send_pose(pub, model_frame("s", from + static_cast<std::uint64_t>(i)));
     std::vector<proto::ForecastMessage> out;
     for (const auto& m : DaemonProcess::collect(sub, static_cast<std::size_t>(n)))
       out.push_back(std::get<proto::ForecastMessage>(proto::decode_forecast(m.topic, m.payload)));

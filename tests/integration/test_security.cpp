@@ -30,9 +30,6 @@ cli::ClientKeys client(const proto::CurveCertificate& server, const proto::Curve
   return k;
 }
 
-void send(zmq::socket_t& pub, const proto::PoseFrame& f) {
-  cli::send_message(pub, proto::pose_topic(f.stream), proto::encode_pose(f));
-}
 
 /// A raw publisher (no wait for the subscription: a refused one never sees it).
 zmq::socket_t raw_publisher(DaemonProcess& d, const cli::ClientKeys& keys) {
@@ -84,11 +81,11 @@ TEST_F(Curve, OnlyAllowedKeysGetForecastsOrSendFramesAndNoOtherCanDisturbAKeyedS
   ASSERT_TRUE(joined) << d.process().log();
   constexpr int kFrames = 90;
   for (int i = 0; i < kFrames; ++i) {
-    send(source, model_frame("walker", static_cast<std::uint64_t>(i)));
+    cli::send_pose(source, model_frame("walker", static_cast<std::uint64_t>(i)));
     // The intruders send frames of the same stream (older seq: they would be dropped, and
     // reset nothing) and of their own.
-    send(plain_pub, model_frame("walker", static_cast<std::uint64_t>(i) + 1000, 1.0));
-    send(stranger_pub, model_frame("intruder", static_cast<std::uint64_t>(i)));
+    cli::send_pose(plain_pub, model_frame("walker", static_cast<std::uint64_t>(i) + 1000, 1.0));
+    cli::send_pose(stranger_pub, model_frame("intruder", static_cast<std::uint64_t>(i)));
     std::this_thread::sleep_for(5ms);
   }
   const std::vector<Message> got = DaemonProcess::collect(planner, kFrames, 3s);
@@ -165,7 +162,7 @@ TEST(ConnectionLimit, AFullSocketRefusesNewConnectionsAndTheStreamsAlreadyThereF
   for (int i = 0; i < 20; ++i) crowd.push_back(cli::connect_subscriber(d.ctx, d.forecast, {"status"}));
   std::this_thread::sleep_for(1500ms);
   constexpr int kFrames = 60;
-  for (int i = 0; i < kFrames; ++i) send(pub, model_frame("walker", static_cast<std::uint64_t>(i)));
+  for (int i = 0; i < kFrames; ++i) cli::send_pose(pub, model_frame("walker", static_cast<std::uint64_t>(i)));
   EXPECT_EQ(DaemonProcess::collect(sub, kFrames, 3s).size(), static_cast<std::size_t>(kFrames));
   int in = 0;
   for (auto& s : crowd) in += cli::wait_readable(s, 50ms) ? 1 : 0;

@@ -10,6 +10,7 @@
 #include "phasecast/error.h"
 #include "model_files.h"
 #include "phasecast/model.h"
+#include "skeletons.h"
 #include "synthetic.h"
 
 namespace phasecast {
@@ -167,28 +168,18 @@ TEST(ModelFile, ANonFiniteNumberWithAValidChecksumIsRefusedByName) {
 /// with rz; j0 also with tx and ty), the skeleton it names.
 Model model_on_skeleton() {
   Model m = small_model();
-  auto s = std::make_shared<Skeleton>();
-  s->name = "four.bvh";
-  s->length_unit_m = 0.01;
+  Skeleton s;
+  s.name = "four.bvh";
+  s.length_unit_m = 0.01;
   m.channels.clear();
   for (int j = 0; j < 4; ++j) {
-    SkeletonJoint joint;
-    joint.name = "j" + std::to_string(j);
-    joint.parent = j - 1;
-    joint.offset_m = Eigen::Vector3d(0.1 * j, 0.0, 0.02);
-    joint.pre_rotation = axis_rotation(Axis::y, 10.0 * j);
-    if (j == 0) {
-      joint.translation_channel = {0, 1, -1};
-      s->channels.push_back({"j0.tx", 0, false, Axis::x});
-      s->channels.push_back({"j0.ty", 0, false, Axis::y});
-    }
-    joint.rotation_channels.push_back(s->channel_count());
-    s->channels.push_back({joint.name + ".rz", j, true, Axis::z});
-    m.channels.push_back(joint.name + ".rz");
-    s->joints.push_back(joint);
+    const std::string name = "j" + std::to_string(j);
+    test::add_joint(s, name, j - 1, {0.1 * j, 0.0, 0.02},
+                    j == 0 ? std::vector<std::string>{"tx", "ty", "rz"} : std::vector<std::string>{"rz"},
+                    axis_rotation(Axis::y, 10.0 * j));
+    m.channels.push_back(name + ".rz");
   }
-  finish_skeleton(*s);
-  m.skeleton = s;
+  m.skeleton = std::make_shared<Skeleton>(test::finished(s));
   return m;
 }
 

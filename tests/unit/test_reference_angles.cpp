@@ -8,6 +8,7 @@
 
 #include "phasecast/error.h"
 #include "phasecast/reference_angles.h"
+#include "skeletons.h"
 
 namespace phasecast {
 namespace {
@@ -18,26 +19,10 @@ Skeleton zxy_chain() {
   Skeleton s;
   s.name = "zxy.bvh";
   s.length_unit_m = 0.01;
-  for (int j = 0; j < 2; ++j) {
-    SkeletonJoint joint;
-    joint.name = j == 0 ? "Hips" : "Spine";
-    joint.parent = j - 1;
-    joint.offset_m = j == 0 ? Eigen::Vector3d::Zero() : Eigen::Vector3d(0.15, 0, 0);
-    for (Axis axis : {Axis::z, Axis::x, Axis::y}) {
-      joint.rotation_channels.push_back(s.channel_count());
-      s.channels.push_back({joint.name + ".r" + "xyz"[static_cast<int>(axis)], j, true, axis});
-    }
-    s.joints.push_back(joint);
-  }
-  SkeletonJoint end;
-  end.name = "Spine_end";
-  end.parent = 1;
-  end.end_site = true;
-  end.offset_m = Eigen::Vector3d(0.2, 0, 0);
-  s.joints.push_back(end);
-  finish_skeleton(s);
-  s.validate();
-  return s;
+  test::add_joint(s, "Hips", -1, Eigen::Vector3d::Zero(), {"rz", "rx", "ry"});
+  test::add_joint(s, "Spine", 0, {0.15, 0, 0}, {"rz", "rx", "ry"});
+  test::add_joint(s, "Spine_end", 1, {0.2, 0, 0}, {});
+  return test::finished(s);
 }
 
 /// File angles of a spine bending +-10 degrees about an axis near X = 90 degrees (gimbal

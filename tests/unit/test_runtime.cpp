@@ -10,6 +10,7 @@
 #include "phasecast/estimator.h"
 #include "phasecast/reference_angles.h"
 #include "phasecast/skeleton.h"
+#include "skeletons.h"
 
 namespace phasecast {
 namespace {
@@ -21,19 +22,11 @@ TEST(SkeletonRuntime, ForwardKinematicsAndItsJacobianAllocateNothing) {
   Skeleton s;
   s.name = "chain";
   for (int j = 0; j < 20; ++j) {
-    SkeletonJoint joint;
-    joint.name = "j";
-    joint.name += std::to_string(j);
-    joint.parent = j - 1;
-    joint.offset_m = Eigen::Vector3d(0.1, 0.02, 0.0);
-    for (Axis axis : {Axis::z, Axis::x, Axis::y}) {
-      joint.rotation_channels.push_back(s.channel_count());
-      s.channels.push_back({joint.name + ".r" + "xyz"[static_cast<int>(axis)], j, true, axis});
-    }
-    s.joints.push_back(joint);
+    std::string name = "j";  // not "j" + to_string: GCC 12 warns of a false overlap (-Wrestrict)
+    name += std::to_string(j);
+    test::add_joint(s, name, j - 1, {0.1, 0.02, 0.0}, {"rz", "rx", "ry"});
   }
-  finish_skeleton(s);
-  s.validate();
+  s = test::finished(s);
   SkeletonPose pose(s);
   Eigen::MatrixXd dx_dv(3 * s.joint_count(), s.channel_count());
   Eigen::VectorXd values = Eigen::VectorXd::LinSpaced(s.channel_count(), -40.0, 40.0);

@@ -137,7 +137,7 @@ struct Player {
             start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(f.t / a.speed)));
       for (const auto& id : ids) {
         f.stream = id;
-        send_message(pub, proto::pose_topic(id), proto::encode_pose(f));
+        send_pose(pub, f);
         ++sent;
       }
       if (Clock::now() >= next_progress) {

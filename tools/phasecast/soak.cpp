@@ -60,7 +60,7 @@ void send_frame(zmq::socket_t& pub, proto::PoseFrame& f, const std::string& stre
   f.seq = seq;
   f.t = static_cast<double>(seq) / rate_hz;
   f.q = q;
-  send_message(pub, proto::pose_topic(f.stream), proto::encode_pose(f));
+  send_pose(pub, f);
 }
 
 /// The well-behaved streams, spread over each frame period, for the soak's minutes; stream

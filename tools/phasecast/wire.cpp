@@ -130,6 +130,10 @@ void send_message(zmq::socket_t& socket, std::string_view topic,
   socket.send(zmq::const_buffer(payload.data(), payload.size()), zmq::send_flags::none);
 }
 
+void send_pose(zmq::socket_t& socket, const proto::PoseFrame& frame) {
+  send_message(socket, proto::pose_topic(frame.stream), proto::encode_pose(frame));
+}
+
 RecordingWriter::RecordingWriter(const std::filesystem::path& path,
                                  const std::vector<std::string>& channels)
     : path_(path), out_(path, std::ios::binary | std::ios::trunc) {

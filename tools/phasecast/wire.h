@@ -66,6 +66,9 @@ std::vector<zmq::message_t> receive_multipart(zmq::socket_t& socket);
 void send_message(zmq::socket_t& socket, std::string_view topic,
                   std::span<const std::uint8_t> payload);
 
+/// Send `frame` on its stream's pose topic (proto::pose_topic).
+void send_pose(zmq::socket_t& socket, const proto::PoseFrame& frame);
+
 /// Set by SIGINT/SIGTERM once install_stop_handler() ran; long-running commands poll it.
 extern std::atomic<bool> g_stop;
 void install_stop_handler();

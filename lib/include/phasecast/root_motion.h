@@ -1,0 +1,73 @@
+/// @file
+/// The root's motion as a planner reads it: over the floor, in the person's heading frame.
+///
+/// The body root is the last joint of the root chain (the root and its single-child
+/// descendants: CMU's `root`, Bandai's `Hips` under `joint_Root`), whose world pose is the
+/// forward kinematics of the whole chain. The floor is the plane normal to the up axis u
+/// (Y in BVH and in CMU's ASF). Per frame t, from the body root's world position x_t (m)
+/// and orientation W_t:
+///
+///   (1) forward    f_t = W_t f, its part on the floor normalised: the heading direction,
+///                  f the body root's forward axis in its own frame (RootFrame)
+///   (2) heading    psi_t = the angle of f_t about u, from the world's forward axis
+///   (3) velocity   [v_forward, v_lateral] = the floor part of (x_t - x_{t-1}) / dt on
+///                  f_t and on u x f_t (the person's left, in a right-handed world) (m/s)
+///   (4) yaw rate   (psi_t - psi_{t-1}) / dt, wrapped to (-pi, pi] before dividing  (deg/s)
+///   (5) height     u . x_t                                                      (m)
+///   (6) tilt       pitch = asin(u . W_t f), roll = asin(u . W_t l), l the body root's
+///                  lateral axis in its own frame (RootFrame)                   (deg)
+///
+/// f and l are not read from a file, because capture systems orient their roots every
+/// which way: they are learned from training frames as the body root's mean direction of
+/// travel in its own frame (central differences), and the mean of u x that direction (l
+/// orthogonalised to f).
+/// (3) and (4) are backward differences, as a stream has them on arrival; frame 0 takes
+/// frame 1's.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "phasecast/skeleton.h"
+
+namespace phasecast {
+
+/// The body root of a skeleton, and its axes.
+struct RootFrame {
+  int joint = 0;                                       ///< the body root, index into Skeleton::joints
+  Axis up = Axis::y;                                   ///< u
+  Eigen::Vector3d forward_local = Eigen::Vector3d::UnitZ();  ///< f, unit, in the body root's frame
+  Eigen::Vector3d lateral_local = Eigen::Vector3d::UnitX();  ///< l, unit, orthogonal to f
+};
+
+/// The root chain's last joint: the root, then while a joint has exactly one child (end
+/// sites counted), that child.
+int body_root_joint(const Skeleton& skeleton);
+
+/// The channels of the root chain, in skeleton order: what a pose frame's `root` carries.
+std::vector<int> root_chain_channels(const Skeleton& skeleton);
+
+/// f and l learned from `trials`, each frames x skeleton channels of one take at
+/// `rate_hz` (skeleton_frames). Frames where the body root moves slower than
+/// `min_speed_m_s` over the floor do not count. Throws Error when no frame moves that
+/// fast, or when the mean direction of travel has no length in the root's frame (a
+/// person who walks forwards and backwards as much).
+RootFrame learn_root_frame(const Skeleton& skeleton, const std::vector<Eigen::MatrixXd>& trials, double rate_hz,
+                           Axis up = Axis::y, double min_speed_m_s = 0.2);
+
+/// Root motion channels (3)-(6), in this order.
+inline const std::vector<std::string>& root_motion_channels() {
+  static const std::vector<std::string> names = {"root.forward_m_s", "root.lateral_m_s", "root.yaw_rate_deg_s",
+                                                 "root.height_m",    "root.pitch_deg",   "root.roll_deg"};
+  return names;
+}
+inline constexpr int kRootMotionChannels = 6;
+
+/// Heading (rad, (-pi, pi]) and root motion channels per frame of `frames` (frames x
+/// skeleton channels at `rate_hz`): T x (1 + kRootMotionChannels), column 0 the heading.
+/// Precondition: at least 2 frames.
+Eigen::MatrixXd root_motion(const Skeleton& skeleton, const RootFrame& root, const Eigen::MatrixXd& frames,
+                            double rate_hz);
+
+}  // namespace phasecast

@@ -1,0 +1,129 @@
+#include "phasecast/root_motion.h"
+
+#include <fmt/format.h>
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "phasecast/error.h"
+
+namespace phasecast {
+
+namespace {
+
+constexpr double kDegPerRad = 180.0 / std::numbers::pi;
+
+Eigen::Vector3d unit_axis(Axis a) { return Eigen::Vector3d::Unit(static_cast<int>(a)); }
+
+/// v with its component along u removed.
+Eigen::Vector3d on_floor(const Eigen::Vector3d& v, const Eigen::Vector3d& u) { return v - u.dot(v) * u; }
+
+/// (2): the angle about u from the floor axis after u (Z for Y up) towards the next (X).
+double heading_rad(const Eigen::Vector3d& forward, Axis up) {
+  const int k = static_cast<int>(up);
+  return std::atan2(forward((k + 2) % 3), forward((k + 1) % 3));
+}
+
+/// The body root's world position and orientation in every frame.
+struct RootPath {
+  std::vector<Eigen::Vector3d> position_m;
+  std::vector<Eigen::Matrix3d> orientation;
+};
+
+RootPath root_path(const Skeleton& skeleton, int joint, const Eigen::MatrixXd& frames) {
+  if (frames.cols() != skeleton.channel_count())
+    throw Error(fmt::format("root motion: frames have {} channels, the skeleton {} has {}", frames.cols(), skeleton.name,
+                            skeleton.channel_count()));
+  SkeletonPose pose(skeleton);
+  RootPath path;
+  path.position_m.reserve(static_cast<size_t>(frames.rows()));
+  path.orientation.reserve(static_cast<size_t>(frames.rows()));
+  for (Eigen::Index t = 0; t < frames.rows(); ++t) {
+    forward_kinematics(skeleton, frames.row(t).transpose(), pose);
+    path.position_m.push_back(pose.positions_m.col(joint));
+    path.orientation.push_back(pose.orientations[static_cast<size_t>(joint)]);
+  }
+  return path;
+}
+
+}  // namespace
+
+int body_root_joint(const Skeleton& skeleton) {
+  int j = 0;
+  for (;;) {
+    int children = 0, child = -1;
+    for (int d = j + 1; d < skeleton.joints[static_cast<size_t>(j)].subtree_end; ++d)
+      if (skeleton.joints[static_cast<size_t>(d)].parent == j) ++children, child = d;
+    if (children != 1 || skeleton.joints[static_cast<size_t>(child)].end_site) return j;
+    j = child;
+  }
+}
+
+std::vector<int> root_chain_channels(const Skeleton& skeleton) {
+  const int body = body_root_joint(skeleton);
+  std::vector<int> out;
+  for (int c = 0; c < skeleton.channel_count(); ++c)
+    if (skeleton.channels[static_cast<size_t>(c)].joint <= body) out.push_back(c);  // the chain is joints 0..body
+  return out;
+}
+
+RootFrame learn_root_frame(const Skeleton& skeleton, const std::vector<Eigen::MatrixXd>& trials, double rate_hz,
+                           Axis up, double min_speed_m_s) {
+  RootFrame root;
+  root.joint = body_root_joint(skeleton);
+  root.up = up;
+  const Eigen::Vector3d u = unit_axis(up);
+  Eigen::Vector3d forward = Eigen::Vector3d::Zero(), lateral = Eigen::Vector3d::Zero();
+  int moving = 0;
+  for (const Eigen::MatrixXd& frames : trials) {
+    const RootPath path = root_path(skeleton, root.joint, frames);
+    for (size_t t = 1; t + 1 < path.position_m.size(); ++t) {  // central differences: the tangent at t
+      const Eigen::Vector3d step = on_floor(path.position_m[t + 1] - path.position_m[t - 1], u) * (rate_hz / 2.0);
+      if (step.norm() < min_speed_m_s) continue;
+      const Eigen::Vector3d travel = step.normalized();
+      forward += path.orientation[t].transpose() * travel;  // in the body root's own frame
+      lateral += path.orientation[t].transpose() * u.cross(travel);
+      ++moving;
+    }
+  }
+  if (moving == 0)
+    throw Error(fmt::format("root motion: the body root ({}) never moves faster than {} m/s over the floor",
+                            skeleton.joints[static_cast<size_t>(root.joint)].name, min_speed_m_s));
+  if (forward.norm() < 0.5 * moving)  // a forward walker has nearly 1; one who paces, near 0
+    throw Error(fmt::format("root motion: the body root's direction of travel has no consistent forward axis "
+                            "(mean length {:.3f} over {} moving frames)",
+                            forward.norm() / moving, moving));
+  root.forward_local = forward.normalized();
+  root.lateral_local = (lateral - root.forward_local.dot(lateral) * root.forward_local).normalized();
+  return root;
+}
+
+Eigen::MatrixXd root_motion(const Skeleton& skeleton, const RootFrame& root, const Eigen::MatrixXd& frames,
+                            double rate_hz) {
+  if (frames.rows() < 2) throw Error(fmt::format("root motion: {} frame(s); at least 2 are needed", frames.rows()));
+  const RootPath path = root_path(skeleton, root.joint, frames);
+  const Eigen::Vector3d u = unit_axis(root.up);
+  const auto T = frames.rows();
+  Eigen::MatrixXd out(T, 1 + kRootMotionChannels);
+  for (Eigen::Index t = 0; t < T; ++t) {
+    const auto i = static_cast<size_t>(t);
+    const Eigen::Matrix3d& W = path.orientation[i];
+    const Eigen::Vector3d f = on_floor(W * root.forward_local, u).normalized();  // (1)
+    out(t, 0) = heading_rad(f, root.up);                                         // (2)
+    out(t, 4) = u.dot(path.position_m[i]);                                       // (5)
+    out(t, 5) = std::asin(std::clamp(u.dot(W * root.forward_local), -1.0, 1.0)) * kDegPerRad;  // (6)
+    out(t, 6) = std::asin(std::clamp(u.dot(W * root.lateral_local), -1.0, 1.0)) * kDegPerRad;
+    if (t == 0) continue;
+    const Eigen::Vector3d v = on_floor(path.position_m[i] - path.position_m[i - 1], u) * rate_hz;  // (3)
+    out(t, 1) = v.dot(f);
+    out(t, 2) = v.dot(u.cross(f));
+    out(t, 3) = std::remainder(out(t, 0) - out(t - 1, 0), 2.0 * std::numbers::pi) * rate_hz * kDegPerRad;  // (4)
+  }
+  out.block(0, 1, 1, 3) = out.block(1, 1, 1, 3);  // frame 0 has no step before it
+  return out;
+}
+
+}  // namespace phasecast
