@@ -11,6 +11,7 @@ add_library(phasecast
   src/reference_angles.cpp
   src/style_match.cpp
   src/root_motion.cpp
+  src/root_model.cpp
   src/bvh.cpp
   src/gp.cpp
   src/model.cpp
@@ -35,6 +36,7 @@ add_library(phasecast_training
   src/alignment.cpp
   src/factorisation.cpp
   src/training.cpp
+  src/root_fit.cpp
   src/evaluation.cpp
   src/offline.cpp
 )

@@ -14,6 +14,7 @@ add_executable(phasecast_unit_tests
   unit/test_model.cpp
   unit/test_style_match.cpp
   unit/test_root_motion.cpp
+  unit/test_root_model.cpp
   unit/test_training.cpp
   unit/test_filter.cpp
   unit/test_basis.cpp
@@ -67,7 +68,14 @@ target_compile_definitions(phasecast_integration_tests PRIVATE
   PHASECASTD="$<TARGET_FILE:phasecastd>"
   PHASECAST_CLI="$<TARGET_FILE:phasecast_cli>")
 add_dependencies(phasecast_integration_tests phasecastd phasecast_cli)
-gtest_discover_tests(phasecast_integration_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS integration TIMEOUT 300)
+# The tests that time the daemon against real-time deadlines (fairness under a flood, a
+# stalled subscriber, the soak) share a lock with the leave-one-style-out data test,
+# whose two training threads would otherwise starve the daemon they time.
+set(PHASECAST_TIMED_TESTS "Fairness.*:Memory.*:Tools.ASoak*")
+gtest_discover_tests(phasecast_integration_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-${PHASECAST_TIMED_TESTS}"
+                     PROPERTIES LABELS integration TIMEOUT 300)
+gtest_discover_tests(phasecast_integration_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${PHASECAST_TIMED_TESTS}"
+                     PROPERTIES LABELS integration TIMEOUT 300 RESOURCE_LOCK training_threads)
 
 # Run-time properties (allocation counting replaces malloc: its own binary).
 find_package(Threads REQUIRED)
@@ -91,7 +99,7 @@ add_dependencies(phasecast_data_tests phasecast_cli)
 # it starts first, beside the fuzzing build, rather than last, alone.
 gtest_discover_tests(phasecast_data_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-BandaiData.LeaveOne*" PROPERTIES LABELS data)
 gtest_discover_tests(phasecast_data_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "BandaiData.LeaveOne*"
-                     PROPERTIES LABELS data COST 50000)
+                     PROPERTIES LABELS data COST 50000 RESOURCE_LOCK training_threads)
 
 # Benchmarks (numbers in README.md come from a Release build of these).
 find_package(benchmark REQUIRED)

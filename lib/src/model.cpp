@@ -98,6 +98,18 @@ void pack_skeleton(Packer& pk, const Skeleton& s) {
   field(pk, "rest_values", s.rest_values);
 }
 
+void pack_root_motion(Packer& pk, const RootModel& r) {
+  pk.pack_map(6);
+  field(pk, "joint", static_cast<int64_t>(r.frame.joint));
+  field(pk, "up_axis", static_cast<int64_t>(r.frame.up));
+  field(pk, "forward_local", Eigen::VectorXd(r.frame.forward_local));
+  field(pk, "lateral_local", Eigen::VectorXd(r.frame.lateral_local));
+  pk.pack(std::string("bases"));
+  pk.pack_array(static_cast<uint32_t>(r.bases.size()));
+  for (const Eigen::MatrixXd& b : r.bases) pack_matrix(pk, b);
+  field(pk, "noise_var", r.noise_var);
+}
+
 uint32_t crc32_of(const char* data, size_t size) {
   return static_cast<uint32_t>(crc32(0L, reinterpret_cast<const Bytef*>(data), static_cast<uInt>(size)));
 }
@@ -166,8 +178,10 @@ class Fields {
     for (uint32_t i = 0; i < a.size; ++i) v(i) = element(key, a.ptr[i], i);
     return v;
   }
-  Eigen::MatrixXd matrix(const std::string& key) const {
-    const Fields m = map(key);
+  Eigen::MatrixXd matrix(const std::string& key) const { return map(key).as_matrix(); }
+  /// This map as a matrix {"rows", "cols", "data" column-major}.
+  Eigen::MatrixXd as_matrix() const {
+    const Fields& m = *this;
     const int64_t rows = m.integer("rows"), cols = m.integer("cols");
     const auto& a = m.array("data");
     constexpr int64_t kMaxSide = int64_t{1} << 20;  // a side beyond any model's; keeps rows x cols exact
@@ -261,6 +275,28 @@ std::shared_ptr<const Skeleton> read_skeleton(const Fields& f) {
     f.fail("", e.what());
   }
   return s;
+}
+
+/// The root model's fields; RootModel::validate (from Model::validate) checks the values.
+RootModel read_root_motion(const Fields& f) {
+  RootModel r;
+  const int64_t joint = f.integer("joint"), up = f.integer("up_axis");
+  if (joint < 0 || joint >= 3 * Model::kMaxChannels) f.fail("joint", "is not a joint index");
+  if (up < 0 || up > 2) f.fail("up_axis", "must be 0, 1 or 2 (x, y, z)");
+  r.frame.joint = static_cast<int>(joint);
+  r.frame.up = static_cast<Axis>(up);
+  const Eigen::VectorXd forward = f.vector("forward_local"), lateral = f.vector("lateral_local");
+  if (forward.size() != 3) f.fail("forward_local", "expected 3 numbers");
+  if (lateral.size() != 3) f.fail("lateral_local", "expected 3 numbers");
+  r.frame.forward_local = forward;
+  r.frame.lateral_local = lateral;
+  const auto& bases = f.array("bases");
+  if (bases.size > static_cast<uint32_t>(Model::kMaxStyles)) f.fail("bases", "more than " + std::to_string(Model::kMaxStyles));
+  for (uint32_t j = 0; j < bases.size; ++j) {
+    r.bases.push_back(Fields(bases.ptr[j], f.source(), f.join("bases[" + std::to_string(j) + "]")).as_matrix());
+  }
+  r.noise_var = f.vector("noise_var");
+  return r;
 }
 
 msgpack::object_handle unpack_whole(const char* data, size_t size, const std::string& source,
@@ -420,6 +456,14 @@ void Model::validate() const {
   }
   require(std::isfinite(q_omega) && q_omega >= 0, "q_omega must be >= 0", q_omega);
   require(std::isfinite(q_phase) && q_phase >= 0, "q_phase must be >= 0", q_phase);
+  if (root_motion) {
+    if (!skeleton) bad("root motion needs the skeleton whose body root it follows, and the model has none");
+    try {
+      root_motion->validate(J, skeleton->joint_count());
+    } catch (const Error& e) {
+      bad(e.what());
+    }
+  }
   if (skeleton) {
     skeleton->validate();
     for (const auto& c : channels)
@@ -434,7 +478,7 @@ std::vector<std::uint8_t> encode_model(const Model& m) {
   m.validate();
   msgpack::sbuffer payload;
   Packer pk(payload);
-  pk.pack_map(m.skeleton ? 14 : 13);
+  pk.pack_map(13 + (m.skeleton ? 1 : 0) + (m.root_motion ? 1 : 0));
   field(pk, "producer", m.producer);
   field(pk, "channels", m.channels);
   field(pk, "rate_hz", m.rate_hz);
@@ -469,6 +513,10 @@ std::vector<std::uint8_t> encode_model(const Model& m) {
   if (m.skeleton) {
     pk.pack(std::string("skeleton"));
     pack_skeleton(pk, *m.skeleton);
+  }
+  if (m.root_motion) {
+    pk.pack(std::string("root_motion"));
+    pack_root_motion(pk, *m.root_motion);
   }
 
   msgpack::sbuffer file;
@@ -550,6 +598,7 @@ Model decode_model(const std::vector<std::uint8_t>& bytes, const std::string& so
   m.omega_min = range(0);
   m.omega_max = range(1);
   if (f.has("skeleton")) m.skeleton = read_skeleton(f.map("skeleton"));
+  if (f.has("root_motion")) m.root_motion = read_root_motion(f.map("root_motion"));
   try {
     m.validate();
   } catch (const Error& e) {

@@ -7,7 +7,9 @@
 /// model could not be reproduced by its own command everywhere. SLEEF's pure-C scalar
 /// functions (Debian: libsleef-dev) are one build with no FMA and no dispatch, within
 /// 1 ULP of the exact value, so training gives the same bytes on every x86-64 CPU. The
-/// per-frame path does not use them: its kernels may be dispatched (kernel.h).
+/// estimator's per-frame kernels do not use them (they may be dispatched, kernel.h);
+/// forward kinematics and the Euler decomposition do, because training runs them too
+/// (root motion, reference angles).
 #pragma once
 
 #include <sleef.h>
@@ -20,6 +22,8 @@ inline double exp(double x) { return Sleef_expd1_u10purec(x); }
 inline double log(double x) { return Sleef_logd1_u10purec(x); }
 inline double sin(double x) { return Sleef_sind1_u10purec(x); }
 inline double cos(double x) { return Sleef_cosd1_u10purec(x); }
+inline double asin(double x) { return Sleef_asind1_u10purec(x); }
+inline double atan2(double y, double x) { return Sleef_atan2d1_u10purec(y, x); }
 
 /// Element-wise exp and log of an Eigen array expression with the functions above (Eigen's
 /// own .exp() / .log() fall back to the C library's for the elements its packets leave).

@@ -9,6 +9,7 @@
 #include <numbers>
 
 #include "phasecast/error.h"
+#include "portable_math.h"
 
 namespace phasecast {
 
@@ -24,7 +25,7 @@ Eigen::Vector3d on_floor(const Eigen::Vector3d& v, const Eigen::Vector3d& u) { r
 /// (2): the angle about u from the floor axis after u (Z for Y up) towards the next (X).
 double heading_rad(const Eigen::Vector3d& forward, Axis up) {
   const int k = static_cast<int>(up);
-  return std::atan2(forward((k + 2) % 3), forward((k + 1) % 3));
+  return portable::atan2(forward((k + 2) % 3), forward((k + 1) % 3));
 }
 
 /// The body root's world position and orientation in every frame.
@@ -70,15 +71,15 @@ std::vector<int> root_chain_channels(const Skeleton& skeleton) {
   return out;
 }
 
-RootFrame learn_root_frame(const Skeleton& skeleton, const std::vector<Eigen::MatrixXd>& trials, double rate_hz,
-                           Axis up, double min_speed_m_s) {
+RootFrame learn_root_frame(const Skeleton& skeleton, const std::vector<TimedFrames>& takes, Axis up,
+                           double min_speed_m_s) {
   RootFrame root;
   root.joint = body_root_joint(skeleton);
   root.up = up;
   const Eigen::Vector3d u = unit_axis(up);
   Eigen::Vector3d forward = Eigen::Vector3d::Zero(), lateral = Eigen::Vector3d::Zero();
   int moving = 0;
-  for (const Eigen::MatrixXd& frames : trials) {
+  for (const auto& [frames, rate_hz] : takes) {
     const RootPath path = root_path(skeleton, root.joint, frames);
     for (size_t t = 1; t + 1 < path.position_m.size(); ++t) {  // central differences: the tangent at t
       const Eigen::Vector3d step = on_floor(path.position_m[t + 1] - path.position_m[t - 1], u) * (rate_hz / 2.0);
@@ -114,8 +115,8 @@ Eigen::MatrixXd root_motion(const Skeleton& skeleton, const RootFrame& root, con
     const Eigen::Vector3d f = on_floor(W * root.forward_local, u).normalized();  // (1)
     out(t, 0) = heading_rad(f, root.up);                                         // (2)
     out(t, 4) = u.dot(path.position_m[i]);                                       // (5)
-    out(t, 5) = std::asin(std::clamp(u.dot(W * root.forward_local), -1.0, 1.0)) * kDegPerRad;  // (6)
-    out(t, 6) = std::asin(std::clamp(u.dot(W * root.lateral_local), -1.0, 1.0)) * kDegPerRad;
+    out(t, 5) = portable::asin(std::clamp(u.dot(W * root.forward_local), -1.0, 1.0)) * kDegPerRad;  // (6)
+    out(t, 6) = portable::asin(std::clamp(u.dot(W * root.lateral_local), -1.0, 1.0)) * kDegPerRad;
     if (t == 0) continue;
     const Eigen::Vector3d v = on_floor(path.position_m[i] - path.position_m[i - 1], u) * rate_hz;  // (3)
     out(t, 1) = v.dot(f);

@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 
 #include "phasecast/error.h"
+#include "portable_math.h"
 
 namespace phasecast {
 
@@ -129,7 +130,16 @@ void SkeletonPose::resize(const Skeleton& skeleton) {
 }
 
 Eigen::Matrix3d axis_rotation(Axis axis, double angle_deg) {
-  return Eigen::AngleAxisd(angle_deg * kRadPerDeg, Eigen::Vector3d::Unit(static_cast<int>(axis))).toRotationMatrix();
+  // Portable sin and cos: a model trained through forward kinematics (its root motion) is
+  // the same on every CPU.
+  const double a = angle_deg * kRadPerDeg, s = portable::sin(a), c = portable::cos(a);
+  const int i = static_cast<int>(axis), j = (i + 1) % 3, k = (i + 2) % 3;
+  Eigen::Matrix3d r = Eigen::Matrix3d::Zero();
+  r(i, i) = 1.0;
+  r(j, j) = r(k, k) = c;
+  r(j, k) = -s;
+  r(k, j) = s;
+  return r;
 }
 
 Eigen::Vector3d euler_angles_deg(const Eigen::Matrix3d& rotation, const std::array<Axis, 3>& order) {
@@ -141,9 +151,9 @@ Eigen::Vector3d euler_angles_deg(const Eigen::Matrix3d& rotation, const std::arr
   // of (x, y, z) and -1 for an odd one (Shoemake, Graphics Gems IV, "Euler angle conversion").
   const double e = (a1 - a0 + 3) % 3 == 1 ? 1.0 : -1.0;
   const Eigen::Matrix3d& r = rotation;
-  const double b = std::asin(std::clamp(e * r(a0, a2), -1.0, 1.0));
-  const double a = std::atan2(-e * r(a1, a2), r(a2, a2));
-  const double c = std::atan2(-e * r(a0, a1), r(a0, a0));
+  const double b = portable::asin(std::clamp(e * r(a0, a2), -1.0, 1.0));
+  const double a = portable::atan2(-e * r(a1, a2), r(a2, a2));
+  const double c = portable::atan2(-e * r(a0, a1), r(a0, a0));
   return Eigen::Vector3d(a, b, c) / kRadPerDeg;
 }
 

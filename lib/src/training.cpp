@@ -309,10 +309,10 @@ struct NoiseSamples {
 };
 
 /// One trial's frames against its style's mean: each frame's phase by a local search
-/// around the alignment's phase; the residuals into R, the phase's increments and its
-/// half-cycle speed changes into Q.
+/// around the alignment's phase (into phase_rad); the residuals into R, the phase's
+/// increments and its half-cycle speed changes into Q.
 void sample_noise(const Model& model, const PreparedTrial& p, const Eigen::VectorXd& w, double omega,
-                  const TrainOptions& opt, NoiseSamples& n) {
+                  const TrainOptions& opt, NoiseSamples& n, std::vector<double>& phase_rad) {
   const double dt = 1.0 / opt.rate_hz;
   const int G = opt.alignment_phases;
   const Eigen::Index D = p.frames.cols();
@@ -325,6 +325,7 @@ void sample_noise(const Model& model, const PreparedTrial& p, const Eigen::Vecto
     double nominal = kTwoPi * (static_cast<double>(t) / p.period_frames - p.shift);
     nominal -= kTwoPi * std::floor(nominal / kTwoPi);
     const double fit = fit_phase(table, p.frames.row(t), nominal, std::numbers::pi / 3.0);
+    phase_rad.push_back(fit);
     const Eigen::RowVectorXd resid = p.frames.row(t) - model.mean(fit, w).transpose();
     n.r_sum += resid.transpose().cwiseAbs2();
     ++n.r_count;
@@ -346,12 +347,13 @@ void sample_noise(const Model& model, const PreparedTrial& p, const Eigen::Vecto
 }
 
 /// Step 5: the training styles with their reconstruction error, the speed range, and the
-/// noise R and Q.
-void fit_styles_and_noise(Pipeline& pl, const std::vector<PreparedTrial>& trials, const BilinearFactors& factors,
-                          Model& model) {
+/// noise R and Q. Returns each trial's frames' phases.
+std::vector<std::vector<double>> fit_styles_and_noise(Pipeline& pl, const std::vector<PreparedTrial>& trials,
+                                                      const BilinearFactors& factors, Model& model) {
   const TrainOptions& opt = pl.opt;
   const double dt = 1.0 / opt.rate_hz;
   NoiseSamples n;
+  std::vector<std::vector<double>> phases;
   n.r_sum = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(model.channels.size()));
   model.omega_min = std::numeric_limits<double>::infinity();
   model.omega_max = 0.0;
@@ -367,7 +369,7 @@ void fit_styles_and_noise(Pipeline& pl, const std::vector<PreparedTrial>& trials
     const double omega = kTwoPi / (p.period_frames * dt);
     model.omega_min = std::min(model.omega_min, omega);
     model.omega_max = std::max(model.omega_max, omega);
-    sample_noise(model, p, w, omega, opt, n);
+    sample_noise(model, p, w, omega, opt, n, phases.emplace_back());
   }
   model.r_deg2 = n.r_sum / static_cast<double>(std::max<Eigen::Index>(n.r_count, 1));
   // Q as spectral densities: the phase noise from one-step increments of the phase
@@ -385,6 +387,58 @@ void fit_styles_and_noise(Pipeline& pl, const std::vector<PreparedTrial>& trials
   msg << "noise: q_omega " << model.q_omega << " rad^2/s^3, q_phase " << model.q_phase << " rad^2/s, R "
       << std::sqrt(model.r_deg2.mean()) << " deg rms; omega range " << model.omega_min << ".." << model.omega_max
       << " rad/s";
+  pl.say(msg.str());
+  return phases;
+}
+
+/// A clip's frames of its whole skeleton (skeleton_frames) with their columns in the
+/// order of `target`'s channels, matched by name.
+Eigen::MatrixXd frames_on(const MotionClip& clip, const Skeleton& target) {
+  const Eigen::MatrixXd own = skeleton_frames(clip);
+  Eigen::MatrixXd out(own.rows(), target.channel_count());
+  for (int c = 0; c < target.channel_count(); ++c) {
+    const std::string& name = target.channels[static_cast<size_t>(c)].name;
+    const int from = clip.skeleton->find_channel(name);
+    if (from < 0) throw Error("trial " + clip.name + " has no channel '" + name + "'");
+    out.col(c) = own.col(from);
+  }
+  return out;
+}
+
+/// Step 6: the root motion (root_model.h) from the root chain of every used trial, at the
+/// phases step 5 gave its frames. None, and the reason said, for trials without a
+/// skeleton or whose root does not travel one way.
+void fit_root_motion(Pipeline& pl, const std::vector<PreparedTrial>& trials,
+                     const std::vector<std::vector<double>>& phases, Model& model) {
+  const auto& skeleton = pl.clips[0].skeleton;
+  if (!skeleton) {
+    pl.say("root motion: none, the trials have no skeleton");
+    return;
+  }
+  std::vector<TimedFrames> takes;
+  for (const PreparedTrial& p : trials)
+    takes.push_back({frames_on(pl.clips[p.clip], *skeleton), pl.clips[p.clip].rate_hz});
+  RootFrame frame;
+  try {
+    frame = learn_root_frame(*skeleton, takes);
+  } catch (const Error& e) {  // a treadmill, or a take that turns round: the joints are still learned
+    pl.say(std::string("root motion: none, ") + e.what());
+    return;
+  }
+  std::vector<RootTrial> roots;
+  for (size_t s = 0; s < trials.size(); ++s) {
+    const Eigen::MatrixXd native = root_motion(*skeleton, frame, takes[s].frames, takes[s].rate_hz);
+    Eigen::MatrixXd at_rate = resample(native.rightCols(kRootMotionChannels), takes[s].rate_hz, pl.opt.rate_hz);
+    const auto T = std::min<Eigen::Index>(at_rate.rows(), static_cast<Eigen::Index>(phases[s].size()));
+    roots.push_back({at_rate.topRows(T), {phases[s].begin(), phases[s].begin() + T}, model.training[s].style});
+  }
+  model.root_motion = fit_root_model(frame, roots, pl.opt.phases);
+  std::ostringstream msg;
+  msg.precision(3);
+  msg << "root motion: body root " << skeleton->joints[static_cast<size_t>(frame.joint)].name << ", forward axis ("
+      << frame.forward_local.transpose() << ") in its frame; noise rms";
+  for (int c = 0; c < kRootMotionChannels; ++c)
+    msg << " " << root_motion_channels()[static_cast<size_t>(c)] << " " << std::sqrt(model.root_motion->noise_var(c));
   pl.say(msg.str());
 }
 
@@ -407,13 +461,7 @@ std::vector<MotionClip> with_reference_angles(const std::vector<MotionClip>& cli
   for (const MotionClip& clip : clips) {
     if (!clip.skeleton || clip.skeleton->channel_count() != first->channel_count())
       throw Error("trial " + clip.name + ": its skeleton is not that of " + clips.front().name);
-    const Eigen::MatrixXd own = skeleton_frames(clip);
-    Eigen::MatrixXd in_first(own.rows(), own.cols());  // its columns in the first skeleton's order
-    for (int c = 0; c < first->channel_count(); ++c) {
-      const int from = clip.skeleton->find_channel(first->channels[static_cast<size_t>(c)].name);
-      if (from < 0) throw Error("trial " + clip.name + " has no channel '" + first->channels[static_cast<size_t>(c)].name + "'");
-      in_first.col(c) = own.col(from);
-    }
+    Eigen::MatrixXd in_first = frames_on(clip, *first);
     rows += in_first.rows();
     parts.push_back(std::move(in_first));
   }
@@ -441,7 +489,8 @@ Model train_model(const std::vector<MotionClip>& file_clips, const TrainOptions&
   const std::vector<Eigen::MatrixXd> cycles = align_trials(pl, trials);  // 2. align (eq. 4-5)
   const BilinearFactors factors = factorise(pl, cycles);                 // 3. factorise (eq. 6-10)
   Model model = fit_bases(pl, factors, layout);                          // 4. GP bases (eq. 11)
-  fit_styles_and_noise(pl, trials, factors, model);                      // 5. styles, R, Q
+  const auto phases = fit_styles_and_noise(pl, trials, factors, model);  // 5. styles, R, Q
+  fit_root_motion(pl, trials, phases, model);                            // 6. root motion
   model.skeleton = recorded_skeleton(clips[0]);
   model.validate();
   if (report_out) *report_out = std::move(pl.report);

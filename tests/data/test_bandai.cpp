@@ -125,18 +125,18 @@ TEST(BandaiData, RootMotionGoesForwardsAlongOneLearnedAxis) {
   PHASECAST_REQUIRE_BANDAI();
   const auto takes = test::bandai_manifest();
   std::vector<BvhMotion> motions;
-  std::vector<Eigen::MatrixXd> frames;
+  std::vector<TimedFrames> frames;
   for (const auto& t : takes) {
     motions.push_back(parse_bvh(test::bandai_dir() / t.file));
-    frames.push_back(motions.back().frames);
+    frames.push_back({motions.back().frames, 30.0});
   }
   const Skeleton& skeleton = motions.front().skeleton;
-  const RootFrame all = learn_root_frame(skeleton, frames, 30.0);
+  const RootFrame all = learn_root_frame(skeleton, frames);
   EXPECT_EQ(skeleton.joints[static_cast<size_t>(all.joint)].name, "Hips");
   for (size_t i = 0; i < takes.size(); ++i) {
-    const RootFrame own = learn_root_frame(skeleton, {frames[i]}, 30.0);
+    const RootFrame own = learn_root_frame(skeleton, {frames[i]});
     const double apart_deg = std::acos(std::clamp(own.forward_local.dot(all.forward_local), -1.0, 1.0)) * 180.0 / M_PI;
-    const Eigen::VectorXd mean = root_motion(skeleton, all, frames[i], 30.0).colwise().mean().transpose();
+    const Eigen::VectorXd mean = root_motion(skeleton, all, frames[i].frames, 30.0).colwise().mean().transpose();
     std::cout << takes[i].file << ": own forward axis " << apart_deg << " deg from the learned one; forward " << mean(1)
               << " m/s, lateral " << mean(2) << ", height " << mean(4) << " m, pitch " << mean(5) << " deg\n";
     // Up to 19 deg apart (dashes and stooped styles): each take's lean of the hips, which

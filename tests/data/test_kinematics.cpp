@@ -142,12 +142,12 @@ TEST(CmuKinematics, WalksAndRunsHaveHumanSpeedsAndPlantedFeet) {
 TEST(CmuKinematics, RootMotionReadsAsWalkingForwardsUpright) {
   PHASECAST_REQUIRE_DATA();
   const auto trials = periodic_trials();
-  std::map<std::string, std::vector<Eigen::MatrixXd>> by_subject;
-  for (const auto& [row, clip] : trials) by_subject[row.subject].push_back(skeleton_frames(clip));
+  std::map<std::string, std::vector<TimedFrames>> by_subject;
+  for (const auto& [row, clip] : trials) by_subject[row.subject].push_back({skeleton_frames(clip), clip.rate_hz});
   std::map<std::string, RootFrame> frames_of;
   for (const auto& [row, clip] : trials)
     if (!frames_of.count(row.subject))
-      frames_of[row.subject] = learn_root_frame(*clip.skeleton, by_subject[row.subject], clip.rate_hz);
+      frames_of[row.subject] = learn_root_frame(*clip.skeleton, by_subject[row.subject]);
   for (const auto& [row, clip] : trials) {
     const Eigen::MatrixXd m = root_motion(*clip.skeleton, frames_of[row.subject], skeleton_frames(clip), clip.rate_hz);
     const Eigen::VectorXd mean = m.colwise().mean().transpose();

@@ -66,7 +66,7 @@ TEST(RootMotion, ACircleWalkGivesItsSpeedTurnHeightAndTilt) {
   const Skeleton s = walker();
   const double rate = 60.0, speed = 1.4, r = 5.0;
   const Eigen::MatrixXd frames = circle_walk(speed, r, 0.95, 8.0, 4.0, rate);
-  const RootFrame root = learn_root_frame(s, {frames}, rate);
+  const RootFrame root = learn_root_frame(s, {{frames, rate}});
   EXPECT_EQ(root.joint, 0);
   EXPECT_LT((root.forward_local - Eigen::Vector3d::UnitX()).norm(), 0.02) << root.forward_local.transpose();
   // Facing +X with +Y up, the person's left is Y x X = -Z.
@@ -93,14 +93,14 @@ TEST(RootMotion, AStandingOrPacingRootHasNoForwardAxisAndSaysSo) {
   Eigen::MatrixXd standing = Eigen::MatrixXd::Zero(30, 7);
   standing.col(1).setConstant(0.9);
   try {
-    learn_root_frame(s, {standing}, 30.0);
+    learn_root_frame(s, {{standing, 30.0}});
     FAIL() << "a root that never moves gave a forward axis";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("never moves faster than 0.2 m/s"), std::string::npos) << e.what();
   }
   Eigen::MatrixXd pacing = Eigen::MatrixXd::Zero(64, 7);  // back and forth along +X, facing +X throughout
   for (Eigen::Index t = 0; t < pacing.rows(); ++t) pacing(t, 0) = 0.5 * std::sin(2.0 * kPi * static_cast<double>(t) / 16.0);
-  EXPECT_THROW(learn_root_frame(s, {pacing}, 30.0), Error);
+  EXPECT_THROW(learn_root_frame(s, {{pacing, 30.0}}), Error);
   EXPECT_THROW(root_motion(s, RootFrame{}, standing.topRows(1), 30.0), Error);
   EXPECT_THROW(root_motion(s, RootFrame{}, standing.leftCols(6), 30.0), Error);
 }

@@ -1,7 +1,11 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <numbers>
+
 #include "phasecast/error.h"
 #include "phasecast/training.h"
+#include "skeletons.h"
 #include "synthetic.h"
 
 namespace phasecast {
@@ -115,6 +119,77 @@ TEST(Training, ChannelsAreMatchedByNameAcrossTrials) {
   const Model a = train_model(synthetic_trials(0.0), options());
   const Model b = train_model(clips, options());
   EXPECT_LT((a.mean(1.0, a.mean_style) - b.mean(1.0, b.mean_style)).norm(), 1e-9);
+}
+
+/// The synthetic trials on a skeleton: a root walking along heading_rad about +Y (its own
+/// +Z ahead), at a speed that surges twice a cycle and a height that bobs twice a cycle,
+/// phase-locked to the joints; the speed is linear in the style.
+struct RootTruth {
+  double speed(size_t s) const { return 0.9 * kTruth[s].style(0) + 0.4 * kTruth[s].style(1); }
+};
+
+std::vector<MotionClip> walking_trials(double heading_rad) {
+  Skeleton sk;
+  sk.name = "synthetic";
+  test::add_joint(sk, "root", -1, Eigen::Vector3d::Zero(), {"tx", "ty", "tz", "rx", "ry", "rz"});
+  for (int b = 0; b < 4; ++b) {
+    std::string name = "bone";  // not "bone" + to_string: GCC 12 warns of a false overlap (-Wrestrict)
+    name += std::to_string(b);
+    test::add_joint(sk, name, b % 2 == 0 ? 0 : b, {0, -0.2, 0}, {"rx", "ry", "rz"});  // two legs of two bones
+  }
+  auto skeleton = std::make_shared<const Skeleton>(test::finished(sk));
+  std::vector<MotionClip> clips = synthetic_trials(0.3);
+  for (size_t s = 0; s < clips.size(); ++s) {
+    MotionClip& c = clips[s];
+    c.skeleton = skeleton;
+    const double dt = 1.0 / c.rate_hz;
+    double travelled = 0.0;
+    for (Eigen::Index t = 0; t < c.frames(); ++t) {
+      const double phi = kTruth[s].phi0 + kTwoPi * static_cast<double>(t) * dt / kTruth[s].period_s;
+      travelled += RootTruth{}.speed(s) * (1.0 + 0.1 * std::cos(2.0 * phi)) * dt;
+      c.root(t, 0) = travelled * std::sin(heading_rad);
+      c.root(t, 1) = 0.9 + 0.02 * std::cos(2.0 * phi);
+      c.root(t, 2) = travelled * std::cos(heading_rad);
+      c.root(t, 4) = heading_rad * 180.0 / std::numbers::pi;
+    }
+  }
+  return clips;
+}
+
+TEST(Training, RootMotionIsLearnedAtTheJointsPhaseAndStyle) {
+  const auto clips = walking_trials(0.6);
+  TrainReport report;
+  const Model m = train_model(clips, options(), &report);
+  ASSERT_TRUE(m.root_motion);
+  EXPECT_EQ(m.root_motion->frame.joint, 0);
+  EXPECT_LT((m.root_motion->frame.forward_local - Eigen::Vector3d::UnitZ()).norm(), 1e-3);
+  // Model phase psi is trial phase psi + phi0 of the reference trial (t4, the shortest period).
+  Eigen::VectorXd r;
+  for (size_t s = 0; s < kTruth.size(); ++s)
+    for (double psi : {0.0, 1.0, 2.5, 4.0}) {
+      const double phi = psi + kTruth[4].phi0;
+      m.root_motion->mean(psi, m.training[s].style, r);
+      EXPECT_NEAR(r(0), RootTruth{}.speed(s) * (1.0 + 0.1 * std::cos(2.0 * phi)), 0.03) << "trial " << s << " at " << psi;
+      EXPECT_NEAR(r(1), 0.0, 0.01) << "no sideways speed";
+      EXPECT_NEAR(r(2), 0.0, 0.1) << "no turn, deg/s";
+      EXPECT_NEAR(r(3), 0.9 + 0.02 * std::cos(2.0 * phi), 0.003) << "height";
+    }
+  const Model back = decode_model(encode_model(m), "m.pcm");
+  ASSERT_TRUE(back.root_motion);
+  EXPECT_EQ(back.root_motion->bases, m.root_motion->bases);
+  EXPECT_EQ(encode_model(back), encode_model(m));
+}
+
+TEST(Training, TrialsWithoutSkeletonOrTravelHaveNoRootMotionAndSaySo) {
+  std::vector<std::string> lines;
+  EXPECT_FALSE(train_model(synthetic_trials(0.3), options(), nullptr, [&](const std::string& l) { lines.push_back(l); })
+                   .root_motion);
+  EXPECT_NE(std::find(lines.begin(), lines.end(), "root motion: none, the trials have no skeleton"), lines.end());
+  auto standing = walking_trials(0.0);
+  for (auto& c : standing) c.root.col(2).setZero();  // bobbing on the spot
+  lines.clear();
+  EXPECT_FALSE(train_model(standing, options(), nullptr, [&](const std::string& l) { lines.push_back(l); }).root_motion);
+  EXPECT_TRUE(std::any_of(lines.begin(), lines.end(), [](const std::string& l) { return l.find("never moves") != std::string::npos; }));
 }
 
 }  // namespace

@@ -12,10 +12,12 @@
 #include <cstdint>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "phasecast/gp.h"
+#include "phasecast/root_model.h"
 #include "phasecast/skeleton.h"
 
 namespace phasecast {
@@ -63,6 +65,10 @@ struct Model {
   /// channels), or null for a model trained on clips without one. Optional in the file:
   /// a model written before it existed loads without it, and older readers skip it.
   std::shared_ptr<const Skeleton> skeleton;
+  /// How the skeleton's body root moves over the cycle, by style (root_model.h), or empty
+  /// for a model trained without root motion. Optional in the file, as the skeleton is;
+  /// it needs the skeleton.
+  std::optional<RootModel> root_motion;
   std::uint32_t crc32 = 0;            ///< payload checksum as read from / written to the file
 
   int style_count() const { return static_cast<int>(bases.size()); }

@@ -48,13 +48,18 @@ int body_root_joint(const Skeleton& skeleton);
 /// The channels of the root chain, in skeleton order: what a pose frame's `root` carries.
 std::vector<int> root_chain_channels(const Skeleton& skeleton);
 
-/// f and l learned from `trials`, each frames x skeleton channels of one take at
-/// `rate_hz` (skeleton_frames). Frames where the body root moves slower than
-/// `min_speed_m_s` over the floor do not count. Throws Error when no frame moves that
-/// fast, or when the mean direction of travel has no length in the root's frame (a
-/// person who walks forwards and backwards as much).
-RootFrame learn_root_frame(const Skeleton& skeleton, const std::vector<Eigen::MatrixXd>& trials, double rate_hz,
-                           Axis up = Axis::y, double min_speed_m_s = 0.2);
+/// One take's frames (frames x skeleton channels, skeleton_frames) and their rate.
+struct TimedFrames {
+  Eigen::MatrixXd frames;
+  double rate_hz = 0.0;
+};
+
+/// f and l learned from `takes` of `skeleton`. Frames where the body root moves slower
+/// than `min_speed_m_s` over the floor do not count. Throws Error when no frame moves
+/// that fast, or when the mean direction of travel is shorter than half a unit in the
+/// root's frame (a person who walks forwards and backwards as much, or turns round).
+RootFrame learn_root_frame(const Skeleton& skeleton, const std::vector<TimedFrames>& takes, Axis up = Axis::y,
+                           double min_speed_m_s = 0.2);
 
 /// Root motion channels (3)-(6), in this order.
 inline const std::vector<std::string>& root_motion_channels() {

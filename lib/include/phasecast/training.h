@@ -14,6 +14,7 @@
 #include "phasecast/mocap.h"
 #include "phasecast/model.h"
 #include "phasecast/reference_angles.h"
+#include "phasecast/root_model.h"
 
 namespace phasecast {
 
@@ -63,6 +64,20 @@ using Progress = std::function<void(const std::string&)>;
 /// all (reference_angles.h), on the first clip's skeleton with those references. Throws
 /// Error when a clip has no skeleton or one of other channels.
 std::vector<MotionClip> with_reference_angles(const std::vector<MotionClip>& clips);
+
+/// One trial for fitting: its root motion channels per frame (T x 6, root_motion()
+/// without the heading), the phase the joints gave each frame (T, rad), and its style (J).
+struct RootTrial {
+  Eigen::MatrixXd channels;
+  std::vector<double> phase_rad;
+  Eigen::VectorXd style;
+};
+
+/// The root model over `trials` on a grid of `phases` (root_model.h, eq. 1): each trial's cycle by a
+/// harmonic regression of `harmonics` orders, then rho by least squares over the
+/// styles. Throws Error when the trials are fewer than the style's dimension or a trial
+/// has fewer frames than the regression has terms.
+RootModel fit_root_model(const RootFrame& frame, const std::vector<RootTrial>& trials, int phases, int harmonics = 4);
 
 /// Train a model from clips recorded on compatible skeletons (joint channels
 /// matched by name to the first clip's layout). Non-periodic trials are excluded
