@@ -59,15 +59,16 @@ find_package(nlohmann_json 3 REQUIRED)
 find_path(LBFGSPP_INCLUDE_DIR LBFGS.h REQUIRED DOC "LBFGSpp (Debian: liblbfgspp-dev)")
 
 # A unity build compiles each batch of sources as one, parsing the heavy headers (Eigen,
-# spdlog, CLI11, msgpack) once per batch: it halves the tools' build under the
+# gtest, spdlog, CLI11, msgpack) once per batch: it halves the tools' build under the
 # sanitizers. Off by default, so that a developer's build still finds a missing include.
+# In a batch, file-local names meet: a test file whose helpers would clash with
+# another's keeps them in a namespace of its own (phasecast::<file>_test).
 set(CMAKE_UNITY_BUILD ${PHASECAST_UNITY_BUILD})
 set(CMAKE_UNITY_BUILD_BATCH_SIZE 8)
 add_subdirectory(lib)
 add_subdirectory(proto)
 add_subdirectory(daemon)
 add_subdirectory(tools)
-set(CMAKE_UNITY_BUILD OFF)  # the tests: each file keeps its own helpers in an anonymous namespace
 
 if(PHASECAST_BUILD_TESTS)
   enable_testing()

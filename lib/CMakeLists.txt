@@ -41,6 +41,9 @@ add_library(phasecast_training
   src/offline.cpp
 )
 add_library(phasecast::training ALIAS phasecast_training)
+# The factorisation alone takes as long to compile as the rest of training together: on
+# its own it compiles beside them in a unity build, not after them in one batch.
+set_source_files_properties(src/factorisation.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 target_link_libraries(phasecast_training PUBLIC phasecast)
 
 # SLEEF's pure-C scalar functions: training's results the same on every x86-64 CPU

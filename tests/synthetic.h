@@ -65,6 +65,9 @@ inline MotionClip make_clip(const std::string& name, const Eigen::VectorXd& styl
   return clip;
 }
 
+/// |a - b| as an angle, wrapped to [0, pi] (radians).
+inline double phase_error(double a, double b) { return std::abs(std::remainder(a - b, kTwoPi)); }
+
 /// Frobenius-norm relative difference.
 inline double relative_error(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
   return (a - b).norm() / std::max(b.norm(), 1e-300);

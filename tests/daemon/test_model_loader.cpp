@@ -8,7 +8,7 @@
 #include "model_loader.h"
 #include "phasecast/error.h"
 
-namespace phasecast::daemon {
+namespace phasecast::daemon::model_loader_test {  // its own, so that a unity build of the tests sees no clash
 namespace {
 
 const std::filesystem::path kModel = std::filesystem::path(PHASECAST_SOURCE_DIR) / "config" / "default.pcm";
@@ -74,4 +74,4 @@ TEST(ModelLoader, LoadsOneFileAtATimeOffTheCallersThreadAndReportsFailures) {
 }
 
 }  // namespace
-}  // namespace phasecast::daemon
+}  // namespace phasecast::daemon::model_loader_test

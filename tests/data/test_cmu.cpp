@@ -433,9 +433,15 @@ TEST(Cli, InspectJsonHoldsTheWholeShippedModel) {
   EXPECT_GT(j.at("q_phase_rad2_per_s").get<double>(), 0.0);
   const auto range = j.at("omega_range_rad_per_s");
   EXPECT_LT(range[0].get<double>(), range[1].get<double>());
+  EXPECT_EQ(j.at("training")[0].at("posture_deg").size(), 56u);
+  const auto& root = j.at("root_motion");
+  EXPECT_EQ(root.at("body_root"), "root");
+  EXPECT_EQ(root.at("bases_shape"), nlohmann::json::array({5, 64, 6})) << "rho_0 and one basis per style";
+  EXPECT_GT(root.at("forward_local")[2].get<double>(), 0.99) << "CMU's root faces its +Z";
   const auto [text_status, text] = run(std::string(PHASECAST_CLI) + " inspect " + model);
   EXPECT_EQ(text_status, 0);
   EXPECT_NE(text.find("J = 4 styles, D = 56 channels"), std::string::npos) << text;
+  EXPECT_NE(text.find("root motion: body root root"), std::string::npos) << text;
 }
 
 TEST(Cli, CorruptModelFileIsAClearErrorNotACrash) {

@@ -9,7 +9,7 @@
 
 #include "daemon_fixture.h"
 
-namespace phasecast::test {
+namespace phasecast::test::fairness_test {  // its own, so that a unity build of the tests sees no clash
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -149,4 +149,4 @@ TEST(Fairness, AFloodOfTheCostliestPayloadsAFrameMayBeIsServedAfterTheStreamsTha
 }
 
 }  // namespace
-}  // namespace phasecast::test
+}  // namespace phasecast::test::fairness_test

@@ -27,7 +27,7 @@ struct Generator {
   }
 };
 
-double phase_error(double a, double b) { return std::abs(std::remainder(a - b, kTwoPi)); }
+using test::phase_error;
 
 class EstimatorTest : public ::testing::Test {
  protected:

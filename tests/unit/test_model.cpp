@@ -173,7 +173,7 @@ Model model_on_skeleton() {
   s.length_unit_m = 0.01;
   m.channels.clear();
   for (int j = 0; j < 4; ++j) {
-    const std::string name = "j" + std::to_string(j);
+    const std::string name = std::string("j").append(std::to_string(j));
     test::add_joint(s, name, j - 1, {0.1 * j, 0.0, 0.02},
                     j == 0 ? std::vector<std::string>{"tx", "ty", "rz"} : std::vector<std::string>{"rz"},
                     axis_rotation(Axis::y, 10.0 * j));

@@ -7,7 +7,7 @@
 #include "phasecast/evaluation.h"
 #include "phasecast/offline.h"
 
-namespace phasecast {
+namespace phasecast::offline_test {  // its own, so that a unity build of the tests sees no clash
 namespace {
 
 using test::kTwoPi;
@@ -97,4 +97,4 @@ TEST(OfflineEm, ProtocolScoresEachSegmentsOpenLoopPrediction) {
 }
 
 }  // namespace
-}  // namespace phasecast
+}  // namespace phasecast::offline_test

@@ -28,7 +28,7 @@ Model model_with_postures(const std::vector<Eigen::Vector3d>& postures) {
     m.bases.emplace_back(GpHyper{100.0, 2.0, 1.0, 1e3}, y);
   }
   for (size_t i = 0; i < postures.size(); ++i)
-    m.training.push_back({"t" + std::to_string(i), 1.0, 0.0, 0.1, Eigen::Vector2d(1.0, 0.1 * i), postures[i]});
+    m.training.push_back({std::string("t").append(std::to_string(i)), 1.0, 0.0, 0.1, Eigen::Vector2d(1.0, 0.1 * i), postures[i]});
   m.mean_style = Eigen::Vector2d(1.0, 0.1);
   m.singular_values = Eigen::Vector2d(10.0, 2.0);
   m.r_deg2 = Eigen::VectorXd::Ones(D);
@@ -134,7 +134,7 @@ const std::vector<Trial> kTrials = {{{0.7, 0.3}, 1.0}, {{0.9, -0.2}, 0.9}, {{1.1
 std::shared_ptr<const Model> trained_on_postures() {
   std::vector<MotionClip> clips;
   for (size_t i = 0; i < kTrials.size(); ++i)
-    clips.push_back(test::make_clip("t" + std::to_string(i), kTrials[i].style, kTrials[i].period_s, 0.4 * i, 3.0, 12, 60.0,
+    clips.push_back(test::make_clip(std::string("t").append(std::to_string(i)), kTrials[i].style, kTrials[i].period_s, 0.4 * i, 3.0, 12, 60.0,
                                     0.3, static_cast<unsigned>(i + 1)));
   TrainOptions o;
   o.styles = 2;
@@ -160,7 +160,7 @@ TEST(StyleMatch, AStreamIsMatchedToTheTrialItMovesLikeAfterTwoSeconds) {
     Estimator est(model, table, EstimatorConfig::preset(Preset::kProduct));
     for (Eigen::Index t = 0; t < take.frames(); ++t) est.update(t / 60.0, take.joints.row(t).transpose());
     const StyleMatch m = matcher.match(est.style(), est.offset());
-    EXPECT_EQ(model->training[static_cast<size_t>(m.nearest)].trial, "t" + std::to_string(i));
+    EXPECT_EQ(model->training[static_cast<size_t>(m.nearest)].trial, std::string("t").append(std::to_string(i)));
   }
 }
 
@@ -168,7 +168,7 @@ TEST(StyleMatch, EvalMatchesEachSegmentAtTheTimeAskedOrAtItsEnd) {
   const auto model = trained_on_postures();
   auto segment = [](size_t i, double seconds) {
     const MotionClip take = test::make_clip("take", kTrials[i].style, kTrials[i].period_s, 1.0, seconds, 12, 60.0, 0.3, 7);
-    return Segment{"s" + std::to_string(i), take.joints, {}};
+    return Segment{std::string("s").append(std::to_string(i)), take.joints, {}};
   };
   EvalOptions opt;
   opt.keep_series = false;

@@ -23,6 +23,23 @@ std::vector<std::vector<double>> rows_of(const Eigen::MatrixXd& m) {
   return out;
 }
 
+/// The root model: its body root and axes, the channels' noise, the bases' shape (and,
+/// with `weights`, the bases).
+nlohmann::ordered_json root_motion_json(const RootModel& r, const std::vector<SkeletonJoint>& joints, bool weights) {
+  const std::vector<std::string>& names = root_motion_channels();
+  nlohmann::ordered_json j;
+  j["body_root"] = joints[static_cast<size_t>(r.frame.joint)].name;
+  j["up_axis"] = std::string(1, "xyz"[static_cast<int>(r.frame.up)]);
+  j["forward_local"] = {r.frame.forward_local.x(), r.frame.forward_local.y(), r.frame.forward_local.z()};
+  j["lateral_local"] = {r.frame.lateral_local.x(), r.frame.lateral_local.y(), r.frame.lateral_local.z()};
+  j["channels"] = names;
+  j["noise_rms"] = to_std(r.noise_var.cwiseSqrt());
+  j["bases_shape"] = {r.bases.size(), r.phases(), kRootMotionChannels};
+  if (weights)
+    for (const auto& b : r.bases) j["bases"].push_back(rows_of(b));
+  return j;
+}
+
 nlohmann::ordered_json skeleton_json(const Skeleton& s) {
   nlohmann::ordered_json j{{"name", s.name}, {"length_unit_m", s.length_unit_m}};
   j["joints"] = nlohmann::ordered_json::array();
@@ -49,12 +66,14 @@ nlohmann::ordered_json to_json(const Model& m, bool weights) {
   j["singular_values"] = to_std(m.singular_values);
   j["mean_style"] = to_std(m.mean_style);
   j["training"] = nlohmann::ordered_json::array();
-  for (const auto& t : m.training)
+  for (const auto& t : m.training) {
     j["training"].push_back({{"trial", t.trial},
                              {"period_s", t.period_s},
                              {"phase_shift_rad", t.phase_shift},
                              {"rmse_deg", t.rmse_deg},
                              {"style", to_std(t.style)}});
+    if (t.posture_deg.size() > 0) j["training"].back()["posture_deg"] = to_std(t.posture_deg);
+  }
   j["bases"] = nlohmann::ordered_json::array();
   for (const auto& b : m.bases) {
     nlohmann::ordered_json jb{{"hyper",
@@ -71,6 +90,7 @@ nlohmann::ordered_json to_json(const Model& m, bool weights) {
   j["r_deg2"] = to_std(m.r_deg2);
   j["omega_range_rad_per_s"] = {m.omega_min, m.omega_max};
   if (m.skeleton) j["skeleton"] = skeleton_json(*m.skeleton);
+  if (m.root_motion) j["root_motion"] = root_motion_json(*m.root_motion, m.skeleton->joints, weights);
   return j;
 }
 
@@ -86,6 +106,17 @@ void print_text(const Model& m) {
                m.skeleton->channel_count());
   else
     fmt::print("  skeleton: none recorded (joint positions unknown)\n");
+  if (m.root_motion) {
+    const RootModel& r = *m.root_motion;
+    fmt::print("  root motion: body root {}, forward axis ({:.3f} {:.3f} {:.3f}) in its frame; noise rms",
+               m.skeleton->joints[static_cast<size_t>(r.frame.joint)].name, r.frame.forward_local.x(),
+               r.frame.forward_local.y(), r.frame.forward_local.z());
+    for (int c = 0; c < kRootMotionChannels; ++c)
+      fmt::print(" {} {:.3g}", root_motion_channels()[static_cast<size_t>(c)], std::sqrt(r.noise_var(c)));
+    fmt::print("\n");
+  } else {
+    fmt::print("  root motion: none (where the body goes is not forecast)\n");
+  }
   fmt::print("singular values:");
   for (Eigen::Index k = 0; k < m.singular_values.size(); ++k) fmt::print(" {:.4g}", m.singular_values(k));
   fmt::print("\nmean style:");

@@ -4,10 +4,11 @@
 #include <limits>
 
 #include "model_fixture.h"
+#include "synthetic.h"
 #include "phasecast/constants.h"
 #include "phasecast/estimator/acquisition.h"
 
-namespace phasecast {
+namespace phasecast::acquisition_test {  // its own, so that a unity build of the tests sees no clash
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
@@ -48,7 +49,7 @@ std::optional<Lock> check(Acquisition& acq, const Fixture& f, double t_s, const 
 }
 
 /// The wrapped difference of two phases, rad, in [0, pi].
-double phase_error(double a, double b) { return std::abs(std::remainder(a - b, kTwoPi)); }
+using test::phase_error;
 
 TEST(Acquisition, TheInitialSpeedIsTheTrainingsMeanAndItsSpreadTheirs) {
   Fixture f;
@@ -135,4 +136,4 @@ TEST(Acquisition, AnOddSpeedThatTheTracksPastVouchesForIsKept) {
 }
 
 }  // namespace
-}  // namespace phasecast
+}  // namespace phasecast::acquisition_test

@@ -6,7 +6,7 @@
 #include "phasecast/constants.h"
 #include "phasecast/estimator/cycle_memory.h"
 
-namespace phasecast {
+namespace phasecast::cycle_memory_test {  // its own, so that a unity build of the tests sees no clash
 namespace {
 
 constexpr int kD = 3;
@@ -97,4 +97,4 @@ TEST(CycleMemory, AStreamWhoseClockStartsNegativeFillsAsAnyOther) {
 }
 
 }  // namespace
-}  // namespace phasecast
+}  // namespace phasecast::cycle_memory_test

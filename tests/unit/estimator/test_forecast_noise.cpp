@@ -6,7 +6,7 @@
 
 #include "phasecast/estimator/forecast_noise.h"
 
-namespace phasecast {
+namespace phasecast::forecast_noise_test {  // its own, so that a unity build of the tests sees no clash
 namespace {
 
 constexpr int kD = 3;
@@ -58,4 +58,4 @@ TEST(ForecastNoise, TheMissIsTheHeldPosesWhileTheForecastHoldsAndNeverBelowTheFl
 }
 
 }  // namespace
-}  // namespace phasecast
+}  // namespace phasecast::forecast_noise_test

@@ -6,7 +6,7 @@
 #include "model_fixture.h"
 #include "phasecast/estimator/forecaster.h"
 
-namespace phasecast {
+namespace phasecast::forecaster_test {  // its own, so that a unity build of the tests sees no clash
 namespace {
 
 /// A state with nothing learned about the person: an empty memory, no carry, no hold.
@@ -83,4 +83,4 @@ TEST(Forecaster, AnUnseenPhasesMoveFromTheCurrentPoseIsShrunkAndTheHoldPullsToTh
 }
 
 }  // namespace
-}  // namespace phasecast
+}  // namespace phasecast::forecaster_test

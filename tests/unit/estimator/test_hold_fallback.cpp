@@ -5,7 +5,7 @@
 #include "phasecast/constants.h"
 #include "phasecast/estimator/hold_fallback.h"
 
-namespace phasecast {
+namespace phasecast::hold_fallback_test {  // its own, so that a unity build of the tests sees no clash
 namespace {
 
 constexpr int kD = 4;
@@ -70,4 +70,4 @@ TEST(HoldFallback, ResetForgetsTheScoresAndTheFrames) {
 }
 
 }  // namespace
-}  // namespace phasecast
+}  // namespace phasecast::hold_fallback_test

@@ -6,7 +6,7 @@
 
 #include "phasecast/estimator/online_em.h"
 
-namespace phasecast {
+namespace phasecast::online_em_test {  // its own, so that a unity build of the tests sees no clash
 namespace {
 
 constexpr int kD = 12, kJ = 3;
@@ -130,4 +130,4 @@ TEST(OnlineEm, AnUnobservedChannelKeepsItsOffsetAndRestartKeepsTheOffsets) {
 }
 
 }  // namespace
-}  // namespace phasecast
+}  // namespace phasecast::online_em_test

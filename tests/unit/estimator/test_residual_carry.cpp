@@ -5,7 +5,7 @@
 
 #include "phasecast/estimator/residual_carry.h"
 
-namespace phasecast {
+namespace phasecast::residual_carry_test {  // its own, so that a unity build of the tests sees no clash
 namespace {
 
 constexpr int kD = 8;
@@ -69,4 +69,4 @@ TEST(ResidualCarry, ARestartForgetsTheResidualsAndAResetEverything) {
 }
 
 }  // namespace
-}  // namespace phasecast
+}  // namespace phasecast::residual_carry_test
