@@ -28,6 +28,7 @@ add_library(phasecast
   src/estimator/measurement.cpp
   src/estimator/online_em.cpp
   src/estimator/residual_carry.cpp
+  src/estimator/root_tracker.cpp
   src/estimator/settings.cpp
 )
 add_library(phasecast::phasecast ALIAS phasecast)

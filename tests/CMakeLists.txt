@@ -33,6 +33,7 @@ add_executable(phasecast_unit_tests
   unit/estimator/test_forecaster.cpp
   unit/estimator/test_measurement.cpp
   unit/estimator/test_acquisition.cpp
+  unit/estimator/test_root_tracker.cpp
 )
 target_link_libraries(phasecast_unit_tests PRIVATE phasecast_training msgpackc-cxx ZLIB::ZLIB GTest::gtest_main phasecast_warnings)
 # lib/src for the white-box test of the kernels' internal helpers (test_kernel.cpp).

@@ -69,7 +69,7 @@ RootModel fit_root_model(const RootFrame& frame, const std::vector<RootTrial>& t
     model.bases.push_back(Eigen::Map<const Eigen::MatrixXd>(flat.data(), phases, kRootMotionChannels));
   }
   // Step 3: the frames' residual variance about r(phi, w_i), per channel.
-  Eigen::VectorXd sum = Eigen::VectorXd::Zero(kRootMotionChannels), mean;
+  Eigen::VectorXd sum = Eigen::VectorXd::Zero(kRootMotionChannels), mean(kRootMotionChannels);
   Eigen::Index n = 0;
   for (const RootTrial& trial : trials)
     for (size_t t = 0; t < trial.phase_rad.size(); ++t, ++n) {

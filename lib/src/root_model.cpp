@@ -9,7 +9,9 @@
 
 namespace phasecast {
 
-void RootModel::mean(double phi, const Eigen::VectorXd& style, Eigen::VectorXd& out) const {
+void RootModel::mean(double phi, const Eigen::VectorXd& style, Eigen::Ref<Eigen::VectorXd> out) const {
+  if (out.size() != kRootMotionChannels)
+    throw Error(fmt::format("RootModel::mean: the output has {} entries, expected {}", out.size(), kRootMotionChannels));
   if (style.size() + 1 != static_cast<Eigen::Index>(bases.size()))
     throw Error(fmt::format("RootModel::mean: style has {} entries, the root model {} bases (J + 1)", style.size(),
                             bases.size()));
@@ -19,7 +21,7 @@ void RootModel::mean(double phi, const Eigen::VectorXd& style, Eigen::VectorXd& 
   x -= C * std::floor(x / C);
   const int c0 = static_cast<int>(x) % C, c1 = (c0 + 1) % C;
   const double a = x - std::floor(x);
-  out = ((1.0 - a) * bases[0].row(c0) + a * bases[0].row(c1)).transpose();
+  out.noalias() = ((1.0 - a) * bases[0].row(c0) + a * bases[0].row(c1)).transpose();
   for (size_t j = 1; j < bases.size(); ++j)
     out += style(static_cast<Eigen::Index>(j - 1)) * ((1.0 - a) * bases[j].row(c0) + a * bases[j].row(c1)).transpose();
 }

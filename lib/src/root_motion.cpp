@@ -102,28 +102,42 @@ RootFrame learn_root_frame(const Skeleton& skeleton, const std::vector<TimedFram
   return root;
 }
 
+double root_heading_rad(const RootFrame& root, const Eigen::Matrix3d& orientation) {
+  const Eigen::Vector3d u = unit_axis(root.up);
+  return heading_rad(on_floor(orientation * root.forward_local, u).normalized(), root.up);  // (1), (2)
+}
+
+void root_motion_step(const RootFrame& root, const Eigen::Vector3d& from_m, const Eigen::Matrix3d& from,
+                      const Eigen::Vector3d& to_m, const Eigen::Matrix3d& to, double dt_s,
+                      Eigen::Ref<Eigen::VectorXd> channels) {
+  const Eigen::Vector3d u = unit_axis(root.up);
+  const Eigen::Vector3d f = on_floor(to * root.forward_local, u).normalized();  // (1)
+  const Eigen::Vector3d v = on_floor(to_m - from_m, u) / dt_s;                  // (3)
+  channels(0) = v.dot(f);
+  channels(1) = v.dot(u.cross(f));
+  const double turn = heading_rad(f, root.up) - root_heading_rad(root, from);
+  channels(2) = std::remainder(turn, 2.0 * std::numbers::pi) / dt_s * kDegPerRad;  // (4)
+  channels(3) = u.dot(to_m);                                                       // (5)
+  channels(4) = portable::asin(std::clamp(u.dot(to * root.forward_local), -1.0, 1.0)) * kDegPerRad;  // (6)
+  channels(5) = portable::asin(std::clamp(u.dot(to * root.lateral_local), -1.0, 1.0)) * kDegPerRad;
+}
+
 Eigen::MatrixXd root_motion(const Skeleton& skeleton, const RootFrame& root, const Eigen::MatrixXd& frames,
                             double rate_hz) {
   if (frames.rows() < 2) throw Error(fmt::format("root motion: {} frame(s); at least 2 are needed", frames.rows()));
   const RootPath path = root_path(skeleton, root.joint, frames);
-  const Eigen::Vector3d u = unit_axis(root.up);
   const auto T = frames.rows();
   Eigen::MatrixXd out(T, 1 + kRootMotionChannels);
+  Eigen::VectorXd step(kRootMotionChannels);
   for (Eigen::Index t = 0; t < T; ++t) {
     const auto i = static_cast<size_t>(t);
-    const Eigen::Matrix3d& W = path.orientation[i];
-    const Eigen::Vector3d f = on_floor(W * root.forward_local, u).normalized();  // (1)
-    out(t, 0) = heading_rad(f, root.up);                                         // (2)
-    out(t, 4) = u.dot(path.position_m[i]);                                       // (5)
-    out(t, 5) = portable::asin(std::clamp(u.dot(W * root.forward_local), -1.0, 1.0)) * kDegPerRad;  // (6)
-    out(t, 6) = portable::asin(std::clamp(u.dot(W * root.lateral_local), -1.0, 1.0)) * kDegPerRad;
-    if (t == 0) continue;
-    const Eigen::Vector3d v = on_floor(path.position_m[i] - path.position_m[i - 1], u) * rate_hz;  // (3)
-    out(t, 1) = v.dot(f);
-    out(t, 2) = v.dot(u.cross(f));
-    out(t, 3) = std::remainder(out(t, 0) - out(t - 1, 0), 2.0 * std::numbers::pi) * rate_hz * kDegPerRad;  // (4)
+    out(t, 0) = root_heading_rad(root, path.orientation[i]);
+    const size_t from = t == 0 ? 0 : i - 1;
+    root_motion_step(root, path.position_m[from], path.orientation[from], path.position_m[i], path.orientation[i],
+                     1.0 / rate_hz, step);
+    out.row(t).tail(kRootMotionChannels) = step.transpose();
   }
-  out.block(0, 1, 1, 3) = out.block(1, 1, 1, 3);  // frame 0 has no step before it
+  out.block(0, 1, 1, 3) = out.block(1, 1, 1, 3);  // frame 0 has no step before it: frame 1's
   return out;
 }
 

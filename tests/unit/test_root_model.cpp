@@ -54,7 +54,7 @@ TEST(RootModel, FitRecoversTheBasesAndTheNoiseFromTrialsMadeOfThem) {
   for (int ch = 0; ch < kRootMotionChannels; ++ch) EXPECT_NEAR(std::sqrt(m.noise_var(ch)), 0.01, 0.002) << ch;
   // Between grid phases the mean is read linearly: off the true curve by at most the
   // curvature over half a grid step.
-  Eigen::VectorXd out;
+  Eigen::VectorXd out(kRootMotionChannels);
   const Eigen::Vector2d w(0.7, 0.4);
   for (double phi : {0.05, 1.3, 4.44, -2.0, 13.0}) {
     m.mean(phi, w, out);
@@ -93,7 +93,7 @@ TEST(RootModel, TooFewTrialsOrFramesAndInconsistentModelsAreNamed) {
   bad = m;
   bad.frame.joint = 3;
   EXPECT_NE(error(bad, 2).find("body root joint 3 is not one of the 3 joints"), std::string::npos);
-  Eigen::VectorXd out;
+  Eigen::VectorXd out(kRootMotionChannels);
   EXPECT_THROW(m.mean(std::nan(""), Eigen::Vector2d(1, 0), out), Error);
   EXPECT_THROW(m.mean(0.0, Eigen::Vector3d(1, 0, 0), out), Error);
 }

@@ -164,7 +164,7 @@ TEST(Training, RootMotionIsLearnedAtTheJointsPhaseAndStyle) {
   EXPECT_EQ(m.root_motion->frame.joint, 0);
   EXPECT_LT((m.root_motion->frame.forward_local - Eigen::Vector3d::UnitZ()).norm(), 1e-3);
   // Model phase psi is trial phase psi + phi0 of the reference trial (t4, the shortest period).
-  Eigen::VectorXd r;
+  Eigen::VectorXd r(kRootMotionChannels);
   for (size_t s = 0; s < kTruth.size(); ++s)
     for (double psi : {0.0, 1.0, 2.5, 4.0}) {
       const double phi = psi + kTruth[4].phi0;

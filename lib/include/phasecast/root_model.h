@@ -33,9 +33,9 @@ struct RootModel {
   Eigen::VectorXd noise_var;        ///< kRootMotionChannels, the channels' units squared
 
   int phases() const { return bases.empty() ? 0 : static_cast<int>(bases.front().rows()); }
-  /// (1) at phase `phi` (rad, any turn) for style `style` (J), into `out` (6; resized only
-  /// when its size differs).
-  void mean(double phi, const Eigen::VectorXd& style, Eigen::VectorXd& out) const;
+  /// (1) at phase `phi` (rad, any turn) for style `style` (J), into `out`
+  /// (kRootMotionChannels). Allocates nothing.
+  void mean(double phi, const Eigen::VectorXd& style, Eigen::Ref<Eigen::VectorXd> out) const;
   /// Throws Error naming the first fault: bases that are not J + 1 of C x 6, a non-finite
   /// value, a negative variance, axes that are not unit and orthogonal, a joint outside
   /// `joints`.

@@ -69,6 +69,16 @@ inline const std::vector<std::string>& root_motion_channels() {
 }
 inline constexpr int kRootMotionChannels = 6;
 
+/// (1)-(2): the heading (rad, (-pi, pi]) of a body root with this world orientation.
+double root_heading_rad(const RootFrame& root, const Eigen::Matrix3d& orientation);
+
+/// (3)-(6) of the step from the body root's world pose (from_m, from) to (to_m, to) over
+/// dt_s, into `channels` (kRootMotionChannels, in root_motion_channels() order). Allocates
+/// nothing.
+void root_motion_step(const RootFrame& root, const Eigen::Vector3d& from_m, const Eigen::Matrix3d& from,
+                      const Eigen::Vector3d& to_m, const Eigen::Matrix3d& to, double dt_s,
+                      Eigen::Ref<Eigen::VectorXd> channels);
+
 /// Heading (rad, (-pi, pi]) and root motion channels per frame of `frames` (frames x
 /// skeleton channels at `rate_hz`): T x (1 + kRootMotionChannels), column 0 the heading.
 /// Precondition: at least 2 frames.

@@ -1,0 +1,100 @@
+// The root tracker: a person's own speed, turn and height followed from their poses, and
+// the root's path forecast from the last one, on a root model made by hand.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "phasecast/error.h"
+#include "model_fixture.h"
+#include "phasecast/estimator/root_tracker.h"
+
+namespace phasecast::root_tracker_test {  // its own, so that a unity build of the tests sees no clash
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+constexpr double kRateHz = 60.0;
+
+/// The pose of a body root at `position` facing heading_rad about +Y (from +Z towards +X).
+RootPose facing(const Eigen::Vector3d& position, double heading_rad) {
+  RootPose p;
+  p.position_m = position;
+  p.orientation << std::cos(heading_rad), 0, std::sin(heading_rad), 0, 1, 0, -std::sin(heading_rad), 0, std::cos(heading_rad);
+  return p;
+}
+
+const Eigen::VectorXd kStyle = Eigen::VectorXd::Ones(1);
+
+TEST(RootTracker, WithoutAPoseTheRootGoesAheadFromTheOriginAtTheModelsSpeed) {
+  const RootTracker tracker(test::root_walker_model(), RootTrackerConfig{});
+  RootForecast f;
+  tracker.forecast(0.0, 6.0, kStyle, 30, 1.0 / kRateHz, f);
+  ASSERT_EQ(f.position_m.cols(), 30);
+  for (int k = 1; k <= 30; ++k) {
+    const double t = k / kRateHz;
+    EXPECT_LT((f.position_m.col(k - 1) - Eigen::Vector3d(0, 0.9, 1.5 * t)).norm(), 1e-12) << k;
+    EXPECT_NEAR(f.heading_rad(k - 1), 0.0, 1e-12);
+    EXPECT_NEAR(f.position_sd_m(k - 1), std::sqrt(0.02) * t, 1e-12) << "a speed error persists: it grows with k";
+    EXPECT_NEAR(f.heading_sd_rad(k - 1), 10.0 * kPi / 180.0 * t, 1e-12);
+  }
+}
+
+/// Poses of a person walking at speed_m_s, turning at turn_deg_s, at height_m, from t0_s to
+/// t1_s, fed to the tracker; returns the last.
+RootPose walk(RootTracker& tracker, RootPose from, double speed_m_s, double turn_deg_s, double height_m, double t0_s,
+              double t1_s) {
+  double psi = root_heading_rad(RootFrame{}, from.orientation);
+  for (double t = t0_s; t < t1_s - 1e-9; t += 1.0 / kRateHz) {
+    psi += turn_deg_s * kPi / 180.0 / kRateHz;
+    Eigen::Vector3d x = from.position_m + speed_m_s / kRateHz * Eigen::Vector3d(std::sin(psi), 0, std::cos(psi));
+    x.y() = height_m;
+    from = facing(x, psi);
+    tracker.observe(t, from, 0.0, kStyle);
+  }
+  return from;
+}
+
+TEST(RootTracker, APersonsOwnSpeedHeightAndTurnAreFollowedAndForecast) {
+  RootTracker tracker(test::root_walker_model(), RootTrackerConfig{});
+  // 8 s along +X (heading 90 deg) at 1.2 m/s, 0.95 m high: four of the person's time constants.
+  RootPose last = walk(tracker, facing({0, 0.95, 0}, kPi / 2), 1.2, 0.0, 0.95, 0.0, 8.0);
+  EXPECT_NEAR(tracker.offsets()(0), 1.2 - 1.5, 0.02);
+  EXPECT_NEAR(tracker.offsets()(3), 0.05, 0.002);
+  RootForecast f;
+  tracker.forecast(0.0, 6.0, kStyle, 30, 1.0 / kRateHz, f);
+  const Eigen::Vector3d expected = last.position_m + Eigen::Vector3d(1.2 * 0.5, 0, 0);
+  EXPECT_LT((f.position_m.col(29) - expected).norm(), 0.02) << f.position_m.col(29).transpose();
+  EXPECT_NEAR(f.heading_rad(29), kPi / 2, 1e-3);
+  EXPECT_LT(f.position_sd_m(29), std::sqrt(0.02) * 0.5) << "a steady walk is known better than the model's noise";
+  // A sudden turn at 40 deg/s: 1.5 s later (five of the turn's time constants) the
+  // forecast turns with it. Then a slowing to 0.8 m/s, followed over 8 s.
+  last = walk(tracker, last, 1.2, 40.0, 0.95, 8.0, 9.5);
+  tracker.forecast(0.0, 6.0, kStyle, 30, 1.0 / kRateHz, f);
+  EXPECT_NEAR(std::remainder(f.heading_rad(29) - root_heading_rad(RootFrame{}, last.orientation), 2 * kPi),
+              40.0 * kPi / 180.0 * 0.5, 0.02);
+  last = walk(tracker, last, 0.8, 40.0, 0.95, 9.5, 17.5);
+  tracker.forecast(0.0, 6.0, kStyle, 30, 1.0 / kRateHz, f);
+  const double psi0 = root_heading_rad(RootFrame{}, last.orientation);
+  EXPECT_NEAR(std::remainder(f.heading_rad(29) - psi0, 2 * kPi), 40.0 * kPi / 180.0 * 0.5, 0.02);
+  const double travelled = (f.position_m.col(29) - last.position_m).norm();
+  EXPECT_NEAR(travelled, 0.8 * 0.5, 0.03) << "slowed with the person (a chord of the turn)";
+}
+
+TEST(RootTracker, AGapLongerThanAFrameGivesNoStepAndAModelWithoutRootMotionIsRefused) {
+  RootTracker tracker(test::root_walker_model(), RootTrackerConfig{});
+  tracker.observe(0.0, facing({0, 0.9, 0}, 0.0), 0.0, kStyle);
+  tracker.observe(1.0, facing({5, 0.9, 0}, 0.0), 0.0, kStyle);  // 1 s later, 5 m on: not a step of walking
+  EXPECT_EQ(tracker.offsets(), Eigen::VectorXd::Zero(kRootMotionChannels));
+  EXPECT_TRUE(tracker.has_pose());
+  tracker.reset();
+  EXPECT_FALSE(tracker.has_pose());
+  try {
+    RootTracker bad(std::make_shared<const Model>(), RootTrackerConfig{});
+    FAIL() << "a model without root motion was tracked";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("has no root motion"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace phasecast::root_tracker_test
