@@ -44,7 +44,7 @@ struct Model {
   static constexpr int kMaxPhases = 1024;    ///< C
   static constexpr double kMaxRateHz = 10000.0;
   static constexpr double kMaxOmegaRadS = 100.0;  ///< 16 cycles a second: no human motion is faster
-  static constexpr std::size_t kMaxFileBytes = std::size_t{256} << 20;  ///< the shipped model is 143 KB
+  static constexpr std::size_t kMaxFileBytes = std::size_t{256} << 20;  ///< the shipped model is 182 KB
 
   std::vector<std::string> channels;  ///< D channel names, `bone.dof`
   double rate_hz = 60.0;              ///< frame rate the model was trained at
