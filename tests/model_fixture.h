@@ -32,17 +32,17 @@ inline std::shared_ptr<const Model> synthetic_model() {
   return model;
 }
 
-/// A model with only root motion, made by hand (root_model.h): J = 1 over C = 8 phases,
-/// 1.0 + 0.5 w m/s forward, 0.9 m high, no turn; noise 0.1 m/s on each floor axis and
-/// 10 deg/s of yaw rate. The body root faces its +Z, up is Y.
+/// A model with only root motion, made by hand (root_model.h): over C = 8 phases,
+/// 1.0 + omega / 12 m/s forward (1.5 at omega = 6 rad/s), 0.9 m high, no turn; noise
+/// 0.1 m/s on each floor axis and 10 deg/s of yaw rate. The body root faces its +Z, up is Y.
 inline std::shared_ptr<const Model> root_walker_model() {
   auto m = std::make_shared<Model>();
   RootModel r;
-  Eigen::MatrixXd shared = Eigen::MatrixXd::Zero(8, kRootMotionChannels), per_style = shared;
+  Eigen::MatrixXd shared = Eigen::MatrixXd::Zero(8, kRootMotionChannels), per_omega = shared, per_omega2 = shared;
   shared.col(0).setConstant(1.0);
   shared.col(3).setConstant(0.9);
-  per_style.col(0).setConstant(0.5);
-  r.bases = {shared, per_style};
+  per_omega.col(0).setConstant(1.0 / 12.0);
+  r.bases = {shared, per_omega, per_omega2};
   r.noise_var = (Eigen::VectorXd(kRootMotionChannels) << 0.01, 0.01, 100.0, 1e-4, 1.0, 1.0).finished();
   m->root_motion = r;
   return m;

@@ -459,7 +459,7 @@ void Model::validate() const {
   if (root_motion) {
     if (!skeleton) bad("root motion needs the skeleton whose body root it follows, and the model has none");
     try {
-      root_motion->validate(J, skeleton->joint_count());
+      root_motion->validate(skeleton->joint_count());
     } catch (const Error& e) {
       bad(e.what());
     }

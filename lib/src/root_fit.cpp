@@ -1,5 +1,5 @@
 // Training's root motion (root_model.h): each trial's root cycle by harmonic regression on
-// the phases the joints gave its frames, then the bases by least squares over the styles.
+// the phases the joints gave its frames, then the bases by least squares over the cadences.
 #include <fmt/format.h>
 
 #include <Eigen/Dense>
@@ -46,26 +46,27 @@ Eigen::MatrixXd root_cycle(const RootTrial& trial, int C, int K, size_t index) {
 }  // namespace
 
 RootModel fit_root_model(const RootFrame& frame, const std::vector<RootTrial>& trials, int phases, int harmonics) {
-  if (trials.empty()) throw Error("root motion: no trials to fit");
-  const auto J = trials.front().style.size();
-  if (static_cast<Eigen::Index>(trials.size()) < J + 1)
-    throw Error(fmt::format("root motion: {} trials cannot fit {} style bases and what they share", trials.size(), J));
+  constexpr int K = RootModel::kBases;
+  if (static_cast<int>(trials.size()) < K)
+    throw Error(fmt::format("root motion: {} trials cannot fit {} bases over the cadence", trials.size(), K));
   const Eigen::Index width = static_cast<Eigen::Index>(phases) * kRootMotionChannels;
-  Eigen::MatrixXd W(static_cast<Eigen::Index>(trials.size()), J + 1), R(W.rows(), width);
+  Eigen::MatrixXd W(static_cast<Eigen::Index>(trials.size()), K), R(W.rows(), width);
   for (size_t i = 0; i < trials.size(); ++i) {
     const Eigen::MatrixXd cycle = root_cycle(trials[i], phases, harmonics, i);
-    if (trials[i].style.size() != J)
-      throw Error(fmt::format("root motion: trial {} has a style of {} entries, trial 0 of {}", i, trials[i].style.size(), J));
-    W(static_cast<Eigen::Index>(i), 0) = 1.0;  // rho_0, what every style shares
-    W.row(static_cast<Eigen::Index>(i)).tail(J) = trials[i].style.transpose();
+    const double omega = trials[i].omega_rad_s;
+    W.row(static_cast<Eigen::Index>(i)) << 1.0, omega, omega * omega;  // (1)'s weights
     R.row(static_cast<Eigen::Index>(i)) = Eigen::Map<const Eigen::RowVectorXd>(cycle.data(), width);  // column-major
   }
-  // Step 2: rho = argmin |R - W rho|^2 over the trials ((J + 1) x C*6).
-  const Eigen::MatrixXd rho = W.colPivHouseholderQr().solve(R);
+  // Step 2: rho = argmin |R - W rho|^2 over the trials (3 x C*6). Three cadences at least,
+  // or the square is not told from the line.
+  Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(W);
+  if (qr.rank() < K)
+    throw Error(fmt::format("root motion: the trials' cadences take fewer than {} distinct values", K));
+  const Eigen::MatrixXd rho = qr.solve(R);
   RootModel model;
   model.frame = frame;
-  for (Eigen::Index j = 0; j <= J; ++j) {
-    const Eigen::RowVectorXd flat = rho.row(j);
+  for (int k = 0; k < K; ++k) {
+    const Eigen::RowVectorXd flat = rho.row(k);
     model.bases.push_back(Eigen::Map<const Eigen::MatrixXd>(flat.data(), phases, kRootMotionChannels));
   }
   // Step 3: the frames' residual variance about r(phi, w_i), per channel.
@@ -73,7 +74,7 @@ RootModel fit_root_model(const RootFrame& frame, const std::vector<RootTrial>& t
   Eigen::Index n = 0;
   for (const RootTrial& trial : trials)
     for (size_t t = 0; t < trial.phase_rad.size(); ++t, ++n) {
-      model.mean(trial.phase_rad[t], trial.style, mean);
+      model.mean(trial.phase_rad[t], trial.omega_rad_s, mean);
       sum += (trial.channels.row(static_cast<Eigen::Index>(t)).transpose() - mean).cwiseAbs2();
     }
   model.noise_var = sum / static_cast<double>(std::max<Eigen::Index>(n, 1));

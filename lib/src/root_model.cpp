@@ -9,26 +9,27 @@
 
 namespace phasecast {
 
-void RootModel::mean(double phi, const Eigen::VectorXd& style, Eigen::Ref<Eigen::VectorXd> out) const {
+void RootModel::mean(double phi, double omega_rad_s, Eigen::Ref<Eigen::VectorXd> out) const {
   if (out.size() != kRootMotionChannels)
     throw Error(fmt::format("RootModel::mean: the output has {} entries, expected {}", out.size(), kRootMotionChannels));
-  if (style.size() + 1 != static_cast<Eigen::Index>(bases.size()))
-    throw Error(fmt::format("RootModel::mean: style has {} entries, the root model {} bases (J + 1)", style.size(),
-                            bases.size()));
-  if (!std::isfinite(phi)) throw Error("RootModel::mean: the phase is not finite");
+  if (bases.size() != static_cast<size_t>(kBases))
+    throw Error(fmt::format("RootModel::mean: the root model has {} bases, expected {}", bases.size(), kBases));
+  if (!std::isfinite(phi) || !std::isfinite(omega_rad_s))
+    throw Error(fmt::format("RootModel::mean: the phase ({}) and the cadence ({}) must be finite", phi, omega_rad_s));
   const int C = phases();
   double x = phi / kTwoPi * C;  // (1): between grid phases c and c + 1, linearly
   x -= C * std::floor(x / C);
   const int c0 = static_cast<int>(x) % C, c1 = (c0 + 1) % C;
   const double a = x - std::floor(x);
-  out.noalias() = ((1.0 - a) * bases[0].row(c0) + a * bases[0].row(c1)).transpose();
-  for (size_t j = 1; j < bases.size(); ++j)
-    out += style(static_cast<Eigen::Index>(j - 1)) * ((1.0 - a) * bases[j].row(c0) + a * bases[j].row(c1)).transpose();
+  const double weight[kBases] = {1.0, omega_rad_s, omega_rad_s * omega_rad_s};
+  out.setZero();
+  for (int k = 0; k < kBases; ++k)
+    out += weight[k] * ((1.0 - a) * bases[static_cast<size_t>(k)].row(c0) + a * bases[static_cast<size_t>(k)].row(c1)).transpose();
 }
 
-void RootModel::validate(int J, int joints) const {
+void RootModel::validate(int joints) const {
   auto bad = [](const std::string& what) { throw Error("root motion: " + what); };
-  if (static_cast<int>(bases.size()) != J + 1) bad(fmt::format("{} bases, expected J + 1 = {}", bases.size(), J + 1));
+  if (static_cast<int>(bases.size()) != kBases) bad(fmt::format("{} bases, expected {}", bases.size(), kBases));
   for (size_t j = 0; j < bases.size(); ++j) {
     if (bases[j].rows() < 2 || bases[j].rows() != bases.front().rows() || bases[j].cols() != kRootMotionChannels)
       bad(fmt::format("basis {} is {} x {}, expected C x {} alike", j, bases[j].rows(), bases[j].cols(), kRootMotionChannels));

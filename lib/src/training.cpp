@@ -406,8 +406,8 @@ Eigen::MatrixXd frames_on(const MotionClip& clip, const Skeleton& target) {
 }
 
 /// Step 6: the root motion (root_model.h) from the root chain of every used trial, at the
-/// phases step 5 gave its frames. None, and the reason said, for trials without a
-/// skeleton or whose root does not travel one way.
+/// phases step 5 gave its frames and its cadence. None, and the reason said, for trials
+/// without a skeleton or whose root does not travel one way.
 void fit_root_motion(Pipeline& pl, const std::vector<PreparedTrial>& trials,
                      const std::vector<std::vector<double>>& phases, Model& model) {
   const auto& skeleton = pl.clips[0].skeleton;
@@ -430,9 +430,14 @@ void fit_root_motion(Pipeline& pl, const std::vector<PreparedTrial>& trials,
     const Eigen::MatrixXd native = root_motion(*skeleton, frame, takes[s].frames, takes[s].rate_hz);
     Eigen::MatrixXd at_rate = resample(native.rightCols(kRootMotionChannels), takes[s].rate_hz, pl.opt.rate_hz);
     const auto T = std::min<Eigen::Index>(at_rate.rows(), static_cast<Eigen::Index>(phases[s].size()));
-    roots.push_back({at_rate.topRows(T), {phases[s].begin(), phases[s].begin() + T}, model.training[s].style});
+    roots.push_back({at_rate.topRows(T), {phases[s].begin(), phases[s].begin() + T}, kTwoPi / model.training[s].period_s});
   }
-  model.root_motion = fit_root_model(frame, roots, pl.opt.phases);
+  try {
+    model.root_motion = fit_root_model(frame, roots, pl.opt.phases);
+  } catch (const Error& e) {  // too few trials or cadences: the joints are still learned
+    pl.say(std::string("root motion: none, ") + e.what());
+    return;
+  }
   std::ostringstream msg;
   msg.precision(3);
   msg << "root motion: body root " << skeleton->joints[static_cast<size_t>(frame.joint)].name << ", forward axis ("

@@ -436,7 +436,7 @@ TEST(Cli, InspectJsonHoldsTheWholeShippedModel) {
   EXPECT_EQ(j.at("training")[0].at("posture_deg").size(), 56u);
   const auto& root = j.at("root_motion");
   EXPECT_EQ(root.at("body_root"), "root");
-  EXPECT_EQ(root.at("bases_shape"), nlohmann::json::array({5, 64, 6})) << "rho_0 and one basis per style";
+  EXPECT_EQ(root.at("bases_shape"), nlohmann::json::array({3, 64, 6})) << "rho_0, and over the cadence and its square";
   EXPECT_GT(root.at("forward_local")[2].get<double>(), 0.99) << "CMU's root faces its +Z";
   const auto [text_status, text] = run(std::string(PHASECAST_CLI) + " inspect " + model);
   EXPECT_EQ(text_status, 0);

@@ -65,15 +65,14 @@ TEST(RootRuntime, TheRootTrackerAllocatesNothingPerFrame) {
   ASSERT_TRUE(test::counting_works());
   RootTracker tracker(test::root_walker_model(), RootTrackerConfig{});
   RootForecast forecast;
-  const Eigen::VectorXd style = Eigen::VectorXd::Ones(1);
   RootPose pose;
-  tracker.observe(0.0, pose, 0.0, style);
-  tracker.forecast(0.0, 6.0, style, 30, 1.0 / 60.0, forecast);  // sizes the forecast
+  tracker.observe(0.0, pose, 0.0, 6.0);
+  tracker.forecast(0.0, 6.0, 30, 1.0 / 60.0, forecast);  // sizes the forecast
   const long before = test::allocations();
   for (int frame = 1; frame <= 100; ++frame) {
     pose.position_m.z() += 0.02;
-    tracker.observe(frame / 60.0, pose, 0.1 * frame, style);
-    tracker.forecast(0.1 * frame, 6.0, style, 30, 1.0 / 60.0, forecast);
+    tracker.observe(frame / 60.0, pose, 0.1 * frame, 6.0);
+    tracker.forecast(0.1 * frame, 6.0, 30, 1.0 / 60.0, forecast);
   }
   EXPECT_EQ(test::allocations() - before, 0) << "heap allocations in 100 frames of root tracking and forecasts";
   EXPECT_NEAR(tracker.offsets()(0), 1.2 - 1.5, 0.2);

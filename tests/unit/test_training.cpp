@@ -123,9 +123,9 @@ TEST(Training, ChannelsAreMatchedByNameAcrossTrials) {
 
 /// The synthetic trials on a skeleton: a root walking along heading_rad about +Y (its own
 /// +Z ahead), at a speed that surges twice a cycle and a height that bobs twice a cycle,
-/// phase-locked to the joints; the speed is linear in the style.
+/// phase-locked to the joints; 1.3 m a cycle, so the speed is linear in the cadence.
 struct RootTruth {
-  double speed(size_t s) const { return 0.9 * kTruth[s].style(0) + 0.4 * kTruth[s].style(1); }
+  double speed(size_t s) const { return 1.3 / kTruth[s].period_s; }
 };
 
 std::vector<MotionClip> walking_trials(double heading_rad) {
@@ -156,7 +156,7 @@ std::vector<MotionClip> walking_trials(double heading_rad) {
   return clips;
 }
 
-TEST(Training, RootMotionIsLearnedAtTheJointsPhaseAndStyle) {
+TEST(Training, RootMotionIsLearnedAtTheJointsPhaseAndCadence) {
   const auto clips = walking_trials(0.6);
   TrainReport report;
   const Model m = train_model(clips, options(), &report);
@@ -168,7 +168,7 @@ TEST(Training, RootMotionIsLearnedAtTheJointsPhaseAndStyle) {
   for (size_t s = 0; s < kTruth.size(); ++s)
     for (double psi : {0.0, 1.0, 2.5, 4.0}) {
       const double phi = psi + kTruth[4].phi0;
-      m.root_motion->mean(psi, m.training[s].style, r);
+      m.root_motion->mean(psi, kTwoPi / m.training[s].period_s, r);
       EXPECT_NEAR(r(0), RootTruth{}.speed(s) * (1.0 + 0.1 * std::cos(2.0 * phi)), 0.03) << "trial " << s << " at " << psi;
       EXPECT_NEAR(r(1), 0.0, 0.01) << "no sideways speed";
       EXPECT_NEAR(r(2), 0.0, 0.1) << "no turn, deg/s";

@@ -65,7 +65,7 @@ struct Model {
   /// channels), or null for a model trained on clips without one. Optional in the file:
   /// a model written before it existed loads without it, and older readers skip it.
   std::shared_ptr<const Skeleton> skeleton;
-  /// How the skeleton's body root moves over the cycle, by style (root_model.h), or empty
+  /// How the skeleton's body root moves over the cycle, by cadence (root_model.h), or empty
   /// for a model trained without root motion. Optional in the file, as the skeleton is;
   /// it needs the skeleton.
   std::optional<RootModel> root_motion;

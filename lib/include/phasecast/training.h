@@ -66,17 +66,18 @@ using Progress = std::function<void(const std::string&)>;
 std::vector<MotionClip> with_reference_angles(const std::vector<MotionClip>& clips);
 
 /// One trial for fitting: its root motion channels per frame (T x 6, root_motion()
-/// without the heading), the phase the joints gave each frame (T, rad), and its style (J).
+/// without the heading), the phase the joints gave each frame (T, rad), and its cadence
+/// (rad/s).
 struct RootTrial {
   Eigen::MatrixXd channels;
   std::vector<double> phase_rad;
-  Eigen::VectorXd style;
+  double omega_rad_s = 0.0;
 };
 
-/// The root model over `trials` on a grid of `phases` (root_model.h, eq. 1): each trial's cycle by a
-/// harmonic regression of `harmonics` orders, then rho by least squares over the
-/// styles. Throws Error when the trials are fewer than the style's dimension or a trial
-/// has fewer frames than the regression has terms.
+/// The root model over `trials` on a grid of `phases` (root_model.h, eq. 1): each trial's
+/// cycle by a harmonic regression of `harmonics` orders, then rho by least squares over
+/// the cadences. Throws Error when the trials are fewer than the bases, their cadences
+/// take fewer than three values, or a trial has fewer frames than the regression has terms.
 RootModel fit_root_model(const RootFrame& frame, const std::vector<RootTrial>& trials, int phases, int harmonics = 4);
 
 /// Train a model from clips recorded on compatible skeletons (joint channels

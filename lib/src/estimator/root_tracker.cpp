@@ -53,11 +53,11 @@ void RootTracker::reset() {
   heading_rad_ = 0.0;
 }
 
-void RootTracker::observe(double t_s, const RootPose& pose, double phi, const Eigen::VectorXd& style) {
+void RootTracker::observe(double t_s, const RootPose& pose, double phi, double omega) {
   const double dt = t_s - t_s_;
   if (has_pose_ && dt > 0.0 && dt <= cfg_.max_gap_s) {
     root_motion_step(root_.frame, pose_.position_m, pose_.orientation, pose.position_m, pose.orientation, dt, channels_);  // (1)
-    root_.mean(phi, style, mean_);
+    root_.mean(phi, omega, mean_);
     for (int c = 0; c < kRootMotionChannels; ++c) {
       const double a = std::min(1.0, dt / (c == kYawRate ? cfg_.turn_time_s : cfg_.offset_time_s));
       const double e = channels_(c) - mean_(c) - offset_(c);
@@ -71,8 +71,7 @@ void RootTracker::observe(double t_s, const RootPose& pose, double phi, const Ei
   heading_rad_ = root_heading_rad(root_.frame, pose.orientation);
 }
 
-void RootTracker::forecast(double phi, double omega, const Eigen::VectorXd& style, int steps, double dt_s,
-                           RootForecast& out) const {
+void RootTracker::forecast(double phi, double omega, int steps, double dt_s, RootForecast& out) const {
   out.resize(steps);
   const int up = static_cast<int>(root_.frame.up), a = (up + 1) % 3, b = (up + 2) % 3;  // the floor's axes
   Eigen::Vector3d x = has_pose_ ? pose_.position_m : Eigen::Vector3d::Zero();
@@ -81,7 +80,7 @@ void RootTracker::forecast(double phi, double omega, const Eigen::VectorXd& styl
   const double sd_yaw = std::sqrt(spread2_(kYawRate)) * std::numbers::pi / 180.0;
   for (int k = 1; k <= steps; ++k) {
     auto r = out.channels.col(k - 1);
-    root_.mean(phi + omega * k * dt_s, style, r);  // (4)
+    root_.mean(phi + omega * k * dt_s, omega, r);  // (4)
     r += offset_;
     psi += r(kYawRate) * std::numbers::pi / 180.0 * dt_s;
     // H(psi) [v_f, v_l]: forward is (sin psi, cos psi) on the floor's (b, a) axes, left is u x forward.

@@ -23,12 +23,12 @@ RootPose facing(const Eigen::Vector3d& position, double heading_rad) {
   return p;
 }
 
-const Eigen::VectorXd kStyle = Eigen::VectorXd::Ones(1);
+constexpr double kOmega = 6.0;  // the cadence, rad/s: the model's 1.5 m/s
 
 TEST(RootTracker, WithoutAPoseTheRootGoesAheadFromTheOriginAtTheModelsSpeed) {
   const RootTracker tracker(test::root_walker_model(), RootTrackerConfig{});
   RootForecast f;
-  tracker.forecast(0.0, 6.0, kStyle, 30, 1.0 / kRateHz, f);
+  tracker.forecast(0.0, kOmega, 30, 1.0 / kRateHz, f);
   ASSERT_EQ(f.position_m.cols(), 30);
   for (int k = 1; k <= 30; ++k) {
     const double t = k / kRateHz;
@@ -49,7 +49,7 @@ RootPose walk(RootTracker& tracker, RootPose from, double speed_m_s, double turn
     Eigen::Vector3d x = from.position_m + speed_m_s / kRateHz * Eigen::Vector3d(std::sin(psi), 0, std::cos(psi));
     x.y() = height_m;
     from = facing(x, psi);
-    tracker.observe(t, from, 0.0, kStyle);
+    tracker.observe(t, from, 0.0, kOmega);
   }
   return from;
 }
@@ -61,7 +61,7 @@ TEST(RootTracker, APersonsOwnSpeedHeightAndTurnAreFollowedAndForecast) {
   EXPECT_NEAR(tracker.offsets()(0), 1.2 - 1.5, 0.02);
   EXPECT_NEAR(tracker.offsets()(3), 0.05, 0.002);
   RootForecast f;
-  tracker.forecast(0.0, 6.0, kStyle, 30, 1.0 / kRateHz, f);
+  tracker.forecast(0.0, kOmega, 30, 1.0 / kRateHz, f);
   const Eigen::Vector3d expected = last.position_m + Eigen::Vector3d(1.2 * 0.5, 0, 0);
   EXPECT_LT((f.position_m.col(29) - expected).norm(), 0.02) << f.position_m.col(29).transpose();
   EXPECT_NEAR(f.heading_rad(29), kPi / 2, 1e-3);
@@ -69,11 +69,11 @@ TEST(RootTracker, APersonsOwnSpeedHeightAndTurnAreFollowedAndForecast) {
   // A sudden turn at 40 deg/s: 1.5 s later (five of the turn's time constants) the
   // forecast turns with it. Then a slowing to 0.8 m/s, followed over 8 s.
   last = walk(tracker, last, 1.2, 40.0, 0.95, 8.0, 9.5);
-  tracker.forecast(0.0, 6.0, kStyle, 30, 1.0 / kRateHz, f);
+  tracker.forecast(0.0, kOmega, 30, 1.0 / kRateHz, f);
   EXPECT_NEAR(std::remainder(f.heading_rad(29) - root_heading_rad(RootFrame{}, last.orientation), 2 * kPi),
               40.0 * kPi / 180.0 * 0.5, 0.02);
   last = walk(tracker, last, 0.8, 40.0, 0.95, 9.5, 17.5);
-  tracker.forecast(0.0, 6.0, kStyle, 30, 1.0 / kRateHz, f);
+  tracker.forecast(0.0, kOmega, 30, 1.0 / kRateHz, f);
   const double psi0 = root_heading_rad(RootFrame{}, last.orientation);
   EXPECT_NEAR(std::remainder(f.heading_rad(29) - psi0, 2 * kPi), 40.0 * kPi / 180.0 * 0.5, 0.02);
   const double travelled = (f.position_m.col(29) - last.position_m).norm();
@@ -82,8 +82,8 @@ TEST(RootTracker, APersonsOwnSpeedHeightAndTurnAreFollowedAndForecast) {
 
 TEST(RootTracker, AGapLongerThanAFrameGivesNoStepAndAModelWithoutRootMotionIsRefused) {
   RootTracker tracker(test::root_walker_model(), RootTrackerConfig{});
-  tracker.observe(0.0, facing({0, 0.9, 0}, 0.0), 0.0, kStyle);
-  tracker.observe(1.0, facing({5, 0.9, 0}, 0.0), 0.0, kStyle);  // 1 s later, 5 m on: not a step of walking
+  tracker.observe(0.0, facing({0, 0.9, 0}, 0.0), 0.0, kOmega);
+  tracker.observe(1.0, facing({5, 0.9, 0}, 0.0), 0.0, kOmega);  // 1 s later, 5 m on: not a step of walking
   EXPECT_EQ(tracker.offsets(), Eigen::VectorXd::Zero(kRootMotionChannels));
   EXPECT_TRUE(tracker.has_pose());
   tracker.reset();

@@ -1,16 +1,16 @@
 /// @file
 /// The person's own root motion, on line (beyond the paper). A frame may carry the body
 /// root's world pose; from two in a row come the six root motion channels (root_motion.h).
-/// Offsets from the model's root motion r(phi, w) (root_model.h) follow them. The forecast
+/// Offsets from the model's root motion r(phi, omega) (root_model.h) follow them. The forecast
 /// integrates r + o over the horizon from the last pose:
 ///
 ///   (1) channels   c_t = [v_forward, v_lateral, yaw rate, height, pitch, roll] from the
 ///                  poses at t and t - dt                              (root_motion.h 3-6)
-///   (2) offsets    o <- o + a (c_t - r(phi_t, w) - o),   a = min(1, dt / tau), tau the
+///   (2) offsets    o <- o + a (c_t - r(phi_t, omega_t) - o),   a = min(1, dt / tau), tau the
 ///                  turn's time constant for the yaw rate (a person turns a corner in a
 ///                  second) and the person's for the others (their speed, height, lean)
-///   (3) spread     s2 <- s2 + a ((c_t - r(phi_t, w) - o)^2 - s2), from the model's noise
-///   (4) forecast   r_k = r(phi_t + omega_t k dt, w) + o;
+///   (3) spread     s2 <- s2 + a ((c_t - r(phi_t, omega_t) - o)^2 - s2), from the model's noise
+///   (4) forecast   r_k = r(phi_t + omega_t k dt, omega_t) + o;
 ///                  psi_k = psi_{k-1} + yaw_k dt,  x_k = x_{k-1} + H(psi_k) [v_f, v_l]_k dt,
 ///                  the height read from r_k (the person's own, after (2))
 ///   (5) std        of x_k on the floor: sqrt(s2_vf + s2_vl) k dt, of psi_k: sqrt(s2_yaw) k dt.
@@ -60,13 +60,12 @@ class RootTracker {
   const Eigen::VectorXd& offsets() const { return offset_; }  ///< o, kRootMotionChannels
   const Eigen::VectorXd& spread() const { return spread2_; }  ///< s2, kRootMotionChannels
 
-  /// A frame's pose at t_s, with the filter's phase and the style after it: (1)-(3).
-  void observe(double t_s, const RootPose& pose, double phi, const Eigen::VectorXd& style);
+  /// A frame's pose at t_s, with the filter's phase and cadence (rad/s) after it: (1)-(3).
+  void observe(double t_s, const RootPose& pose, double phi, double omega);
 
-  /// (4)-(5) from phase phi, speed omega (rad/s) and style, N steps of dt_s, into `out`
+  /// (4)-(5) from phase phi and cadence omega (rad/s), N steps of dt_s, into `out`
   /// (resized only when N differs).
-  void forecast(double phi, double omega, const Eigen::VectorXd& style, int steps, double dt_s,
-                RootForecast& out) const;
+  void forecast(double phi, double omega, int steps, double dt_s, RootForecast& out) const;
 
  private:
   std::shared_ptr<const Model> model_;
