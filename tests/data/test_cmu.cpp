@@ -3,7 +3,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <Eigen/QR>
 #include <array>
+#include <functional>
+#include <numbers>
 #include <cstdio>
 #include <fstream>
 #include <iterator>
@@ -18,6 +21,7 @@
 #include "phasecast/evaluation.h"
 #include "phasecast/mocap.h"
 #include "phasecast/model.h"
+#include "phasecast/root_motion.h"
 #include "phasecast/signal.h"
 #include "phasecast/training.h"
 
@@ -148,6 +152,67 @@ std::string train_default_model(const std::string& env, const std::filesystem::p
   std::string bytes = file_bytes(out);
   std::filesystem::remove(out);
   return bytes;
+}
+
+/// Leave-one-subject-out: each trial's mean forward speed from a least-squares fit of the
+/// other subjects' trials on the regressors `x(i)`; the rms and worst error (m/s).
+std::pair<double, double> held_out_speed_error(const std::vector<std::string>& subject, const Eigen::VectorXd& speed,
+                                               const std::function<Eigen::VectorXd(size_t)>& x) {
+  double se = 0, worst = 0;
+  for (size_t i = 0; i < subject.size(); ++i) {
+    std::vector<size_t> others;
+    for (size_t k = 0; k < subject.size(); ++k)
+      if (subject[k] != subject[i]) others.push_back(k);
+    Eigen::MatrixXd X(static_cast<Eigen::Index>(others.size()), x(0).size());
+    Eigen::VectorXd y(X.rows());
+    for (size_t r = 0; r < others.size(); ++r) {
+      X.row(static_cast<Eigen::Index>(r)) = x(others[r]).transpose();
+      y(static_cast<Eigen::Index>(r)) = speed(static_cast<Eigen::Index>(others[r]));
+    }
+    const double e = x(i).dot(X.colPivHouseholderQr().solve(y)) - speed(static_cast<Eigen::Index>(i));
+    se += e * e;
+    worst = std::max(worst, std::abs(e));
+  }
+  return {std::sqrt(se / static_cast<double>(subject.size())), worst};
+}
+
+// Docs' figures (docs/decisions.md, the root model's regressors):
+// `phasecast_data_tests --gtest_filter='CmuData.RootSpeed*'`.
+TEST(CmuData, RootSpeedOfPeopleNeverSeenFollowsTheCadenceNotTheStyle) {
+  PHASECAST_REQUIRE_DATA();
+  const Model model = load_model(std::filesystem::path(PHASECAST_SOURCE_DIR) / "config/default.pcm");
+  ASSERT_TRUE(model.root_motion);
+  std::map<std::string, AsfSkeleton> asfs;
+  std::vector<std::string> subject;
+  Eigen::VectorXd speed(static_cast<Eigen::Index>(model.training.size()));
+  for (size_t i = 0; i < model.training.size(); ++i) {
+    const std::string& trial = model.training[i].trial;
+    subject.push_back(trial.substr(0, trial.find('_')));
+    const auto path = test::trial_path(trial);
+    auto it = asfs.find(subject.back());
+    if (it == asfs.end()) it = asfs.emplace(subject.back(), parse_asf(default_asf_for(path))).first;
+    const MotionClip clip = parse_amc(path, it->second);
+    speed(static_cast<Eigen::Index>(i)) =
+        root_motion(*clip.skeleton, model.root_motion->frame, skeleton_frames(clip), clip.rate_hz).col(1).mean();
+  }
+  const auto by_style = held_out_speed_error(subject, speed, [&](size_t i) {
+    Eigen::VectorXd x(1 + model.style_count());
+    x << 1.0, model.training[i].style;
+    return x;
+  });
+  const auto by_linear_cadence = held_out_speed_error(subject, speed, [&](size_t i) {
+    return Eigen::Vector2d(1.0, 2.0 * std::numbers::pi / model.training[i].period_s).eval();
+  });
+  const auto by_cadence = held_out_speed_error(subject, speed, [&](size_t i) {
+    const double omega = 2.0 * std::numbers::pi / model.training[i].period_s;
+    return Eigen::Vector3d(1.0, omega, omega * omega).eval();
+  });
+  std::cout << model.training.size() << " trials, " << speed.minCoeff() << "-" << speed.maxCoeff()
+            << " m/s; a held-out subject's speed from [1, w]: rms " << by_style.first << " m/s, worst " << by_style.second
+            << "; from [1, omega]: rms " << by_linear_cadence.first << ", worst " << by_linear_cadence.second
+            << "; from [1, omega, omega^2]: rms " << by_cadence.first << ", worst " << by_cadence.second << "\n";
+  EXPECT_LT(by_cadence.first, 0.3);  // 0.23 measured
+  EXPECT_LT(by_cadence.first, 0.5 * by_style.first);
 }
 
 TEST(CmuData, ShippedDefaultModelIsReproducedByItsCommandOnAnyCpu) {
