@@ -15,6 +15,7 @@ add_library(phasecast
   src/bvh.cpp
   src/gp.cpp
   src/model.cpp
+  src/model_file.cpp
   src/filter.cpp
   src/basis.cpp
   src/estimator.cpp
