@@ -12,6 +12,7 @@ add_library(phasecast
   src/style_match.cpp
   src/root_motion.cpp
   src/root_model.cpp
+  src/body_forecast.cpp
   src/bvh.cpp
   src/gp.cpp
   src/model.cpp

@@ -15,10 +15,12 @@ add_executable(phasecast_unit_tests
   unit/test_style_match.cpp
   unit/test_root_motion.cpp
   unit/test_root_model.cpp
+  unit/test_body_forecast.cpp
   unit/test_training.cpp
   unit/test_filter.cpp
   unit/test_basis.cpp
   unit/test_estimator.cpp
+  unit/test_estimator_root.cpp
   unit/test_evaluation.cpp
   unit/test_offline.cpp
   unit/test_kernel.cpp

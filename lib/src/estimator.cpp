@@ -5,6 +5,10 @@
 // carry, hold fallback, forecast noise, change detector, lock stability).
 #include "phasecast/estimator.h"
 
+#include <fmt/format.h>
+
+#include <Eigen/Geometry>
+#include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -19,6 +23,9 @@ namespace phasecast {
 namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// Largest |W^T W - I| entry of a root orientation taken as a rotation: a quaternion
+// normalised in single precision is within 1e-6, a corrupt matrix far beyond.
+constexpr double kMaxRootSkew = 1e-4;
 
 /// The model, or an Error if there is none (the members built from it need it first).
 std::shared_ptr<const Model> require_model(std::shared_ptr<const Model> model,
@@ -151,6 +158,7 @@ Estimator::Estimator(std::shared_ptr<const Model> model, std::shared_ptr<const B
       hold_(D_, cfg_.hold),
       em_(D_, cfg_.em, cfg_.forgetting, cfg_.gate_level, model_->mean_style),
       forecaster_(table_, q_forecast_, cfg_.unseen_shrink) {
+  if (model_->root_motion) root_.emplace(model_, cfg_.root);
   if (table_->channels() != D_ || table_->styles() != J_)
     throw Error("Estimator: basis table does not match the model");
   // Work space, sized once: no allocation per frame.
@@ -177,6 +185,7 @@ void Estimator::reset() {
   hold_.reset();
   ekf_.reset(acquisition_.omega_mean(), 0.0, Eigen::Matrix2d::Identity());
   em_.reset();
+  if (root_) root_->reset();
 }
 
 TrackStatus Estimator::status() const {
@@ -187,7 +196,7 @@ TrackStatus Estimator::status() const {
   return TrackStatus::kTracking;
 }
 
-void Estimator::check_frame(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y) const {
+void Estimator::check_frame(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, const RootPose* root_pose) const {
   if (y.size() != D_)
     throw Error("Estimator::update: frame has " + std::to_string(y.size()) + " channels, the model " +
                 std::to_string(D_));
@@ -195,6 +204,13 @@ void Estimator::check_frame(double t_s, const Eigen::Ref<const Eigen::VectorXd>&
   if (initialised_ && !(t_s > t_))
     throw Error("Estimator::update: time must increase (" + std::to_string(t_s) + " s after " + std::to_string(t_) +
                 " s)");
+  if (root_pose == nullptr) return;
+  const double skew = (root_pose->orientation.transpose() * root_pose->orientation -
+                       Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+  if (!root_pose->position_m.allFinite() || !(skew <= kMaxRootSkew) || !(root_pose->orientation.determinant() > 0.0))
+    throw Error(fmt::format("Estimator::update: the root pose must be a finite position and a rotation, got position "
+                            "({:g}, {:g}, {:g}) m and an orientation {:g} from orthonormal",
+                            root_pose->position_m(0), root_pose->position_m(1), root_pose->position_m(2), skew));
 }
 
 double Estimator::frame_worth(double dt) const {
@@ -222,8 +238,30 @@ inline double Estimator::predict(double t_s, const Eigen::Ref<const Eigen::Vecto
   return 0.0;
 }
 
-UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y) {
-  check_frame(t_s, y);
+UpdateResult Estimator::update(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, const RootPose* root_pose) {
+  check_frame(t_s, y, root_pose);
+  const UpdateResult res = update_angles(t_s, y);
+  // (10) Root: the pose's motion against the model's at the phase and cadence after the
+  //      frame (root_tracker.h (1)-(3)).
+  if (root_) update_root(t_s, root_pose);
+  return res;
+}
+
+void Estimator::update_root(double t_s, const RootPose* root_pose) {
+  if (root_pose == nullptr) {
+    if (root_->has_pose() && t_s - root_->pose_time_s() > cfg_.root.max_gap_s) root_->drop_pose();
+    return;
+  }
+  if (initialised_) root_->observe(t_s, *root_pose, ekf_.phase(), ekf_.omega());
+}
+
+void Estimator::forecast_root(int steps, double dt_s, RootForecast& out) const {
+  if (!root_) throw Error("Estimator::forecast_root: the model has no root motion");
+  if (!initialised_) throw Error("Estimator::forecast_root: no frame yet");
+  root_->forecast(ekf_.phase(), ekf_.omega(), steps, dt_s, out);
+}
+
+UpdateResult Estimator::update_angles(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y) {
   UpdateResult res;
   res.observed = static_cast<int>(y.array().isFinite().count());
   if (res.observed > 0) history_.push(t_s, y);  // for a later re-acquisition

@@ -107,6 +107,24 @@ double root_heading_rad(const RootFrame& root, const Eigen::Matrix3d& orientatio
   return heading_rad(on_floor(orientation * root.forward_local, u).normalized(), root.up);  // (1), (2)
 }
 
+Eigen::Matrix3d root_orientation(const RootFrame& root, double heading_rad, double pitch_deg, double roll_deg) {
+  const double p = pitch_deg / kDegPerRad, s = std::sin(roll_deg / kDegPerRad) / std::cos(p);
+  if (!(std::abs(pitch_deg) < 90.0) || !(std::abs(s) <= 1.0))
+    throw Error(fmt::format("root_orientation: pitch {} deg and roll {} deg do not make an orientation "
+                            "(|pitch| < 90 and |sin roll| <= cos pitch)",
+                            pitch_deg, roll_deg));
+  const int k = static_cast<int>(root.up);
+  const Eigen::Vector3d u = unit_axis(root.up);
+  const Eigen::Vector3d h = std::cos(heading_rad) * Eigen::Vector3d::Unit((k + 1) % 3) +
+                            std::sin(heading_rad) * Eigen::Vector3d::Unit((k + 2) % 3);
+  const Eigen::Vector3d F = std::cos(p) * h + std::sin(p) * u;
+  const Eigen::Vector3d L = std::sqrt(1.0 - s * s) * u.cross(h) + s * (std::cos(p) * u - std::sin(p) * h);
+  Eigen::Matrix3d world, local;
+  world << F, L, F.cross(L);
+  local << root.forward_local, root.lateral_local, root.forward_local.cross(root.lateral_local);
+  return world * local.transpose();
+}
+
 void root_motion_step(const RootFrame& root, const Eigen::Vector3d& from_m, const Eigen::Matrix3d& from,
                       const Eigen::Vector3d& to_m, const Eigen::Matrix3d& to, double dt_s,
                       Eigen::Ref<Eigen::VectorXd> channels) {

@@ -11,6 +11,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "phasecast/basis.h"
@@ -25,6 +26,7 @@
 #include "phasecast/estimator/measurement.h"
 #include "phasecast/estimator/online_em.h"
 #include "phasecast/estimator/residual_carry.h"
+#include "phasecast/estimator/root_tracker.h"
 #include "phasecast/filter.h"
 #include "phasecast/model.h"
 
@@ -74,6 +76,7 @@ struct EstimatorConfig {
   bool relock = true;                   ///< re-acquire when omega leaves [kRelockLow min, kRelockHigh max] of training
   HoldConfig hold;                      ///< forecasts towards the current pose when holding it predicts better
   StabilityConfig stability;            ///< re-initialisations that make the status `lost`
+  RootTrackerConfig root;               ///< the person's own root motion (a model with root motion)
 
   static EstimatorConfig preset(Preset p);
   /// Throws Error naming the first setting out of its range (a value that would make the
@@ -106,13 +109,23 @@ class Estimator {
             const EstimatorConfig& config = {});
 
   /// Feed a frame at time t (seconds, increasing) with D angles in degrees (NaN =
-  /// channel not observed). Throws Error if t does not increase or the size is wrong
-  /// (the state is untouched then).
-  UpdateResult update(double t_s, const Eigen::Ref<const Eigen::VectorXd>& angles_deg);
+  /// channel not observed) and, optionally, the body root's world pose. Throws Error if t
+  /// does not increase, the size is wrong or the pose is not finite and orthonormal (the
+  /// state is untouched then). A model without root motion ignores the pose.
+  UpdateResult update(double t_s, const Eigen::Ref<const Eigen::VectorXd>& angles_deg,
+                      const RootPose* root_pose = nullptr);
 
   /// Forecast `steps` steps of `dt_s` seconds from the current state into `out`
   /// (resized once; no allocation when called again with the same size).
   void forecast(int steps, double dt_s, Forecast& out) const;
+
+  /// Whether the model forecasts the root (forecast_root()).
+  bool has_root_motion() const { return root_.has_value(); }
+  /// The root's trajectory over `steps` steps of `dt_s` (root_tracker.h): from the latest
+  /// pose, or from the origin at heading 0 when the stream sent none within the tracker's
+  /// max_gap_s. Preconditions: has_root_motion(), a frame seen (throws Error otherwise).
+  void forecast_root(int steps, double dt_s, RootForecast& out) const;
+  const RootTracker* root_tracker() const { return root_ ? &*root_ : nullptr; }
 
   /// Forget everything: the next frame initialises afresh at any time.
   void reset();
@@ -130,8 +143,12 @@ class Estimator {
   const CycleMemory& cycle_memory() const { return memory_; }
 
  private:
-  /// Throws Error on a frame update() cannot take (its size, its time).
-  void check_frame(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y) const;
+  /// Throws Error on a frame update() cannot take (its size, its time, its root pose).
+  void check_frame(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y, const RootPose* root_pose) const;
+  /// Steps (1)-(9) of update() on the angles.
+  UpdateResult update_angles(double t_s, const Eigen::Ref<const Eigen::VectorXd>& y);
+  /// Step (10): the root pose into the root tracker, at the phase after the frame.
+  void update_root(double t_s, const RootPose* root_pose);
   /// Step (1): the filter's prediction to t_s, or a new track on y when there is none (or
   /// after a gap; res.initialised then). Returns the time since the last frame the
   /// filter predicted over, s (0 at a new track).
@@ -186,6 +203,7 @@ class Estimator {
   HoldFallback hold_;
   OnlineEm em_;
   mutable Forecaster forecaster_;  // its work space changes with every forecast, the state never
+  std::optional<RootTracker> root_;  // with a model that has root motion
   // Work space (no per-frame allocation).
   Eigen::MatrixXd M_;                // D x J: the basis at the posterior phase
   Eigen::VectorXd mu_, dmu_;         // D: the model's pose at the hold fallback's horizon (arbitrate)

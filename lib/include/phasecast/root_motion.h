@@ -72,6 +72,19 @@ inline constexpr int kRootMotionChannels = 6;
 /// (1)-(2): the heading (rad, (-pi, pi]) of a body root with this world orientation.
 double root_heading_rad(const RootFrame& root, const Eigen::Matrix3d& orientation);
 
+/// The inverse of (1), (2) and (6): the body root's world orientation whose forward axis f
+/// lies on heading `heading_rad`, tilted up by `pitch_deg`, and whose lateral axis l is
+/// tilted up by `roll_deg`:
+///
+///   h = cos psi e_a + sin psi e_b (the floor's axes after u), g = u x h
+///   F = cos p h + sin p u,  L = sqrt(1 - s^2) g + s (cos p u - sin p h),  s = sin r / cos p
+///   W = [F, L, F x L] [f, l, f x l]^T
+///
+/// so that root_heading_rad(W) = psi, asin(u . W f) = p and asin(u . W l) = r, with l on
+/// the side of g (the person's left, as in walking). Preconditions: |pitch| < 90 and
+/// |sin r| <= cos p (a lateral axis that can tilt that far); throws Error naming them.
+Eigen::Matrix3d root_orientation(const RootFrame& root, double heading_rad, double pitch_deg, double roll_deg);
+
 /// (3)-(6) of the step from the body root's world pose (from_m, from) to (to_m, to) over
 /// dt_s, into `channels` (kRootMotionChannels, in root_motion_channels() order). Allocates
 /// nothing.

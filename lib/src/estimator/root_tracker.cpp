@@ -17,12 +17,13 @@ void RootForecast::resize(int steps) {
   heading_rad.resize(steps);
   position_sd_m.resize(steps);
   heading_sd_rad.resize(steps);
+  height_sd_m.resize(steps);
   channels.resize(kRootMotionChannels, steps);
 }
 
 namespace {
 
-constexpr int kYawRate = 2;  // root_motion_channels() order
+constexpr int kYawRate = 2, kHeight = 3;  // root_motion_channels() order
 
 const RootModel& root_of(const Model& model) {
   if (!model.root_motion) throw Error("RootTracker: the model has no root motion (retrain it from trials with a skeleton)");
@@ -87,11 +88,12 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
     const double sf = std::sin(psi), cf = std::cos(psi);
     x(a) += (cf * r(0) - sf * r(1)) * dt_s;
     x(b) += (sf * r(0) + cf * r(1)) * dt_s;
-    x(up) = r(3);
+    x(up) = r(kHeight);
     out.position_m.col(k - 1) = x;
     out.heading_rad(k - 1) = psi;
     out.position_sd_m(k - 1) = sd_speed * k * dt_s;  // (5)
     out.heading_sd_rad(k - 1) = sd_yaw * k * dt_s;
+    out.height_sd_m(k - 1) = std::sqrt(spread2_(kHeight));
   }
 }
 

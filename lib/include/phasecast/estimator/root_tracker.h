@@ -15,6 +15,7 @@
 ///                  the height read from r_k (the person's own, after (2))
 ///   (5) std        of x_k on the floor: sqrt(s2_vf + s2_vl) k dt, of psi_k: sqrt(s2_yaw) k dt.
 ///                  A speed error persists over half a second, so it grows with k, not sqrt(k).
+///                  Of the height: sqrt(s2_height), the person's sway about their own cycle.
 ///
 /// Without a pose (a source that sends none) the root starts at the origin, heading 0:
 /// the trajectory is then in the body's own frame at the frame's time.
@@ -45,6 +46,7 @@ struct RootForecast {
   Eigen::VectorXd heading_rad;   ///< N, about the up axis (root_motion.h (2)), unwrapped from the last
   Eigen::VectorXd position_sd_m; ///< N, per floor axis
   Eigen::VectorXd heading_sd_rad;///< N
+  Eigen::VectorXd height_sd_m;   ///< N, along the up axis
   Eigen::MatrixXd channels;      ///< kRootMotionChannels x N: r_k of (4)
   void resize(int steps);
 };
@@ -55,8 +57,12 @@ class RootTracker {
   RootTracker(std::shared_ptr<const Model> model, const RootTrackerConfig& config);
 
   void reset();
-  /// Whether a pose has been seen since the last reset.
+  /// Whether a pose has been seen since the last reset (or drop_pose()), and when.
   bool has_pose() const { return has_pose_; }
+  double pose_time_s() const { return t_s_; }
+  /// Forget the last pose but not the person's offsets: the forecast starts from the
+  /// origin again (a source that stopped sending its root).
+  void drop_pose() { has_pose_ = false; }
   const Eigen::VectorXd& offsets() const { return offset_; }  ///< o, kRootMotionChannels
   const Eigen::VectorXd& spread() const { return spread2_; }  ///< s2, kRootMotionChannels
 

@@ -1,0 +1,198 @@
+// Joint positions from forecast angles and a root trajectory: placed where forward
+// kinematics of the whole skeleton puts them, with a std that sampling confirms.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include "phasecast/body_forecast.h"
+#include "phasecast/error.h"
+#include "phasecast/root_motion.h"
+#include "skeletons.h"
+
+namespace phasecast::body_forecast_test {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+/// A root (position, then yaw about Y and pitch about its own Z) facing its +X, with a
+/// two-joint leg and an arm: the model moves the hip, knee and shoulder.
+std::shared_ptr<const Skeleton> walker() {
+  Skeleton s;
+  s.name = "walker";
+  test::add_joint(s, "root", -1, Eigen::Vector3d::Zero(), {"tx", "ty", "tz", "ry", "rz"});
+  test::add_joint(s, "hip", 0, {0, -0.1, 0.1}, {"rz", "rx"});
+  test::add_joint(s, "knee", 1, {0, -0.45, 0}, {"rz"});
+  test::add_joint(s, "knee_end", 2, {0, -0.45, 0}, {});
+  test::add_joint(s, "shoulder", 0, {0, 0.5, -0.2}, {"rx", "rz"});
+  test::add_joint(s, "shoulder_end", 4, {0, -0.6, 0}, {});
+  return std::make_shared<const Skeleton>(test::finished(s));
+}
+
+/// The model's side of it: its channels, its skeleton and its root's axes (no bases: the
+/// body forecast reads none).
+Model walker_model() {
+  Model m;
+  m.channels = {"hip.rz", "hip.rx", "knee.rz", "shoulder.rx", "shoulder.rz"};
+  m.skeleton = walker();
+  RootModel r;
+  r.frame.joint = 0;
+  r.frame.forward_local = Eigen::Vector3d::UnitX();
+  r.frame.lateral_local = -Eigen::Vector3d::UnitZ();  // u x f for f = +X, u = +Y
+  m.root_motion = r;
+  return m;
+}
+
+/// The root's pose for whole-skeleton FK of the root channels (tx ty tz ry rz).
+RootPose root_pose_of(const Skeleton& s, const Eigen::VectorXd& values) {
+  SkeletonPose pose(s);
+  forward_kinematics(s, values, pose);
+  return {pose.positions_m.col(0), pose.orientations[0]};
+}
+
+TEST(BodyForecast, APlacedFrameIsWhereTheWholeSkeletonsKinematicsPutsIt) {
+  const Model model = walker_model();
+  BodyForecaster body(model);
+  ASSERT_EQ(body.joints(), 6);
+  EXPECT_EQ(body.joint_names()[2], "knee");
+  const Skeleton& s = *model.skeleton;
+  Eigen::VectorXd values(s.channel_count());
+  values << 1.5, 0.95, -2.0, 130.0, 8.0, 20.0, -5.0, 35.0, -15.0, 10.0;  // root, hip, knee, shoulder
+  SkeletonPose whole(s);
+  forward_kinematics(s, values, whole);
+  const Eigen::VectorXd angles = values.tail(5);
+  Eigen::Matrix3Xd placed;
+  body.place(angles, root_pose_of(s, values), placed);
+  EXPECT_LT((placed - whole.positions_m).cwiseAbs().maxCoeff(), 1e-12) << placed << "\nvs\n" << whole.positions_m;
+}
+
+TEST(BodyForecast, TheRootOrientationOfAHeadingAndTiltGivesThemBack) {
+  RootFrame frame;
+  frame.forward_local = Eigen::Vector3d(1, 0, 1).normalized();  // a root pointing anywhere in its own frame
+  frame.lateral_local = Eigen::Vector3d(-1, 0, 1).normalized();
+  for (const double psi : {-3.0, -1.0, 0.0, 0.4, 2.9})
+    for (const double pitch : {-20.0, 0.0, 7.5})
+      for (const double roll : {-10.0, 0.0, 4.0}) {
+        const Eigen::Matrix3d W = root_orientation(frame, psi, pitch, roll);
+        EXPECT_LT((W.transpose() * W - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(), 1e-12);
+        EXPECT_NEAR(root_heading_rad(frame, W), psi, 1e-12);
+        EXPECT_NEAR(std::asin((W * frame.forward_local).y()) * 180.0 / kPi, pitch, 1e-10);
+        EXPECT_NEAR(std::asin((W * frame.lateral_local).y()) * 180.0 / kPi, roll, 1e-10);
+      }
+  try {
+    root_orientation(frame, 0.0, 95.0, 0.0);
+    FAIL() << "a pitch of 95 deg was taken";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("pitch 95"), std::string::npos) << e.what();
+  }
+}
+
+/// A root forecast of N steps along +Z at 1.2 m/s, turning at 30 deg/s, with spreads.
+RootForecast straight_root(int N, double dt) {
+  RootForecast r;
+  r.resize(N);
+  for (int k = 0; k < N; ++k) {
+    r.position_m.col(k) = Eigen::Vector3d(0.0, 0.95, 1.2 * (k + 1) * dt);
+    r.heading_rad(k) = (k + 1) * dt * 30.0 * kPi / 180.0;
+    r.channels.col(k).setZero();
+    r.channels(4, k) = 3.0;   // pitch
+    r.channels(5, k) = -2.0;  // roll
+    r.position_sd_m(k) = 0.01 * (k + 1);
+    r.heading_sd_rad(k) = 0.02 * (k + 1);
+    r.height_sd_m(k) = 0.015;
+  }
+  return r;
+}
+
+TEST(BodyForecast, EachStepPlacesTheForecastAnglesAtTheForecastRoot) {
+  const Model model = walker_model();
+  BodyForecaster body(model);
+  const int N = 4;
+  Forecast angles;
+  angles.mean.resize(5, N);
+  angles.std.setConstant(5, N, 2.0f);
+  for (int k = 0; k < N; ++k) angles.mean.col(k) << 10.0f * k, -5.0f, 20.0f + k, 30.0f, -10.0f;
+  const RootForecast root = straight_root(N, 0.1);
+  BodyForecast out;
+  body.forecast(angles, root, out);
+  ASSERT_EQ(out.position_m.rows(), 18);
+  ASSERT_EQ(out.position_m.cols(), N);
+  for (int k = 0; k < N; ++k) {
+    const RootPose pose{root.position_m.col(k), root_orientation(model.root_motion->frame, root.heading_rad(k), 3.0, -2.0)};
+    Eigen::Matrix3Xd placed;
+    body.place(angles.mean.col(k).cast<double>(), pose, placed);
+    for (int p = 0; p < body.joints(); ++p)
+      EXPECT_LT((out.position_m.block<3, 1>(3 * p, k).cast<double>() - placed.col(p)).norm(), 1e-6) << "step " << k;
+    EXPECT_GT(out.position_sd_m.col(k).minCoeff(), 0.0f);
+  }
+}
+
+TEST(BodyForecast, TheStatedStdIsTheSpreadOfSampledAnglesAndRoots) {
+  const Model model = walker_model();
+  BodyForecaster body(model);
+  Forecast angles;
+  angles.mean.resize(5, 1);
+  angles.mean << 15.0f, -5.0f, 25.0f, 30.0f, -10.0f;
+  angles.std.resize(5, 1);
+  angles.std << 3.0f, 2.0f, 4.0f, 5.0f, 1.0f;
+  const RootForecast root = straight_root(1, 0.5);
+  BodyForecast out;
+  body.forecast(angles, root, out);
+  // Sample the inputs as (4) takes them: independent angles, heading and floor position.
+  std::mt19937 rng(7);
+  std::normal_distribution<double> z;
+  const int samples = 20000;
+  Eigen::MatrixXd sum = Eigen::MatrixXd::Zero(18, 1), sum2 = sum;
+  Eigen::Matrix3Xd placed;
+  for (int i = 0; i < samples; ++i) {
+    Eigen::VectorXd a = angles.mean.col(0).cast<double>();
+    for (int d = 0; d < 5; ++d) a(d) += angles.std(d, 0) * z(rng);
+    const double psi = root.heading_rad(0) + root.heading_sd_rad(0) * z(rng);
+    RootPose pose{root.position_m.col(0), root_orientation(model.root_motion->frame, psi, 3.0, -2.0)};
+    pose.position_m += Eigen::Vector3d(root.position_sd_m(0) * z(rng), root.height_sd_m(0) * z(rng),
+                                       root.position_sd_m(0) * z(rng));
+    body.place(a, pose, placed);
+    const Eigen::Map<const Eigen::VectorXd> flat(placed.data(), 18);
+    sum += flat;
+    sum2 += flat.array().square().matrix();
+  }
+  const Eigen::ArrayXd mean = sum.array() / samples;
+  const Eigen::ArrayXd sampled = (sum2.array() / samples - mean.square()).sqrt();
+  for (int r = 0; r < 18; ++r)
+    EXPECT_NEAR(out.position_sd_m(r, 0), sampled(r), 0.05 * sampled(r) + 1e-4)
+        << "joint " << body.joint_names()[static_cast<size_t>(r / 3)] << " axis " << r % 3;
+}
+
+TEST(BodyForecast, AModelOrSkeletonThatCannotGivePositionsIsNamed) {
+  Model bare = walker_model();
+  bare.root_motion.reset();
+  EXPECT_NE(BodyForecaster::unavailable_because(bare).find("no root motion"), std::string::npos);
+  EXPECT_THROW(BodyForecaster{bare}, Error);
+  bare.skeleton.reset();
+  EXPECT_NE(BodyForecaster::unavailable_because(bare).find("no skeleton"), std::string::npos);
+  Skeleton other;
+  other.name = "armless";
+  test::add_joint(other, "root", -1, Eigen::Vector3d::Zero(), {"tx", "ty", "tz", "ry", "rz"});
+  test::add_joint(other, "hip", 0, {0, -0.1, 0.1}, {"rz", "rx"});
+  test::add_joint(other, "knee", 1, {0, -0.45, 0}, {"rz"});
+  try {
+    BodyForecaster body(walker_model(), std::make_shared<const Skeleton>(test::finished(other)));
+    FAIL() << "a skeleton without the shoulder was taken";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("armless has no channel 'shoulder.rx'"), std::string::npos) << e.what();
+  }
+}
+
+TEST(BodyForecast, StepsOfAnotherCountThanTheRootsAreRefused) {
+  const Model model = walker_model();
+  BodyForecaster body(model);
+  Forecast angles;
+  angles.mean.setZero(5, 3);
+  angles.std.setOnes(5, 3);
+  BodyForecast out;
+  EXPECT_THROW(body.forecast(angles, straight_root(2, 0.1), out), Error);
+}
+
+}  // namespace
+}  // namespace phasecast::body_forecast_test
