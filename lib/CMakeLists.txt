@@ -41,6 +41,7 @@ add_library(phasecast_training
   src/training.cpp
   src/root_fit.cpp
   src/evaluation.cpp
+  src/evaluation_body.cpp
   src/offline.cpp
 )
 add_library(phasecast::training ALIAS phasecast_training)

@@ -4,12 +4,13 @@
 # protocol). The honest measure for people the model never saw: a default chosen on it
 # is chosen on held-out people, not on the trials it is reported on.
 #
-# Usage: tools/crossval.sh [--list FILE] [--data DIR] [--styles J] [--skip TRIAL]... [-- EVAL ARGS...]
+# Usage: tools/crossval.sh [--list FILE] [--data DIR] [--styles J] [--skip TRIAL]... [--keep DIR] [-- EVAL ARGS...]
 #   --list    trials, relative to DIR (default config/default-model.list)
 #   --data    the cmu/ folder (default $PHASECAST_DATA/cmu, PHASECAST_DATA=../shared/data)
 #   --styles  J of the models (default 4)
 #   --skip    leave a trial out of the scores (repeatable; e.g. 08_01, whose rthumb.rz
 #             wraps through -787 deg so that every predictor is at 75 deg on it)
+#   --keep    keep each trial's eval JSON and CSV in DIR (tools/body_report.py reads them)
 #   after --, arguments for `phasecast eval` (e.g. --preset paper, --horizon 0.4; --bounds
 #             adds each trial's hindsight bound from its own other cycles and the estimator's
 #             geometric ratio to it)
@@ -23,14 +24,16 @@ list=config/default-model.list
 data="${PHASECAST_DATA:-../shared/data}/cmu"
 styles=4
 skip=()
+keep=""
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --list) list="$2"; shift 2 ;;
     --data) data="$2"; shift 2 ;;
     --styles) styles="$2"; shift 2 ;;
     --skip) skip+=("$2"); shift 2 ;;
+    --keep) keep="$2"; shift 2 ;;
     --) shift; break ;;
-    -h|--help) sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "crossval.sh: unknown argument '$1' (try --help)" >&2; exit 2 ;;
   esac
 done
@@ -40,8 +43,13 @@ phasecast=build/tools/phasecast
 [[ -d $data ]] || { echo "crossval.sh: no data folder '$data' (set PHASECAST_DATA or --data)" >&2; exit 1; }
 bounds=0  # with `-- --bounds`, each trial's hindsight bound from its own other cycles beside it
 for a in "$@"; do [[ $a == --bounds ]] && bounds=1; done
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
+if [[ -n $keep ]]; then
+  mkdir -p "$keep"
+  work=$keep
+else
+  work=$(mktemp -d)
+  trap 'rm -rf "$work"' EXIT
+fi
 trials=$(grep -v -E '^\s*(#|$)' "$list")
 subjects=$(echo "$trials" | cut -d/ -f1 | sort -u)
 for s in $subjects; do

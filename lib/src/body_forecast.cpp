@@ -26,10 +26,18 @@ constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 constexpr double kMaxTiltDeg = 45.0;
 constexpr int kPitch = 4, kRoll = 5;  // root_motion_channels() order
 
+/// The skeleton the angles are placed on: the model's, or `given` with the model's
+/// reference rotations on the joints of the same name (the angles are measured from them,
+/// reference_angles.h).
 std::shared_ptr<const Skeleton> skeleton_of(const Model& model, std::shared_ptr<const Skeleton> given) {
   if (const std::string why = BodyForecaster::unavailable_because(model); !why.empty())
     throw Error("BodyForecaster: " + why);
-  return given ? std::move(given) : model.skeleton;
+  if (!given || given == model.skeleton) return model.skeleton;
+  auto own = std::make_shared<Skeleton>(*given);
+  for (SkeletonJoint& joint : own->joints)
+    if (const int j = model.skeleton->find_joint(joint.name); j >= 0)
+      joint.reference_rotation = model.skeleton->joints[static_cast<size_t>(j)].reference_rotation;
+  return own;
 }
 
 /// Whether model channel `name` belongs to the root chain of the model's skeleton.

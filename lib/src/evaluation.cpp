@@ -6,6 +6,7 @@
 #include <limits>
 #include <numbers>
 
+#include "evaluation_body.h"
 #include "phasecast/alignment.h"
 #include "phasecast/basis.h"
 #include "phasecast/constants.h"
@@ -185,6 +186,8 @@ void pool_overall(EvalResult& result) {
     for (const auto& [k, v] : s.bounds) all.bounds[k].add(v);
     for (const auto& [k, v] : s.mpjpe) all.mpjpe[k].add(v);
     all.mpjpe_joints = s.mpjpe_joints;
+    for (const auto& [k, v] : s.body) all.body[k].add(v);
+    if (!s.body_joints.empty()) all.body_joints = s.body_joints;
     if (all.channel_sse.size() == 0) all.channel_sse = Eigen::VectorXd::Zero(s.channel_sse.size());
     if (s.channel_sse.size() == all.channel_sse.size()) all.channel_sse += s.channel_sse;  // (empty offline)
     all.covered += s.covered;
@@ -316,11 +319,14 @@ struct OnlineRun {
   int n_body;
   Eigen::MatrixXd Y;                 // every segment's frames, back to back
   std::vector<Eigen::Index> start;   // each segment's first row in Y
+  Eigen::Index start_of_segment = 0; // the one being fed
   std::shared_ptr<const BasisTable> table;
   Estimator est, average;
   Forecast fc, fa;
   Scorer scorer;
   PoseScorer poses;
+  BodyScorer body3d;  // the 3D forecast, on segments with root poses
+  RootPose root_pose;  // the fed frame's
   std::optional<StyleMatcher> matcher;  // with opt.style_at_s and trial postures
   Eigen::Index skip;  // frames not scored at a segment's start
   std::vector<std::pair<std::string, Eigen::Index>> traced;  // channels whose traces are kept
@@ -335,6 +341,9 @@ void check_segments(const std::vector<Segment>& segments, int D, bool fed, doubl
     if (fed && (s.feed.rows() < 1 || s.feed.cols() != D))
       throw Error("eval: segment " + s.name + " has no " + std::to_string(D) + "-channel frames at the stream rate " +
                   std::to_string(feed_rate) + " Hz");
+    if (s.root_poses.size() > 0 && fed && s.feed_root_poses.rows() != s.feed.rows())
+      throw Error("eval: segment " + s.name + " has root poses at the model's rate but not for each of its " +
+                  std::to_string(s.feed.rows()) + " frames at the stream rate");
   }
 }
 
@@ -356,6 +365,7 @@ OnlineRun::OnlineRun(const std::shared_ptr<const Model>& m, const std::vector<Se
       average(m, table, average_model_config(config)),
       scorer{body},
       poses(*m),
+      body3d(*m, N),
       skip(static_cast<Eigen::Index>(std::lround(o.skip_s * m->rate_hz))) {
   check_segments(segments, D, fed, feed_rate);
   if (opt.style_at_s > 0.0 && StyleMatcher::unavailable_because(model).empty()) matcher.emplace(model);
@@ -417,6 +427,7 @@ void score_frame(OnlineRun& run, SegmentResult& seg, const Eigen::MatrixXd& F, E
   const double e_avg = run.scorer.add(seg.baselines["average_model"], Y, t, N,
                                       [&](int k, Eigen::Index d) { return run.fa.mean(d, k - 1); });
   if (run.poses.active()) score_positions(run, seg, t);
+  if (!seg.body.empty()) run.body3d.score(seg, t - run.start_of_segment, fc, run.est);
   if (!run.opt.keep_series) return;
   seg.t_s.push_back(time);
   seg.horizon_rmse.push_back(e_model);
@@ -482,12 +493,17 @@ SegmentResult run_segment(OnlineRun& run, const Segment& segment, Eigen::Index s
     for (const auto& [name, c] : run.traced) seg.traces.push_back(ChannelTrace{name, {}, {}, {}});
   const Eigen::Index s1 = s0 + segment.frames.rows();
   const Eigen::MatrixXd& F = run.fed ? segment.feed : segment.frames;  // what is fed, at feed_rate
+  const bool rooted = segment.root_poses.size() > 0;
+  if (rooted && run.body3d.active()) run.body3d.begin(segment, seg);
+  run.start_of_segment = s0;
+  const Eigen::MatrixXd& fed_poses = run.fed ? segment.feed_root_poses : segment.root_poses;
   std::vector<double> phase_at(static_cast<size_t>(F.rows()), std::numeric_limits<double>::quiet_NaN());
   std::vector<double> omega_at = phase_at;  // per fed frame: the filter's, after it
   std::vector<Eigen::Index> scored_at;
   for (Eigen::Index j = 0; j < F.rows(); ++j) {
     const double time = static_cast<double>(s0) * run.dt + static_cast<double>(j) / run.feed_rate;
-    run.est.update(time, F.row(j).transpose());
+    if (rooted) run.root_pose = root_pose_row(fed_poses, j);
+    run.est.update(time, F.row(j).transpose(), rooted ? &run.root_pose : nullptr);
     if (run.est.initialised()) {
       phase_at[static_cast<size_t>(j)] = run.est.phase();
       omega_at[static_cast<size_t>(j)] = run.est.omega();

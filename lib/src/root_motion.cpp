@@ -140,6 +140,25 @@ void root_motion_step(const RootFrame& root, const Eigen::Vector3d& from_m, cons
   channels(5) = portable::asin(std::clamp(u.dot(to * root.lateral_local), -1.0, 1.0)) * kDegPerRad;
 }
 
+Eigen::MatrixXd body_root_poses(const Skeleton& skeleton, const Eigen::MatrixXd& frames) {
+  const RootPath path = root_path(skeleton, body_root_joint(skeleton), frames);
+  Eigen::MatrixXd out(frames.rows(), 12);
+  for (Eigen::Index t = 0; t < frames.rows(); ++t) {
+    const auto i = static_cast<size_t>(t);
+    out.row(t).head<3>() = path.position_m[i].transpose();
+    out.row(t).tail<9>() = Eigen::Map<const Eigen::Matrix<double, 1, 9>>(path.orientation[i].data());
+  }
+  return out;
+}
+
+RootPose root_pose_row(const Eigen::MatrixXd& poses, Eigen::Index t) {
+  RootPose pose;
+  pose.position_m = poses.row(t).head<3>().transpose();
+  const Eigen::Matrix3d m = Eigen::Map<const Eigen::Matrix3d>(Eigen::Matrix<double, 9, 1>(poses.row(t).tail<9>()).data());
+  pose.orientation = Eigen::Quaterniond(m).normalized().toRotationMatrix();
+  return pose;
+}
+
 Eigen::MatrixXd root_motion(const Skeleton& skeleton, const RootFrame& root, const Eigen::MatrixXd& frames,
                             double rate_hz) {
   if (frames.rows() < 2) throw Error(fmt::format("root motion: {} frame(s); at least 2 are needed", frames.rows()));

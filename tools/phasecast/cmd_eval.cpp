@@ -10,7 +10,9 @@
 #include "commands.h"
 #include "inputs.h"
 #include "plot.h"
+#include "phasecast/body_forecast.h"
 #include "phasecast/error.h"
+#include "phasecast/root_motion.h"
 #include "phasecast/reference_angles.h"
 #include "phasecast/evaluation.h"
 #include "phasecast/signal.h"
@@ -61,6 +63,25 @@ nlohmann::ordered_json style_json(const SegmentResult& s, const Model& model) {
   return j;
 }
 
+/// A 3D table's figures at the report steps and over every step.
+nlohmann::ordered_json body_json(const BodyTable& t, const std::vector<int>& steps) {
+  nlohmann::ordered_json j;
+  auto by_step = [&](double (BodyTable::*f)(int) const) {
+    nlohmann::ordered_json v;
+    for (size_t i = 0; i < steps.size() && i < 4; ++i) v[kStepKeys[i]] = steps[i] <= t.steps() ? (t.*f)(steps[i]) : NAN;
+    v["mean"] = (t.*f)(0);
+    return v;
+  };
+  j["global_mpjpe_mm"] = by_step(&BodyTable::global_mm);
+  j["relative_mpjpe_mm"] = by_step(&BodyTable::relative_mm);
+  j["root_error_mm"] = by_step(&BodyTable::root_mm);
+  j["heading_error_deg"] = by_step(&BodyTable::heading_deg);
+  if (t.counted > 0) j["coverage_2std"] = t.coverage();
+  return j;
+}
+
+const char* const kBodyPredictors[] = {"model", "zero_velocity", "constant_velocity", "constant_root_velocity"};
+
 nlohmann::ordered_json segment_json(const SegmentResult& s, const std::vector<int>& steps, const Model& model) {
   const std::vector<std::string>& channels = model.channels;
   nlohmann::ordered_json j;
@@ -79,6 +100,10 @@ nlohmann::ordered_json segment_json(const SegmentResult& s, const std::vector<in
   if (!s.mpjpe.empty()) j["mpjpe_joints"] = s.mpjpe_joints;
   for (const auto& [name, table] : s.mpjpe) j["mpjpe_mm"][name] = mpjpe_json(table, steps);
   if (s.style) j["style"] = style_json(s, model);
+  if (!s.body.empty()) {
+    j["body"]["joints"] = s.body_joints;
+    for (const char* name : kBodyPredictors) j["body"][name] = body_json(s.body.at(name), steps);
+  }
   for (const auto& [name, table] : s.bounds)
     j["hindsight_bounds"][name] = {{"rmse_deg", rmse_json(table, steps, false)},
                                    {"rmse_deg_body", rmse_json(table, steps, true)}};
@@ -100,6 +125,34 @@ void print_mpjpe(const EvalResult& r, const std::vector<int>& steps) {
   };
   for (const auto& s : r.segments) row(s);
   row(r.overall);
+}
+
+
+/// The 3D forecast against the baselines: per segment at the horizon, then over all by step.
+void print_body(const EvalResult& r, const std::vector<int>& steps) {
+  const SegmentResult& all = r.overall;
+  if (all.body.empty()) return;
+  const int n = all.body.at("model").steps();
+  fmt::print("3D, mm and degrees at {:.2f} s: global MPJPE over {} joints from {} down, root-relative over the {} below "
+             "it;\n  model [zero velocity | constant velocity 0.1 s | root at its 1 s mean velocity, pose rigid]\n",
+             r.horizon_s, all.body_joints.size(), all.body_joints.front(), all.body_joints.size() - 1);
+  fmt::print("  {:<10} {:>30} {:>30} {:>30} {:>26} {:>6}\n", "segment", "global MPJPE", "root-relative", "root",
+             "heading", "cover");
+  auto cells = [&](const SegmentResult& s, double (BodyTable::*f)(int) const, int k, const char* format) {
+    std::string out = fmt::format(fmt::runtime(format), (s.body.at("model").*f)(k)) + " [";
+    for (size_t i = 1; i < 4; ++i)
+      out += fmt::format(fmt::runtime(format), (s.body.at(kBodyPredictors[i]).*f)(k)) + (i < 3 ? "|" : "]");
+    return out;
+  };
+  auto row = [&](const SegmentResult& s, int k, const std::string& label) {
+    fmt::print("  {:<10} {:>30} {:>30} {:>30} {:>26} {:>5.1f}%\n", label, cells(s, &BodyTable::global_mm, k, "{:.0f}"),
+               cells(s, &BodyTable::relative_mm, k, "{:.0f}"), cells(s, &BodyTable::root_mm, k, "{:.0f}"),
+               cells(s, &BodyTable::heading_deg, k, "{:.1f}"), 100.0 * s.body.at("model").coverage());
+  };
+  for (const auto& s : r.segments)
+    if (!s.body.empty()) row(s, n, s.name);
+  for (size_t i = 0; i < steps.size() && i < 4; ++i)
+    if (steps[i] <= n) row(all, steps[i], fmt::format("all {} s", kStepKeys[i]));
 }
 
 /// Each segment's nearest training style, and the two after it.
@@ -137,6 +190,7 @@ void print_table(const EvalResult& r, const std::vector<int>& steps, const std::
   for (const auto& s : r.segments) row(s);
   row(r.overall);
   print_mpjpe(r, steps);
+  print_body(r, steps);
   if (r.overall.bounds.empty()) return;
   fmt::print("Hindsight bounds at {:.2f} s (not predictors: each segment's own mean cycle, from all its frames,\n"
              "read at the phase the filter reached / at the phase it forecast; and from its other cycles only,\n"
@@ -168,9 +222,28 @@ EstimatorConfig estimator_config(const EvalArgs& a) {
 /// Files too short to score, with why.
 using Skipped = std::vector<std::pair<std::string, std::string>>;
 
+/// The clip's body root poses at the model's rate (and at --stream-rate) and its skeleton,
+/// for the 3D scores; none when the model gives no positions or the clip has no skeleton
+/// the model's angles fit (said once per clip).
+void add_root_poses(const EvalArgs& a, const Model& model, const MotionClip& clip, Segment& segment) {
+  if (!BodyForecaster::unavailable_because(model).empty() || !clip.skeleton) return;
+  try {
+    BodyForecaster check(model, clip.skeleton);
+  } catch (const Error& e) {
+    spdlog::warn("{}: no 3D scores: {}", clip.name, e.what());
+    return;
+  }
+  const Eigen::MatrixXd poses = body_root_poses(*clip.skeleton, skeleton_frames(clip));
+  segment.skeleton = clip.skeleton;
+  segment.root_poses = resample(poses, clip.rate_hz, model.rate_hz);
+  if (a.stream_rate_hz) segment.feed_root_poses = resample(poses, clip.rate_hz, *a.stream_rate_hz);
+}
+
 std::vector<Segment> load_segments(const EvalArgs& a, const Model& model, Skipped& skipped) {
   std::vector<Segment> segments;
   const ReferenceAngles angles = reference_angles_of(model);
+  if (const std::string why = BodyForecaster::unavailable_because(model); !why.empty())
+    spdlog::info("no 3D scores: {}", why);
   for (const auto& clip : load_trials(a.files, a.inputs)) {
     Eigen::MatrixXd joints = joints_in_layout(clip, model.channels);
     angles.from_file_rows(joints);  // as the daemon takes a source's file angles
@@ -180,8 +253,10 @@ std::vector<Segment> load_segments(const EvalArgs& a, const Model& model, Skippe
       skipped.emplace_back(clip.name, why);
       continue;
     }
-    segments.push_back({clip.name, resample(joints, clip.rate_hz, model.rate_hz),
-                        a.stream_rate_hz ? resample(joints, clip.rate_hz, *a.stream_rate_hz) : Eigen::MatrixXd()});
+    Segment segment{clip.name, resample(joints, clip.rate_hz, model.rate_hz),
+                    a.stream_rate_hz ? resample(joints, clip.rate_hz, *a.stream_rate_hz) : Eigen::MatrixXd()};
+    add_root_poses(a, model, clip, segment);
+    segments.push_back(std::move(segment));
   }
   return segments;
 }

@@ -57,6 +57,7 @@ class BodyForecaster {
   int joints() const { return static_cast<int>(names_.size()); }  ///< P
   const std::vector<std::string>& joint_names() const { return names_; }
   const Skeleton& skeleton() const { return *skeleton_; }
+  const RootFrame& root_frame() const { return frame_; }  ///< the model's axes on this skeleton's body root
 
   /// (1)-(4) at every step of `angles` (D x N) along `root` (N steps), into `out` (resized
   /// only when P or N differ). Precondition: the same N in both (throws Error otherwise).

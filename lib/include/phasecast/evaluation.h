@@ -9,9 +9,11 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <limits>
 #include <map>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "phasecast/estimator.h"
@@ -22,9 +24,20 @@ namespace phasecast {
 
 /// One recorded clip at the model's rate, in the model's channel order (T x D, degrees).
 struct Segment {
+  Segment() = default;
+  Segment(std::string name_, Eigen::MatrixXd frames_, Eigen::MatrixXd feed_ = {})
+      : name(std::move(name_)), frames(std::move(frames_)), feed(std::move(feed_)) {}
+
   std::string name;
   Eigen::MatrixXd frames;  ///< T x D at the model's rate, degrees: the truth (and what is fed, unless `feed`)
   Eigen::MatrixXd feed;    ///< optional: the same span at EvalOptions::stream_rate_hz, fed to the estimators
+  /// Optional: the body root's world pose in every frame of `frames` (T x 12, body_root_poses
+  /// of root_motion.h), and of `feed`. With it the estimator is fed the poses and the 3D
+  /// forecast is scored (SegmentResult::body).
+  Eigen::MatrixXd root_poses, feed_root_poses;
+  /// Optional: the person's own skeleton, which the 3D forecast and its truth are placed on
+  /// (null: the model's).
+  std::shared_ptr<const Skeleton> skeleton;
 };
 
 struct EvalOptions {
@@ -86,6 +99,25 @@ struct PositionTable {
   double mpjpe_mm(int step) const;  ///< step in 1..N; NaN if nothing was scored
 };
 
+/// 3D accuracy by horizon step, summed over forecasts (body_forecast.h's joints, in the
+/// capture's world frame): global MPJPE over the P joints, the body root included;
+/// root-relative MPJPE over the P - 1 below it, each pose's body root translation taken
+/// out; the body root's position error, and its heading error.
+struct BodyTable {
+  Eigen::VectorXd global_m, relative_m, root_m, heading_rad;  ///< per step k = 1..N, sums
+  Eigen::VectorXd count;
+  double covered = 0, counted = 0;  ///< joint coordinates inside mean +- 2 std (a forecast that states a std)
+  void resize(int steps);
+  void add(const BodyTable& o);
+  int steps() const { return static_cast<int>(count.size()); }
+  /// Step in 1..N, or 0: over every step. NaN if nothing was scored.
+  double global_mm(int step) const;
+  double relative_mm(int step) const;
+  double root_mm(int step) const;
+  double heading_deg(int step) const;
+  double coverage() const { return counted > 0 ? covered / counted : std::numeric_limits<double>::quiet_NaN(); }
+};
+
 struct SegmentResult {
   std::string name;
   int frames = 0, scored = 0;
@@ -105,6 +137,13 @@ struct SegmentResult {
   /// zero velocity, keys "model" and "zero_velocity". Empty otherwise.
   std::map<std::string, PositionTable> mpjpe;
   int mpjpe_joints = 0;  ///< joints the MPJPE averages over
+  /// With root poses (Segment::root_poses) and a model that gives positions (on-line
+  /// protocol): the 3D forecast against the truth, keys "model", "zero_velocity",
+  /// "constant_velocity" (every joint and the heading extrapolated from the last 0.1 s)
+  /// and "constant_root_velocity" (the root at its mean velocity over the last 1 s, the
+  /// pose held rigid, the heading held).
+  std::map<std::string, BodyTable> body;
+  std::vector<std::string> body_joints;  ///< the P joints, body root first
   /// With EvalOptions::style_at_s and a model whose trials have postures: the nearest
   /// training style, matched style_at_s seconds into the segment (after style_at_s_used).
   std::optional<StyleMatch> style;

@@ -61,6 +61,20 @@ struct TimedFrames {
 RootFrame learn_root_frame(const Skeleton& skeleton, const std::vector<TimedFrames>& takes, Axis up = Axis::y,
                            double min_speed_m_s = 0.2);
 
+/// The body root's world pose: position (m) and orientation (local to world).
+struct RootPose {
+  Eigen::Vector3d position_m = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d orientation = Eigen::Matrix3d::Identity();
+};
+
+/// The body root's world pose in every frame of `frames` (T x skeleton channels): T x 12,
+/// its position (m) then its orientation, column-major. Rows resample linearly.
+Eigen::MatrixXd body_root_poses(const Skeleton& skeleton, const Eigen::MatrixXd& frames);
+
+/// Row t of body_root_poses, its orientation made orthonormal again (the nearest rotation,
+/// after a linear resampling).
+RootPose root_pose_row(const Eigen::MatrixXd& poses, Eigen::Index t);
+
 /// Root motion channels (3)-(6), in this order.
 inline const std::vector<std::string>& root_motion_channels() {
   static const std::vector<std::string> names = {"root.forward_m_s", "root.lateral_m_s", "root.yaw_rate_deg_s",

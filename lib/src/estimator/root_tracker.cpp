@@ -23,12 +23,18 @@ void RootForecast::resize(int steps) {
 
 namespace {
 
-constexpr int kYawRate = 2, kHeight = 3;  // root_motion_channels() order
+constexpr int kForward = 0, kLateral = 1, kYawRate = 2, kHeight = 3;  // root_motion_channels() order
+constexpr double kRadPerDeg = std::numbers::pi / 180.0;
+constexpr double kMinWindowS = 0.1;  // (2) over less than this is a frame's jitter, not a mean
+constexpr double kWholeCycle = 0.95;  // a window this share of the period, or more, is the whole cycle
+constexpr double kMaxGain = 2.0;     // (6): a person swings at most twice as the model says
 
 const RootModel& root_of(const Model& model) {
   if (!model.root_motion) throw Error("RootTracker: the model has no root motion (retrain it from trials with a skeleton)");
   return *model.root_motion;
 }
+
+using Channels = Eigen::Matrix<double, kRootMotionChannels, 1>;
 
 }  // namespace
 
@@ -36,64 +42,192 @@ RootTracker::RootTracker(std::shared_ptr<const Model> model, const RootTrackerCo
     : model_(std::move(model)),
       root_(root_of(*model_)),
       cfg_(config),
+      base_means_(RootModel::kBases, kRootMotionChannels),
+      ring_(kHistory),
+      mean_(kRootMotionChannels),
       offset_(kRootMotionChannels),
-      spread2_(kRootMotionChannels),
-      channels_(kRootMotionChannels),
-      mean_(kRootMotionChannels) {
-  if (!(cfg_.offset_time_s > 0.0) || !(cfg_.turn_time_s > 0.0) || !(cfg_.max_gap_s > 0.0))
-    throw Error(fmt::format("RootTracker: offset_time_s, turn_time_s and max_gap_s must be > 0, got {}, {} and {}",
-                            cfg_.offset_time_s, cfg_.turn_time_s, cfg_.max_gap_s));
+      swing_(kRootMotionChannels) {
+  if (!(cfg_.offset_time_s > 0.0) || !(cfg_.hindcast_s > 0.0) || !(cfg_.max_gap_s > 0.0))
+    throw Error(fmt::format("RootTracker: offset_time_s, hindcast_s and max_gap_s must be > 0, got {}, {} and {}",
+                            cfg_.offset_time_s, cfg_.hindcast_s, cfg_.max_gap_s));
+  for (int b = 0; b < RootModel::kBases; ++b) base_means_.row(b) = root_.bases[static_cast<size_t>(b)].colwise().mean();
+  // The prior of (6): the model's swing power over the cycle at the training's mean cadence.
+  swing_power_.setZero(kRootMotionChannels);
+  const int C = root_.phases();
+  const double omega = 0.5 * (model_->omega_min + model_->omega_max);
+  for (int c = 0; c < C; ++c) {
+    swing(2.0 * std::numbers::pi * c / C, omega, swing_);
+    swing_power_ += swing_.array().square().matrix() / C;
+  }
   reset();
 }
 
 void RootTracker::reset() {
-  has_pose_ = false;
+  head_ = count_ = 0;
+  seen_ = hindcasts_ = 0;
+  mean_.setZero();
   offset_.setZero();
-  spread2_ = root_.noise_var;
-  pose_ = RootPose{};
-  heading_rad_ = 0.0;
+  swing_xy_ = swing_xx_ = swing_power_;  // (6): gain 1 until the person shows their own
+  gain_.setOnes(kRootMotionChannels);
+  // (5) before any hindcast: the model's frame noise as an error that persists over H.
+  const double H = cfg_.hindcast_s;
+  floor_s2_ = (root_.noise_var(kForward) + root_.noise_var(kLateral)) * H * H;
+  heading_s2_ = root_.noise_var(kYawRate) * kRadPerDeg * kRadPerDeg * H * H;
+  height_s2_ = root_.noise_var(kHeight);
+}
+
+void RootTracker::swing(double phi, double omega, Eigen::Ref<Eigen::VectorXd> out) const {
+  root_.mean(phi, omega, out);
+  out -= (base_means_.row(0) + omega * base_means_.row(1) + omega * omega * base_means_.row(2)).transpose();
+}
+
+int RootTracker::back_to(double t_s) const {
+  int lo = 0, hi = count_ - 1;  // sample(back).t_s decreases with back
+  if (sample(hi).t_s > t_s) return hi;
+  while (lo < hi) {
+    const int mid = (lo + hi) / 2;
+    if (sample(mid).t_s <= t_s) hi = mid;
+    else lo = mid + 1;
+  }
+  return lo;
+}
+
+bool RootTracker::cycle_means(int end, double omega, CycleMeans& out) const {
+  if (count_ - end < 2) return false;
+  const Sample& last = sample(end);
+  const double period = omega > 0.0 ? 2.0 * std::numbers::pi / omega : 1e9;
+  const double window = std::min(period, last.t_s - sample(count_ - 1).t_s);
+  if (window < kMinWindowS) return false;
+  const Sample& first = sample(back_to(last.t_s - window));
+  const double span = last.t_s - first.t_s;
+  if (!(span > 0.0)) return false;
+  const int up = static_cast<int>(root_.frame.up), a = (up + 1) % 3, b = (up + 2) % 3;
+  const Channels swung = (last.swing_integral - first.swing_integral) / span;  // S / W
+  // The mean heading's forward axis is (cos, sin) on the floor's (a, b) axes; left is u x forward.
+  const double psi = 0.5 * (last.heading_rad + first.heading_rad), c = std::cos(psi), s = std::sin(psi);
+  const Eigen::Vector3d travelled = (last.position_m - first.position_m) / span;
+  out.forward_m_s = c * travelled(a) + s * travelled(b) - swung(kForward);
+  out.lateral_m_s = -s * travelled(a) + c * travelled(b) - swung(kLateral);
+  // The heading's swing is the model's least certain (the pelvis's yaw, differentiated):
+  // over less than a cycle no turn is known yet.
+  out.turn_rad_s = span >= kWholeCycle * period ? (last.heading_rad - first.heading_rad) / span : 0.0;
+  out.heading_rad = psi;
+  out.time_s = 0.5 * (last.t_s + first.t_s);
+  return true;
+}
+
+void RootTracker::hindcast(double omega, double a) {
+  const double H = cfg_.hindcast_s;
+  const Sample& now = latest();
+  const int from = back_to(now.t_s - H);
+  const Sample& then = sample(from);
+  const double h = now.t_s - then.t_s;
+  CycleMeans before;
+  if (h < 0.5 * H || !cycle_means(from, omega, before)) return;
+  // What (4) said from `then`: the means and the swing the person showed since, along the
+  // travel heading (the chord of its turn).
+  const Channels swung = now.swing_integral - then.swing_integral;
+  const double travel = before.heading_rad + before.turn_rad_s * (then.t_s - before.time_s + 0.5 * h);
+  const double forward = before.forward_m_s * h + swung(kForward), left = before.lateral_m_s * h + swung(kLateral);
+  const int up = static_cast<int>(root_.frame.up), ia = (up + 1) % 3, ib = (up + 2) % 3;
+  Eigen::Vector3d miss = now.position_m - then.position_m;
+  miss(ia) -= std::cos(travel) * forward - std::sin(travel) * left;
+  miss(ib) -= std::sin(travel) * forward + std::cos(travel) * left;
+  miss(up) = 0.0;
+  const double turn_miss = now.heading_rad - then.heading_rad - before.turn_rad_s * h - swung(kYawRate) * kRadPerDeg;
+  const double b = std::max(a, 1.0 / static_cast<double>(++hindcasts_ + 1));  // the prior counts as one
+  floor_s2_ += b * (miss.squaredNorm() * (H / h) * (H / h) - floor_s2_);
+  heading_s2_ += b * (turn_miss * turn_miss * (H / h) * (H / h) - heading_s2_);
+}
+
+void RootTracker::follow_gains(const Eigen::Ref<const Eigen::VectorXd>& step, double a, double omega) {
+  CycleMeans cycle;
+  if (count_ < 2 || !cycle_means(0, omega, cycle)) return;
+  Channels person = Channels::Zero();
+  person(kForward) = cycle.forward_m_s;
+  person(kLateral) = cycle.lateral_m_s;
+  person(kYawRate) = cycle.turn_rad_s / kRadPerDeg;
+  person.tail<3>() = mean_.tail<3>();
+  const Channels shown = step - person;  // the person's own swing this frame
+  swing_xy_ += a * (swing_.cwiseProduct(shown) - swing_xy_);
+  swing_xx_ += a * (swing_.cwiseProduct(swing_) - swing_xx_);
+  for (int k = 0; k < kRootMotionChannels; ++k)
+    gain_(k) = swing_xx_(k) > 0.0 ? std::clamp(swing_xy_(k) / swing_xx_(k), 0.0, kMaxGain) : 1.0;
 }
 
 void RootTracker::observe(double t_s, const RootPose& pose, double phi, double omega) {
-  const double dt = t_s - t_s_;
-  if (has_pose_ && dt > 0.0 && dt <= cfg_.max_gap_s) {
-    root_motion_step(root_.frame, pose_.position_m, pose_.orientation, pose.position_m, pose.orientation, dt, channels_);  // (1)
-    root_.mean(phi, omega, mean_);
-    for (int c = 0; c < kRootMotionChannels; ++c) {
-      const double a = std::min(1.0, dt / (c == kYawRate ? cfg_.turn_time_s : cfg_.offset_time_s));
-      const double e = channels_(c) - mean_(c) - offset_(c);
-      offset_(c) += a * e;                                // (2)
-      spread2_(c) += a * (e * e - spread2_(c));           // (3)
-    }
+  const double psi = root_heading_rad(root_.frame, pose.orientation);
+  double dt = count_ > 0 ? t_s - latest().t_s : 0.0;
+  if (count_ > 0 && !(dt > 0.0 && dt <= cfg_.max_gap_s)) count_ = 0, dt = 0.0;  // (1) afresh after a gap
+  const double unwrapped = count_ > 0 ? latest().heading_rad + std::remainder(psi - latest().heading_rad, 2.0 * std::numbers::pi) : psi;
+  head_ = (head_ + 1) % kHistory;
+  ring_[static_cast<size_t>(head_)] = Sample{t_s, pose.position_m, unwrapped, Channels::Zero(), Channels::Zero()};
+  count_ = std::min(count_ + 1, kHistory);
+  // (3) height, pitch and roll of this pose (root_motion.h (5)-(6)) less the model's swing.
+  Channels c;
+  if (count_ > 1)
+    root_motion_step(root_.frame, sample(1).position_m, previous_orientation_, pose.position_m, pose.orientation, dt, c);
+  else
+    root_motion_step(root_.frame, pose.position_m, pose.orientation, pose.position_m, pose.orientation, 1.0, c);
+  previous_orientation_ = pose.orientation;
+  swing(phi, omega, swing_);
+  Sample& now = ring_[static_cast<size_t>(head_)];
+  now.swing = swing_.cwiseProduct(gain_);
+  if (count_ > 1) now.swing_integral = sample(1).swing_integral + 0.5 * dt * (sample(1).swing + now.swing);
+  const double a = std::min(1.0, dt / cfg_.offset_time_s), first = 1.0 / static_cast<double>(++seen_);
+  follow_gains(c, a, omega);  // (6), on the model's own swing
+  const double height_miss = c(kHeight) - now.swing(kHeight) - mean_(kHeight);
+  if (seen_ > 1) height_s2_ += a * (height_miss * height_miss - height_s2_);
+  for (int k = kHeight; k < kRootMotionChannels; ++k) mean_(k) += std::max(a, first) * (c(k) - now.swing(k) - mean_(k));
+  const Channels model_mean =
+      (base_means_.row(0) + omega * base_means_.row(1) + omega * omega * base_means_.row(2)).transpose();
+  CycleMeans cycle;
+  if (cycle_means(0, omega, cycle)) {
+    offset_(kForward) = cycle.forward_m_s - model_mean(kForward);
+    offset_(kLateral) = cycle.lateral_m_s - model_mean(kLateral);
+    offset_(kYawRate) = cycle.turn_rad_s / kRadPerDeg - model_mean(kYawRate);
   }
-  has_pose_ = true;
-  t_s_ = t_s;
-  pose_ = pose;
-  heading_rad_ = root_heading_rad(root_.frame, pose.orientation);
+  offset_.tail<3>() = mean_.tail<3>() - model_mean.tail<3>();
+  hindcast(omega, a);  // (5)
 }
 
 void RootTracker::forecast(double phi, double omega, int steps, double dt_s, RootForecast& out) const {
   out.resize(steps);
   const int up = static_cast<int>(root_.frame.up), a = (up + 1) % 3, b = (up + 2) % 3;  // the floor's axes
-  Eigen::Vector3d x = has_pose_ ? pose_.position_m : Eigen::Vector3d::Zero();
-  double psi = has_pose_ ? heading_rad_ : 0.0;
-  const double sd_speed = std::sqrt(spread2_(0) + spread2_(1));
-  const double sd_yaw = std::sqrt(spread2_(kYawRate)) * std::numbers::pi / 180.0;
+  const bool posed = has_pose();
+  Eigen::Vector3d x = posed ? latest().position_m : Eigen::Vector3d::Zero();
+  double psi = posed ? std::remainder(latest().heading_rad, 2.0 * std::numbers::pi) : 0.0;
+  // The person's means (2)-(3), or the model's at this cadence where there are none yet.
+  Channels base = (base_means_.row(0) + omega * base_means_.row(1) + omega * omega * base_means_.row(2)).transpose();
+  // The direction of travel: the cycle's mean heading carried on at its turn rate (the
+  // heading psi itself swings with the pelvis; the travel does not).
+  double travel = psi, travel_dt = 0.0;
+  if (CycleMeans cycle; posed && cycle_means(0, omega, cycle)) {
+    base(kForward) = cycle.forward_m_s;
+    base(kLateral) = cycle.lateral_m_s;
+    base(kYawRate) = cycle.turn_rad_s / kRadPerDeg;
+    travel = cycle.heading_rad + cycle.turn_rad_s * (latest().t_s - cycle.time_s);
+    travel_dt = cycle.turn_rad_s * dt_s;
+  }
+  if (seen_ > 0) base.tail<3>() = mean_.tail<3>();
+  const double floor_sd_per_s = std::sqrt(floor_s2_ / 2.0) / cfg_.hindcast_s;  // (5), per axis
+  const double heading_sd_per_s = std::sqrt(heading_s2_) / cfg_.hindcast_s;
   for (int k = 1; k <= steps; ++k) {
     auto r = out.channels.col(k - 1);
-    root_.mean(phi + omega * k * dt_s, omega, r);  // (4)
-    r += offset_;
-    psi += r(kYawRate) * std::numbers::pi / 180.0 * dt_s;
-    // H(psi) [v_f, v_l]: forward is (sin psi, cos psi) on the floor's (b, a) axes, left is u x forward.
-    const double sf = std::sin(psi), cf = std::cos(psi);
-    x(a) += (cf * r(0) - sf * r(1)) * dt_s;
-    x(b) += (sf * r(0) + cf * r(1)) * dt_s;
+    swing(phi + omega * k * dt_s, omega, r);  // (4)
+    r = r.cwiseProduct(gain_) + base;
+    psi += r(kYawRate) * kRadPerDeg * dt_s;
+    travel += posed && travel_dt != 0.0 ? travel_dt : r(kYawRate) * kRadPerDeg * dt_s;
+    // H(travel) [v_f, v_l]: forward is (cos, sin) on the floor's (a, b) axes, left is u x forward.
+    const double sf = std::sin(travel), cf = std::cos(travel);
+    x(a) += (cf * r(kForward) - sf * r(kLateral)) * dt_s;
+    x(b) += (sf * r(kForward) + cf * r(kLateral)) * dt_s;
     x(up) = r(kHeight);
     out.position_m.col(k - 1) = x;
     out.heading_rad(k - 1) = psi;
-    out.position_sd_m(k - 1) = sd_speed * k * dt_s;  // (5)
-    out.heading_sd_rad(k - 1) = sd_yaw * k * dt_s;
-    out.height_sd_m(k - 1) = std::sqrt(spread2_(kHeight));
+    out.position_sd_m(k - 1) = floor_sd_per_s * k * dt_s;  // (5)
+    out.heading_sd_rad(k - 1) = heading_sd_per_s * k * dt_s;
+    out.height_sd_m(k - 1) = std::sqrt(height_s2_);
   }
 }
 

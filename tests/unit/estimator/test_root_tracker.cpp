@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <random>
 #include <numbers>
 
 #include "phasecast/error.h"
@@ -34,7 +36,7 @@ TEST(RootTracker, WithoutAPoseTheRootGoesAheadFromTheOriginAtTheModelsSpeed) {
     const double t = k / kRateHz;
     EXPECT_LT((f.position_m.col(k - 1) - Eigen::Vector3d(0, 0.9, 1.5 * t)).norm(), 1e-12) << k;
     EXPECT_NEAR(f.heading_rad(k - 1), 0.0, 1e-12);
-    EXPECT_NEAR(f.position_sd_m(k - 1), std::sqrt(0.02) * t, 1e-12) << "a speed error persists: it grows with k";
+    EXPECT_NEAR(f.position_sd_m(k - 1), 0.1 * t, 1e-12) << "per floor axis; a speed error persists: it grows with k";
     EXPECT_NEAR(f.heading_sd_rad(k - 1), 10.0 * kPi / 180.0 * t, 1e-12);
   }
 }
@@ -78,6 +80,79 @@ TEST(RootTracker, APersonsOwnSpeedHeightAndTurnAreFollowedAndForecast) {
   EXPECT_NEAR(std::remainder(f.heading_rad(29) - psi0, 2 * kPi), 40.0 * kPi / 180.0 * 0.5, 0.02);
   const double travelled = (f.position_m.col(29) - last.position_m).norm();
   EXPECT_NEAR(travelled, 0.8 * 0.5, 0.03) << "slowed with the person (a chord of the turn)";
+}
+
+/// The hand-made walker with a sway: 0.1 sin(phi) m/s to the left (root_walker_model's
+/// other channels), over 32 phases.
+std::shared_ptr<const Model> swaying_model() {
+  auto m = std::make_shared<Model>(*test::root_walker_model());
+  RootModel& r = *m->root_motion;
+  for (auto& b : r.bases) {
+    Eigen::MatrixXd fine(32, kRootMotionChannels);
+    for (int c = 0; c < 32; ++c) fine.row(c) = b.row(0);
+    b = fine;
+  }
+  for (int c = 0; c < 32; ++c) r.bases[0](c, 1) = 0.1 * std::sin(2.0 * kPi * c / 32);
+  m->omega_min = m->omega_max = kOmega;
+  return m;
+}
+
+TEST(RootTracker, APersonWhoSwaysTwiceAsMuchAsTheModelIsForecastSo) {
+  RootTracker tracker(swaying_model(), RootTrackerConfig{});
+  // Along +Z at the model's 1.5 m/s, swaying 0.2 sin(phi) m/s at phase phi = omega t.
+  Eigen::Vector3d x(0, 0.9, 0);
+  auto pose_at = [&](double t) { return facing(x, 0.0); };
+  const double dt = 1.0 / kRateHz;
+  std::vector<Eigen::Vector3d> path;
+  for (int i = 0; i < 10 * 60 + 31; ++i) {
+    const double t = i * dt;
+    x += Eigen::Vector3d(0.2 * std::sin(kOmega * t), 0, 1.5) * dt;
+    path.push_back(x);
+    if (i <= 10 * 60) tracker.observe(t, pose_at(t), kOmega * t, kOmega);
+  }
+  RootForecast f;
+  tracker.forecast(kOmega * 10.0, kOmega, 30, dt, f);
+  double worst_m = 0.0;
+  for (int k = 1; k <= 30; ++k) worst_m = std::max(worst_m, (f.position_m.col(k - 1) - path[static_cast<size_t>(600 + k)]).norm());
+  EXPECT_LT(worst_m, 0.004) << "the person's own sway (the model's would miss by up to 3 cm)";
+  EXPECT_LT(f.position_sd_m(29), 0.01) << "a steady walk is known to within a centimetre";
+}
+
+TEST(RootTracker, TheStatedStdCoversAWalkWhoseSpeedWanders) {
+  RootTracker tracker(test::root_walker_model(), RootTrackerConfig{});
+  std::mt19937 rng(3);
+  std::normal_distribution<double> z;
+  const double dt = 1.0 / kRateHz;
+  std::vector<Eigen::Vector3d> path;
+  std::vector<double> heading;
+  Eigen::Vector3d x(0, 0.9, 0);
+  double speed = 1.5, psi = 0.0, turn = 0.0;
+  for (int i = 0; i < 60 * 60; ++i) {  // a minute: speed and turn rate wander as Ornstein-Uhlenbeck processes
+    speed += (1.5 - speed) * dt / 2.0 + 0.3 * std::sqrt(dt) * z(rng);
+    turn += -turn * dt / 1.0 + 0.5 * std::sqrt(dt) * z(rng);
+    psi += turn * dt;
+    x += speed * dt * Eigen::Vector3d(std::sin(psi), 0, std::cos(psi));
+    path.push_back(x);
+    heading.push_back(psi);
+  }
+  RootForecast f;
+  int inside = 0, inside_heading = 0, counted = 0;
+  for (size_t i = 0; i + 30 < path.size(); ++i) {
+    tracker.observe(i * dt, facing(path[i], heading[i]), 0.0, kOmega);
+    if (i < 5 * 60) continue;  // the first 5 s: settling
+    tracker.forecast(0.0, kOmega, 30, dt, f);
+    const Eigen::Vector3d miss = f.position_m.col(29) - path[i + 30];
+    inside += (std::abs(miss.x()) <= 2 * f.position_sd_m(29)) + (std::abs(miss.z()) <= 2 * f.position_sd_m(29));
+    inside_heading += std::abs(std::remainder(f.heading_rad(29) - heading[i + 30], 2 * kPi)) <= 2 * f.heading_sd_rad(29);
+    ++counted;
+  }
+  const double floor_cover = inside / (2.0 * counted), heading_cover = static_cast<double>(inside_heading) / counted;
+  std::printf("0.5 s root forecast +-2 std covers %.1f %% of floor positions, %.1f %% of headings\n", 100 * floor_cover,
+              100 * heading_cover);
+  EXPECT_GT(floor_cover, 0.88);
+  EXPECT_LT(floor_cover, 0.99);
+  EXPECT_GT(heading_cover, 0.88);
+  EXPECT_LT(heading_cover, 0.995);
 }
 
 TEST(RootTracker, AGapLongerThanAFrameGivesNoStepAndAModelWithoutRootMotionIsRefused) {

@@ -1,43 +1,55 @@
 /// @file
 /// The person's own root motion, on line (beyond the paper). A frame may carry the body
-/// root's world pose; from two in a row come the six root motion channels (root_motion.h).
-/// Offsets from the model's root motion r(phi, omega) (root_model.h) follow them. The forecast
-/// integrates r + o over the horizon from the last pose:
+/// root's world pose (root_motion.h). The person's means come from their poses over the
+/// last cycle; the model's root motion r(phi, omega) (root_model.h) says how the channels
+/// swing about their means within the cycle. The forecast integrates both from the last
+/// pose:
 ///
-///   (1) channels   c_t = [v_forward, v_lateral, yaw rate, height, pitch, roll] from the
-///                  poses at t and t - dt                              (root_motion.h 3-6)
-///   (2) offsets    o <- o + a (c_t - r(phi_t, omega_t) - o),   a = min(1, dt / tau), tau the
-///                  turn's time constant for the yaw rate (a person turns a corner in a
-///                  second) and the person's for the others (their speed, height, lean)
-///   (3) spread     s2 <- s2 + a ((c_t - r(phi_t, omega_t) - o)^2 - s2), from the model's noise
-///   (4) forecast   r_k = r(phi_t + omega_t k dt, omega_t) + o;
-///                  psi_k = psi_{k-1} + yaw_k dt,  x_k = x_{k-1} + H(psi_k) [v_f, v_l]_k dt,
-///                  the height read from r_k (the person's own, after (2))
-///   (5) std        of x_k on the floor: sqrt(s2_vf + s2_vl) k dt, of psi_k: sqrt(s2_yaw) k dt.
-///                  A speed error persists over half a second, so it grows with k, not sqrt(k).
-///                  Of the height: sqrt(s2_height), the person's sway about their own cycle.
+///   (1) history    the latest poses: time, position, heading psi (unwrapped)
+///   (2) cycle      W = min(2 pi / omega, the history's span): over the last W seconds,
+///                  the mean turn rate  Omega = (psi_t - psi_{t-W} - S_yaw) / W  and the mean
+///                  floor velocity  [V_f, V_l] = floor(x_t - x_{t-W}) / W - [S_f, S_l] / W  on
+///                  the forward and lateral axes of the mean heading (psi_t + psi_{t-W}) / 2,
+///                  S the integral of the model's swing g . s (4, 6) over the window: over a
+///                  whole cycle it is 0, over part of one (a stream's first second) it takes
+///                  the step-to-step swing of speed, sway and yaw out of the means
+///   (3) means      of height, pitch and roll less the model's swing,
+///                  m <- m + max(a, 1/n) (c_t - s(phi_t, omega_t) - m),  a = min(1, dt / tau),
+///                  s = r - rbar(omega) the swing, rbar the model's mean over the cycle,
+///                  n the poses seen (the mean of the first ones)
+///   (4) forecast   c_k = [V_f, V_l, Omega, m_h, m_p, m_r] + g . s(phi_t + omega k dt, omega);
+///                  psi_k = psi_{k-1} + yaw_k dt (the pelvis, swinging), the travel heading
+///                  psibar_k = the cycle's mean heading carried on at Omega (it does not
+///                  swing), x_k = x_{k-1} + H(psibar_k) [v_f, v_l]_k dt, the height c_k's
+///   (5) std        from the tracker's own hindcasts: each pose against what (4) made H s
+///                  before it said of it (its means, and the swing the person showed since,
+///                  along the travel heading), e = floor(x_t - x_{t-H}) - that (and of the
+///                  heading), their mean squares s2 followed as in (3). Then the floor std
+///                  sqrt(s2 / 2) k dt / H per axis and the heading's sqrt(s2_psi) k dt / H:
+///                  a speed or turn error persists over half a second, so it grows with k.
+///                  The height's: the spread of its residual about (3)'s mean and swing.
+///                  Until a hindcast exists, the model's frame noise as a persistent error.
+///   (6) gains      how much of the model's swing this person shows, per channel:
+///                  g = <s, c_t - means> / <s, s>, both followed as in (3) from the model's
+///                  own swing power (g = 1), clamped to [0, 2]. A person's own sway and bob.
 ///
-/// Without a pose (a source that sends none) the root starts at the origin, heading 0:
-/// the trajectory is then in the body's own frame at the frame's time.
+/// Without a pose (a source that sends none) the root starts at the origin, heading 0,
+/// and the person's means are the model's at the cadence: the trajectory is then in the
+/// body's own frame at the frame's time.
 #pragma once
 
 #include <Eigen/Core>
 #include <memory>
+#include <vector>
 
 #include "phasecast/model.h"
 
 namespace phasecast {
 
 struct RootTrackerConfig {
-  double offset_time_s = 2.0;  ///< tau of (2) and (3) but for the yaw rate: a few cycles of a person's gait
-  double turn_time_s = 0.3;    ///< tau of the yaw rate's offset: a turn is followed within a step
-  double max_gap_s = 0.5;      ///< poses further apart than this give no channels (the step is not one frame's)
-};
-
-/// The body root's world pose: position (m) and orientation (local to world).
-struct RootPose {
-  Eigen::Vector3d position_m = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d orientation = Eigen::Matrix3d::Identity();
+  double offset_time_s = 2.0;  ///< tau of (3) and (5): a few cycles of a person's gait
+  double hindcast_s = 0.5;     ///< H of (5): the horizon the std is measured over
+  double max_gap_s = 0.5;      ///< poses further apart than this start the history afresh
 };
 
 /// The root over the forecast's N steps.
@@ -47,26 +59,29 @@ struct RootForecast {
   Eigen::VectorXd position_sd_m; ///< N, per floor axis
   Eigen::VectorXd heading_sd_rad;///< N
   Eigen::VectorXd height_sd_m;   ///< N, along the up axis
-  Eigen::MatrixXd channels;      ///< kRootMotionChannels x N: r_k of (4)
+  Eigen::MatrixXd channels;      ///< kRootMotionChannels x N: c_k of (4)
   void resize(int steps);
 };
 
 class RootTracker {
  public:
+  static constexpr int kHistory = 1024;  ///< poses kept: 4 s at 240 Hz, a slow cycle and H beyond
+
   /// Precondition: the model has root motion (throws Error otherwise).
   RootTracker(std::shared_ptr<const Model> model, const RootTrackerConfig& config);
 
   void reset();
   /// Whether a pose has been seen since the last reset (or drop_pose()), and when.
-  bool has_pose() const { return has_pose_; }
-  double pose_time_s() const { return t_s_; }
-  /// Forget the last pose but not the person's offsets: the forecast starts from the
-  /// origin again (a source that stopped sending its root).
-  void drop_pose() { has_pose_ = false; }
-  const Eigen::VectorXd& offsets() const { return offset_; }  ///< o, kRootMotionChannels
-  const Eigen::VectorXd& spread() const { return spread2_; }  ///< s2, kRootMotionChannels
+  bool has_pose() const { return count_ > 0; }
+  double pose_time_s() const { return latest().t_s; }
+  /// Forget the poses but not the person's means: the forecast starts from the origin
+  /// again (a source that stopped sending its root).
+  void drop_pose() { count_ = 0; }
+  /// The person's means (2)-(3) less the model's at the cadence of the latest pose:
+  /// kRootMotionChannels, zero until two poses.
+  const Eigen::VectorXd& offsets() const { return offset_; }
 
-  /// A frame's pose at t_s, with the filter's phase and cadence (rad/s) after it: (1)-(3).
+  /// A frame's pose at t_s, with the filter's phase and cadence (rad/s) after it: (1)-(3), (5).
   void observe(double t_s, const RootPose& pose, double phi, double omega);
 
   /// (4)-(5) from phase phi and cadence omega (rad/s), N steps of dt_s, into `out`
@@ -74,14 +89,43 @@ class RootTracker {
   void forecast(double phi, double omega, int steps, double dt_s, RootForecast& out) const;
 
  private:
+  struct Sample {
+    double t_s = 0.0;
+    Eigen::Vector3d position_m = Eigen::Vector3d::Zero();
+    double heading_rad = 0.0;  // unwrapped along the history
+    Eigen::Matrix<double, kRootMotionChannels, 1> swing = Eigen::Matrix<double, kRootMotionChannels, 1>::Zero();  // g . s
+    Eigen::Matrix<double, kRootMotionChannels, 1> swing_integral =
+        Eigen::Matrix<double, kRootMotionChannels, 1>::Zero();  // of g . s dt along the history (trapezoids)
+  };
+  /// (2) over the window ending at sample `end` (0: the latest): the mean floor velocity on
+  /// the mean heading's axes and the turn rate; false when the history is too short.
+  struct CycleMeans {
+    double forward_m_s = 0.0, lateral_m_s = 0.0, turn_rad_s = 0.0;
+    double heading_rad = 0.0, time_s = 0.0;  // the window's mean heading, and its middle
+  };
+  bool cycle_means(int end, double omega, CycleMeans& out) const;
+  /// (6): the person's swing gains from this frame's step channels `step`.
+  void follow_gains(const Eigen::Ref<const Eigen::VectorXd>& step, double a, double omega);
+  /// (5): the latest pose against the forecast made H s before it.
+  void hindcast(double omega, double a);
+  const Sample& sample(int back) const { return ring_[static_cast<size_t>((head_ + kHistory - back) % kHistory)]; }
+  const Sample& latest() const { return sample(0); }
+  /// The newest sample at or before t_s (the oldest when none is): its index back.
+  int back_to(double t_s) const;
+  /// The model's swing s(phi, omega) = r(phi, omega) - rbar(omega) into `out`.
+  void swing(double phi, double omega, Eigen::Ref<Eigen::VectorXd> out) const;
+
   std::shared_ptr<const Model> model_;
   const RootModel& root_;
   RootTrackerConfig cfg_;
-  bool has_pose_ = false;
-  double t_s_ = 0.0;
-  RootPose pose_;
-  double heading_rad_ = 0.0;
-  Eigen::VectorXd offset_, spread2_, channels_, mean_;  // kRootMotionChannels each
+  Eigen::Matrix<double, RootModel::kBases, Eigen::Dynamic> base_means_;  // rbar's coefficients, kBases x 6
+  std::vector<Sample> ring_;
+  int head_ = 0, count_ = 0;
+  long seen_ = 0, hindcasts_ = 0;  // n of (3) and of (5)
+  Eigen::VectorXd mean_, offset_, swing_;  // kRootMotionChannels: m of (3) (height, pitch, roll), o, work space
+  Eigen::VectorXd swing_power_, swing_xy_, swing_xx_, gain_;  // (6): the prior, the sums, g
+  Eigen::Matrix3d previous_orientation_ = Eigen::Matrix3d::Identity();
+  double floor_s2_ = 0.0, heading_s2_ = 0.0, height_s2_ = 0.0;  // (5), m^2 and rad^2 over H; m^2
 };
 
 }  // namespace phasecast

@@ -1,0 +1,143 @@
+#include "evaluation_body.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "phasecast/error.h"
+#include "phasecast/root_motion.h"
+
+namespace phasecast {
+
+void BodyTable::resize(int steps) {
+  for (Eigen::VectorXd* v : {&global_m, &relative_m, &root_m, &heading_rad, &count}) v->setZero(steps);
+  covered = counted = 0;
+}
+
+void BodyTable::add(const BodyTable& o) {
+  if (o.steps() > steps()) {
+    BodyTable grown;
+    grown.resize(o.steps());
+    for (auto [to, from] : {std::pair{&grown.global_m, &global_m}, {&grown.relative_m, &relative_m},
+                            {&grown.root_m, &root_m}, {&grown.heading_rad, &heading_rad}, {&grown.count, &count}})
+      to->head(steps()) = *from;
+    grown.covered = covered;
+    grown.counted = counted;
+    *this = grown;
+  }
+  global_m.head(o.steps()) += o.global_m;
+  relative_m.head(o.steps()) += o.relative_m;
+  root_m.head(o.steps()) += o.root_m;
+  heading_rad.head(o.steps()) += o.heading_rad;
+  count.head(o.steps()) += o.count;
+  covered += o.covered;
+  counted += o.counted;
+}
+
+namespace {
+
+/// Sum over step `step` (1..N), or over every step (0), divided by its count.
+double mean_of(const Eigen::VectorXd& sum, const Eigen::VectorXd& count, int step) {
+  const double n = step == 0 ? count.sum() : count(step - 1);
+  if (n == 0) return std::numeric_limits<double>::quiet_NaN();
+  return (step == 0 ? sum.sum() : sum(step - 1)) / n;
+}
+
+}  // namespace
+
+double BodyTable::global_mm(int step) const { return 1e3 * mean_of(global_m, count, step); }
+double BodyTable::relative_mm(int step) const { return 1e3 * mean_of(relative_m, count, step); }
+double BodyTable::root_mm(int step) const { return 1e3 * mean_of(root_m, count, step); }
+double BodyTable::heading_deg(int step) const { return mean_of(heading_rad, count, step) * 180.0 / std::numbers::pi; }
+
+namespace {
+
+}  // namespace
+
+BodyScorer::BodyScorer(const Model& model, int steps)
+    : model_(model),
+      available_(BodyForecaster::unavailable_because(model).empty()),
+      steps_(steps),
+      up_(model.root_motion ? static_cast<int>(model.root_motion->frame.up) : 1),
+      dt_s_(1.0 / model.rate_hz),
+      window_cv_(std::max<Eigen::Index>(1, std::lround(0.1 * model.rate_hz))),
+      window_root_(std::max<Eigen::Index>(1, std::lround(1.0 * model.rate_hz))) {}
+
+void BodyScorer::begin(const Segment& segment, SegmentResult& seg) {
+  const Eigen::MatrixXd &frames = segment.frames, &root_poses = segment.root_poses;
+  body_.emplace(model_, segment.skeleton);
+  joints_ = body_->joints();
+  guess_.resize(3 * joints_);
+  if (root_poses.rows() != frames.rows() || root_poses.cols() != 12)
+    throw Error("eval: segment " + seg.name + " has " + std::to_string(root_poses.rows()) + " x " +
+                std::to_string(root_poses.cols()) + " root poses for " + std::to_string(frames.rows()) +
+                " frames (T x 12 are needed)");
+  const auto T = frames.rows();
+  truth_m_.resize(3 * joints_, T);
+  heading_rad_.resize(T);
+  Eigen::Matrix3Xd placed;
+  for (Eigen::Index t = 0; t < T; ++t) {
+    const RootPose pose = root_pose_row(root_poses, t);
+    body_->place(frames.row(t).transpose(), pose, placed);
+    truth_m_.col(t) = Eigen::Map<const Eigen::VectorXd>(placed.data(), 3 * joints_);
+    const double h = root_heading_rad(body_->root_frame(), pose.orientation);
+    heading_rad_(t) = t == 0 ? h : heading_rad_(t - 1) + std::remainder(h - heading_rad_(t - 1), 2.0 * std::numbers::pi);
+  }
+  for (const char* name : {"model", "zero_velocity", "constant_velocity", "constant_root_velocity"})
+    seg.body[name].resize(steps_);
+  seg.body_joints = body_->joint_names();
+}
+
+void BodyScorer::add(BodyTable& table, Eigen::Index t, int k, const Eigen::Ref<const Eigen::VectorXd>& guess_m,
+                     double heading_rad, const float* sd_m) const {
+  const auto truth = truth_m_.col(t + k);
+  double global = 0.0, relative = 0.0;
+  const Eigen::Vector3d root_miss = guess_m.head<3>() - truth.head<3>();
+  for (int p = 0; p < joints_; ++p) {
+    const Eigen::Vector3d miss = guess_m.segment<3>(3 * p) - truth.segment<3>(3 * p);
+    global += miss.norm();
+    if (p > 0) relative += (miss - root_miss).norm();
+    if (sd_m == nullptr) continue;
+    for (int a = 0; a < 3; ++a) table.covered += std::abs(miss(a)) <= 2.0 * sd_m[3 * p + a] ? 1 : 0;
+    table.counted += 3;
+  }
+  table.global_m(k - 1) += global / joints_;
+  table.relative_m(k - 1) += joints_ > 1 ? relative / (joints_ - 1) : 0.0;
+  table.root_m(k - 1) += root_miss.norm();
+  table.heading_rad(k - 1) += std::abs(std::remainder(heading_rad - heading_rad_(t + k), 2.0 * std::numbers::pi));
+  table.count(k - 1) += 1;
+}
+
+void BodyScorer::score(SegmentResult& seg, Eigen::Index t, const Forecast& fc, const Estimator& est) {
+  est.forecast_root(steps_, dt_s_, root_);
+  body_->forecast(fc, root_, fc_);
+  BodyTable& model = seg.body["model"];
+  for (int k = 1; k <= steps_; ++k) {
+    guess_ = fc_.position_m.col(k - 1).cast<double>();
+    add(model, t, k, guess_, root_.heading_rad(k - 1), fc_.position_sd_m.col(k - 1).data());
+  }
+  score_baselines(seg, t);
+}
+
+void BodyScorer::score_baselines(SegmentResult& seg, Eigen::Index t) {
+  const auto now = truth_m_.col(t);
+  // Constant velocity: every coordinate and the heading at their rate over the last 0.1 s.
+  const Eigen::Index w = std::min(window_cv_, t), W = std::min(window_root_, t);
+  const Eigen::VectorXd rate = w > 0 ? Eigen::VectorXd((now - truth_m_.col(t - w)) / static_cast<double>(w))
+                                     : Eigen::VectorXd::Zero(3 * joints_);
+  const double turn = w > 0 ? (heading_rad_(t) - heading_rad_(t - w)) / static_cast<double>(w) : 0.0;
+  // Constant root velocity: the body root's mean velocity over the floor in the last second.
+  Eigen::Vector3d drift = W > 0 ? Eigen::Vector3d((now.head<3>() - truth_m_.col(t - W).head<3>()) / static_cast<double>(W))
+                                : Eigen::Vector3d::Zero();
+  drift(up_) = 0.0;
+  for (int k = 1; k <= steps_; ++k) {
+    add(seg.body["zero_velocity"], t, k, now, heading_rad_(t), nullptr);
+    guess_ = now + k * rate;
+    add(seg.body["constant_velocity"], t, k, guess_, heading_rad_(t) + k * turn, nullptr);
+    guess_ = now;
+    for (int p = 0; p < joints_; ++p) guess_.segment<3>(3 * p) += k * drift;
+    add(seg.body["constant_root_velocity"], t, k, guess_, heading_rad_(t), nullptr);
+  }
+}
+
+}  // namespace phasecast
