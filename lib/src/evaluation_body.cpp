@@ -5,7 +5,9 @@
 #include <numbers>
 
 #include "phasecast/error.h"
+#include "phasecast/reference_angles.h"
 #include "phasecast/root_motion.h"
+#include "phasecast/signal.h"
 
 namespace phasecast {
 
@@ -53,6 +55,27 @@ double BodyTable::heading_deg(int step) const { return mean_of(heading_rad, coun
 namespace {
 
 }  // namespace
+
+Segment segment_of(const MotionClip& clip, const Model& model, double stream_rate_hz, std::string* why_no_3d) {
+  Eigen::MatrixXd joints = joints_in_layout(clip, model.channels);
+  reference_angles_of(model).from_file_rows(joints);
+  Segment segment(clip.name, resample(joints, clip.rate_hz, model.rate_hz),
+                  stream_rate_hz > 0.0 ? resample(joints, clip.rate_hz, stream_rate_hz) : Eigen::MatrixXd());
+  std::string why = BodyForecaster::unavailable_because(model);
+  if (why.empty() && !clip.skeleton) why = "the clip has no skeleton";
+  if (why.empty()) try {
+      BodyForecaster fits(model, clip.skeleton);  // the clip's skeleton carries the model's channels
+    } catch (const Error& e) {
+      why = e.what();
+    }
+  if (why_no_3d) *why_no_3d = why;
+  if (!why.empty()) return segment;
+  const Eigen::MatrixXd poses = body_root_poses(*clip.skeleton, skeleton_frames(clip));
+  segment.skeleton = clip.skeleton;
+  segment.root_poses = resample(poses, clip.rate_hz, model.rate_hz);
+  if (stream_rate_hz > 0.0) segment.feed_root_poses = resample(poses, clip.rate_hz, stream_rate_hz);
+  return segment;
+}
 
 BodyScorer::BodyScorer(const Model& model, int steps)
     : model_(model),

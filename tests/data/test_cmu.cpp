@@ -17,6 +17,8 @@
 
 #include "data_support.h"
 #include "phasecast/basis.h"
+#include "phasecast/body_forecast.h"
+#include "phasecast/root_motion.h"
 #include "phasecast/estimator.h"
 #include "phasecast/evaluation.h"
 #include "phasecast/mocap.h"
@@ -355,6 +357,55 @@ TEST(CmuForecast, UnseenPeopleAreForecastWellBelowZeroVelocity) {
     ratio_sum += ratio;
   }
   EXPECT_GT(ratio_sum / static_cast<double>(held_out.size()), 2.6) << "mean ratio (measured: 3.18)";
+}
+
+/// The held-out subjects of UnseenPeopleAreForecastWellBelowZeroVelocity, and the rest.
+std::pair<std::vector<std::string>, std::vector<std::string>> unseen_split() {
+  std::vector<std::string> train, held_out;
+  for (const auto& row : test::manifest()) {
+    if (!row.file.ends_with(".amc") || (row.label != "walk" && row.label != "slow walk" && row.label != "run")) continue;
+    const std::string name = row.file.substr(0, row.file.size() - 4);
+    (row.subject == "02" || row.subject == "12" || row.subject == "38" ? held_out : train).push_back(name);
+  }
+  return {train, held_out};
+}
+
+TEST(CmuForecast3D, UnseenPeoplesBodiesAreForecastInMetresWithAnHonestStd) {
+  PHASECAST_REQUIRE_DATA();
+  const auto [train, held_out] = unseen_split();
+  const auto model = trained(train, 4);
+  BodyTable all;
+  double model_mm = 0.0, rigid_mm = 0.0;  // global MPJPE at 0.5 s, summed over trials
+  for (const auto& clip : load(held_out)) {
+    std::string why;
+    const Segment segment = segment_of(clip, *model, 0.0, &why);
+    ASSERT_EQ(why, "") << clip.name;
+    // The truth the eval scores against is the whole skeleton's kinematics of the file.
+    BodyForecaster body(*model, clip.skeleton);
+    const Eigen::MatrixXd values = resample(skeleton_frames(clip), clip.rate_hz, model->rate_hz);
+    SkeletonPose whole(*clip.skeleton);
+    Eigen::Matrix3Xd placed;
+    for (Eigen::Index t = 0; t < segment.frames.rows(); t += 17) {
+      forward_kinematics(*clip.skeleton, values.row(t).transpose(), whole);
+      body.place(segment.frames.row(t).transpose(), root_pose_row(segment.root_poses, t), placed);
+      ASSERT_LT((placed - whole.positions_m).cwiseAbs().maxCoeff(), 1e-6) << clip.name << " frame " << t;
+    }
+    const EvalResult r = evaluate_online(model, {segment}, EstimatorConfig::preset(Preset::kProduct));
+    for (const auto& [name, table] : r.overall.body)
+      std::printf("%s %s: global %.0f mm, root-relative %.0f mm, root %.0f mm, heading %.1f deg\n", clip.name.c_str(),
+                  name.c_str(), table.global_mm(30), table.relative_mm(30), table.root_mm(30), table.heading_deg(30));
+    const BodyTable &m = r.overall.body.at("model"), &rigid = r.overall.body.at("constant_root_velocity");
+    EXPECT_LT(m.global_mm(30), rigid.global_mm(30)) << clip.name << " (measured: 0.34-0.87x)";
+    EXPECT_LT(m.relative_mm(30), 0.35 * r.overall.body.at("zero_velocity").relative_mm(30)) << clip.name;
+    model_mm += m.global_mm(30);
+    rigid_mm += rigid.global_mm(30);
+    all.add(m);
+  }
+  std::printf("+-2 std covers %.1f %% of the joints' coordinates; global MPJPE %.2fx the rigid pose's\n",
+              100 * all.coverage(), model_mm / rigid_mm);
+  EXPECT_LT(model_mm / rigid_mm, 0.55) << "mean over trials (measured: 0.49)";
+  EXPECT_GT(all.coverage(), 0.90);
+  EXPECT_LT(all.coverage(), 0.99);
 }
 
 // Needs no data: the shipped model is in the repository.

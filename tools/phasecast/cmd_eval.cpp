@@ -222,40 +222,20 @@ EstimatorConfig estimator_config(const EvalArgs& a) {
 /// Files too short to score, with why.
 using Skipped = std::vector<std::pair<std::string, std::string>>;
 
-/// The clip's body root poses at the model's rate (and at --stream-rate) and its skeleton,
-/// for the 3D scores; none when the model gives no positions or the clip has no skeleton
-/// the model's angles fit (said once per clip).
-void add_root_poses(const EvalArgs& a, const Model& model, const MotionClip& clip, Segment& segment) {
-  if (!BodyForecaster::unavailable_because(model).empty() || !clip.skeleton) return;
-  try {
-    BodyForecaster check(model, clip.skeleton);
-  } catch (const Error& e) {
-    spdlog::warn("{}: no 3D scores: {}", clip.name, e.what());
-    return;
-  }
-  const Eigen::MatrixXd poses = body_root_poses(*clip.skeleton, skeleton_frames(clip));
-  segment.skeleton = clip.skeleton;
-  segment.root_poses = resample(poses, clip.rate_hz, model.rate_hz);
-  if (a.stream_rate_hz) segment.feed_root_poses = resample(poses, clip.rate_hz, *a.stream_rate_hz);
-}
-
 std::vector<Segment> load_segments(const EvalArgs& a, const Model& model, Skipped& skipped) {
   std::vector<Segment> segments;
-  const ReferenceAngles angles = reference_angles_of(model);
   if (const std::string why = BodyForecaster::unavailable_because(model); !why.empty())
     spdlog::info("no 3D scores: {}", why);
   for (const auto& clip : load_trials(a.files, a.inputs)) {
-    Eigen::MatrixXd joints = joints_in_layout(clip, model.channels);
-    angles.from_file_rows(joints);  // as the daemon takes a source's file angles
-    if (const std::string why = too_short_to_score(model, resample(joints, clip.rate_hz, model.rate_hz), a.horizon_s);
-        !why.empty()) {
+    std::string why_no_3d;
+    Segment segment = segment_of(clip, model, a.stream_rate_hz.value_or(0.0), &why_no_3d);
+    if (const std::string why = too_short_to_score(model, segment.frames, a.horizon_s); !why.empty()) {
       spdlog::warn("{}: skipped, {}", clip.name, why);
       skipped.emplace_back(clip.name, why);
       continue;
     }
-    Segment segment{clip.name, resample(joints, clip.rate_hz, model.rate_hz),
-                    a.stream_rate_hz ? resample(joints, clip.rate_hz, *a.stream_rate_hz) : Eigen::MatrixXd()};
-    add_root_poses(a, model, clip, segment);
+    if (!why_no_3d.empty() && BodyForecaster::unavailable_because(model).empty())
+      spdlog::warn("{}: no 3D scores: {}", clip.name, why_no_3d);
     segments.push_back(std::move(segment));
   }
   return segments;

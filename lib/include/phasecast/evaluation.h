@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "phasecast/estimator.h"
+#include "phasecast/mocap.h"
 #include "phasecast/model.h"
 #include "phasecast/style_match.h"
 
@@ -176,6 +177,14 @@ struct EvalResult {
 /// take's own period (estimate_period, eq. 3), or the model's slowest when the take is
 /// too short to show one.
 std::string too_short_to_score(const Model& model, const Eigen::MatrixXd& frames, double horizon_s);
+
+/// A recorded clip as a segment of `model`: its channels in the model's layout and at its
+/// rate, as the model's angles (reference_angles.h, as the daemon takes a source's file
+/// angles), at `stream_rate_hz` too when it is > 0. With the clip's body root poses and
+/// skeleton when the model gives positions and the clip's skeleton carries the model's
+/// channels; `why_no_3d` (when given) then says why not, or is "".
+Segment segment_of(const MotionClip& clip, const Model& model, double stream_rate_hz = 0.0,
+                   std::string* why_no_3d = nullptr);
 
 /// Body channels: every channel except hands, fingers and thumbs (46 of the CMU 56).
 std::vector<bool> body_channel_mask(const std::vector<std::string>& channels);

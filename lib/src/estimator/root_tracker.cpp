@@ -27,7 +27,11 @@ constexpr int kForward = 0, kLateral = 1, kYawRate = 2, kHeight = 3;  // root_mo
 constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 constexpr double kMinWindowS = 0.1;  // (2) over less than this is a frame's jitter, not a mean
 constexpr double kWholeCycle = 0.95;  // a window this share of the period, or more, is the whole cycle
-constexpr double kMaxGain = 2.0;     // (6): a person swings at most twice as the model says
+constexpr double kMaxGain = 2.0;
+constexpr double kMinHindcast = 0.4;  // (5) over this share of H, scaled up, in a stream's first second
+// (5): E|e| = sd sqrt(2 / pi) for a normal error. The misses have heavier tails than a
+// normal's, whose root mean square would state a std that +-2 of covers 99 % of them.
+const double kAbsPerSd = std::sqrt(2.0 / std::numbers::pi);     // (6): a person swings at most twice as the model says
 
 const RootModel& root_of(const Model& model) {
   if (!model.root_motion) throw Error("RootTracker: the model has no root motion (retrain it from trials with a skeleton)");
@@ -71,9 +75,9 @@ void RootTracker::reset() {
   gain_.setOnes(kRootMotionChannels);
   // (5) before any hindcast: the model's frame noise as an error that persists over H.
   const double H = cfg_.hindcast_s;
-  floor_s2_ = (root_.noise_var(kForward) + root_.noise_var(kLateral)) * H * H;
-  heading_s2_ = root_.noise_var(kYawRate) * kRadPerDeg * kRadPerDeg * H * H;
-  height_s2_ = root_.noise_var(kHeight);
+  floor_abs_ = kAbsPerSd * std::sqrt(0.5 * (root_.noise_var(kForward) + root_.noise_var(kLateral))) * H;
+  heading_abs_ = kAbsPerSd * std::sqrt(root_.noise_var(kYawRate)) * kRadPerDeg * H;
+  height_abs_ = kAbsPerSd * std::sqrt(root_.noise_var(kHeight));
 }
 
 void RootTracker::swing(double phi, double omega, Eigen::Ref<Eigen::VectorXd> out) const {
@@ -119,11 +123,12 @@ bool RootTracker::cycle_means(int end, double omega, CycleMeans& out) const {
 void RootTracker::hindcast(double omega, double a) {
   const double H = cfg_.hindcast_s;
   const Sample& now = latest();
-  const int from = back_to(now.t_s - H);
+  // From H before, or as long before as leaves the forecast then a window of history.
+  const int from = back_to(std::max(now.t_s - H, sample(count_ - 1).t_s + kMinWindowS));
   const Sample& then = sample(from);
   const double h = now.t_s - then.t_s;
   CycleMeans before;
-  if (h < 0.5 * H || !cycle_means(from, omega, before)) return;
+  if (h < kMinHindcast * H || !cycle_means(from, omega, before)) return;
   // What (4) said from `then`: the means and the swing the person showed since, along the
   // travel heading (the chord of its turn).
   const Channels swung = now.swing_integral - then.swing_integral;
@@ -136,8 +141,10 @@ void RootTracker::hindcast(double omega, double a) {
   miss(up) = 0.0;
   const double turn_miss = now.heading_rad - then.heading_rad - before.turn_rad_s * h - swung(kYawRate) * kRadPerDeg;
   const double b = std::max(a, 1.0 / static_cast<double>(++hindcasts_ + 1));  // the prior counts as one
-  floor_s2_ += b * (miss.squaredNorm() * (H / h) * (H / h) - floor_s2_);
-  heading_s2_ += b * (turn_miss * turn_miss * (H / h) * (H / h) - heading_s2_);
+  const double height_miss = now.position_m(up) - then.position_m(up) - (now.swing(kHeight) - then.swing(kHeight));
+  floor_abs_ += b * (0.5 * (std::abs(miss(ia)) + std::abs(miss(ib))) * H / h - floor_abs_);
+  heading_abs_ += b * (std::abs(turn_miss) * H / h - heading_abs_);
+  height_abs_ += b * (std::abs(height_miss) - height_abs_);
 }
 
 void RootTracker::follow_gains(const Eigen::Ref<const Eigen::VectorXd>& step, double a, double omega) {
@@ -176,8 +183,6 @@ void RootTracker::observe(double t_s, const RootPose& pose, double phi, double o
   if (count_ > 1) now.swing_integral = sample(1).swing_integral + 0.5 * dt * (sample(1).swing + now.swing);
   const double a = std::min(1.0, dt / cfg_.offset_time_s), first = 1.0 / static_cast<double>(++seen_);
   follow_gains(c, a, omega);  // (6), on the model's own swing
-  const double height_miss = c(kHeight) - now.swing(kHeight) - mean_(kHeight);
-  if (seen_ > 1) height_s2_ += a * (height_miss * height_miss - height_s2_);
   for (int k = kHeight; k < kRootMotionChannels; ++k) mean_(k) += std::max(a, first) * (c(k) - now.swing(k) - mean_(k));
   const Channels model_mean =
       (base_means_.row(0) + omega * base_means_.row(1) + omega * omega * base_means_.row(2)).transpose();
@@ -210,8 +215,11 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
     travel_dt = cycle.turn_rad_s * dt_s;
   }
   if (seen_ > 0) base.tail<3>() = mean_.tail<3>();
-  const double floor_sd_per_s = std::sqrt(floor_s2_ / 2.0) / cfg_.hindcast_s;  // (5), per axis
-  const double heading_sd_per_s = std::sqrt(heading_s2_) / cfg_.hindcast_s;
+  // The height from the latest pose's (a person's height above the floor is known to the
+  // millimetre now, and only its swing is to come).
+  if (posed) base(kHeight) = latest().position_m(up) - latest().swing(kHeight);
+  const double floor_sd_per_s = floor_abs_ / kAbsPerSd / cfg_.hindcast_s;  // (5), per axis
+  const double heading_sd_per_s = heading_abs_ / kAbsPerSd / cfg_.hindcast_s;
   for (int k = 1; k <= steps; ++k) {
     auto r = out.channels.col(k - 1);
     swing(phi + omega * k * dt_s, omega, r);  // (4)
@@ -227,7 +235,7 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
     out.heading_rad(k - 1) = psi;
     out.position_sd_m(k - 1) = floor_sd_per_s * k * dt_s;  // (5)
     out.heading_sd_rad(k - 1) = heading_sd_per_s * k * dt_s;
-    out.height_sd_m(k - 1) = std::sqrt(height_s2_);
+    out.height_sd_m(k - 1) = height_abs_ / kAbsPerSd;
   }
 }
 

@@ -101,14 +101,13 @@ TEST(RootTracker, APersonWhoSwaysTwiceAsMuchAsTheModelIsForecastSo) {
   RootTracker tracker(swaying_model(), RootTrackerConfig{});
   // Along +Z at the model's 1.5 m/s, swaying 0.2 sin(phi) m/s at phase phi = omega t.
   Eigen::Vector3d x(0, 0.9, 0);
-  auto pose_at = [&](double t) { return facing(x, 0.0); };
   const double dt = 1.0 / kRateHz;
   std::vector<Eigen::Vector3d> path;
   for (int i = 0; i < 10 * 60 + 31; ++i) {
     const double t = i * dt;
     x += Eigen::Vector3d(0.2 * std::sin(kOmega * t), 0, 1.5) * dt;
     path.push_back(x);
-    if (i <= 10 * 60) tracker.observe(t, pose_at(t), kOmega * t, kOmega);
+    if (i <= 10 * 60) tracker.observe(t, facing(x, 0.0), kOmega * t, kOmega);
   }
   RootForecast f;
   tracker.forecast(kOmega * 10.0, kOmega, 30, dt, f);

@@ -24,11 +24,12 @@
 ///   (5) std        from the tracker's own hindcasts: each pose against what (4) made H s
 ///                  before it said of it (its means, and the swing the person showed since,
 ///                  along the travel heading), e = floor(x_t - x_{t-H}) - that (and of the
-///                  heading), their mean squares s2 followed as in (3). Then the floor std
-///                  sqrt(s2 / 2) k dt / H per axis and the heading's sqrt(s2_psi) k dt / H:
-///                  a speed or turn error persists over half a second, so it grows with k.
-///                  The height's: the spread of its residual about (3)'s mean and swing.
-///                  Until a hindcast exists, the model's frame noise as a persistent error.
+///                  heading, and of the height), their mean absolute values m|e| followed
+///                  as in (3), the model's frame noise counting as the first. The std is
+///                  sqrt(pi / 2) m|e| (a normal's), the floor's per axis and the heading's
+///                  scaled by k dt / H: a speed or turn error persists over half a second,
+///                  so it grows with k. Not the root mean square: the misses' tails are
+///                  heavier than a normal's, and +-2 of it covers 99 % of them.
 ///   (6) gains      how much of the model's swing this person shows, per channel:
 ///                  g = <s, c_t - means> / <s, s>, both followed as in (3) from the model's
 ///                  own swing power (g = 1), clamped to [0, 2]. A person's own sway and bob.
@@ -125,7 +126,7 @@ class RootTracker {
   Eigen::VectorXd mean_, offset_, swing_;  // kRootMotionChannels: m of (3) (height, pitch, roll), o, work space
   Eigen::VectorXd swing_power_, swing_xy_, swing_xx_, gain_;  // (6): the prior, the sums, g
   Eigen::Matrix3d previous_orientation_ = Eigen::Matrix3d::Identity();
-  double floor_s2_ = 0.0, heading_s2_ = 0.0, height_s2_ = 0.0;  // (5), m^2 and rad^2 over H; m^2
+  double floor_abs_ = 0.0, heading_abs_ = 0.0, height_abs_ = 0.0;  // (5): mean |miss| over H, m per axis, rad, m
 };
 
 }  // namespace phasecast
