@@ -109,6 +109,7 @@ find_package(benchmark REQUIRED)
 add_executable(phasecast_bench bench/bench_estimator.cpp)
 target_link_libraries(phasecast_bench PRIVATE phasecast_training benchmark::benchmark phasecast_warnings)
 target_include_directories(phasecast_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(phasecast_bench PRIVATE PHASECAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 set_target_properties(phasecast_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/bench)
 
 # The developer scripts (tools/*.sh): they parse, crossval.sh answers --help, bench.sh runs.

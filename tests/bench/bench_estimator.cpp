@@ -4,6 +4,9 @@
 
 #include <map>
 
+#include <filesystem>
+
+#include "phasecast/body_forecast.h"
 #include "phasecast/estimator.h"
 #include "phasecast/offline.h"
 #include "phasecast/training.h"
@@ -71,6 +74,45 @@ BENCHMARK(BM_UpdateAndForecast)
     ->Args({2, 64, 30})
     ->Args({4, 128, 30})
     ->Unit(benchmark::kMicrosecond);
+
+/// The shipped model (J = 4, C = 64, the CMU skeleton of 38 joints, root motion) on its
+/// own mean cycle, walking ahead at 1.4 m/s: update with the root pose, then the angles,
+/// the root and every joint's position with their std over `steps` steps.
+void BM_UpdateAndForecast3D(benchmark::State& state) {
+  const int steps = static_cast<int>(state.range(0));
+  const auto model =
+      std::make_shared<const Model>(load_model(std::filesystem::path(PHASECAST_SOURCE_DIR) / "config/default.pcm"));
+  const auto table = std::make_shared<const BasisTable>(*model);
+  Estimator est(model, table);
+  BodyForecaster body(*model);
+  const Eigen::MatrixXd y = stream(*model);
+  Forecast f;
+  RootForecast root;
+  BodyForecast positions;
+  long k = 0;
+  auto pose_at = [&](long frame) {
+    RootPose p;
+    p.position_m = Eigen::Vector3d(0.0, 0.95, 1.4 * static_cast<double>(frame) / 60.0);
+    return p;
+  };
+  for (int warm = 0; warm < 120; ++warm, ++k) {
+    const RootPose p = pose_at(k);
+    est.update(k / 60.0, y.col(k % 600), &p);
+  }
+  for (auto _ : state) {
+    const RootPose p = pose_at(k);
+    est.update(k / 60.0, y.col(k % 600), &p);
+    est.forecast(steps, 1.0 / 60.0, f);
+    est.forecast_root(steps, 1.0 / 60.0, root);
+    body.forecast(f, root, positions);
+    benchmark::DoNotOptimize(positions.position_m.data());
+    ++k;
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.SetLabel("J=4 C=64 D=" + std::to_string(model->channel_count()) + " joints=" + std::to_string(body.joints()) +
+                 " steps=" + std::to_string(steps));
+}
+BENCHMARK(BM_UpdateAndForecast3D)->Arg(30)->Arg(5)->Unit(benchmark::kMicrosecond);
 
 void BM_UpdateOnly(benchmark::State& state) {
   const auto model = model_for(4, 64);

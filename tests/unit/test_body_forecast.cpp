@@ -64,7 +64,8 @@ TEST(BodyForecast, APlacedFrameIsWhereTheWholeSkeletonsKinematicsPutsIt) {
   const Eigen::VectorXd angles = values.tail(5);
   Eigen::Matrix3Xd placed;
   body.place(angles, root_pose_of(s, values), placed);
-  EXPECT_LT((placed - whole.positions_m).cwiseAbs().maxCoeff(), 1e-12) << placed << "\nvs\n" << whole.positions_m;
+  // Single-precision sines: within 1e-7 of a bone length.
+  EXPECT_LT((placed - whole.positions_m).cwiseAbs().maxCoeff(), 1e-7) << placed << "\nvs\n" << whole.positions_m;
 }
 
 TEST(BodyForecast, TheRootOrientationOfAHeadingAndTiltGivesThemBack) {

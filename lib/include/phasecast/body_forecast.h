@@ -25,6 +25,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <memory>
 #include <string>
 #include <vector>
@@ -68,22 +69,44 @@ class BodyForecaster {
   void place(const Eigen::Ref<const Eigen::VectorXd>& angles_deg, const RootPose& pose, Eigen::Matrix3Xd& out_m);
 
  private:
-  /// The skeleton's channel values of a frame of the model's angles, FK into pose_, and
-  /// M = W W_0^T for the body root's orientation W.
+  /// The body root's subtree as forward kinematics needs it, compiled once (skeleton.h):
+  /// joint p's world rotation is W_parent A_p R_1 R_2 .. B_p, A_p = Q_p C_p, B_p = C_p^T.
+  struct ChainJoint {
+    int parent = -1;  // in the chain; -1 for the body root
+    Eigen::Matrix3d pre = Eigen::Matrix3d::Identity(), post = Eigen::Matrix3d::Identity();
+    Eigen::Vector3d offset_m = Eigen::Vector3d::Zero();  // t_p at rest
+    std::array<int, 3> translation{-1, -1, -1};          // model channel of tx, ty, tz, or -1
+    int first_rotation = 0, rotations = 0;               // into rotations_
+    int subtree_end = 0;                                 // in the chain
+  };
+  struct ChainRotation {
+    Axis axis = Axis::x;
+    int joint = 0;         // in the chain
+    int channel = -1;      // model channel, or -1: at rest
+    double rest_deg = 0.0;
+  };
+  void compile(const Model& model);
+  /// (1)-(3) for one frame: the model's angles (`angles_deg(d)`, NaN: rest) with the body
+  /// root at (X, W): every joint's world position into x_m_, every rotation's world axis
+  /// into axis_.
   template <typename Angles>
-  void pose_at(const Angles& angles_deg, const Eigen::Matrix3d& orientation, Eigen::Matrix3d& rotate);
-  /// (4)'s first term for one step: the angles' variance along each world axis into `var`.
-  void angle_variance(const float* sd_deg, const Eigen::Matrix3d& rotate, Eigen::Matrix3Xd& var) const;
+  void place_frame(const Angles& angles_deg, const Eigen::Vector3d& X, const Eigen::Matrix3d& W);
+  /// (4)'s first term for the frame place_frame placed: the angles' variance along each
+  /// world axis into var_.
+  void angle_variance(const float* sd_deg);
 
   std::shared_ptr<const Skeleton> skeleton_;
   RootFrame frame_;                 // the model's axes on this skeleton's body root
-  int first_ = 0, end_ = 0;         // the joints given: [first_, end_)
   std::vector<std::string> names_;  // P
-  std::vector<int> channel_of_;     // D: the skeleton channel of model channel d, -1 where none is moved
+  int channels_ = 0;                // D
+  std::vector<ChainJoint> chain_;   // P
+  std::vector<ChainRotation> rotations_;
+  double length_unit_m_ = 1.0;
   // Work space (no allocation per forecast).
-  Eigen::VectorXd values_;          // the skeleton's channels
-  SkeletonPose pose_;
-  Eigen::Matrix3Xd var_;            // 3 x P
+  Eigen::ArrayXf angle_rad_, sin_, cos_;  // per rotation
+  Eigen::Matrix3Xd x_m_, axis_;           // 3 x P positions; 3 x rotations world axes
+  std::vector<Eigen::Matrix3d> rotation_; // P world rotations
+  Eigen::Matrix3Xd var_;                  // 3 x P
 };
 
 }  // namespace phasecast
