@@ -4,7 +4,7 @@ find_package(tomlplusplus REQUIRED)
 find_package(Threads REQUIRED)
 
 # Everything but main(), so the tests can drive the stream logic and the config.
-add_library(phasecastd_core STATIC src/config.cpp src/control.cpp src/gatekeeper.cpp src/model_loader.cpp src/streams.cpp src/server.cpp
+add_library(phasecastd_core STATIC src/config.cpp src/control.cpp src/gatekeeper.cpp src/model_loader.cpp src/streams.cpp src/outputs.cpp src/server.cpp
             src/pipeline.cpp)
 target_include_directories(phasecastd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(phasecastd_core PUBLIC phasecast phasecast_proto cppzmq spdlog::spdlog Threads::Threads

@@ -48,7 +48,7 @@ target_link_libraries(phasecast_proto_tests PRIVATE phasecast_proto msgpackc-cxx
 gtest_discover_tests(phasecast_proto_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
 # The daemon's stream logic and configuration (no sockets).
-add_executable(phasecast_daemon_tests daemon/test_streams.cpp daemon/test_model_loader.cpp daemon/test_gatekeeper.cpp)
+add_executable(phasecast_daemon_tests daemon/test_streams.cpp daemon/test_outputs.cpp daemon/test_model_loader.cpp daemon/test_gatekeeper.cpp)
 target_link_libraries(phasecast_daemon_tests PRIVATE phasecastd_core msgpackc-cxx GTest::gtest_main phasecast_warnings)
 target_compile_definitions(phasecast_daemon_tests PRIVATE PHASECAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(phasecast_daemon_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)

@@ -1,6 +1,9 @@
 #include "config.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <algorithm>
 #include <toml++/toml.h>
 
 #include <charconv>
@@ -80,6 +83,25 @@ Setter path_list(std::vector<std::filesystem::path> DaemonConfig::*field) {
   };
 }
 
+/// A list of strings: one string or an array of them.
+Setter text_list(std::vector<std::string> DaemonConfig::*field) {
+  return [field](const toml::node& n, DaemonConfig& c, const std::filesystem::path&) -> std::string {
+    std::vector<std::string> items;
+    if (const toml::array* a = n.as_array()) {
+      for (const toml::node& item : *a) {
+        if (!item.is_string()) return "must be a string or an array of strings";
+        items.push_back(*item.value<std::string>());
+      }
+    } else if (n.is_string()) {
+      items.push_back(*n.value<std::string>());
+    } else {
+      return "must be a string or an array of strings";
+    }
+    c.*field = std::move(items);
+    return {};
+  };
+}
+
 const std::map<std::string, std::map<std::string, Setter>>& schema() {
   static const std::map<std::string, std::map<std::string, Setter>> s = {
       {"endpoints",
@@ -90,7 +112,10 @@ const std::map<std::string, std::map<std::string, Setter>>& schema() {
        {{"path", file_path(&DaemonConfig::model_path)},
         {"dir", file_path(&DaemonConfig::models_dir)},
         {"preset", text(&DaemonConfig::preset)}}},
-      {"forecast", {{"horizon_s", number(&DaemonConfig::horizon_s)}}},
+      {"forecast",
+       {{"horizon_s", number(&DaemonConfig::horizon_s)},
+        {"outputs", text_list(&DaemonConfig::outputs)},
+        {"steps", number(&DaemonConfig::steps)}}},
       {"streams",
        {{"idle_timeout_s", number(&DaemonConfig::idle_timeout_s)},
         {"max_streams", number(&DaemonConfig::max_streams)},
@@ -174,6 +199,11 @@ void DaemonConfig::validate() const {
     fail("model.preset", "must be 'default' or 'paper'");
   if (!(horizon_s > 0.0 && horizon_s <= 10.0))
     fail("forecast.horizon_s", "must be in (0, 10] seconds");
+  if (outputs.empty()) fail("forecast.outputs", fmt::format("must name at least one of {}", fmt::join(output_names(), ", ")));
+  for (const std::string& o : outputs)
+    if (std::find(output_names().begin(), output_names().end(), o) == output_names().end())
+      fail("forecast.outputs", fmt::format("names '{}', not one of {}", o, fmt::join(output_names(), ", ")));
+  if (steps < 0 || steps > 10000) fail("forecast.steps", "must be in [0, 10000] (0: every frame of the horizon)");
   try {  // the [estimator] keys: the engine's own range checks, one place for them
     estimator().validate();
   } catch (const Error& e) {
@@ -259,6 +289,15 @@ std::string DaemonConfig::spdlog_levels() {
   return "trace, debug, info, warn, error, critical, off";
 }
 
+const std::vector<std::string>& DaemonConfig::output_names() {
+  static const std::vector<std::string> names = {"angles", "root", "positions", "positions_std"};
+  return names;
+}
+
+bool DaemonConfig::outputs_has(std::string_view name) const {
+  return std::find(outputs.begin(), outputs.end(), name) != outputs.end();
+}
+
 std::string DaemonConfig::to_toml() const {
   std::ostringstream o;
   o << "[endpoints]\n"
@@ -268,7 +307,8 @@ std::string DaemonConfig::to_toml() const {
     << fmt::format("path = \"{}\"\n{}dir = \"{}\"\npreset = \"{}\"\n", model_path.string(),
                    models_dir.empty() ? "# " : "", models_dir.string(), preset)
     << "\n[forecast]\n"
-    << fmt::format("horizon_s = {}\n", horizon_s) << "\n[estimator]\n"
+    << fmt::format("horizon_s = {}\noutputs = [\"{}\"]\nsteps = {}\n", horizon_s, fmt::join(outputs, "\", \""), steps)
+    << "\n[estimator]\n"
     << [&] {
          // A setting not overridden is the preset's: shown commented out, with its value.
          const EstimatorConfig preset_values = EstimatorConfig::preset(parse_preset(preset));

@@ -8,6 +8,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <variant>
 #include <vector>
 
@@ -28,6 +29,12 @@ struct DaemonConfig {
   std::string preset = "default";    ///< estimator preset: default or paper
   // [forecast]
   double horizon_s = 0.5;  ///< forecast horizon; steps = round(horizon * model rate)
+  /// What a forecast carries (docs/protocol.md, "3D forecasts"): any of kOutputs. Root and
+  /// positions need a model with a skeleton and root motion; with another they are left out.
+  std::vector<std::string> outputs = {"angles", "root"};
+  int steps = 0;  ///< steps published over the horizon (0: every frame of it); must divide those
+  static const std::vector<std::string>& output_names();  ///< angles, root, positions, positions_std
+  bool outputs_has(std::string_view name) const;
   // [estimator] overrides of the preset by setting name (phasecast/estimator/settings.h:
   // "forgetting", "change.frames", ...); a setting not named keeps the preset's value
   using EstimatorValue = std::variant<bool, std::int64_t, double>;

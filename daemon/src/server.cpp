@@ -177,6 +177,7 @@ proto::DaemonStatus Server::gather_status(bool expire) {
   total.uptime_s = std::chrono::duration<double>(Clock::now() - started_).count();
   total.model = model_->path.string();
   total.channels = model_->model->channels;
+  total.joints = model_->outputs.joints;
   total.rss_bytes = resident_bytes();
   total.threads = static_cast<int>(workers_.size());
   total.max_streams = static_cast<std::uint64_t>(config_.max_streams);

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
 
 #include "phasecast/error.h"
@@ -87,6 +88,27 @@ const char* to_string(Drop d) {
   return "unknown";
 }
 
+namespace {
+
+/// One forecast's encoding for a stream id of 64 characters, every output configured.
+std::size_t forecast_size(const ServingModel& m) {
+  const Outputs& o = m.outputs;
+  const auto n = static_cast<std::size_t>(o.steps);
+  const auto D = o.angles ? static_cast<std::size_t>(m.model->channel_count()) : std::size_t{0};
+  const std::vector<float> angles(D * n, 0.0f), root3(o.root ? 3 * n : 0, 0.0f), root1(o.root ? n : 0, 0.0f);
+  const std::vector<float> xyz(3 * n * o.joints.size(), 0.0f);
+  const std::vector<double> style(static_cast<std::size_t>(m.model->style_count()), 0.0), q(D, 0.0);
+  proto::ForecastView v{std::string(64, 's'), 0, 0.0, o.dt_s, o.steps, static_cast<int>(D), angles, angles, 0.0, 0.0,
+                        style, "tracking", q, root3, root3, root1, root1, static_cast<int>(o.joints.size()),
+                        o.positions ? std::span<const float>(xyz) : std::span<const float>(),
+                        o.positions_std ? std::span<const float>(xyz) : std::span<const float>()};
+  std::vector<std::uint8_t> encoded;
+  proto::encode_forecast(v, encoded);
+  return encoded.size();
+}
+
+}  // namespace
+
 std::shared_ptr<const ServingModel> ServingModel::load(const std::filesystem::path& path,
                                                        const DaemonConfig& config, bool follow_symlink) {
   auto m = std::make_shared<ServingModel>();
@@ -102,14 +124,8 @@ std::shared_ptr<const ServingModel> ServingModel::load(const std::filesystem::pa
   for (int d = 0; d < m->model->channel_count(); ++d)
     m->channel_index.emplace(m->model->channels[d], d);
   m->angles = reference_angles_of(*m->model);
-  const auto D = static_cast<std::size_t>(m->model->channel_count()), cells = D * static_cast<std::size_t>(m->steps);
-  const std::vector<float> zeros(cells, 0.0f);
-  const std::vector<double> style(static_cast<std::size_t>(m->model->style_count()), 0.0), q(D, 0.0);
-  std::vector<std::uint8_t> encoded;
-  proto::encode_forecast({std::string(64, 's'), 0, 0.0, m->dt_s, m->steps, static_cast<int>(D), zeros, zeros, 0.0,
-                          0.0, style, "tracking", q},
-                         encoded);
-  m->forecast_bytes = encoded.size();
+  m->outputs = Outputs::resolve(config, *m->model, m->steps, m->dt_s, path.string());
+  m->forecast_bytes = forecast_size(*m);
   return m;
 }
 
@@ -160,6 +176,8 @@ struct StreamTable::Stream {
   Estimator estimator;
   Eigen::VectorXd q;  // D, model order, degrees
   Forecast forecast;
+  BodyBuffers body;   // the root and joint forecasts (forecast.outputs)
+  RootPose root;      // the frame's, when it has one
   bool has_last = false;
   std::uint64_t last_seq = 0;
   double last_t = 0.0;
@@ -180,7 +198,15 @@ StreamTable::StreamTable(std::shared_ptr<const ServingModel> model, const Daemon
                          std::shared_ptr<StreamBudget> budget)
     : model_(std::move(model)),
       config_(config),
-      budget_(budget ? std::move(budget) : std::make_shared<StreamBudget>(config)) {}
+      budget_(budget ? std::move(budget) : std::make_shared<StreamBudget>(config)) {
+  make_body();
+}
+
+void StreamTable::make_body() {
+  const Outputs& o = model_->outputs;
+  if (o.positions || o.positions_std) body_.emplace(*model_->model);
+  else body_.reset();
+}
 StreamTable::~StreamTable() {
   if (budget_) budget_->give_back(streams_.size());  // a moved-from table has none
 }
@@ -359,8 +385,7 @@ Outcome StreamTable::update(Stream& s, const proto::PoseFrame& f, bool created_n
   if (!map_channels(s, f, why))
     return reject(f.channels ? Drop::kChannelMismatch : Drop::kWrongChannelCount, std::move(why));
   try {
-    s.estimator.update(f.t, s.q);
-    s.estimator.forecast(model_->steps, model_->dt_s, s.forecast);
+    forecast(s, f);
   } catch (const std::exception& e) {
     // Not reachable by any input we know of (the checks above cover the estimator's);
     // if it happens, the stream starts over rather than carry a half-updated state.
@@ -375,6 +400,21 @@ Outcome StreamTable::update(Stream& s, const proto::PoseFrame& f, bool created_n
   ++s.frames;
   s.error.clear();
   return Outcome{true, Drop::kCount, {}, {}};
+}
+
+void StreamTable::forecast(Stream& s, const proto::PoseFrame& f) {
+  if (f.root) {  // the wire's quaternion is x, y, z, w; Eigen's constructor takes w first
+    const auto& q = f.root->quat_xyzw;
+    s.root.position_m = Eigen::Vector3d(f.root->position_m[0], f.root->position_m[1], f.root->position_m[2]);
+    s.root.orientation = Eigen::Quaterniond(q[3], q[0], q[1], q[2]).toRotationMatrix();
+  }
+  s.estimator.update(f.t, s.q, f.root ? &s.root : nullptr);
+  const Outputs& o = model_->outputs;
+  s.estimator.forecast(o.steps, o.dt_s, s.forecast);
+  if (!o.any_3d()) return;
+  s.estimator.forecast_root(o.steps, o.dt_s, s.body.root);
+  s.body.copy_root(static_cast<int>(model_->model->root_motion->frame.up));
+  if (body_) body_->forecast(s.forecast, s.body.root, s.body.body);
 }
 
 StreamTable::Order StreamTable::order_of(Stream& s, const proto::PoseFrame& f) const {
@@ -409,17 +449,18 @@ void StreamTable::restart(Stream& s, const proto::PoseFrame& f) {
 void StreamTable::publish(Stream& s, const proto::PoseFrame& f, std::string& topic_out,
                           std::vector<std::uint8_t>& payload_out) {
   const Forecast& fc = s.forecast;
-  const auto cells = static_cast<std::size_t>(fc.mean.size());
+  const Outputs& o = model_->outputs;
+  const auto cells = o.angles ? static_cast<std::size_t>(fc.mean.size()) : std::size_t{0};
   const Eigen::VectorXd& w = s.estimator.style();
-  proto::encode_forecast(
-      proto::ForecastView{
-          s.id, f.seq, f.t, fc.dt_s, static_cast<int>(fc.mean.cols()),
-          static_cast<int>(fc.mean.rows()), std::span<const float>(fc.mean.data(), cells),
-          std::span<const float>(fc.std.data(), cells), s.estimator.phase(), s.estimator.omega(),
-          std::span<const double>(w.data(), static_cast<std::size_t>(w.size())),
-          to_string(s.estimator.status()),
-          std::span<const double>(s.q.data(), static_cast<std::size_t>(s.q.size()))},
-      payload_out);
+  proto::ForecastView view{s.id, f.seq, f.t, o.dt_s, static_cast<int>(fc.mean.cols()),
+                           o.angles ? static_cast<int>(fc.mean.rows()) : 0, std::span<const float>(fc.mean.data(), cells),
+                           std::span<const float>(fc.std.data(), cells), s.estimator.phase(), s.estimator.omega(),
+                           std::span<const double>(w.data(), static_cast<std::size_t>(w.size())),
+                           to_string(s.estimator.status()),
+                           std::span<const double>(s.q.data(), o.angles ? static_cast<std::size_t>(s.q.size()) : 0),
+                           {}, {}, {}, {}, 0, {}, {}};
+  add_3d(o, s.body, view);
+  proto::encode_forecast(view, payload_out);
   topic_out.assign("forecast/").append(s.id);
   ++s.forecasts;
   ++forecasts_out_;
@@ -434,6 +475,7 @@ bool StreamTable::reset(const std::string& stream) {
 
 void StreamTable::set_model(std::shared_ptr<const ServingModel> model) {
   model_ = std::move(model);
+  make_body();
   for (auto& [id, s] : streams_) {
     auto fresh = std::make_unique<Stream>(*model_, id);
     fresh->has_last = s->has_last;

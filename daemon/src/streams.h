@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -19,6 +20,7 @@
 #include <vector>
 
 #include "config.h"
+#include "outputs.h"
 #include "phasecast/basis.h"
 #include "phasecast/estimator.h"
 #include "phasecast/model.h"
@@ -70,6 +72,7 @@ struct ServingModel {
   EstimatorConfig estimator;
   int steps = 0;                                       ///< forecast steps: horizon * rate
   double dt_s = 0.0;                                   ///< seconds per step: 1 / rate
+  Outputs outputs;                                     ///< what a forecast carries, and its steps
   std::unordered_map<std::string, int> channel_index;  ///< name -> model channel
   ReferenceAngles angles;                              ///< sources send file angles; the model's are these
   std::size_t forecast_bytes = 0;                      ///< one forecast's encoding, for a stream id of 64 characters
@@ -183,6 +186,8 @@ class StreamTable {
   /// The frame's update and forecast on a stream that exists (`published`: publish() encodes
   /// it next), or the drop that rejects the frame.
   Outcome update(Stream& s, const proto::PoseFrame& f, bool created_now, Clock::time_point now);
+  /// The estimator's update on the frame, then the forecast's outputs (forecast.outputs).
+  void forecast(Stream& s, const proto::PoseFrame& f);
   /// The stream's latest forecast, encoded into payload_out with its topic.
   void publish(Stream& s, const proto::PoseFrame& f, std::string& topic_out, std::vector<std::uint8_t>& payload_out);
 
@@ -197,6 +202,8 @@ class StreamTable {
   // Ids without a stream whose frames wait in the slow lane, and how many (lane_of).
   std::unordered_map<std::string, int, IdHash, std::equal_to<>> unborn_;
   proto::PoseDecoder decoder_;  // reused for every frame: decoding allocates nothing
+  std::optional<BodyForecaster> body_;  // with positions published: one per table, its work space shared
+  void make_body();                     // body_ for model_
   DropCounts drops_{};
   std::uint64_t frames_in_ = 0, forecasts_out_ = 0, created_ = 0, expired_ = 0, restarts_ = 0, out_of_range_ = 0;
   struct RecentDrop {  // the latest drops, for status (proto::DaemonStatus::recent_drops)

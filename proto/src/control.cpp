@@ -57,12 +57,13 @@ void pack_counts(Packer& pk, const char* key, const std::map<std::string, std::u
 }
 
 void pack_status(Packer& pk, const DaemonStatus& s) {
-  pk.pack_map(19);
+  pk.pack_map(19 + !s.joints.empty());
   field(pk, "v", kVersion);
   field(pk, "uptime_s", s.uptime_s);
   field(pk, "rss_bytes", s.rss_bytes);
   field(pk, "model", s.model);
   field(pk, "channels", s.channels);
+  if (!s.joints.empty()) field(pk, "joints", s.joints);
   field(pk, "threads", s.threads);
   field(pk, "frames_in", s.frames_in);
   field(pk, "forecasts_out", s.forecasts_out);
@@ -154,6 +155,7 @@ Decoded<DaemonStatus> read_status(Reader& r) {
   if (r.map.find("rss_bytes")) s.rss_bytes = r.uint("rss_bytes");
   s.model = r.str("model");
   s.channels = optional_strings(r.map.find("channels"));
+  s.joints = optional_strings(r.map.find("joints"));
   s.threads = static_cast<int>(r.uint("threads"));
   s.frames_in = r.uint("frames_in");
   s.forecasts_out = r.uint("forecasts_out");

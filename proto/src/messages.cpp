@@ -1,6 +1,7 @@
 // The pose and forecast messages, their topics and the decode errors (docs/protocol.md).
 #include <cmath>
 #include <memory>
+#include <tuple>
 
 #include "codec.h"
 
@@ -55,6 +56,41 @@ std::string_view pose_topic_stream(std::string_view topic) {
 }
 std::string forecast_topic(std::string_view stream) { return "forecast/" + std::string(stream); }
 
+namespace {
+
+/// `n` numbers of the array `o` into `out`, or why not.
+std::optional<Rejection> fixed_numbers(const msgpack::object* o, const char* key, double* out, std::size_t n) {
+  if (!o || o->type != msgpack::type::ARRAY || o->via.array.size != n)
+    return reject(DecodeError::kWrongType, std::string("'root.") + key + "' must be an array of " + std::to_string(n) + " numbers");
+  for (std::size_t i = 0; i < n; ++i)
+    if (!as_number(o->via.array.ptr[i], out[i]) || !std::isfinite(out[i]))
+      return reject(DecodeError::kNonFinite, std::string("'root.") + key + "' must hold finite numbers");
+  return std::nullopt;
+}
+
+constexpr double kMaxQuaternionNormError = 0.01;  // a unit quaternion sent in float32 is within 1e-6
+
+/// A pose frame's `root` (absent: none), its quaternion normalised; or why it is refused.
+std::optional<Rejection> read_root(const msgpack::object* o, std::optional<RootWire>& root) {
+  root.reset();
+  if (!o) return std::nullopt;
+  auto view = MapView::of(*o);
+  if (std::holds_alternative<Rejection>(view)) return reject(DecodeError::kWrongType, "'root' must be a map");
+  const MapView& m = std::get<MapView>(view);
+  RootWire w;
+  if (auto e = fixed_numbers(m.find("position_m"), "position_m", w.position_m.data(), 3)) return e;
+  if (auto e = fixed_numbers(m.find("quat_xyzw"), "quat_xyzw", w.quat_xyzw.data(), 4)) return e;
+  const double norm = std::sqrt(w.quat_xyzw[0] * w.quat_xyzw[0] + w.quat_xyzw[1] * w.quat_xyzw[1] +
+                                w.quat_xyzw[2] * w.quat_xyzw[2] + w.quat_xyzw[3] * w.quat_xyzw[3]);
+  if (!(std::abs(norm - 1.0) <= kMaxQuaternionNormError))
+    return reject(DecodeError::kBadValue, "'root.quat_xyzw' must be a unit quaternion, its norm is " + std::to_string(norm));
+  for (double& c : w.quat_xyzw) c /= norm;
+  root = w;
+  return std::nullopt;
+}
+
+}  // namespace
+
 struct PoseDecoder::Scratch {
   msgpack::zone zone;
 };
@@ -80,6 +116,7 @@ std::optional<Rejection> PoseDecoder::decode(std::string_view topic,
     for (size_t i = 0; i < f.q.size(); ++i)
       if (std::isinf(f.q[i]))
         return reject(DecodeError::kNonFinite, "q[" + std::to_string(i) + "] is infinite");
+    if (auto e = read_root(r.map.find("root"), f.root)) return e;
     const auto* ch = r.map.find("channels");
     if (!ch) {  // keep the names' memory for the next frame that has them
       if (f.channels) spare_names_ = std::move(*f.channels);
@@ -113,15 +150,50 @@ Decoded<PoseFrame> decode_pose(std::string_view topic, std::span<const std::uint
 
 std::vector<std::uint8_t> encode_pose(const PoseFrame& f) {
   return packed([&](Packer& pk) {
-    pk.pack_map(f.channels ? 6 : 5);
+    pk.pack_map(5 + f.channels.has_value() + f.root.has_value());
     field(pk, "v", kVersion);
     field(pk, "stream", f.stream);
     field(pk, "seq", f.seq);
     field(pk, "t", f.t);
     field(pk, "q", f.q);
     if (f.channels) field(pk, "channels", *f.channels);
+    if (f.root) {
+      pk.pack(std::string_view("root"));
+      pk.pack_map(2);
+      field(pk, "position_m", std::vector<double>(f.root->position_m.begin(), f.root->position_m.end()));
+      field(pk, "quat_xyzw", std::vector<double>(f.root->quat_xyzw.begin(), f.root->quat_xyzw.end()));
+    }
   });
 }
+
+namespace {
+
+/// The forecast's optional 3D blocks, where present.
+void read_3d(Reader& r, ForecastMessage& m) {
+  for (auto [key, out] : {std::pair{"root_position", &m.root_position}, {"root_position_std", &m.root_position_std},
+                          {"root_heading", &m.root_heading}, {"root_heading_std", &m.root_heading_std},
+                          {"position", &m.position}, {"position_std", &m.position_std}})
+    if (r.map.find(key)) r.numbers_into(key, *out);
+  if (r.map.find("p")) m.p = static_cast<int>(r.uint("p"));
+}
+
+/// Each 3D block present holds what n and p say.
+Decoded<ForecastMessage> check_3d(ForecastMessage& m) {
+  const auto n = static_cast<std::size_t>(m.n), joints = static_cast<std::size_t>(m.p);
+  for (auto [key, v, size] : {std::tuple{"root_position", &m.root_position, 3 * n},
+                              {"root_position_std", &m.root_position_std, 3 * n},
+                              {"root_heading", &m.root_heading, n},
+                              {"root_heading_std", &m.root_heading_std, n},
+                              {"position", &m.position, 3 * n * joints},
+                              {"position_std", &m.position_std, 3 * n * joints}})
+    if (!v->empty() && v->size() != size)
+      return reject(DecodeError::kBadValue, std::string("'") + key + "' must hold " + std::to_string(size) +
+                                                " values (n = " + std::to_string(n) + ", p = " + std::to_string(joints) +
+                                                "), it holds " + std::to_string(v->size()));
+  return std::move(m);
+}
+
+}  // namespace
 
 Decoded<ForecastMessage> decode_forecast(std::string_view topic,
                                          std::span<const std::uint8_t> payload,
@@ -142,19 +214,23 @@ Decoded<ForecastMessage> decode_forecast(std::string_view topic,
         m.style = r.numbers<double>("style");
         m.status = r.str("status");
         if (r.map.find("q")) m.observed = r.numbers<double>("q");
+        read_3d(r, m);
         if (r.error) return *r.error;
         const auto cells = static_cast<std::size_t>(m.n) * static_cast<std::size_t>(m.d);
         if (m.mean.size() != cells || m.std.size() != cells)
           return reject(DecodeError::kBadValue,
                         "'mean' and 'std' must hold n * d = " + std::to_string(cells) + " values");
-        return m;
+        return check_3d(m);
       });
 }
 
 void encode_forecast(const ForecastView& m, std::vector<std::uint8_t>& out) {
   ByteSink sink(out);
   Packer pk(sink);
-  pk.pack_map(14);
+  const std::size_t blocks = !m.root_position.empty() + !m.root_position_std.empty() + !m.root_heading.empty() +
+                             !m.root_heading_std.empty() + !m.position.empty() + !m.position_std.empty();
+  const bool joints = !m.position.empty() || !m.position_std.empty();
+  pk.pack_map(static_cast<uint32_t>(13 + !m.observed.empty() + blocks + joints));
   field(pk, "v", kVersion);
   field(pk, "stream", m.stream);
   field(pk, "seq", m.seq);
@@ -168,14 +244,20 @@ void encode_forecast(const ForecastView& m, std::vector<std::uint8_t>& out) {
   field(pk, "omega", m.omega);
   field(pk, "style", m.style);
   field(pk, "status", m.status);
-  field(pk, "q", m.observed);
+  if (!m.observed.empty()) field(pk, "q", m.observed);
+  for (auto [key, v] : {std::pair{"root_position", m.root_position}, {"root_position_std", m.root_position_std},
+                        {"root_heading", m.root_heading}, {"root_heading_std", m.root_heading_std},
+                        {"position", m.position}, {"position_std", m.position_std}})
+    if (!v.empty()) field(pk, key, v);
+  if (joints) field(pk, "p", m.p);
   sink.finish();
 }
 
 std::vector<std::uint8_t> encode_forecast(const ForecastMessage& m) {
   std::vector<std::uint8_t> out;
-  encode_forecast(ForecastView{m.stream, m.seq, m.t, m.dt, m.n, m.d, m.mean, m.std, m.phase,
-                               m.omega, m.style, m.status, m.observed},
+  encode_forecast(ForecastView{m.stream, m.seq, m.t, m.dt, m.n, m.d, m.mean, m.std, m.phase, m.omega, m.style,
+                               m.status, m.observed, m.root_position, m.root_position_std, m.root_heading,
+                               m.root_heading_std, m.p, m.position, m.position_std},
                   out);
   return out;
 }

@@ -206,13 +206,13 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
   Channels base = (base_means_.row(0) + omega * base_means_.row(1) + omega * omega * base_means_.row(2)).transpose();
   // The direction of travel: the cycle's mean heading carried on at its turn rate (the
   // heading psi itself swings with the pelvis; the travel does not).
-  double travel = psi, travel_dt = 0.0;
+  double travel = psi, travel_rate = 0.0;
   if (CycleMeans cycle; posed && cycle_means(0, omega, cycle)) {
     base(kForward) = cycle.forward_m_s;
     base(kLateral) = cycle.lateral_m_s;
     base(kYawRate) = cycle.turn_rad_s / kRadPerDeg;
     travel = cycle.heading_rad + cycle.turn_rad_s * (latest().t_s - cycle.time_s);
-    travel_dt = cycle.turn_rad_s * dt_s;
+    travel_rate = cycle.turn_rad_s;
   }
   if (seen_ > 0) base.tail<3>() = mean_.tail<3>();
   // The height from the latest pose's (a person's height above the floor is known to the
@@ -220,16 +220,23 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
   if (posed) base(kHeight) = latest().position_m(up) - latest().swing(kHeight);
   const double floor_sd_per_s = floor_abs_ / kAbsPerSd / cfg_.hindcast_s;  // (5), per axis
   const double heading_sd_per_s = heading_abs_ / kAbsPerSd / cfg_.hindcast_s;
+  // Integrated at the model's frame rate whatever the published step, so that the path
+  // at a step does not depend on how many steps are published.
+  const int sub = std::max(1, static_cast<int>(std::lround(dt_s * model_->rate_hz)));
+  const double h = dt_s / sub;
+  Channels r;
   for (int k = 1; k <= steps; ++k) {
-    auto r = out.channels.col(k - 1);
-    swing(phi + omega * k * dt_s, omega, r);  // (4)
-    r = r.cwiseProduct(gain_) + base;
-    psi += r(kYawRate) * kRadPerDeg * dt_s;
-    travel += posed && travel_dt != 0.0 ? travel_dt : r(kYawRate) * kRadPerDeg * dt_s;
-    // H(travel) [v_f, v_l]: forward is (cos, sin) on the floor's (a, b) axes, left is u x forward.
-    const double sf = std::sin(travel), cf = std::cos(travel);
-    x(a) += (cf * r(kForward) - sf * r(kLateral)) * dt_s;
-    x(b) += (sf * r(kForward) + cf * r(kLateral)) * dt_s;
+    for (int i = 1; i <= sub; ++i) {
+      swing(phi + omega * ((k - 1) * sub + i) * h, omega, r);  // (4)
+      r = r.cwiseProduct(gain_) + base;
+      psi += r(kYawRate) * kRadPerDeg * h;
+      travel += posed && travel_rate != 0.0 ? travel_rate * h : r(kYawRate) * kRadPerDeg * h;
+      // H(travel) [v_f, v_l]: forward is (cos, sin) on the floor's (a, b) axes, left is u x forward.
+      const double sf = std::sin(travel), cf = std::cos(travel);
+      x(a) += (cf * r(kForward) - sf * r(kLateral)) * h;
+      x(b) += (sf * r(kForward) + cf * r(kLateral)) * h;
+    }
+    out.channels.col(k - 1) = r;
     x(up) = r(kHeight);
     out.position_m.col(k - 1) = x;
     out.heading_rad(k - 1) = psi;

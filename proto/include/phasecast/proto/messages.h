@@ -9,6 +9,7 @@
 /// count) belong to the daemon.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -31,6 +32,13 @@ inline constexpr double kMaxAbsAngleDeg = 1e5;
 /// refused unread (`oversized`), so that decoding one costs little whatever it holds.
 inline constexpr std::size_t kMaxPoseValues = 4096;
 
+/// The body root's world pose a pose frame may carry (key `root`): the source's world
+/// frame, right-handed, with the model's up axis (Y for CMU and BVH captures).
+struct RootWire {
+  std::array<double, 3> position_m{};                   ///< `position_m`
+  std::array<double, 4> quat_xyzw{0.0, 0.0, 0.0, 1.0};  ///< `quat_xyzw`: body root to world, unit
+};
+
 /// Pose frame, topic `pose/<stream>`.
 struct PoseFrame {
   std::string stream;
@@ -38,6 +46,7 @@ struct PoseFrame {
   double t = 0.0;                     ///< capture time, seconds (source clock)
   std::vector<double> q;              ///< D joint angles, degrees; NaN = unobserved
   std::optional<std::vector<std::string>> channels;  ///< names, when the source sends them
+  std::optional<RootWire> root;       ///< the body root's pose, when the source sends it (normalised)
 };
 
 /// Forecast, topic `forecast/<stream>`; one per accepted pose frame.
@@ -58,6 +67,14 @@ struct ForecastMessage {
   /// used it (d values in the model's channel order, degrees, NaN = unobserved), so a
   /// subscriber can score forecasts and a recording of forecasts can be replayed.
   std::vector<double> observed;
+  // The 3D blocks (forecast.outputs), step-major, metres and radians; empty when not sent.
+  std::vector<float> root_position;      ///< `root_position`: n * 3, the body root's world position
+  std::vector<float> root_position_std;  ///< `root_position_std`: n * 3, its std per world axis
+  std::vector<float> root_heading;       ///< `root_heading`: n, about the up axis
+  std::vector<float> root_heading_std;   ///< `root_heading_std`: n
+  int p = 0;                             ///< `p`: joints per step (status `joints` names them)
+  std::vector<float> position;           ///< `position`: n * p * 3, every joint's world position
+  std::vector<float> position_std;       ///< `position_std`: n * p * 3, their std per world axis
 };
 
 /// Why a message was rejected; the daemon counts drops per reason.
@@ -140,7 +157,11 @@ struct ForecastView {
   double omega = 0.0;           ///< rad/s
   std::span<const double> style;
   std::string_view status;
-  std::span<const double> observed;  ///< d, degrees (float64, so a recording replays exactly)
+  std::span<const double> observed;  ///< d, degrees (float64, so a recording replays exactly); empty: no `q`
+  // The 3D blocks (ForecastMessage): an empty span leaves its key out.
+  std::span<const float> root_position, root_position_std, root_heading, root_heading_std;
+  int p = 0;
+  std::span<const float> position, position_std;
 };
 /// Encode into `out` (overwritten; a buffer that held a forecast of this size is reused
 /// as it is: no allocation, no clearing).
@@ -182,6 +203,7 @@ struct DaemonStatus {
   double uptime_s = 0.0;
   std::string model;            ///< path of the model being served
   std::vector<std::string> channels;  ///< its channel names: the order of `q`, `mean`, `std`
+  std::vector<std::string> joints;    ///< the joints of `position`, in order (empty: no positions served)
   int threads = 0;              ///< worker threads
   std::uint64_t frames_in = 0;  ///< pose messages received (good and bad)
   std::uint64_t forecasts_out = 0;
