@@ -243,6 +243,76 @@ TEST(Proto, ForecastRoundTripAndShapeCheck) {
   EXPECT_EQ(std::get<Rejection>(bad).reason, DecodeError::kBadValue);
 }
 
+TEST(Proto, APoseFramesRootRoundTripsNormalisedAndABadOneIsRefusedByName) {
+  PoseFrame f = frame();
+  f.root = RootWire{{1.5, 0.95, -2.0}, {0.0, 0.0, 0.70710678, 0.70710678}};
+  auto d = decode_pose(pose_topic(f.stream), encode_pose(f));
+  ASSERT_TRUE(std::holds_alternative<PoseFrame>(d)) << std::get<Rejection>(d).detail;
+  const PoseFrame& g = std::get<PoseFrame>(d);
+  ASSERT_TRUE(g.root.has_value());
+  EXPECT_EQ(g.root->position_m, f.root->position_m);
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(g.root->quat_xyzw[i], f.root->quat_xyzw[i], 1e-8);
+  EXPECT_FALSE(std::get<PoseFrame>(decode_pose(pose_topic(f.stream), encode_pose(frame()))).root) << "absent: none";
+  f.root->quat_xyzw = {0.0, 0.0, 0.0, 2.0};
+  expect_rejected(decode_pose(pose_topic(f.stream), encode_pose(f)), DecodeError::kBadValue, "root.quat_xyzw");
+  f.root->position_m[1] = std::numeric_limits<double>::infinity();
+  f.root->quat_xyzw = {0.0, 0.0, 0.0, 1.0};
+  expect_rejected(decode_pose(pose_topic(f.stream), encode_pose(f)), DecodeError::kNonFinite, "root.position_m");
+  const auto short_root = build(6, [](auto& pk) {
+    pk.pack("v"), pk.pack(1), pk.pack("stream"), pk.pack("s"), pk.pack("seq"), pk.pack(1), pk.pack("t"), pk.pack(0.5);
+    pk.pack("q"), pk.pack(std::vector<double>{1.0});
+    pk.pack("root");
+    pk.pack_map(2);
+    pk.pack("position_m"), pk.pack(std::vector<double>{1.0, 2.0});
+    pk.pack("quat_xyzw"), pk.pack(std::vector<double>{0.0, 0.0, 0.0, 1.0});
+  });
+  expect_rejected(decode_pose("pose/s", short_root), DecodeError::kWrongType, "'root.position_m' must be an array of 3");
+}
+
+TEST(Proto, AForecastsThreeDBlocksRoundTripAndAreOptional) {
+  ForecastMessage m;
+  m.stream = "s1";
+  m.n = 2;
+  m.d = 1;
+  m.mean = {1, 2};
+  m.std = {0.5f, 0.5f};
+  m.status = "tracking";
+  m.root_position = {0, 1, 2, 3, 4, 5};
+  m.root_position_std = {0.1f, 0.1f, 0.1f, 0.2f, 0.2f, 0.2f};
+  m.root_heading = {0.5f, 0.6f};
+  m.root_heading_std = {0.01f, 0.02f};
+  m.p = 2;
+  m.position.assign(12, 1.5f);
+  m.position_std.assign(12, 0.05f);
+  auto d = decode_forecast(forecast_topic("s1"), encode_forecast(m));
+  ASSERT_TRUE(std::holds_alternative<ForecastMessage>(d)) << std::get<Rejection>(d).detail;
+  const auto& g = std::get<ForecastMessage>(d);
+  EXPECT_EQ(g.root_position, m.root_position);
+  EXPECT_EQ(g.root_heading_std, m.root_heading_std);
+  EXPECT_EQ(g.p, 2);
+  EXPECT_EQ(g.position, m.position);
+  EXPECT_EQ(g.position_std, m.position_std);
+  // A v1 reader's keys are all there, with their v1 meaning; a message without the blocks
+  // decodes with them empty.
+  msgpack::object_handle oh;
+  const auto bytes = encode_forecast(m);
+  msgpack::unpack(oh, reinterpret_cast<const char*>(bytes.data()), bytes.size());
+  const auto fields = oh.get().as<std::map<std::string, msgpack::object>>();
+  for (const char* key : {"v", "stream", "seq", "t", "dt", "n", "d", "mean", "std", "phase", "omega", "style", "status"})
+    EXPECT_TRUE(fields.count(key)) << key;
+  ForecastMessage bare = m;
+  bare.root_position.clear(), bare.root_position_std.clear(), bare.root_heading.clear(), bare.root_heading_std.clear();
+  bare.position.clear(), bare.position_std.clear();
+  const auto plain = std::get<ForecastMessage>(decode_forecast(forecast_topic("s1"), encode_forecast(bare)));
+  EXPECT_TRUE(plain.root_position.empty() && plain.position.empty());
+  EXPECT_EQ(plain.p, 0) << "no positions: no p";
+  m.position.resize(9);  // not n * p * 3
+  const auto bad = decode_forecast(forecast_topic("s1"), encode_forecast(m));
+  ASSERT_TRUE(std::holds_alternative<Rejection>(bad));
+  EXPECT_NE(std::get<Rejection>(bad).detail.find("'position' must hold 12 values"), std::string::npos)
+      << std::get<Rejection>(bad).detail;
+}
+
 TEST(Proto, ControlRequests) {
   for (const char* cmd : {"status", "reload"}) {
     const auto d = decode_control(encode_control({cmd, std::nullopt, std::nullopt}));
@@ -336,7 +406,7 @@ TEST(Proto, ForecastViewEncodesLikeTheMessageAndReusesItsBuffer) {
   const auto* data = out.data();
   m.observed = {1.5, std::numeric_limits<double>::quiet_NaN()};
   encode_forecast(ForecastView{m.stream, m.seq, m.t, m.dt, m.n, m.d, m.mean, m.std, m.phase, m.omega,
-                               m.style, m.status, m.observed},
+                               m.style, m.status, m.observed, {}, {}, {}, {}, 0, {}, {}},
                   out);
   EXPECT_EQ(out, encode_forecast(m));
   EXPECT_EQ(out.data(), data) << "a warm buffer must not reallocate";
