@@ -17,11 +17,13 @@ namespace {
 
 using test::allocations;
 
-TEST(StreamTableRuntime, HandlingAFrameAllocatesOnlyWhatMsgpackUnpackDoes) {
+/// Two streams of 255 frames through one table on `config`; stream 0 sends its root when
+/// `with_root`. After 150 frames each, no allocation beyond msgpack's unpack.
+void expect_only_unpack_allocations(const DaemonConfig& config, bool with_root) {
   ASSERT_TRUE(test::counting_works());
   const auto path = std::filesystem::path(PHASECAST_SOURCE_DIR) / "config" / "default.pcm";
-  const auto model = ServingModel::load(path, DaemonConfig{});
-  StreamTable table(model, DaemonConfig{});
+  const auto model = ServingModel::load(path, config);
+  StreamTable table(model, config);
   const Model& m = *model->model;
   // Two streams on one table (so one decoder), ids longer than a short-string buffer,
   // one of them sending channel names, some frames with a channel missing.
@@ -40,6 +42,7 @@ TEST(StreamTableRuntime, HandlingAFrameAllocatesOnlyWhatMsgpackUnpackDoes) {
       f.q.assign(y.data(), y.data() + y.size());
       if (i % 7 == 3) f.q[5] = std::numeric_limits<double>::quiet_NaN();
       if (s == 1) f.channels = m.channels;
+      if (s == 0 && with_root) f.root = proto::RootWire{{0.0, 0.95, 1.3 * f.t}, {0.0, 0.0, 0.0, 1.0}};
       payloads[s].push_back(proto::encode_pose(f));
     }
   }
@@ -77,6 +80,16 @@ TEST(StreamTableRuntime, HandlingAFrameAllocatesOnlyWhatMsgpackUnpackDoes) {
       << "heap allocations in 210 handled frames, beyond msgpack's own " << unpack_allocations;
   EXPECT_LE(unpack_allocations, 2 * 210) << "msgpack-cxx: two parse stacks per unpack";
   EXPECT_EQ(table.size(), 2u);
+}
+
+TEST(StreamTableRuntime, HandlingAFrameAllocatesOnlyWhatMsgpackUnpackDoes) {
+  expect_only_unpack_allocations(DaemonConfig{}, false);
+}
+
+TEST(StreamTableRuntime, SoDoesAFrameWithItsRootForecastInMetres) {
+  DaemonConfig config;
+  config.outputs = {"angles", "root", "positions", "positions_std"};
+  expect_only_unpack_allocations(config, true);
 }
 
 }  // namespace
