@@ -47,26 +47,6 @@ double ErrorTable::rmse_body(int step) const {
 double ErrorTable::mean_rmse_all() const { return std::sqrt(sse_all.sum() / (count.sum() * channels_all)); }
 double ErrorTable::mean_rmse_body() const { return std::sqrt(sse_body.sum() / (count.sum() * channels_body)); }
 
-void PositionTable::resize(int steps) {
-  sum_m = Eigen::VectorXd::Zero(steps);
-  count = Eigen::VectorXd::Zero(steps);
-}
-
-void PositionTable::add(const PositionTable& o) {
-  if (o.steps() > steps()) {
-    PositionTable grown;
-    grown.resize(o.steps());
-    grown.sum_m.head(steps()) = sum_m;
-    grown.count.head(steps()) = count;
-    *this = grown;
-  }
-  sum_m.head(o.steps()) += o.sum_m;
-  count.head(o.steps()) += o.count;
-}
-
-double PositionTable::mpjpe_mm(int step) const {
-  return count(step - 1) > 0 ? 1000.0 * sum_m(step - 1) / count(step - 1) : std::numeric_limits<double>::quiet_NaN();
-}
 
 std::string too_short_to_score(const Model& model, const Eigen::MatrixXd& frames, double horizon_s) {
   const double duration_s = static_cast<double>(frames.rows()) / model.rate_hz;
@@ -113,54 +93,6 @@ struct Scorer {
     table.frames += 1;
     return last;
   }
-};
-
-/// Forward kinematics of a model's channel values on its skeleton, for MPJPE: the other
-/// channels at their rest values, and the joints the model's channels move.
-class PoseScorer {
- public:
-  explicit PoseScorer(const Model& model) : skeleton_(model.skeleton) {
-    if (!skeleton_) return;
-    const Skeleton& s = *skeleton_;
-    values_ = s.rest_values;
-    std::vector<char> moved_by(s.joints.size(), 0);
-    for (const auto& name : model.channels) {
-      const int c = s.find_channel(name);
-      column_.push_back(c);
-      moved_by[static_cast<size_t>(s.channels[static_cast<size_t>(c)].joint)] = 1;
-    }
-    for (int j = 0; j < s.joint_count(); ++j)  // moved: below a joint with a model channel
-      for (int p = s.joints[static_cast<size_t>(j)].parent; p >= 0; p = s.joints[static_cast<size_t>(p)].parent)
-        if (moved_by[static_cast<size_t>(p)]) {
-          joints_.push_back(j);
-          break;
-        }
-    truth_.resize(s);
-    guess_.resize(s);
-  }
-  bool active() const { return skeleton_ && !joints_.empty(); }
-  int joints() const { return static_cast<int>(joints_.size()); }
-
-  /// Mean distance (m) over the joints between the poses of two frames of model channels.
-  double mean_distance_m(const Eigen::VectorXd& truth, const Eigen::VectorXd& guess) {
-    pose_of(truth, truth_);
-    pose_of(guess, guess_);
-    double sum = 0;
-    for (int j : joints_) sum += (truth_.positions_m.col(j) - guess_.positions_m.col(j)).norm();
-    return sum / static_cast<double>(joints_.size());
-  }
-
- private:
-  void pose_of(const Eigen::VectorXd& q, SkeletonPose& pose) {
-    for (size_t d = 0; d < column_.size(); ++d) values_(column_[d]) = q(static_cast<Eigen::Index>(d));
-    forward_kinematics(*skeleton_, values_, pose);
-  }
-
-  std::shared_ptr<const Skeleton> skeleton_;
-  Eigen::VectorXd values_;
-  std::vector<int> column_;  // skeleton channel of each model channel
-  std::vector<int> joints_;
-  SkeletonPose truth_, guess_;
 };
 
 double convergence_time(const SegmentResult& s, double segment_start_s) {

@@ -11,6 +11,27 @@
 
 namespace phasecast {
 
+void PositionTable::resize(int steps) {
+  sum_m = Eigen::VectorXd::Zero(steps);
+  count = Eigen::VectorXd::Zero(steps);
+}
+
+void PositionTable::add(const PositionTable& o) {
+  if (o.steps() > steps()) {
+    PositionTable grown;
+    grown.resize(o.steps());
+    grown.sum_m.head(steps()) = sum_m;
+    grown.count.head(steps()) = count;
+    *this = grown;
+  }
+  sum_m.head(o.steps()) += o.sum_m;
+  count.head(o.steps()) += o.count;
+}
+
+double PositionTable::mpjpe_mm(int step) const {
+  return count(step - 1) > 0 ? 1000.0 * sum_m(step - 1) / count(step - 1) : std::numeric_limits<double>::quiet_NaN();
+}
+
 void BodyTable::resize(int steps) {
   for (Eigen::VectorXd* v : {&global_m, &relative_m, &root_m, &heading_rad, &count}) v->setZero(steps);
   covered = counted = 0;
