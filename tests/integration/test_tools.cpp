@@ -3,6 +3,10 @@
 
 #include "daemon_fixture.h"
 #include "data_support.h"
+#include "phasecast/body_forecast.h"
+#include "phasecast/evaluation.h"
+#include "phasecast/mocap.h"
+#include "phasecast/root_motion.h"
 
 namespace phasecast::test {
 namespace {
@@ -278,6 +282,55 @@ TEST(ToolsData, AReplayedCmuTrialGetsEveryForecastAndTheErrorsOfEval) {
       << slurp(dir / "eval.log");
   const double offline = read_json(dir / "eval.json")["segments"][0]["rmse_deg"]["0.5"];
   EXPECT_NEAR(wire, offline, 1e-3) << "over the wire " << wire << " vs phasecast eval " << offline;
+}
+
+TEST(ToolsData, APlannerScoringTheReplayedPositionsOverTheWireGetsEvalsFigure) {
+  PHASECAST_REQUIRE_DATA();
+  TempDir dir;
+  // Subject 02 is the shipped model's skeleton: the daemon places the forecast on it, and
+  // eval on the person's own.
+  DaemonProcess d(dir, {}, "[forecast]\noutputs = [\"angles\", \"root\", \"positions\", \"positions_std\"]\n");
+  const auto amc = cmu_dir() / "02" / "02_01.amc";
+  auto sub = d.subscriber({"forecast/cmu"});
+  ASSERT_EQ(run({PHASECAST_CLI, "replay", "--endpoint", d.pose, "--control", d.control, "--stream", "cmu",
+                 "--max-rate", amc.string()},
+                dir / "replay.log"),
+            0)
+      << slurp(dir / "replay.log");
+  std::vector<proto::ForecastMessage> fc;
+  for (const auto& m : DaemonProcess::collect(sub, 1000, 5s))
+    fc.push_back(std::get<proto::ForecastMessage>(proto::decode_forecast(m.topic, m.payload)));
+  const Model model = load_model(kDefaultModel);
+  const AsfSkeleton asf = parse_asf(cmu_dir() / "02" / "02.asf");
+  MotionClip clip = parse_amc(amc, asf);
+  clip.skeleton = std::make_shared<const Skeleton>(skeleton_from_asf(asf));
+  const Segment truth = segment_of(clip, model);
+  const auto T = static_cast<std::size_t>(truth.frames.rows());
+  ASSERT_EQ(fc.size(), T) << "every frame's forecast";
+  ASSERT_GT(fc[0].p, 0);
+  // The planner's score: each forecast's last step against the true joints then, placed by
+  // the library's kinematics at the recorded root (eval's truth).
+  BodyForecaster body(model, clip.skeleton);
+  const int N = fc[0].n, P = fc[0].p;
+  Eigen::Matrix3Xd placed;
+  double sum_m = 0.0, count = 0.0;
+  for (std::size_t i = 12; i + N < T; ++i) {
+    body.place(truth.frames.row(static_cast<Eigen::Index>(i + N)).transpose(),
+               root_pose_row(truth.root_poses, static_cast<Eigen::Index>(i + N)), placed);
+    double joints_m = 0.0;
+    for (int j = 0; j < P; ++j)
+      joints_m += (Eigen::Vector3f(&fc[i].position[3 * ((N - 1) * P + j)]).cast<double>() - placed.col(j)).norm();
+    sum_m += joints_m / P, count += 1;
+  }
+  const double wire_mm = 1e3 * sum_m / count;
+  ASSERT_EQ(run({PHASECAST_CLI, "eval", "--model", kDefaultModel.string(), "--json", (dir / "eval.json").string(),
+                 amc.string()},
+                dir / "eval.log"),
+            0)
+      << slurp(dir / "eval.log");
+  const double eval_mm = read_json(dir / "eval.json")["segments"][0]["body"]["model"]["global_mpjpe_mm"]["0.5"];
+  std::printf("global MPJPE at 0.5 s: over the wire %.4f mm, phasecast eval %.4f mm\n", wire_mm, eval_mm);
+  EXPECT_NEAR(wire_mm, eval_mm, 0.1);
 }
 
 }  // namespace

@@ -8,7 +8,10 @@
 
 #include "commands.h"
 #include "inputs.h"
+#include <Eigen/Geometry>
+
 #include "phasecast/error.h"
+#include "phasecast/root_motion.h"
 #include "phasecast/signal.h"
 #include "wire.h"
 
@@ -26,6 +29,7 @@ struct ReplayArgs {
   bool max_rate = false;
   bool loop = false;
   bool reset = true;
+  bool root = true;
   std::optional<double> rate_hz;
   MotionInputs inputs;
   double wait_s = 5.0;
@@ -40,6 +44,7 @@ struct Take {
   std::vector<double> t_s;
   std::vector<std::uint64_t> seq;  // relative to the first frame: a recording's gaps are kept
   std::vector<std::vector<double>> q;
+  std::vector<proto::RootWire> root;  // per frame, or empty: the frames carry none
   double frame_s = 1.0 / 60.0;  // the step after its last frame, to the next take's first
 
   double duration_s() const { return t_s.empty() ? 0.0 : t_s.back() + frame_s; }
@@ -50,12 +55,20 @@ Take from_motion(const std::filesystem::path& path, const ReplayArgs& a) {
   const MotionClip clip = load_trials({path}, a.inputs).front();
   const double rate_hz = a.rate_hz.value_or(is_bvh_file(path) ? clip.rate_hz : 60.0);
   const Eigen::MatrixXd frames = resample(clip.joints, clip.rate_hz, rate_hz);  // T x D
-  Take take{clip.name, clip.joint_channels, {}, {}, {}, 1.0 / rate_hz};
+  Take take{clip.name, clip.joint_channels, {}, {}, {}, {}, 1.0 / rate_hz};
   for (Eigen::Index i = 0; i < frames.rows(); ++i) {
     take.t_s.push_back(static_cast<double>(i) / rate_hz);
     take.seq.push_back(static_cast<std::uint64_t>(i));
     std::vector<double>& q = take.q.emplace_back(static_cast<std::size_t>(frames.cols()));
     for (Eigen::Index d = 0; d < frames.cols(); ++d) q[static_cast<std::size_t>(d)] = frames(i, d);
+  }
+  if (a.root && clip.skeleton) {  // the body root's world pose, resampled as the angles are
+    const Eigen::MatrixXd poses = resample(body_root_poses(*clip.skeleton, skeleton_frames(clip)), clip.rate_hz, rate_hz);
+    for (Eigen::Index i = 0; i < poses.rows(); ++i) {
+      const RootPose pose = root_pose_row(poses, i);
+      const Eigen::Quaterniond q(pose.orientation);
+      take.root.push_back({{pose.position_m.x(), pose.position_m.y(), pose.position_m.z()}, {q.x(), q.y(), q.z(), q.w()}});
+    }
   }
   return take;
 }
@@ -74,14 +87,16 @@ Take from_recording(const std::filesystem::path& path, const ReplayArgs& a) {
     spdlog::warn("{}: {} streams recorded; replaying '{}' (choose with --from-stream)",
                  path.string(), rec.streams.size(), it->first);
   }
-  Take take{path.stem().string() + ":" + it->first, rec.channels, {}, {}, {}, 1.0 / a.rate_hz.value_or(60.0)};
+  Take take{path.stem().string() + ":" + it->first, rec.channels, {}, {}, {}, {}, 1.0 / a.rate_hz.value_or(60.0)};
   const double t0 = it->second.front().t;
   const std::uint64_t seq0 = it->second.front().seq;
   for (auto& f : it->second) {
     take.t_s.push_back(f.t - t0);
     take.seq.push_back(f.seq - seq0);
     take.q.push_back(std::move(f.q));
+    if (f.root) take.root.push_back(*f.root);
   }
+  if (take.root.size() != take.q.size()) take.root.clear();  // a recording whose frames carry it only in part
   if (take.t_s.size() > 1 && !a.rate_hz) take.frame_s = take.t_s.back() / static_cast<double>(take.seq.back());
   return take;
 }
@@ -132,6 +147,7 @@ struct Player {
       f.seq = seq_offset + take.seq[i];
       ++frames_sent;
       f.q = take.q[i];
+      if (!take.root.empty()) f.root = take.root[i];
       if (!a.max_rate)
         std::this_thread::sleep_until(
             start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(f.t / a.speed)));
@@ -205,6 +221,9 @@ void add_replay(CLI::App& app) {
   cmd->add_flag("--max-rate", a->max_rate, "send as fast as possible (no pacing)")->excludes(speed);
   cmd->add_flag("--loop", a->loop, "play the files again and again until interrupted");
   cmd->add_flag("!--no-reset", a->reset, "do not reset the streams on the daemon first");
+  cmd->add_flag("!--no-root", a->root,
+                "send no body root pose (by default a file with a skeleton sends its root: forecasts then "
+                "say where the person will be in the capture's world)");
   cmd->add_option("--rate", a->rate_hz, "frame rate sent, Hz (default: a BVH file's own, 60 for AMC)")
       ->check(CLI::PositiveNumber);
   add_motion_options(cmd, a->inputs);

@@ -211,14 +211,14 @@ std::string read_record(const msgpack::object& o, Recording& rec) {
     if (auto* rej = std::get_if<proto::Rejection>(&d)) return "bad pose frame: " + rej->detail;
     auto& f = std::get<proto::PoseFrame>(d);
     if (f.channels && rec.channels.empty()) rec.channels = *f.channels;
-    rec.streams[f.stream].push_back({f.seq, f.t, std::move(f.q)});
+    rec.streams[f.stream].push_back({f.seq, f.t, std::move(f.q), f.root});
     ++rec.poses;
   } else if (kind == "forecast") {
     auto d = proto::decode_forecast(topic, payload);
     if (auto* rej = std::get_if<proto::Rejection>(&d)) return "bad forecast: " + rej->detail;
     const auto& m = std::get<proto::ForecastMessage>(d);
     if (m.observed.empty()) return "forecast without the observed frame 'q' (recorded from an older daemon?)";
-    rec.streams[m.stream].push_back({m.seq, m.t, m.observed});
+    rec.streams[m.stream].push_back({m.seq, m.t, m.observed, std::nullopt});
     ++rec.forecasts;
   }
   return "";

@@ -99,6 +99,7 @@ struct RecordedFrame {
   std::uint64_t seq = 0;
   double t = 0.0;         ///< seconds, source clock
   std::vector<double> q;  ///< degrees, in `channels` order (NaN = unobserved)
+  std::optional<proto::RootWire> root;  ///< the body root's pose, when the frame carried it
 };
 struct Recording {
   std::vector<std::string> channels;  ///< may be empty (then q is in the model's order)
