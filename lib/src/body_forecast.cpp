@@ -7,6 +7,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "phasecast/constants.h"
 #include "phasecast/error.h"
 #include "phasecast/root_motion.h"
 
@@ -20,7 +21,6 @@ void BodyForecast::resize(int joints, int steps) {
 
 namespace {
 
-constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 // The root forecast's tilt is the model's cycle plus the person's offset; a person walking
 // or running leans far less than this, and root_orientation needs |sin roll| <= cos pitch.
 constexpr double kMaxTiltDeg = 45.0;

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "phasecast/constants.h"
 #include "phasecast/error.h"
 #include "portable_math.h"
 
@@ -15,7 +16,6 @@ namespace phasecast {
 
 namespace {
 
-constexpr double kDegPerRad = 180.0 / std::numbers::pi;
 
 Eigen::Vector3d unit_axis(Axis a) { return Eigen::Vector3d::Unit(static_cast<int>(a)); }
 

@@ -8,6 +8,7 @@
 
 #include <fmt/format.h>
 
+#include "phasecast/constants.h"
 #include "phasecast/error.h"
 #include "portable_math.h"
 
@@ -15,7 +16,6 @@ namespace phasecast {
 
 namespace {
 
-constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 
 const char* axis_name(Axis a) { return a == Axis::x ? "x" : a == Axis::y ? "y" : "z"; }
 

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "phasecast/constants.h"
 #include "phasecast/error.h"
 
 namespace phasecast {
@@ -24,7 +25,6 @@ void RootForecast::resize(int steps) {
 namespace {
 
 constexpr int kForward = 0, kLateral = 1, kYawRate = 2, kHeight = 3;  // root_motion_channels() order
-constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 constexpr double kMinWindowS = 0.1;  // (2) over less than this is a frame's jitter, not a mean
 constexpr double kWholeCycle = 0.95;  // a window this share of the period, or more, is the whole cycle
 constexpr double kMaxGain = 2.0;
@@ -47,7 +47,6 @@ RootTracker::RootTracker(std::shared_ptr<const Model> model, const RootTrackerCo
       root_(root_of(*model_)),
       cfg_(config),
       base_means_(RootModel::kBases, kRootMotionChannels),
-      ring_(kHistory),
       mean_(kRootMotionChannels),
       offset_(kRootMotionChannels),
       swing_(kRootMotionChannels) {
@@ -141,7 +140,7 @@ void RootTracker::hindcast(double omega, double a) {
   miss(up) = 0.0;
   const double turn_miss = now.heading_rad - then.heading_rad - before.turn_rad_s * h - swung(kYawRate) * kRadPerDeg;
   const double b = std::max(a, 1.0 / static_cast<double>(++hindcasts_ + 1));  // the prior counts as one
-  const double height_miss = now.position_m(up) - then.position_m(up) - (now.swing(kHeight) - then.swing(kHeight));
+  const double height_miss = now.position_m(up) - then.position_m(up) - (now.swing_height - then.swing_height);
   floor_abs_ += b * (0.5 * (std::abs(miss(ia)) + std::abs(miss(ib))) * H / h - floor_abs_);
   heading_abs_ += b * (std::abs(turn_miss) * H / h - heading_abs_);
   height_abs_ += b * (std::abs(height_miss) - height_abs_);
@@ -168,7 +167,8 @@ void RootTracker::observe(double t_s, const RootPose& pose, double phi, double o
   if (count_ > 0 && !(dt > 0.0 && dt <= cfg_.max_gap_s)) count_ = 0, dt = 0.0;  // (1) afresh after a gap
   const double unwrapped = count_ > 0 ? latest().heading_rad + std::remainder(psi - latest().heading_rad, 2.0 * std::numbers::pi) : psi;
   head_ = (head_ + 1) % kHistory;
-  ring_[static_cast<size_t>(head_)] = Sample{t_s, pose.position_m, unwrapped, Channels::Zero(), Channels::Zero()};
+  if (ring_.empty()) ring_.resize(kHistory);  // once, at the stream's first pose: a stream without any costs nothing
+  ring_[static_cast<size_t>(head_)] = Sample{t_s, pose.position_m, unwrapped, 0.0, Channels::Zero()};
   count_ = std::min(count_ + 1, kHistory);
   // (3) height, pitch and roll of this pose (root_motion.h (5)-(6)) less the model's swing.
   Channels c;
@@ -179,11 +179,13 @@ void RootTracker::observe(double t_s, const RootPose& pose, double phi, double o
   previous_orientation_ = pose.orientation;
   swing(phi, omega, swing_);
   Sample& now = ring_[static_cast<size_t>(head_)];
-  now.swing = swing_.cwiseProduct(gain_);
-  if (count_ > 1) now.swing_integral = sample(1).swing_integral + 0.5 * dt * (sample(1).swing + now.swing);
+  const Channels swung = swing_.cwiseProduct(gain_);
+  now.swing_height = swung(kHeight);
+  if (count_ > 1) now.swing_integral = sample(1).swing_integral + 0.5 * dt * (last_swing_ + swung);
+  last_swing_ = swung;
   const double a = std::min(1.0, dt / cfg_.offset_time_s), first = 1.0 / static_cast<double>(++seen_);
   follow_gains(c, a, omega);  // (6), on the model's own swing
-  for (int k = kHeight; k < kRootMotionChannels; ++k) mean_(k) += std::max(a, first) * (c(k) - now.swing(k) - mean_(k));
+  for (int k = kHeight; k < kRootMotionChannels; ++k) mean_(k) += std::max(a, first) * (c(k) - swung(k) - mean_(k));
   const Channels model_mean =
       (base_means_.row(0) + omega * base_means_.row(1) + omega * omega * base_means_.row(2)).transpose();
   CycleMeans cycle;
@@ -217,7 +219,7 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
   if (seen_ > 0) base.tail<3>() = mean_.tail<3>();
   // The height from the latest pose's (a person's height above the floor is known to the
   // millimetre now, and only its swing is to come).
-  if (posed) base(kHeight) = latest().position_m(up) - latest().swing(kHeight);
+  if (posed) base(kHeight) = latest().position_m(up) - latest().swing_height;
   const double floor_sd_per_s = floor_abs_ / kAbsPerSd / cfg_.hindcast_s;  // (5), per axis
   const double heading_sd_per_s = heading_abs_ / kAbsPerSd / cfg_.hindcast_s;
   // Integrated at the model's frame rate whatever the published step, so that the path

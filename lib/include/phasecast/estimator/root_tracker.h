@@ -5,7 +5,7 @@
 /// swing about their means within the cycle. The forecast integrates both from the last
 /// pose:
 ///
-///   (1) history    the latest poses: time, position, heading psi (unwrapped)
+///   (1) history    the latest poses (RootTracker::kHistory): time, position, heading psi (unwrapped)
 ///   (2) cycle      W = min(2 pi / omega, the history's span): over the last W seconds,
 ///                  the mean turn rate  Omega = (psi_t - psi_{t-W} - S_yaw) / W  and the mean
 ///                  floor velocity  [V_f, V_l] = floor(x_t - x_{t-W}) / W - [S_f, S_l] / W  on
@@ -66,7 +66,8 @@ struct RootForecast {
 
 class RootTracker {
  public:
-  static constexpr int kHistory = 1024;  ///< poses kept: 4 s at 240 Hz, a slow cycle and H beyond
+  /// Poses kept (allocated at the first): 2.1 s at 240 Hz, 4.3 s at 120, a slow walk's cycle and H beyond.
+  static constexpr int kHistory = 512;
 
   /// Precondition: the model has root motion (throws Error otherwise).
   RootTracker(std::shared_ptr<const Model> model, const RootTrackerConfig& config);
@@ -93,8 +94,8 @@ class RootTracker {
   struct Sample {
     double t_s = 0.0;
     Eigen::Vector3d position_m = Eigen::Vector3d::Zero();
-    double heading_rad = 0.0;  // unwrapped along the history
-    Eigen::Matrix<double, kRootMotionChannels, 1> swing = Eigen::Matrix<double, kRootMotionChannels, 1>::Zero();  // g . s
+    double heading_rad = 0.0;   // unwrapped along the history
+    double swing_height = 0.0;  // the height's g . s
     Eigen::Matrix<double, kRootMotionChannels, 1> swing_integral =
         Eigen::Matrix<double, kRootMotionChannels, 1>::Zero();  // of g . s dt along the history (trapezoids)
   };
@@ -126,6 +127,7 @@ class RootTracker {
   Eigen::VectorXd mean_, offset_, swing_;  // kRootMotionChannels: m of (3) (height, pitch, roll), o, work space
   Eigen::VectorXd swing_power_, swing_xy_, swing_xx_, gain_;  // (6): the prior, the sums, g
   Eigen::Matrix3d previous_orientation_ = Eigen::Matrix3d::Identity();
+  Eigen::Matrix<double, kRootMotionChannels, 1> last_swing_ = Eigen::Matrix<double, kRootMotionChannels, 1>::Zero();
   double floor_abs_ = 0.0, heading_abs_ = 0.0, height_abs_ = 0.0;  // (5): mean |miss| over H, m per axis, rad, m
 };
 
