@@ -98,7 +98,8 @@ std::size_t forecast_size(const ServingModel& m) {
   const std::vector<float> angles(D * n, 0.0f), root3(o.root ? 3 * n : 0, 0.0f), root1(o.root ? n : 0, 0.0f);
   const std::vector<float> xyz(3 * n * o.joints.size(), 0.0f);
   const std::vector<double> style(static_cast<std::size_t>(m.model->style_count()), 0.0), q(D, 0.0);
-  proto::ForecastView v{std::string(64, 's'), 0, 0.0, o.dt_s, o.steps, static_cast<int>(D), angles, angles, 0.0, 0.0,
+  const std::string id(64, 's');  // the view holds a string_view: the id must outlive it
+  proto::ForecastView v{id, 0, 0.0, o.dt_s, o.steps, static_cast<int>(D), angles, angles, 0.0, 0.0,
                         style, "tracking", q, root3, root3, root1, root1, static_cast<int>(o.joints.size()),
                         o.positions ? std::span<const float>(xyz) : std::span<const float>(),
                         o.positions_std ? std::span<const float>(xyz) : std::span<const float>()};
