@@ -292,20 +292,21 @@ TEST(ToolsData, APlannerScoringTheReplayedPositionsOverTheWireGetsEvalsFigure) {
   DaemonProcess d(dir, {}, "[forecast]\noutputs = [\"angles\", \"root\", \"positions\", \"positions_std\"]\n");
   const auto amc = cmu_dir() / "02" / "02_01.amc";
   auto sub = d.subscriber({"forecast/cmu"});
-  ASSERT_EQ(run({PHASECAST_CLI, "replay", "--endpoint", d.pose, "--control", d.control, "--stream", "cmu",
-                 "--max-rate", amc.string()},
+  // Paced at the capture's rate: as fast as it goes, a build under the sanitizers (milliseconds
+  // a frame for the 3D forecast) would be overloaded and rightly shed frames.
+  ASSERT_EQ(run({PHASECAST_CLI, "replay", "--endpoint", d.pose, "--control", d.control, "--stream", "cmu", amc.string()},
                 dir / "replay.log"),
             0)
       << slurp(dir / "replay.log");
-  std::vector<proto::ForecastMessage> fc;
-  for (const auto& m : DaemonProcess::collect(sub, 1000, 5s))
-    fc.push_back(std::get<proto::ForecastMessage>(proto::decode_forecast(m.topic, m.payload)));
   const Model model = load_model(kDefaultModel);
   const AsfSkeleton asf = parse_asf(cmu_dir() / "02" / "02.asf");
   MotionClip clip = parse_amc(amc, asf);
   clip.skeleton = std::make_shared<const Skeleton>(skeleton_from_asf(asf));
   const Segment truth = segment_of(clip, model);
   const auto T = static_cast<std::size_t>(truth.frames.rows());
+  std::vector<proto::ForecastMessage> fc;
+  for (const auto& m : DaemonProcess::collect(sub, T, 20s))
+    fc.push_back(std::get<proto::ForecastMessage>(proto::decode_forecast(m.topic, m.payload)));
   ASSERT_EQ(fc.size(), T) << "every frame's forecast";
   ASSERT_GT(fc[0].p, 0);
   // The planner's score: each forecast's last step against the true joints then, placed by
