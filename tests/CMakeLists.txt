@@ -148,6 +148,15 @@ add_test(NAME Tools.TheViewServesItsPageAndStreamsStatesOverAWebSocket
                  $<TARGET_FILE:phasecast_cli> ${PROJECT_SOURCE_DIR})
 set_tests_properties(Tools.TheViewServesItsPageAndStreamsStatesOverAWebSocket PROPERTIES LABELS integration TIMEOUT 120)
 
+# The same in headless Chromium (Debian's; skipped, visibly, where it is not installed): the
+# page's counters, the badge's colour at a walk-to-run switch, and the colours of the bones
+# and the ghost where the page drew them, in a screenshot (tests/view.png; the README's).
+add_test(NAME Tools.TheViewDrawsTheSkeletonGhostAndStatusInChromium
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_view_browser.py $<TARGET_FILE:phasecastd>
+                 $<TARGET_FILE:phasecast_cli> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/view.png)
+set_tests_properties(Tools.TheViewDrawsTheSkeletonGhostAndStatusInChromium PROPERTIES LABELS integration TIMEOUT 120
+                     SKIP_RETURN_CODE 77)
+
 # The Debian package: built by CPack, its contents and dependencies, unpacked and run.
 add_test(NAME Tools.TheDebianPackageHoldsTheInstallAndRunsUnpacked
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_package.sh ${PROJECT_BINARY_DIR})

@@ -11,7 +11,8 @@ target_link_libraries(phasecast_cli_wire PUBLIC phasecast phasecast::client PRIV
 # shares with `listen`.
 add_library(phasecast_cli_view STATIC phasecast/view_state.cpp phasecast/score.cpp)
 target_include_directories(phasecast_cli_view PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/phasecast)
-target_link_libraries(phasecast_cli_view PUBLIC phasecast_proto PRIVATE nlohmann_json::nlohmann_json phasecast_warnings)
+target_link_libraries(phasecast_cli_view PUBLIC phasecast_proto PRIVATE nlohmann_json::nlohmann_json fmt::fmt
+                      phasecast_warnings)
 
 # The view's web server: websocketpp on standalone asio (both header-only; Debian's
 # libwebsocketpp-dev and libasio-dev), three.js from libjs-three at run time.

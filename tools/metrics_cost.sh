@@ -12,12 +12,8 @@ dir=${1:-build} streams=${2:-100} runs=${3:-3}
 work=$(mktemp -d)
 daemon=
 trap '[[ -n $daemon ]] && kill "$daemon" 2>/dev/null; wait 2>/dev/null; rm -rf "$work"' EXIT
-read -r pose forecast control metrics < <(/usr/bin/python3 -c '
-import socket
-s = [socket.socket() for _ in range(4)]
-for x in s: x.bind(("127.0.0.1", 0))
-p = [x.getsockname()[1] for x in s]
-print(*[f"tcp://127.0.0.1:{q}" for q in p[:3]], f"127.0.0.1:{p[3]}")')
+read -r pose forecast control metrics < <(/usr/bin/python3 tools/free_ports.py 4)
+pose=tcp://127.0.0.1:$pose forecast=tcp://127.0.0.1:$forecast control=tcp://127.0.0.1:$control metrics=127.0.0.1:$metrics
 printf '[metrics]\nendpoint = "%s"\n' "$metrics" >"$work/d.toml"
 "$dir/daemon/phasecastd" --config "$work/d.toml" --pose-endpoint "$pose" --forecast-endpoint "$forecast" \
   --control-endpoint "$control" >"$work/daemon.log" 2>&1 &

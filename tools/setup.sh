@@ -22,7 +22,7 @@ packages=(
   libeigen3-dev libzmq3-dev cppzmq-dev libmsgpack-cxx-dev libspdlog-dev libfmt-dev
   libcli11-dev libtomlplusplus-dev liblbfgspp-dev libsleef-dev nlohmann-json3-dev zlib1g-dev
   libgtest-dev libgmock-dev libbenchmark-dev libsystemd-dev prometheus-cpp-dev
-  libwebsocketpp-dev libasio-dev libjs-three
+  libwebsocketpp-dev libasio-dev libjs-three chromium
   clang-14 libclang-rt-14-dev
   python3 python3-numpy python3-matplotlib python3-zmq python3-msgpack python3-pytest python3-venv python3-pip
 )
@@ -52,6 +52,24 @@ configure_build() {  # dir, cmake args...
 
 have_data() { [ -f "$PHASECAST_DATA/cmu/MANIFEST.tsv" ]; }
 
+start_view() {  # cli, log: `phasecast view` in the background, its URL printed (PHASECAST_VIEW_HTTP moves it)
+  local http=${PHASECAST_VIEW_HTTP:-127.0.0.1:8080}
+  "$1" view --http "$http" --duration 300 >"$2" 2>&1 &
+  view_pid=$!
+  for _ in $(seq 30); do  # until it serves its page (bounded: 3 s)
+    grep -q "view: http://" "$2" && break
+    kill -0 $view_pid 2>/dev/null || break
+    sleep 0.1
+  done
+  if grep -q "view: http://" "$2"; then
+    echo "== live 3D view: open http://$http/ in a browser (it reconnects by itself when tools/setup.sh demo-run replays again) =="
+  else
+    echo "setup: the live view did not start (PHASECAST_VIEW_HTTP=ADDRESS:PORT picks another port); the demo goes on without it:"
+    cat "$2"
+    view_pid=
+  fi
+}
+
 run_demo() {  # build dir: phasecastd + a replayed stream + listen, then the paper's evaluation
   local dir=$1
   cli=$dir/tools/phasecast
@@ -66,9 +84,10 @@ run_demo() {  # build dir: phasecastd + a replayed stream + listen, then the pap
     exit 1
   fi
   echo "== phasecastd: serving the shipped default model (config/default.pcm) on 127.0.0.1:5555-5557 =="
-  "$daemon" --log-level info &
+  "$daemon" --log-level info --outputs angles,root,positions,positions_std &
   daemon_pid=$!
-  trap 'kill $daemon_pid 2>/dev/null || true' EXIT
+  view_pid=
+  trap 'kill $daemon_pid $view_pid 2>/dev/null || true' EXIT
   for _ in $(seq 50); do  # until its control socket answers (bounded: 5 s)
     kill -0 $daemon_pid 2>/dev/null || break
     "$cli" ctl status --timeout 0.2 >/dev/null 2>&1 && break
@@ -88,6 +107,7 @@ run_demo() {  # build dir: phasecastd + a replayed stream + listen, then the pap
       --duration 6 --out "$dir/walk-run.rec"
     stream=("$dir/walk-run.rec")
   fi
+  start_view "$cli" "$dir/view.log"
   echo "== phasecast listen: every 6th forecast; knee/hip now -> predicted 0.5 s ahead, and the error of the"
   echo "   forecast that has just come due beside zero velocity (running RMSE in brackets) =="
   "$cli" listen --every 6 --joints rfemur.rx,rtibia.rx --idle-exit 1.5 --duration 60 &
@@ -95,6 +115,7 @@ run_demo() {  # build dir: phasecastd + a replayed stream + listen, then the pap
   sleep 1
   "$cli" replay --stream walker "${stream[@]}"
   wait $listen_pid || true
+  [ -z "$view_pid" ] || kill $view_pid 2>/dev/null || true
   echo
   echo "== stopping phasecastd (SIGTERM: flush, close, exit 0) =="
   kill -TERM $daemon_pid
@@ -131,7 +152,9 @@ case "$cmd" in
     configure_build "$dir" -DCMAKE_BUILD_TYPE=Debug -DPHASECAST_SANITIZE=ON -DPHASECAST_WERROR=ON -DPHASECAST_UNITY_BUILD=ON
     have_data || echo "setup: WARNING: no CMU data at $PHASECAST_DATA/cmu: data tests will be skipped"
     cd "$dir"
-    ctest --output-on-failure -j "$jobs" --timeout 600
+    # One test more than cores: a third of the tests wait on processes and sockets (the
+    # soak minute, the daemons' start-ups), and the cores would idle beside them.
+    ctest --output-on-failure -j "$((jobs + 1))" --timeout 600
     ;;
   *)
     sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'

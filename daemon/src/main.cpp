@@ -51,7 +51,7 @@ struct CommandLine {
       "Signals: SIGHUP reloads the model file, SIGINT/SIGTERM flush and exit 0."};
   std::vector<std::function<void(DaemonConfig&)>> overrides;  // one per flag given
   std::string config_file, model, models_dir, server_key;
-  std::vector<std::string> clients, control_clients;
+  std::vector<std::string> clients, control_clients, outputs;
   bool print_config = false;
 
   CommandLine();
@@ -101,6 +101,12 @@ CommandLine::CommandLine() {
   flag("--control-endpoint", &DaemonConfig::control_endpoint, "ROUTER endpoint for control (REQ clients)", "endpoints.control");
   flag("--preset", &DaemonConfig::preset, "estimator preset: default or paper", "model.preset");
   flag("--horizon", &DaemonConfig::horizon_s, "forecast horizon, seconds", "forecast.horizon_s");
+  app.add_option("--outputs", outputs,
+                 fmt::format("what a forecast carries, comma-separated: angles, root, positions, positions_std "
+                             "[forecast.outputs = {}]",
+                             fmt::join(DaemonConfig{}.outputs, ",")))
+      ->delimiter(',');
+  flag("--steps", &DaemonConfig::steps, "steps published over the horizon, 0 = every frame", "forecast.steps");
   estimator_flag("--lambda", "forgetting", "forgetting factor of the on-line EM, (0, 1]");
   estimator_flag("--gate", "gate_level", "frame gate, median |normalised residual|");
   estimator_flag("--max-gap", "max_gap_s", "gap between frames that re-initialises a stream, s");
@@ -136,6 +142,7 @@ DaemonConfig CommandLine::config() const {
   if (!server_key.empty()) config.server_key = server_key;
   if (!clients.empty()) config.clients.assign(clients.begin(), clients.end());
   if (!control_clients.empty()) config.control_clients.assign(control_clients.begin(), control_clients.end());
+  if (!outputs.empty()) config.outputs = outputs;
   for (const auto& apply : overrides) apply(config);
   if (config.model_path.empty()) config.model_path = phasecast::daemon::default_model_path();
   config.validate();

@@ -9,7 +9,8 @@ root=$1
 build=$2
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
-if ! BUILD_DIR=$build PHASECAST_DATA=/nonexistent timeout 90 bash "$root/tools/setup.sh" demo-run >"$log" 2>&1; then
+view_port=$(/usr/bin/python3 "$root/tools/free_ports.py")
+if ! BUILD_DIR=$build PHASECAST_DATA=/nonexistent PHASECAST_VIEW_HTTP=127.0.0.1:$view_port timeout 90 bash "$root/tools/setup.sh" demo-run >"$log" 2>&1; then
   cat "$log"
   echo "FAIL: tools/setup.sh demo-run exited non-zero"
   exit 1
@@ -21,4 +22,5 @@ expect '^walker seq [0-9]+ t [0-9.]+ tracking phase'               # the live fo
 expect 'walker: 360 forecasts \(0 seq values skipped\), horizon RMSE [0-9.]+ deg vs zero velocity'
 expect 'stopped after [0-9.]+ s: 360 pose messages in, 360 forecasts out, 0 dropped'
 expect '^setup: phasecastd exited cleanly'
+expect "^== live 3D view: open http://127.0.0.1:$view_port/"
 echo "OK"

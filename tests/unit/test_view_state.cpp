@@ -2,6 +2,8 @@
 // and the latest-only sending that keeps a slow browser from falling behind.
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include <nlohmann/json.hpp>
 
 #include "view_state.h"
@@ -52,13 +54,13 @@ TEST(ViewState, AStreamsStateHoldsItsSkeletonNowItsGhostsToTheHorizonAndItsPath)
   EXPECT_EQ(s["status"], "tracking");
   EXPECT_NEAR(s["period_s"].get<double>(), 1.0, 1e-3);
   EXPECT_NEAR(s["speed_m_s"].get<double>(), 1.2, 1e-3);
-  EXPECT_EQ(s["now"].size(), 9u) << "step 1's three joints";
-  EXPECT_NEAR(s["now"][0].get<double>(), 1.2 * 1.1, 1e-3);
+  EXPECT_EQ(s["now_mm"].size(), 9u) << "step 1's three joints";
+  EXPECT_EQ(s["now_mm"][0], 1320) << "1.2 m/s for 1.1 s, in whole millimetres";
   ASSERT_EQ(s["ghosts"].size(), 5u);
   EXPECT_EQ(s["ghosts"].back()["step"], 5) << "the horizon last";
-  EXPECT_NEAR(s["ghosts"].back()["p"][7].get<double>(), 2.9, 1e-3) << "the foot 2 m above the root";
-  EXPECT_NEAR(s["sd_m"][8].get<double>(), 0.03, 1e-6) << "the foot's std at the horizon";
-  EXPECT_EQ(s["path"].size(), 15u);
+  EXPECT_EQ(s["ghosts"].back()["p_mm"][7], 2900) << "the foot 2 m above the root";
+  EXPECT_EQ(s["sd_mm"][8], 30) << "the foot's std at the horizon";
+  EXPECT_EQ(s["path_mm"].size(), 15u);
   EXPECT_TRUE(s["error_deg"].is_null()) << "no forecast has come due yet";
   const json skeleton = json::parse(view.skeleton_message());
   EXPECT_EQ(skeleton["parents"], json::array({-1, 0, 1}));
@@ -77,8 +79,10 @@ TEST(ViewState, TheErrorOfEachForecastComeDueIsKeptForTheLastTenSeconds) {
   const json s = json::parse(view.state_message())["streams"][0];
   ASSERT_FALSE(s["error_deg"].is_null());
   const json& history = s["history"];
-  EXPECT_GT(history.size(), 500u);
-  EXPECT_LE(history.size(), 601u) << "10 s at 60 Hz";
+  EXPECT_GE(history.size(), 95u);
+  EXPECT_LE(history.size(), 110u) << "10 s at a point about every 0.1 s";
+  for (std::size_t i = 1; i + 1 < history.size(); ++i)
+    EXPECT_NEAR(history[i - 1][0].get<double>() - history[i][0].get<double>(), 0.1, 0.02) << "point " << i;
   EXPECT_LE(history.front()[0].get<double>(), 10.0) << "ages within the window";
   EXPECT_EQ(history.back()[0].get<double>(), 0.0) << "the newest just came due";
 }
@@ -107,10 +111,29 @@ TEST(ViewState, AForecastWithoutPositionsIsSentWithEmptyBlocks) {
   m.root_position.clear();
   view.on_forecast(m, 0.0);
   const json s = json::parse(view.state_message())["streams"][0];
-  EXPECT_TRUE(s["now"].empty());
+  EXPECT_TRUE(s["now_mm"].empty());
   EXPECT_TRUE(s["ghosts"].empty());
-  EXPECT_TRUE(s["path"].empty());
+  EXPECT_TRUE(s["sd_mm"].empty());
+  EXPECT_TRUE(s["path_mm"].empty());
   EXPECT_EQ(s["speed_m_s"], 0.0);
+}
+
+TEST(ViewState, AStateIsValidJsonWhateverItsStreamIdsAndNumbers) {
+  ViewState view(chain());
+  proto::ForecastMessage m = walking("a \"quoted\" \\ id\n\xff", 1);  // a quote, a backslash, a newline, bad UTF-8
+  m.position[0] = std::numeric_limits<float>::quiet_NaN();
+  m.position[1] = std::numeric_limits<float>::infinity();
+  m.style[0] = std::numeric_limits<double>::infinity();
+  view.on_forecast(m, 0.0);
+  view.on_forecast(walking("b", 1), 0.0);
+  const json state = json::parse(view.state_message());  // throws on invalid JSON
+  ASSERT_EQ(state["streams"].size(), 2u);
+  const json& s = state["streams"][0];
+  EXPECT_EQ(s["stream"].get<std::string>().substr(0, 15), "a \"quoted\" \\ id");
+  EXPECT_EQ(s["now_mm"][0], 0) << "a non-finite position is drawn at 0, not sent as text JSON lacks";
+  EXPECT_EQ(s["now_mm"][1], 0);
+  EXPECT_TRUE(s["style"][0].is_null());
+  EXPECT_EQ(state["streams"][1]["stream"], "b");
 }
 
 TEST(LatestOnly, ABrowserGetsEachNewerStateOnceAndADropWhileItIsBehind) {

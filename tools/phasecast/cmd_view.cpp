@@ -121,29 +121,39 @@ class Bridge {
  private:
   long tick_ms() const { return std::max(1L, std::lround(1000.0 / args_.tick_hz)); }
 
+  /// Wakes at most every kBatch and then reads everything that arrived meanwhile: a wake
+  /// per forecast (600 a second at 10 streams) spent a third of the bridge's CPU in system
+  /// calls. A state is then up to kBatch older, against a browser's 16.7 ms frame.
+  static constexpr std::chrono::milliseconds kBatch{5};
   void read(zmq::socket_t& sub) {
     while (reading_) {
       if (!client::wait_readable(sub, std::chrono::milliseconds(100))) continue;
-      const auto parts = client::receive_multipart(sub);
-      if (parts.size() != 2) continue;
-      const std::string_view topic = parts[0].to_string_view();
-      const std::span<const std::uint8_t> payload(static_cast<const std::uint8_t*>(parts[1].data()), parts[1].size());
-      if (topic == proto::kStatusTopic) {
-        if (auto s = proto::decode_status(payload); auto* status = std::get_if<proto::DaemonStatus>(&s)) {
-          const std::lock_guard lock(mutex_);
-          state_.on_status(*status);
-        }
-        continue;
-      }
-      auto decoded = proto::decode_forecast(topic, payload);
-      if (auto* rej = std::get_if<proto::Rejection>(&decoded)) {
-        spdlog::warn("view: ignoring a bad forecast on '{}': {}", topic.substr(0, 80), rej->detail);
-        continue;
-      }
-      const double wall_s = std::chrono::duration<double>(Clock::now() - started_).count();
-      const std::lock_guard lock(mutex_);
-      state_.on_forecast(std::move(std::get<proto::ForecastMessage>(decoded)), wall_s);
+      for (auto parts = client::receive_multipart(sub); reading_ && !parts.empty(); parts = client::receive_multipart(sub))
+        take(parts);
+      std::this_thread::sleep_for(kBatch);
     }
+  }
+
+  /// One message from the daemon: a status or a forecast into the state (a bad one logged).
+  void take(const std::vector<zmq::message_t>& parts) {
+    if (parts.size() != 2) return;
+    const std::string_view topic = parts[0].to_string_view();
+    const std::span<const std::uint8_t> payload(static_cast<const std::uint8_t*>(parts[1].data()), parts[1].size());
+    if (topic == proto::kStatusTopic) {
+      if (auto s = proto::decode_status(payload); auto* status = std::get_if<proto::DaemonStatus>(&s)) {
+        const std::lock_guard lock(mutex_);
+        state_.on_status(*status);
+      }
+      return;
+    }
+    auto decoded = proto::decode_forecast(topic, payload);
+    if (auto* rej = std::get_if<proto::Rejection>(&decoded)) {
+      spdlog::warn("view: ignoring a bad forecast on '{}': {}", topic.substr(0, 80), rej->detail);
+      return;
+    }
+    const double wall_s = std::chrono::duration<double>(Clock::now() - started_).count();
+    const std::lock_guard lock(mutex_);
+    state_.on_forecast(std::move(std::get<proto::ForecastMessage>(decoded)), wall_s);
   }
 
   /// Every tick: each browser gets the latest state if it has taken the last one.
@@ -157,7 +167,8 @@ class Bridge {
       if (version != built_version_ && !browsers_.empty()) built_ = state_.state_message(), built_version_ = version;
     }
     for (auto& [c, b] : browsers_)
-      if (built_version_ == version && b.sending.ready(version, web_.unsent_bytes(c))) web_.send(c, built_);
+      if (built_version_ == version && b.sending.ready(version, web_.unsent_bytes(c)))
+        web_.send(c, built_, WebServer::Frame::kBinary);  // web_server.h says why binary
     if (Clock::now() - last_log_ >= std::chrono::seconds(10)) log_load();
     web_.after(tick_ms(), [this] { on_tick(); });
   }

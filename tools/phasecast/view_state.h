@@ -23,9 +23,12 @@ struct ViewSkeleton {
   int up_axis = 1;  ///< 0 x, 1 y, 2 z
 };
 
+class StateText;  // view_state.cpp: a state message's text, written field by field
+
 /// The streams' latest states. Not thread-safe: its owner locks.
 class ViewState {
  public:
+  static constexpr double kHistoryStep_s = 0.1;  ///< between the error plot's points
   /// `history_s`: how far back the 0.5 s error plot reaches.
   explicit ViewState(ViewSkeleton skeleton, double history_s = 10.0);
 
@@ -41,11 +44,12 @@ class ViewState {
   /// The first message a browser gets: {"type": "skeleton", joints, parents, up_axis}.
   std::string skeleton_message() const;
   /// Every stream's state: {"type": "state", "version", "streams": [...]}, positions in
-  /// metres rounded to the millimetre (docs/protocol.md, "3D forecasts", for the blocks):
-  ///   stream, seq, t, status, period_s, speed_m_s, style, error_deg, zero_velocity_deg,
-  ///   now (p x 3: step 1), ghosts ([step, p x 3] at up to five steps, the horizon last),
-  ///   sd_m (p x 3 at the horizon), path (n x 3 root positions), history ([age_s, error,
-  ///   zero velocity] of the forecasts come due in the last history_s).
+  /// whole millimetres (docs/protocol.md, "3D forecasts", for the blocks):
+  ///   stream, seq, t, status, period_s, speed_m_s, style, error_deg, zero_velocity_deg
+  ///   (null until one is due), now_mm (p x 3: step 1), ghosts ([step, t_s, p_mm (p x 3)]
+  ///   at up to five steps, the horizon last), sd_mm (p x 3 at the horizon), path_mm
+  ///   (n x 3 root positions), history ([age_s, error, zero velocity] of a forecast come
+  ///   due every kHistoryStep_s over the last history_s).
   std::string state_message() const;
 
  private:
@@ -58,7 +62,10 @@ class ViewState {
     std::vector<Due> history;  // oldest first, within history_s of the latest
     double wall_s = 0.0;
   };
+  static void append_stream(StateText& o, const std::string& id, const Stream& s);
+
   ViewSkeleton skeleton_;
+  mutable std::size_t last_size_ = 0;  // the last state's length: the next one's reserve
   double history_s_;
   std::map<std::string, Stream> streams_;
   std::uint64_t version_ = 0;

@@ -99,8 +99,9 @@ void WebServer::after(long ms, std::function<void()> fn) {
   });
 }
 
-void WebServer::send(Client client, const std::string& text) {
-  if (auto con = impl_->connection(client)) (void)con->send(text, websocketpp::frame::opcode::text);  // an error: it is closing
+void WebServer::send(Client client, const std::string& payload, Frame frame) {
+  const auto opcode = frame == Frame::kText ? websocketpp::frame::opcode::text : websocketpp::frame::opcode::binary;
+  if (auto con = impl_->connection(client)) (void)con->send(payload, opcode);  // an error: it is closing
 }
 
 std::size_t WebServer::unsent_bytes(Client client) const {

@@ -43,8 +43,12 @@ class WebServer {
   /// Call `fn` on run()'s thread after `ms` milliseconds.
   void after(long ms, std::function<void()> fn);
 
-  /// Send `text` to `client` (nothing if it has gone).
-  void send(Client client, const std::string& text);
+  /// Send `payload` to `client` (nothing if it has gone) as one message: a text frame, or a
+  /// binary one. websocketpp checks the UTF-8 of every text frame it sends, which for the
+  /// view's states (JSON, 60 a second) was a tenth of the bridge's CPU: they go as binary
+  /// frames of UTF-8 JSON, and the page decodes them itself.
+  enum class Frame { kText, kBinary };
+  void send(Client client, const std::string& payload, Frame frame = Frame::kText);
   /// Bytes queued to `client` and not yet written to its socket (0 if it has gone).
   std::size_t unsent_bytes(Client client) const;
 

@@ -1,24 +1,36 @@
 // phasecast view: draws what `phasecast view` sends over its WebSocket.
 //   {"type": "skeleton", joints, parents, up_axis}   once, at connect
-//   {"type": "state", version, streams: [...]}        the latest state (view_state.h)
+//   {"type": "state", version, streams: [...]}        the latest state (view_state.h), a binary frame
 // A state is drawn on the next animation frame; states that arrive in between replace it
 // (never queued), so a slow page drops frames instead of falling behind. Every second the
 // page reports its counters back ({"type": "counters", ...}) and shows them in #counters.
+// window.phasecastView holds the counters, each stream's status changes, pause() and the
+// screen regions of the followed stream's bones: what a test in a real browser reads.
 "use strict";
 
 const COLOURS = { now: 0x33ff66, ghost: 0xff33cc, sphere: 0x3399ff, path: 0xffd34d };
 const STATUS_CSS = { warming: "warming", tracking: "tracking", lost: "lost" };
 
-const counters = { received: 0, drawn: 0, streams: 0, fps: 0 };
+const counters = { received: 0, drawn: 0, streams: 0, fps: 0, clock_ms: 0 };  // clock: the page's, at the report
 let skeleton = null;    // {joints, parents, up_axis}
 let pending = null;     // the latest state not drawn yet
 let picked = "";        // "" every stream, else one id
 const drawn = new Map();  // stream id -> its three.js objects
+const transitions = new Map();  // stream id -> [{seq, status, colour}], its last 64 status changes
+let paused = false;     // states are counted but not drawn: the scene holds still to be looked at
+let followed = null;    // the stream the camera follows (the picked one, or the only one)
 
 // ---- The scene -----------------------------------------------------------------------
 
 const host = document.getElementById("scene");
-const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+/// Whether WebGL runs in software (SwiftShader, llvmpipe: no GPU). Multisampling there took
+/// a frame from 29 to 46 ms at 10 streams (tools/view_cost.sh), so it is left off.
+function softwareGl() {
+  const gl = document.createElement("canvas").getContext("webgl");
+  const info = gl && gl.getExtension("WEBGL_debug_renderer_info");
+  return Boolean(info) && /swiftshader|llvmpipe|software/i.test(gl.getParameter(info.UNMASKED_RENDERER_WEBGL));
+}
+const renderer = new THREE.WebGLRenderer({ antialias: !softwareGl() });
 renderer.setPixelRatio(window.devicePixelRatio);
 host.appendChild(renderer.domElement);
 const scene = new THREE.Scene();
@@ -28,7 +40,7 @@ camera.position.set(3.5, 2.5, 3.5);
 const controls = new THREE.OrbitControls(camera, renderer.domElement);  // orbit, pan, zoom
 controls.target.set(0, 0.9, 0);
 controls.update();
-const world = new THREE.Group();  // the capture's world frame, turned so that its up is three's +y
+const world = new THREE.Group();  // the capture's world frame in millimetres, turned so that its up is three's +y
 scene.add(world);
 scene.add(new THREE.GridHelper(20, 40, 0x3d444d, 0x262c33));
 scene.add(new THREE.HemisphereLight(0xffffff, 0x202020, 1.0));
@@ -44,6 +56,7 @@ resize();
 
 function setUpAxis(up) {  // 0 x, 1 y, 2 z: the world's up onto three's +y
   world.rotation.set(0, 0, 0);
+  world.scale.setScalar(0.001);  // the states' millimetres onto three's metres
   if (up === 2) world.rotation.x = -Math.PI / 2;
   if (up === 0) world.rotation.z = Math.PI / 2;
 }
@@ -90,7 +103,7 @@ function placeSpheres(spheres, p, sd) {
   const count = Math.min(skeleton.joints.length, p.length / 3, sd.length / 3);
   for (let j = 0; j < count; ++j) {
     t.set(p[3 * j], p[3 * j + 1], p[3 * j + 2]);
-    s.set(2 * sd[3 * j] + 1e-3, 2 * sd[3 * j + 1] + 1e-3, 2 * sd[3 * j + 2] + 1e-3);  // +-2 std
+    s.set(2 * sd[3 * j] + 1, 2 * sd[3 * j + 1] + 1, 2 * sd[3 * j + 2] + 1);  // +-2 std, mm (1 mm at least)
     spheres.setMatrixAt(j, m.compose(t, q, s));
   }
   spheres.count = count;
@@ -98,22 +111,22 @@ function placeSpheres(spheres, p, sd) {
 }
 
 function placePath(line, path, up) {
-  const floor = Float32Array.from(path, (v, i) => (i % 3 === up ? 0.005 : v));  // on the floor
+  const floor = Float32Array.from(path, (v, i) => (i % 3 === up ? 5 : v));  // on the floor (5 mm above)
   line.geometry.setAttribute("position", new THREE.BufferAttribute(floor, 3));
   line.geometry.computeBoundingSphere();
 }
 
 function drawStream(objects, s) {
   objects.group.visible = picked === "" || picked === s.stream;
-  placeBones(objects.now, s.now);
+  placeBones(objects.now, s.now_mm);
   objects.ghosts.forEach((g, i) => {
     const ghost = s.ghosts[s.ghosts.length - objects.ghosts.length + i];  // the horizon's is the last
-    if (ghost) placeBones(g, ghost.p);
+    if (ghost) placeBones(g, ghost.p_mm);
     g.visible = Boolean(ghost);
   });
-  const horizon = s.ghosts.length ? s.ghosts[s.ghosts.length - 1].p : [];
-  placeSpheres(objects.spheres, horizon, s.sd_m);
-  placePath(objects.path, s.path, skeleton.up_axis);
+  const horizon = s.ghosts.length ? s.ghosts[s.ghosts.length - 1].p_mm : [];
+  placeSpheres(objects.spheres, horizon, s.sd_mm);
+  placePath(objects.path, s.path_mm, skeleton.up_axis);
 }
 
 // ---- The panel -----------------------------------------------------------------------
@@ -139,6 +152,7 @@ function fill(el, s) {
   const badge = el.querySelector(".status");
   badge.className = "status " + (STATUS_CSS[s.status] || "");
   badge.textContent = s.status;
+  noteStatus(s, badge);
   el.dataset.status = s.status;
   el.querySelector(".name").textContent = s.stream;
   el.querySelector(".facts").textContent =
@@ -152,6 +166,16 @@ function fill(el, s) {
     bars.children[i].style.opacity = w < 0 ? 0.5 : 1.0;
   });
   plot(el.querySelector(".plot"), s.history);
+}
+
+/// A change of a stream's status, with the colour its badge took (read only on a change:
+/// a computed style costs a style pass).
+function noteStatus(s, badge) {
+  if (!transitions.has(s.stream)) transitions.set(s.stream, []);
+  const log = transitions.get(s.stream);
+  if (log.length && log[log.length - 1].status === s.status) return;
+  log.push({ seq: s.seq, status: s.status, colour: getComputedStyle(badge).backgroundColor });
+  if (log.length > 64) log.shift();
 }
 
 /// The 0.5 s error (line) beside zero velocity (grey) over the last 10 s, newest at the right.
@@ -187,19 +211,20 @@ function draw(state) {
     document.getElementById("card-" + id)?.remove();
     document.querySelector(`#picker option[value="${CSS.escape(id)}"]`)?.remove();
   }
-  const anyPositions = state.streams.some((s) => s.now.length > 0);
+  const anyPositions = state.streams.some((s) => s.now_mm.length > 0);
   document.getElementById("note").textContent = state.streams.length && !anyPositions
       ? "no positions: set the daemon's [forecast] outputs to include \"positions\" and \"positions_std\"" : "";
   counters.streams = state.streams.length;
   counters.drawn += 1;
-  follow(state.streams.find((s) => s.stream === picked) || (state.streams.length === 1 ? state.streams[0] : null));
+  followed = state.streams.find((s) => s.stream === picked) || (state.streams.length === 1 ? state.streams[0] : null);
+  follow(followed);
 }
 
 /// The view follows the picked stream (or the only one) as it walks: the orbit's target
 /// moves to its root, and the camera with it, so the orbit the user chose is kept.
 function follow(s) {
-  if (!s || s.now.length < 3) return;
-  const root = new THREE.Vector3(s.now[0], s.now[1], s.now[2]).applyMatrix4(world.matrixWorld);
+  if (!s || s.now_mm.length < 3) return;
+  const root = new THREE.Vector3(s.now_mm[0], s.now_mm[1], s.now_mm[2]).applyMatrix4(world.matrixWorld);
   const step = root.sub(controls.target).multiplyScalar(0.1);  // a tenth of the way each state: smooth
   controls.target.add(step);
   camera.position.add(step);
@@ -208,7 +233,7 @@ function follow(s) {
 let frames = 0, frameClock = performance.now();
 function animate() {
   requestAnimationFrame(animate);
-  if (pending && skeleton) {
+  if (pending && skeleton && !paused) {
     draw(pending);
     pending = null;
   }
@@ -219,13 +244,44 @@ function animate() {
 requestAnimationFrame(animate);
 
 document.getElementById("picker").addEventListener("change", (e) => { picked = e.target.value; });
+document.getElementById("pause").addEventListener("change", (e) => { paused = e.target.checked; });
+
+/// The screen box [left, top, right, bottom] (CSS pixels) of a LineSegments' points, or null.
+function screenBox(lines) {
+  if (!lines.visible) return null;
+  const rect = renderer.domElement.getBoundingClientRect(), p = lines.geometry.attributes.position, v = new THREE.Vector3();
+  const box = [Infinity, Infinity, -Infinity, -Infinity];
+  for (let i = 0; i < p.count; ++i) {
+    v.fromBufferAttribute(p, i).applyMatrix4(lines.matrixWorld).project(camera);
+    const x = rect.left + ((v.x + 1) / 2) * rect.width, y = rect.top + ((1 - v.y) / 2) * rect.height;
+    box[0] = Math.min(box[0], x), box[1] = Math.min(box[1], y), box[2] = Math.max(box[2], x), box[3] = Math.max(box[3], y);
+  }
+  return box;
+}
+
+window.phasecastView = {
+  counters,
+  ready: () => skeleton !== null,  // the bridge sent the bones
+  transitions: () => Object.fromEntries(transitions),
+  pause(on) { paused = document.getElementById("pause").checked = on; },
+  /// The followed stream's bones now and its ghost at the horizon, as drawn last.
+  regions() {
+    const objects = followed && drawn.get(followed.stream);
+    if (!objects) return null;
+    scene.updateMatrixWorld();
+    return { stream: followed.stream, seq: followed.seq, now: screenBox(objects.now), ghost: screenBox(objects.ghosts[objects.ghosts.length - 1]),
+             canvas: [renderer.domElement.width, renderer.domElement.height] };
+  },
+};
 
 // ---- The bridge ----------------------------------------------------------------------
 
+const utf8 = new TextDecoder();
 function connect() {
   const socket = new WebSocket(`ws://${location.host}/ws`);
+  socket.binaryType = "arraybuffer";  // the states: binary frames of UTF-8 JSON (web_server.h says why)
   socket.onmessage = (event) => {
-    const message = JSON.parse(event.data);
+    const message = JSON.parse(typeof event.data === "string" ? event.data : utf8.decode(event.data));
     if (message.type === "skeleton") {
       skeleton = message;
       setUpAxis(message.up_axis);
@@ -238,6 +294,7 @@ function connect() {
   const report = setInterval(() => {
     const now = performance.now();
     counters.fps = Math.round((1000 * frames) / Math.max(1, now - frameClock));
+    counters.clock_ms = Math.round(now);
     frames = 0;
     frameClock = now;
     const el = document.getElementById("counters");
