@@ -51,7 +51,7 @@ void add_3d(const Outputs& outputs, const BodyBuffers& b, proto::ForecastView& v
     view.root_heading_std = span_of(b.root_heading_std);
   }
   if (outputs.positions || outputs.positions_std) view.p = static_cast<int>(b.body.position_m.rows() / 3);
-  if (outputs.positions) view.position = span_of(b.body.position_m);
+  if (outputs.positions) view.position = span_of(b.body.position_m), view.position_now = {b.body.now_m.data(), static_cast<std::size_t>(b.body.now_m.size())};
   if (outputs.positions_std) view.position_std = span_of(b.body.position_sd_m);
 }
 

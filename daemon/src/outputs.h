@@ -36,6 +36,7 @@ struct BodyBuffers {
   BodyForecast body;
   Eigen::MatrixXf root_position, root_position_std;  // 3 x N
   Eigen::VectorXf root_heading, root_heading_std;    // N
+  NowFrame now;  // the frame's angles (the forecast's first step's where it has none) and root pose
   /// The root forecast into the float copies; `up` the model's up axis (its std there is
   /// the height's, on the floor's axes the position's). Allocates only when N changes.
   void copy_root(int up);

@@ -102,13 +102,14 @@ std::size_t forecast_size(const ServingModel& m) {
   const std::vector<float> angles(D * n, 0.0f), root3(o.root ? 3 * n : 0, 0.0f), root1(o.root ? n : 0, 0.0f);
   std::size_t P = 0;
   for (const auto& s : m.skeletons) P = std::max(P, s.joints.size());
-  const std::vector<float> xyz(3 * n * P, 0.0f);
+  const std::vector<float> xyz(3 * n * P, 0.0f), now(3 * P, 0.0f);
   const std::vector<double> style(static_cast<std::size_t>(m.model->style_count()), 0.0), q(D, 0.0);
   const std::string id(64, 's');  // the view holds a string_view: the id must outlive it
   proto::ForecastView v{id, 0, 0.0, o.dt_s, o.steps, static_cast<int>(D), angles, angles, 0.0, 0.0,
                         style, "tracking", q, root3, root3, root1, root1, static_cast<int>(P),
                         o.positions ? std::span<const float>(xyz) : std::span<const float>(),
-                        o.positions_std ? std::span<const float>(xyz) : std::span<const float>(), {}};
+                        o.positions_std ? std::span<const float>(xyz) : std::span<const float>(), {},
+                        o.positions ? std::span<const float>(now) : std::span<const float>()};
   std::vector<std::uint8_t> encoded;
   proto::encode_forecast(v, encoded);
   return encoded.size();
@@ -462,7 +463,15 @@ void StreamTable::forecast(Stream& s, const proto::PoseFrame& f) {
   if (!o.any_3d()) return;
   s.estimator.forecast_root(o.steps, o.dt_s, s.body.root);
   s.body.copy_root(static_cast<int>(model_->model->root_motion->frame.up));
-  if (!bodies_.empty()) bodies_[static_cast<std::size_t>(s.skeleton)].forecast(s.forecast, s.body.root, s.body.body);
+  if (bodies_.empty()) return;
+  BodyForecaster& body = bodies_[static_cast<std::size_t>(s.skeleton)];
+  if (!o.positions) return body.forecast(s.forecast, s.body.root, s.body.body);
+  // Now (`position_now`): a channel the source leaves out is placed where the filter has it
+  // next, not at rest; the body root at the frame's own pose, else at the root's step 0.
+  NowFrame& now = s.body.now;
+  now.angles_deg = s.q.cast<float>().array().isNaN().select(s.forecast.mean.col(0).array(), s.q.cast<float>().array());
+  now.pose = f.root ? s.root : body.pose_now(s.body.root);
+  body.forecast(s.forecast, s.body.root, s.body.body, &now);
 }
 
 StreamTable::Order StreamTable::order_of(Stream& s, const proto::PoseFrame& f) const {

@@ -320,14 +320,32 @@ void BodyForecaster::place(const Eigen::Ref<const Eigen::VectorXd>& angles_deg, 
     for (int i = 0; i < 3; ++i) out_m(i, p) = pose.position_m(i) + static_cast<double>(r_m_(0, 3 * p + i));
 }
 
-void BodyForecaster::forecast(const Forecast& angles, const RootForecast& root, BodyForecast& out) {
+RootPose BodyForecaster::pose_now(const RootForecast& root) const {
+  const double pitch = std::clamp(root.now_channels(kPitch), -kMaxTiltDeg, kMaxTiltDeg);
+  const double roll = std::clamp(root.now_channels(kRoll), -kMaxTiltDeg, kMaxTiltDeg);
+  return {root.now_position_m, root_orientation(frame_, root.now_heading_rad, pitch, roll)};
+}
+
+void BodyForecaster::load_now(Eigen::Index l, const NowFrame& now) {
+  angle_deg_.row(l) = now.angles_deg.transpose().array();
+  sd_deg_.row(l).setZero();
+  W_lanes_.row(l) = Eigen::Map<const Eigen::Matrix<double, 1, 9>>(now.pose.orientation.data()).cast<float>().array();
+  X_lanes_.row(l) = now.pose.position_m.transpose().cast<float>().array();
+  root_sd_.row(l).setZero();
+}
+
+void BodyForecaster::forecast(const Forecast& angles, const RootForecast& root, BodyForecast& out, const NowFrame* now) {
   const auto N = angles.mean.cols();
   if (root.heading_rad.size() != N || angles.mean.rows() != channels_)
     throw Error(fmt::format("BodyForecaster::forecast: {} x {} angles and {} root steps, expected {} x N and N",
                             angles.mean.rows(), N, root.heading_rad.size(), channels_));
+  if (now && now->angles_deg.size() != channels_)
+    throw Error(fmt::format("BodyForecaster::forecast: {} angles now, the model has {}", now->angles_deg.size(), channels_));
   out.resize(joints(), static_cast<int>(N));
+  const bool spare = now && N % kLanes != 0;  // the last batch has a lane for the frame itself
   for (Eigen::Index k0 = 0; k0 < N; k0 += kLanes) {
     const Eigen::Index n = std::min<Eigen::Index>(kLanes, N - k0);
+    const bool now_here = spare && k0 + kLanes >= N;  // in lane n
     load_lanes(angles.mean.middleCols(k0, n), angles.std.middleCols(k0, n));
     for (Eigen::Index l = 0; l < kLanes; ++l) {  // (1)
       const Eigen::Index k = k0 + std::min(l, n - 1);
@@ -339,6 +357,7 @@ void BodyForecaster::forecast(const Forecast& angles, const RootForecast& root, 
       root_sd_.row(l) << static_cast<float>(root.position_sd_m(k)), static_cast<float>(root.height_sd_m(k)),
           static_cast<float>(root.heading_sd_rad(k));
     }
+    if (now_here) load_now(n, *now);
     place_lanes();     // (2)
     variance_lanes();  // (4)
     for (int p = 0; p < joints(); ++p)  // (3), in place
@@ -346,6 +365,15 @@ void BodyForecaster::forecast(const Forecast& angles, const RootForecast& root, 
     var_ = var_.max(0.0f).sqrt();
     transpose_into(r_m_.data(), kLanes, n, r_m_.cols(), out.position_m.col(k0).data(), out.position_m.rows());
     transpose_into(var_.data(), kLanes, n, var_.cols(), out.position_sd_m.col(k0).data(), out.position_sd_m.rows());
+    if (now_here) {
+      out.now_m.resize(3, joints());
+      for (int p = 0; p < joints(); ++p) out.now_m.col(p) = r_m_.row(n).segment<3>(3 * p).transpose().matrix();
+    }
+  }
+  if (now && !spare) {  // every lane a step's: the frame on its own
+    now_deg_ = now->angles_deg.cast<double>();
+    place(now_deg_, now->pose, now_placed_m_);
+    out.now_m = now_placed_m_.cast<float>();
   }
 }
 

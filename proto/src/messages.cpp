@@ -205,7 +205,8 @@ namespace {
 void read_3d(Reader& r, ForecastMessage& m) {
   for (auto [key, out] : {std::pair{"root_position", &m.root_position}, {"root_position_std", &m.root_position_std},
                           {"root_heading", &m.root_heading}, {"root_heading_std", &m.root_heading_std},
-                          {"position", &m.position}, {"position_std", &m.position_std}})
+                          {"position", &m.position}, {"position_std", &m.position_std},
+                          {"position_now", &m.position_now}})
     if (r.map.find(key)) r.numbers_into(key, *out);
   if (r.map.find("p")) m.p = static_cast<int>(r.uint("p"));
   if (r.map.find("skeleton")) m.skeleton = r.str("skeleton");
@@ -219,7 +220,8 @@ Decoded<ForecastMessage> check_3d(ForecastMessage& m) {
                               {"root_heading", &m.root_heading, n},
                               {"root_heading_std", &m.root_heading_std, n},
                               {"position", &m.position, 3 * n * joints},
-                              {"position_std", &m.position_std, 3 * n * joints}})
+                              {"position_std", &m.position_std, 3 * n * joints},
+                              {"position_now", &m.position_now, 3 * joints}})
     if (!v->empty() && v->size() != size)
       return reject(DecodeError::kBadValue, std::string("'") + key + "' must hold " + std::to_string(size) +
                                                 " values (n = " + std::to_string(n) + ", p = " + std::to_string(joints) +
@@ -262,7 +264,8 @@ void encode_forecast(const ForecastView& m, std::vector<std::uint8_t>& out) {
   ByteSink sink(out);
   Packer pk(sink);
   const std::size_t blocks = !m.root_position.empty() + !m.root_position_std.empty() + !m.root_heading.empty() +
-                             !m.root_heading_std.empty() + !m.position.empty() + !m.position_std.empty();
+                             !m.root_heading_std.empty() + !m.position.empty() + !m.position_std.empty() +
+                             !m.position_now.empty();
   const bool joints = !m.position.empty() || !m.position_std.empty();
   pk.pack_map(static_cast<uint32_t>(13 + !m.observed.empty() + blocks + joints + !m.skeleton.empty()));
   field(pk, "v", kVersion);
@@ -281,7 +284,8 @@ void encode_forecast(const ForecastView& m, std::vector<std::uint8_t>& out) {
   if (!m.observed.empty()) field(pk, "q", m.observed);
   for (auto [key, v] : {std::pair{"root_position", m.root_position}, {"root_position_std", m.root_position_std},
                         {"root_heading", m.root_heading}, {"root_heading_std", m.root_heading_std},
-                        {"position", m.position}, {"position_std", m.position_std}})
+                        {"position", m.position}, {"position_std", m.position_std},
+                        {"position_now", m.position_now}})
     if (!v.empty()) field(pk, key, v);
   if (joints) field(pk, "p", m.p);
   if (!m.skeleton.empty()) field(pk, "skeleton", m.skeleton);
@@ -292,7 +296,7 @@ std::vector<std::uint8_t> encode_forecast(const ForecastMessage& m) {
   std::vector<std::uint8_t> out;
   encode_forecast(ForecastView{m.stream, m.seq, m.t, m.dt, m.n, m.d, m.mean, m.std, m.phase, m.omega, m.style,
                                m.status, m.observed, m.root_position, m.root_position_std, m.root_heading,
-                               m.root_heading_std, m.p, m.position, m.position_std, m.skeleton},
+                               m.root_heading_std, m.p, m.position, m.position_std, m.skeleton, m.position_now},
                   out);
   return out;
 }

@@ -64,7 +64,8 @@ class Forecast:
     model's channel order; the 3D blocks, when the daemon publishes them (its
     `forecast.outputs`): `root_position` and `root_position_std` (n, 3) metres,
     `root_heading` and `root_heading_std` (n,) radians, `position` and `position_std`
-    (n, p, 3) metres. `channels` and `joints` name the columns when the subscriber knows
+    (n, p, 3) metres, and with `position` `position_now` (p, 3): every joint at t, the
+    frame's own time. `channels` and `joints` name the columns when the subscriber knows
     them (from the daemon's status).
     """
 
@@ -85,6 +86,7 @@ class Forecast:
     root_heading_std: Optional[np.ndarray] = None
     position: Optional[np.ndarray] = None
     position_std: Optional[np.ndarray] = None
+    position_now: Optional[np.ndarray] = None  #: (p, 3) every joint at t (older daemons: None)
     skeleton: Optional[str] = None  #: the skeleton the positions are on, when the frame named one
     channels: Optional[Tuple[str, ...]] = None
     joints: Optional[Tuple[str, ...]] = None
@@ -151,7 +153,7 @@ class Forecast:
             root_heading=_floats(m, "root_heading", (n,), what),
             root_heading_std=_floats(m, "root_heading_std", (n,), what),
             position=_floats(m, "position", (n, p, 3), what), position_std=_floats(m, "position_std", (n, p, 3), what),
-            skeleton=skeleton,
+            position_now=_floats(m, "position_now", (p, 3), what), skeleton=skeleton,
             channels=tuple(channels) if channels is not None and len(channels) == d else None,
             joints=tuple(joints) if joints is not None and len(joints) == p else None)
 

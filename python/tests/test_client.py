@@ -51,6 +51,9 @@ def test_forecasts_are_typed_arrays_with_lookup_by_channel_and_joint(daemon):
     assert (f.n, f.d, f.p) == (5, 56, 38)
     assert f.mean.shape == f.std.shape == (5, 56) and f.mean.dtype == np.float32
     assert f.position.shape == f.position_std.shape == (5, 38, 3)
+    # Now, the frame's own pose: its body root where the frame put it.
+    assert f.position_now.shape == (38, 3)
+    assert f.position_now[0] == pytest.approx([0.0, 0.95, 1.3 * 89 / 60], abs=1e-5)
     assert f.root_position.shape == (5, 3) and f.root_heading.shape == (5,)
     assert f.status in ("warming", "tracking", "lost")
     assert f.t_of(5) == pytest.approx(f.t + 0.5)

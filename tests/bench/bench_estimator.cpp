@@ -77,7 +77,8 @@ BENCHMARK(BM_UpdateAndForecast)
 
 /// The shipped model (J = 4, C = 64, the CMU skeleton of 38 joints, root motion) on its
 /// own mean cycle, walking ahead at 1.4 m/s: update with the root pose, then the angles,
-/// the root and every joint's position with their std over `steps` steps.
+/// the root and every joint's position with their std over `steps` steps, and every
+/// joint now (the daemon's `position_now`).
 void BM_UpdateAndForecast3D(benchmark::State& state) {
   const int steps = static_cast<int>(state.range(0));
   const auto model =
@@ -89,6 +90,7 @@ void BM_UpdateAndForecast3D(benchmark::State& state) {
   Forecast f;
   RootForecast root;
   BodyForecast positions;
+  NowFrame now;
   long k = 0;
   auto pose_at = [&](long frame) {
     RootPose p;
@@ -104,8 +106,11 @@ void BM_UpdateAndForecast3D(benchmark::State& state) {
     est.update(k / 60.0, y.col(k % 600), &p);
     est.forecast(steps, 1.0 / 60.0, f);
     est.forecast_root(steps, 1.0 / 60.0, root);
-    body.forecast(f, root, positions);
+    now.angles_deg = y.col(k % 600).cast<float>();
+    now.pose = p;
+    body.forecast(f, root, positions, &now);
     benchmark::DoNotOptimize(positions.position_m.data());
+    benchmark::DoNotOptimize(positions.now_m.data());
     ++k;
   }
   state.SetItemsProcessed(state.iterations());

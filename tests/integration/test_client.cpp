@@ -61,6 +61,11 @@ TEST(Client, ASourceAndASubscriberOnTheClientLibraryServeAPlanner) {
   const client::Point hand = last.joint(5, joints.back());
   EXPECT_EQ(hand.mean_m[1], m.position[(4 * m.p + m.p - 1) * 3 + 1]);
   EXPECT_GT(hand.std_m[0], 0.0f);
+  // Now: the frame's own pose, its body root where the frame put it.
+  const client::Point root_now = last.joint_now(joints.front());
+  EXPECT_NEAR(root_now.mean_m[0], static_cast<double>(m.seq) / 60.0, 1e-6);
+  EXPECT_NEAR(root_now.mean_m[1], 0.9, 1e-6);
+  EXPECT_EQ(last.joint_now(joints.back()).mean_m[2], m.position_now[(m.p - 1) * 3 + 2]);
   EXPECT_NEAR(last.t_of(5), m.t + 0.5, 1e-9);
   EXPECT_GT(last.root(5).mean_m[0], last.root(1).mean_m[0]) << "the root walks along +x";
 }

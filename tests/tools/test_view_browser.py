@@ -3,7 +3,8 @@
 `phasecast replay` streams a synthetic walk that turns into a run through a real
 phasecastd. Through Chromium's DevTools protocol the test reads what the page counted,
 the status changes it drew, and a screenshot, and checks that:
-  - the page received and drew states, and reported its counters to the bridge (/stats);
+  - the page received and drew states, reported its counters to the bridge (/stats), and
+    drew each less than a second after the bridge built it (it never queues);
   - the badge's colour changed at the switch (tracking's green before, another after);
   - the skeleton's colour lies where the page put the bones, and the horizon ghost's where
     it put the ghost (screen boxes the page computes with its own camera).
@@ -147,6 +148,7 @@ def main():
             replay = rig.replay(walk_run, "walker")
             run_seq = int((SWITCH_S + 2.5) * RATE_HZ)  # 2.5 s into the run
             wait_for(browser, f"(phasecastView.regions() || {{}}).seq >= {run_seq}", DURATION_S + 20, "the run", rig)
+            lag_ms = browser.evaluate("phasecastView.counters.lag_ms")  # the last second's, while states arrive
             browser.evaluate("phasecastView.pause(true)")
             time.sleep(0.3)  # a frame drawn with the paused scene
             regions = browser.evaluate("phasecastView.regions()")
@@ -164,8 +166,10 @@ def main():
         green_in, green_all, magenta_in = check_pixels(png, regions, rig)
         if counters["drawn"] < 60 or not any(p.get("received", 0) > 0 for p in reported):
             rig.fail(f"the page's counters {counters}, as the bridge has them: {reported}")
+        if not 0 <= lag_ms < 1000:  # a page that queued states would be seconds behind by now
+            rig.fail(f"a state drawn {lag_ms} ms after the bridge built it")
         print(f"OK: the page received {counters['received']} states and drew {counters['drawn']} ({counters['fps']} "
-              f"frames/s at the end); the badge went {walked['status']} {walked['colour']} at seq {walked['seq']} -> "
+              f"frames/s at the end, {lag_ms} ms behind at most in the run); the badge went {walked['status']} {walked['colour']} at seq {walked['seq']} -> "
               f"{switched['status']} {switched['colour']} at seq {switched['seq']} (switch at "
               f"{int(SWITCH_S * RATE_HZ)}); {green_in} of {green_all} skeleton pixels in its box {regions['now']}, "
               f"{magenta_in} ghost pixels in its box {regions['ghost']}; screenshot {out_png}")

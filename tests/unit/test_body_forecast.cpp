@@ -4,6 +4,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 
@@ -128,6 +129,44 @@ TEST(BodyForecast, EachStepPlacesTheForecastAnglesAtTheForecastRoot) {
       EXPECT_LT((out.position_m.block<3, 1>(3 * p, k).cast<double>() - placed.col(p)).norm(), 1e-6) << "step " << k;
     EXPECT_GT(out.position_sd_m.col(k).minCoeff(), 0.0f);
   }
+}
+
+TEST(BodyForecast, TheFrameItselfIsPlacedBesideTheStepsInASpareLaneOrOnItsOwn) {
+  const Model model = walker_model();
+  BodyForecaster body(model);
+  NowFrame now;
+  now.angles_deg.resize(5);
+  now.angles_deg << 12.0f, -4.0f, 25.0f, std::numeric_limits<float>::quiet_NaN(), -10.0f;  // one not sent: at rest
+  now.pose = {Eigen::Vector3d(2.0, 0.97, -1.0), Eigen::AngleAxisd(0.7, Eigen::Vector3d::UnitY()).toRotationMatrix()};
+  Eigen::Matrix3Xd expected;
+  body.place(now.angles_deg.cast<double>(), now.pose, expected);
+  for (const int N : {4, 8, 11}) {  // a spare lane, none (every lane a step's), one in the second batch
+    Forecast angles;
+    angles.mean.setConstant(5, N, 15.0f);
+    angles.std.setConstant(5, N, 2.0f);
+    const RootForecast root = straight_root(N, 0.1);
+    BodyForecast with, without;
+    body.forecast(angles, root, with, &now);
+    body.forecast(angles, root, without);
+    ASSERT_EQ(with.now_m.cols(), body.joints()) << "N = " << N;
+    EXPECT_LT((with.now_m.cast<double>() - expected).cwiseAbs().maxCoeff(), 1e-6) << "N = " << N;
+    EXPECT_EQ(with.position_m, without.position_m) << "the steps are the same beside it, N = " << N;
+    EXPECT_EQ(with.position_sd_m, without.position_sd_m) << "N = " << N;
+  }
+}
+
+TEST(BodyForecast, WithoutAPoseNowIsTheRootForecastsStepZero) {
+  const Model model = walker_model();
+  const BodyForecaster body(model);
+  RootForecast root = straight_root(3, 0.1);
+  root.now_position_m = Eigen::Vector3d(0.0, 0.93, 0.0);  // the origin on the floor, at its height
+  root.now_heading_rad = 0.4;
+  root.now_channels.setZero();
+  root.now_channels(4) = 3.0, root.now_channels(5) = 80.0;  // pitch, and a roll beyond the clamp
+  const RootPose pose = body.pose_now(root);
+  EXPECT_EQ(pose.position_m, root.now_position_m);
+  const Eigen::Matrix3d W = root_orientation(model.root_motion->frame, 0.4, 3.0, 45.0);
+  EXPECT_LT((pose.orientation - W).cwiseAbs().maxCoeff(), 1e-12) << "the tilt clamped as the steps' are";
 }
 
 TEST(BodyForecast, TheStatedStdIsTheSpreadOfSampledAnglesAndRoots) {

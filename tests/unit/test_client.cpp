@@ -92,6 +92,10 @@ TEST(ClientForecast, LooksUpEveryBlockByStepAndName) {
   EXPECT_FLOAT_EQ(hand.std_m[2], 1.12f);
   EXPECT_EQ(f.root(1).mean_m, (std::array<float, 3>{0.0f, 1.0f, 2.0f}));
   EXPECT_FLOAT_EQ(f.root(2).std_m[0], 1.0f);
+  EXPECT_THROW(f.joint_now("hand"), std::out_of_range) << "no position_now (an older daemon)";
+  proto::ForecastMessage with_now = two_step_forecast();
+  with_now.position_now = {0, 1, 2, 7, 8, 9};
+  EXPECT_EQ(Forecast(with_now, names()).joint_now("hand").mean_m, (std::array<float, 3>{7.0f, 8.0f, 9.0f}));
 }
 
 TEST(ClientForecast, AStepOrANameNotServedIsRefusedNamingIt) {

@@ -92,6 +92,7 @@ TEST(EstimatorRoot, ASpeedUpAndATurnAreFollowedInTheRootForecast) {
   auto miss_at = [&](double at_s) {
     const auto t = static_cast<Eigen::Index>(std::lround(at_s * kRateHz));
     est.forecast_root(N, 1.0 / kRateHz, f);
+    EXPECT_LT((f.now_position_m - w.root[static_cast<size_t>(t)].position_m).norm(), 1e-12) << "step 0: the latest pose";
     const RootPose& truth = w.root[static_cast<size_t>(t + N)];
     const double heading = root_heading_rad(model->root_motion->frame, truth.orientation);
     return std::pair{(f.position_m.col(N - 1) - truth.position_m).norm(),
@@ -130,6 +131,10 @@ TEST(EstimatorRoot, WithoutPosesTheRootStartsAtTheOriginAndBadPosesAreRefused) {
   est.forecast_root(5, 0.1, f);
   EXPECT_NEAR(f.position_m(2, 4), 0.5 * 1.23, 0.05) << "ahead along +Z at the model's speed: " << f.position_m;
   EXPECT_NEAR(f.position_m(0, 4), 0.0, 0.05);
+  EXPECT_EQ(f.now_position_m(0), 0.0) << "step 0 at the origin on the floor";
+  EXPECT_EQ(f.now_position_m(2), 0.0);
+  EXPECT_NEAR(f.now_position_m(1), f.position_m(1, 0), 0.05) << "at the model's height at the frame's phase";
+  EXPECT_EQ(f.now_heading_rad, 0.0);
   RootPose skewed;
   skewed.orientation(0, 1) = 0.3;
   const double t_next = static_cast<double>(clip.frames()) / kRateHz;

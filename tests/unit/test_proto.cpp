@@ -305,6 +305,7 @@ TEST(Proto, AForecastsThreeDBlocksRoundTripAndAreOptional) {
   m.p = 2;
   m.position.assign(12, 1.5f);
   m.position_std.assign(12, 0.05f);
+  m.position_now = {0, 0.9f, 0, 0.1f, 1.7f, 0};
   auto d = decode_forecast(forecast_topic("s1"), encode_forecast(m));
   ASSERT_TRUE(std::holds_alternative<ForecastMessage>(d)) << std::get<Rejection>(d).detail;
   const auto& g = std::get<ForecastMessage>(d);
@@ -313,6 +314,7 @@ TEST(Proto, AForecastsThreeDBlocksRoundTripAndAreOptional) {
   EXPECT_EQ(g.p, 2);
   EXPECT_EQ(g.position, m.position);
   EXPECT_EQ(g.position_std, m.position_std);
+  EXPECT_EQ(g.position_now, m.position_now);
   EXPECT_TRUE(g.skeleton.empty()) << "the model's own: no key";
   m.skeleton = "child";
   EXPECT_EQ(std::get<ForecastMessage>(decode_forecast(forecast_topic("s1"), encode_forecast(m))).skeleton, "child");
@@ -326,10 +328,16 @@ TEST(Proto, AForecastsThreeDBlocksRoundTripAndAreOptional) {
     EXPECT_TRUE(fields.count(key)) << key;
   ForecastMessage bare = m;
   bare.root_position.clear(), bare.root_position_std.clear(), bare.root_heading.clear(), bare.root_heading_std.clear();
-  bare.position.clear(), bare.position_std.clear();
+  bare.position.clear(), bare.position_std.clear(), bare.position_now.clear();
   const auto plain = std::get<ForecastMessage>(decode_forecast(forecast_topic("s1"), encode_forecast(bare)));
   EXPECT_TRUE(plain.root_position.empty() && plain.position.empty());
   EXPECT_EQ(plain.p, 0) << "no positions: no p";
+  m.position_now.resize(3);  // not p * 3
+  const auto bad_now = decode_forecast(forecast_topic("s1"), encode_forecast(m));
+  ASSERT_TRUE(std::holds_alternative<Rejection>(bad_now));
+  EXPECT_NE(std::get<Rejection>(bad_now).detail.find("'position_now' must hold 6 values"), std::string::npos)
+      << std::get<Rejection>(bad_now).detail;
+  m.position_now.clear();
   m.position.resize(9);  // not n * p * 3
   const auto bad = decode_forecast(forecast_topic("s1"), encode_forecast(m));
   ASSERT_TRUE(std::holds_alternative<Rejection>(bad));

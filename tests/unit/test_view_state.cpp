@@ -47,7 +47,8 @@ proto::ForecastMessage walking(const std::string& stream, std::uint64_t seq, int
 TEST(ViewState, AStreamsStateHoldsItsSkeletonNowItsGhostsToTheHorizonAndItsPath) {
   ViewState view(chain());
   view.on_forecast(walking("walker", 10), 1.0);
-  const json state = json::parse(view.state_message());
+  const json state = json::parse(view.state_message(1766000000123));
+  EXPECT_EQ(state["built_ms"], 1766000000123) << "what the page measures its lag against";
   ASSERT_EQ(state["streams"].size(), 1u);
   const json& s = state["streams"][0];
   EXPECT_EQ(s["stream"], "walker");
@@ -85,6 +86,7 @@ TEST(ViewState, TheErrorOfEachForecastComeDueIsKeptForTheLastTenSeconds) {
     EXPECT_NEAR(history[i - 1][0].get<double>() - history[i][0].get<double>(), 0.1, 0.02) << "point " << i;
   EXPECT_LE(history.front()[0].get<double>(), 10.0) << "ages within the window";
   EXPECT_EQ(history.back()[0].get<double>(), 0.0) << "the newest just came due";
+  EXPECT_FALSE(json::parse(view.state_message())["streams"][0].contains("history")) << "sent; no point since";
 }
 
 TEST(ViewState, AStreamTheDaemonNoLongerHoldsLeavesTheView) {

@@ -123,8 +123,9 @@ class Bridge {
 
   /// Wakes at most every kBatch and then reads everything that arrived meanwhile: a wake
   /// per forecast (600 a second at 10 streams) spent a third of the bridge's CPU in system
-  /// calls. A state is then up to kBatch older, against a browser's 16.7 ms frame.
-  static constexpr std::chrono::milliseconds kBatch{5};
+  /// calls (10 ms rather than 5 took the bridge from 5 to 4.2 % of a core, docs/decisions.md).
+  /// A state is then up to kBatch older, against a browser's 16.7 ms frame.
+  static constexpr std::chrono::milliseconds kBatch{10};
   void read(zmq::socket_t& sub) {
     while (reading_) {
       if (!client::wait_readable(sub, std::chrono::milliseconds(100))) continue;
@@ -164,7 +165,11 @@ class Bridge {
     {
       const std::lock_guard lock(mutex_);
       version = state_.version();
-      if (version != built_version_ && !browsers_.empty()) built_ = state_.state_message(), built_version_ = version;
+      if (version != built_version_ && !browsers_.empty()) {
+        const auto now = std::chrono::system_clock::now().time_since_epoch();
+        built_ = state_.state_message(std::chrono::duration_cast<std::chrono::milliseconds>(now).count());
+        built_version_ = version;
+      }
     }
     for (auto& [c, b] : browsers_)
       if (built_version_ == version && b.sending.ready(version, web_.unsent_bytes(c)))

@@ -116,10 +116,12 @@ void ViewState::on_forecast(proto::ForecastMessage m, double wall_s) {
   if (std::isfinite(s.score.last_model)) {
     const Stream::Due d{wall_s, s.score.last_model, s.score.last_zero};
     const std::size_t n = s.history.size();
-    if (n >= 2 && wall_s - s.history[n - 2].wall_s < kHistoryStep_s)
+    if (n >= 2 && wall_s - s.history[n - 2].wall_s < kHistoryStep_s) {
       s.history.back() = d;
-    else
+    } else {
       s.history.push_back(d);
+      ++s.history_points;
+    }
   }
   const auto old = std::find_if(s.history.begin(), s.history.end(),
                                 [&](const Stream::Due& d) { return d.wall_s >= wall_s - history_s_; });
@@ -145,7 +147,7 @@ std::string ViewState::skeleton_message() const {
       .dump();
 }
 
-void ViewState::append_stream(StateText& o, const std::string& id, const Stream& s) {
+void ViewState::append_stream(StateText& o, const std::string& id, Stream& s) {
   const proto::ForecastMessage& m = s.latest;
   const auto p3 = 3 * static_cast<std::size_t>(m.p);
   const bool positions = m.p > 0 && m.position.size() == p3 * static_cast<std::size_t>(m.n);
@@ -154,7 +156,9 @@ void ViewState::append_stream(StateText& o, const std::string& id, const Stream&
   o.key("speed_m_s").milli(speed_m_s(m)).key("style").values(m.style);
   o.key("error_deg").milli(s.score.last_model).key("zero_velocity_deg").milli(s.score.last_zero);
   o.key("skeleton").text(m.skeleton);
-  o.key("now_mm").millimetres(m.position.data(), positions ? p3 : 0);
+  // Now: the frame's own pose (`position_now`), or from a daemon without it the first step.
+  const float* now = m.position_now.size() == p3 ? m.position_now.data() : m.position.data();
+  o.key("now_mm").millimetres(now, positions ? p3 : 0);
   o.key("ghosts").open('[');
   if (positions)
     for (const int k : ghost_steps(m.n))
@@ -164,18 +168,23 @@ void ViewState::append_stream(StateText& o, const std::string& id, const Stream&
   const bool sd = positions && m.position_std.size() == m.position.size();
   o.key("sd_mm").millimetres(sd ? &m.position_std[(m.n - 1) * p3] : nullptr, sd ? p3 : 0);
   o.key("path_mm").millimetres(m.root_position.data(), m.root_position.size());
-  o.key("history").open('[');
-  for (const auto& d : s.history)
-    o.open('[').milli(s.wall_s - d.wall_s).raw(",").milli(d.error_deg).raw(",").milli(d.zero_velocity_deg).close(']');
-  o.close(']').close('}');
+  if (s.history_points != s.history_sent) {  // a plot redrawn every 0.1 s, not at every state
+    s.history_sent = s.history_points;
+    o.key("history").open('[');
+    for (const auto& d : s.history)
+      o.open('[').milli(s.wall_s - d.wall_s).raw(",").milli(d.error_deg).raw(",").milli(d.zero_velocity_deg).close(']');
+    o.close(']');
+  }
+  o.close('}');
 }
 
-std::string ViewState::state_message() const {
+std::string ViewState::state_message(std::int64_t built_ms) {
   StateText o;
   o.out.reserve(last_size_ + 256);
   o.raw("{").key("type").raw("\"state\"").key("version").integer(static_cast<long long>(version_));
+  o.key("built_ms").integer(built_ms);
   o.key("streams").open('[');
-  for (const auto& [id, s] : streams_) append_stream(o, id, s);
+  for (auto& [id, s] : streams_) append_stream(o, id, s);
   o.close(']').close('}');
   last_size_ = o.out.size();
   return std::move(o.out);

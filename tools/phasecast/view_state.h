@@ -43,14 +43,17 @@ class ViewState {
 
   /// The first message a browser gets: {"type": "skeleton", joints, parents, up_axis}.
   std::string skeleton_message() const;
-  /// Every stream's state: {"type": "state", "version", "streams": [...]}, positions in
-  /// whole millimetres (docs/protocol.md, "3D forecasts", for the blocks):
+  /// Every stream's state: {"type": "state", "version", "built_ms", "streams": [...]}:
+  /// `built_ms` the wall clock (ms since the epoch) it was built at, which the page draws
+  /// it against to measure how far behind it is. Positions in whole millimetres
+  /// (docs/protocol.md, "3D forecasts", for the blocks):
   ///   stream, seq, t, status, period_s, speed_m_s, style, error_deg, zero_velocity_deg
-  ///   (null until one is due), now_mm (p x 3: step 1), ghosts ([step, t_s, p_mm (p x 3)]
+  ///   (null until one is due), now_mm (p x 3: `position_now`, else step 1), ghosts ([step, t_s, p_mm (p x 3)]
   ///   at up to five steps, the horizon last), sd_mm (p x 3 at the horizon), path_mm
   ///   (n x 3 root positions), history ([age_s, error, zero velocity] of a forecast come
-  ///   due every kHistoryStep_s over the last history_s).
-  std::string state_message() const;
+  ///   due every kHistoryStep_s over the last history_s; only in the first state message
+  ///   after it gained a point: a page keeps the last it got).
+  std::string state_message(std::int64_t built_ms = 0);
 
  private:
   struct Stream {
@@ -60,12 +63,14 @@ class ViewState {
       double wall_s, error_deg, zero_velocity_deg;
     };
     std::vector<Due> history;  // oldest first, within history_s of the latest
+    std::uint64_t history_points = 0;                   // points ever added
+    std::uint64_t history_sent = ~std::uint64_t{0};    // history_points at the last message that carried it
     double wall_s = 0.0;
   };
-  static void append_stream(StateText& o, const std::string& id, const Stream& s);
+  static void append_stream(StateText& o, const std::string& id, Stream& s);
 
   ViewSkeleton skeleton_;
-  mutable std::size_t last_size_ = 0;  // the last state's length: the next one's reserve
+  std::size_t last_size_ = 0;  // the last state's length: the next one's reserve
   double history_s_;
   std::map<std::string, Stream> streams_;
   std::uint64_t version_ = 0;

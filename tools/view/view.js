@@ -11,7 +11,11 @@
 const COLOURS = { now: 0x33ff66, ghost: 0xff33cc, sphere: 0x3399ff, path: 0xffd34d };
 const STATUS_CSS = { warming: "warming", tracking: "tracking", lost: "lost" };
 
-const counters = { received: 0, drawn: 0, streams: 0, fps: 0, clock_ms: 0 };  // clock: the page's, at the report
+// clock_ms: the page's clock at the report; lag_ms: the most a state drawn in the last
+// second was behind the bridge (its built_ms against this machine's clock, so meaningful
+// when the browser runs where the bridge does): a page that falls behind shows here.
+const counters = { received: 0, drawn: 0, streams: 0, fps: 0, clock_ms: 0, lag_ms: 0 };
+let lagMax = 0;
 let skeleton = null;    // {joints, parents, up_axis}
 let pending = null;     // the latest state not drawn yet
 let picked = "";        // "" every stream, else one id
@@ -165,7 +169,7 @@ function fill(el, s) {
     bars.children[i].style.height = `${Math.round(100 * Math.abs(w) / top)}%`;
     bars.children[i].style.opacity = w < 0 ? 0.5 : 1.0;
   });
-  plot(el.querySelector(".plot"), s.history);
+  if (s.history) plot(el.querySelector(".plot"), s.history);  // sent when it gained a point
 }
 
 /// A change of a stream's status, with the colour its badge took (read only on a change:
@@ -234,6 +238,7 @@ let frames = 0, frameClock = performance.now();
 function animate() {
   requestAnimationFrame(animate);
   if (pending && skeleton && !paused) {
+    lagMax = Math.max(lagMax, Date.now() - pending.built_ms);
     draw(pending);
     pending = null;
   }
@@ -295,11 +300,14 @@ function connect() {
     const now = performance.now();
     counters.fps = Math.round((1000 * frames) / Math.max(1, now - frameClock));
     counters.clock_ms = Math.round(now);
+    counters.lag_ms = lagMax;
+    lagMax = 0;
     frames = 0;
     frameClock = now;
     const el = document.getElementById("counters");
     Object.entries(counters).forEach(([k, v]) => { el.dataset[k] = v; });
-    el.textContent = `${counters.received} states received, ${counters.drawn} drawn, ${counters.fps} frames/s`;
+    el.textContent = `${counters.received} states received, ${counters.drawn} drawn, ${counters.fps} frames/s, ` +
+                     `${counters.lag_ms} ms behind at most`;
     if (socket.readyState === WebSocket.OPEN) socket.send(JSON.stringify({ type: "counters", ...counters }));
     else if (socket.readyState === WebSocket.CLOSED) clearInterval(report);
   }, 1000);

@@ -54,7 +54,14 @@ namespace phasecast {
 struct BodyForecast {
   Eigen::MatrixXf position_m;     ///< 3 P x N: joint p's x, y, z in rows 3p .. 3p + 2 (world frame, m)
   Eigen::MatrixXf position_sd_m;  ///< 3 P x N: their std along each world axis (m)
+  Eigen::Matrix3Xf now_m;         ///< 3 x P: every joint at the frame's own time, when asked (NowFrame)
   void resize(int joints, int steps);
+};
+
+/// The frame itself, placed beside the forecast: every joint at the frame's own time.
+struct NowFrame {
+  Eigen::VectorXf angles_deg;  ///< D, the model's channels (NaN takes the rest value)
+  RootPose pose;               ///< the body root's: the frame's own, or BodyForecaster::pose_now
 };
 
 class BodyForecaster {
@@ -79,8 +86,12 @@ class BodyForecaster {
   const RootFrame& root_frame() const { return frame_; }  ///< the model's axes on this skeleton's body root
 
   /// (1)-(4) at every step of `angles` (D x N) along `root` (N steps), into `out` (resized
-  /// only when P or N differ). Precondition: the same N in both (throws Error otherwise).
-  void forecast(const Forecast& angles, const RootForecast& root, BodyForecast& out);
+  /// only when P or N differ), and with `now` that frame into out.now_m: in a lane the
+  /// steps leave free (N not a multiple of kLanes), else on its own. Preconditions: the
+  /// same N in both, D angles in `now` (throws Error otherwise).
+  void forecast(const Forecast& angles, const RootForecast& root, BodyForecast& out, const NowFrame* now = nullptr);
+  /// The body root at `root`'s step 0 through (1): for a frame that sent no pose.
+  RootPose pose_now(const RootForecast& root) const;
 
   /// (1) and (3) for one frame of the model's angles (D, degrees; NaN takes the rest value)
   /// with the body root at `pose`: 3 x P positions (m) into `out_m`.
@@ -111,6 +122,8 @@ class BodyForecaster {
   /// (2) on the lanes, the body root at orientation W (lane l's in W_lanes_): every joint's
   /// r_p into r_m_, every rotation's world axis into axis_.
   void place_lanes();
+  /// Lane l holds `now` (its angles, no std, its pose): a lane the steps leave free.
+  void load_now(Eigen::Index l, const NowFrame& now);
   /// (4) on the lanes (place_lanes() first), the root's std per lane in root_sd_: var_.
   void variance_lanes();
   /// One lane per rotation's angle (radians): the model's, or the rest value where the
@@ -129,6 +142,8 @@ class BodyForecaster {
   LaneBlock W_lanes_;              // 9: the body root's world rotation, column-major
   LaneBlock X_lanes_;              // 3: the body root's world position (m)
   LaneBlock root_sd_;              // 3: sd_X, sd_h, sd_psi
+  Eigen::VectorXd now_deg_;        // D: forecast()'s frame, when no lane is free for it
+  Eigen::Matrix3Xd now_placed_m_;  // 3 x P: and where place() put it
   LaneBlock frame_m_;              // 9 P: F_p, column-major
   LaneBlock r_m_;                  // 3 P: r_p
   LaneBlock axis_;                 // 3 per rotation: a_c

@@ -239,6 +239,11 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
   const int sub = std::max(1, static_cast<int>(std::lround(dt_s * model_->rate_hz)));
   const double h = dt_s / sub;
   Channels r;
+  swing(phi, omega, r);  // step 0: the frame's own time
+  out.now_channels = r.cwiseProduct(gain_) + base;
+  out.now_position_m = x;
+  if (!posed) out.now_position_m(up) = out.now_channels(kHeight);
+  out.now_heading_rad = psi;
   for (int k = 1; k <= steps; ++k) {
     for (int i = 1; i <= sub; ++i) {
       swing(phi + omega * ((k - 1) * sub + i) * h, omega, r);  // (4)

@@ -146,6 +146,9 @@ class Forecast {
   /// Joint `name`'s position at `step` (on the skeleton the frame named, else the model's).
   /// Throws std::out_of_range when the forecast carries no positions, or for the step or name.
   Point joint(int step, std::string_view name) const;
+  /// Joint `name` at t, the frame's own time (`position_now`; its std is 0: the frame was
+  /// observed). Throws std::out_of_range when the forecast carries none, or for the name.
+  Point joint_now(std::string_view name) const;
   /// The body root at `step`. Throws std::out_of_range when the forecast carries no root.
   Point root(int step) const;
 
@@ -155,6 +158,7 @@ class Forecast {
 
  private:
   std::size_t step_index(int step) const;  // 0-based, or std::out_of_range
+  std::size_t joint_index(std::string_view name) const;  // in joints(), below p, or std::out_of_range
   proto::ForecastMessage message_;
   std::shared_ptr<const Names> names_;
 };

@@ -95,14 +95,27 @@ Angle Forecast::channel(int step, std::string_view name) const {
   return {message_.mean[at], message_.std.empty() ? 0.0f : message_.std[at]};
 }
 
+std::size_t Forecast::joint_index(std::string_view name) const {
+  const std::size_t j = index_of(joints(), name, "joint");
+  if (j >= static_cast<std::size_t>(message_.p))
+    throw std::out_of_range("joint '" + std::string(name) + "' is beyond the forecast's p = " + std::to_string(message_.p));
+  return j;
+}
+
+Point Forecast::joint_now(std::string_view name) const {
+  if (message_.position_now.empty())
+    throw std::out_of_range("this forecast carries no position_now (the daemon's forecast.outputs, or an older daemon)");
+  const std::size_t at = joint_index(name) * 3;
+  Point out;
+  for (std::size_t a = 0; a < 3; ++a) out.mean_m[a] = message_.position_now[at + a];
+  return out;
+}
+
 Point Forecast::joint(int step, std::string_view name) const {
   const std::size_t k = step_index(step);
   if (message_.position.empty())
     throw std::out_of_range("this forecast carries no positions (the daemon's forecast.outputs)");
-  const std::size_t j = index_of(joints(), name, "joint");
-  if (j >= static_cast<std::size_t>(message_.p))
-    throw std::out_of_range("joint '" + std::string(name) + "' is beyond the forecast's p = " + std::to_string(message_.p));
-  const std::size_t at = (k * static_cast<std::size_t>(message_.p) + j) * 3;
+  const std::size_t at = (k * static_cast<std::size_t>(message_.p) + joint_index(name)) * 3;
   Point out;
   for (std::size_t a = 0; a < 3; ++a) {
     out.mean_m[a] = message_.position[at + a];

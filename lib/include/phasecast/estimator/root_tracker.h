@@ -64,6 +64,13 @@ struct RootForecast {
   Eigen::VectorXd heading_sd_rad;///< N
   Eigen::VectorXd height_sd_m;   ///< N, along the up axis
   Eigen::MatrixXd channels;      ///< kRootMotionChannels x N: c_k of (4)
+  /// The root at the frame's own time (step 0): the latest pose's position and heading, or
+  /// without a pose the origin on the floor and heading 0; the height (without a pose) and
+  /// the tilts are (4)'s at the frame's phase.
+  Eigen::Vector3d now_position_m = Eigen::Vector3d::Zero();
+  double now_heading_rad = 0.0;
+  Eigen::Matrix<double, kRootMotionChannels, 1> now_channels =
+      Eigen::Matrix<double, kRootMotionChannels, 1>::Zero();
   void resize(int steps);
 };
 

@@ -79,6 +79,7 @@ struct ForecastMessage {
   int p = 0;                             ///< `p`: joints per step (status `joints` names them)
   std::vector<float> position;           ///< `position`: n * p * 3, every joint's world position
   std::vector<float> position_std;       ///< `position_std`: n * p * 3, their std per world axis
+  std::vector<float> position_now;       ///< `position_now`: p * 3, every joint at t (the frame's own time)
 };
 
 /// Why a message was rejected; the daemon counts drops per reason.
@@ -171,6 +172,7 @@ struct ForecastView {
   int p = 0;
   std::span<const float> position, position_std;
   std::string_view skeleton;  ///< empty: no `skeleton` key
+  std::span<const float> position_now;  ///< p * 3 (with `position`)
 };
 /// Encode into `out` (overwritten; a buffer that held a forecast of this size is reused
 /// as it is: no allocation, no clearing).
