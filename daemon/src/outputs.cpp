@@ -26,6 +26,23 @@ Outputs Outputs::resolve(const DaemonConfig& config, const Model& model, int hor
   return o;
 }
 
+std::size_t Outputs::largest_forecast_bytes(int channels, int styles, std::size_t joints) const {
+  const auto n = static_cast<std::size_t>(steps);
+  const auto D = angles ? static_cast<std::size_t>(channels) : std::size_t{0};
+  const std::vector<float> cells(D * n, 0.0f), root3(root ? 3 * n : 0, 0.0f), root1(root ? n : 0, 0.0f);
+  const std::vector<float> xyz(3 * n * joints, 0.0f), now(3 * joints, 0.0f);
+  const std::vector<double> style(static_cast<std::size_t>(styles), 0.0), q(D, 0.0);
+  const std::string id(64, 's');  // the view holds a string_view: the id must outlive it
+  proto::ForecastView v{id, 0, 0.0, dt_s, steps, static_cast<int>(D), cells, cells, 0.0, 0.0,
+                        style, "tracking", q, root3, root3, root1, root1, static_cast<int>(joints),
+                        positions ? std::span<const float>(xyz) : std::span<const float>(),
+                        positions_std ? std::span<const float>(xyz) : std::span<const float>(), {},
+                        positions ? std::span<const float>(now) : std::span<const float>()};
+  std::vector<std::uint8_t> encoded;
+  proto::encode_forecast(v, encoded);
+  return encoded.size();
+}
+
 void BodyBuffers::copy_root(int up) {
   const auto N = root.heading_rad.size();
   root_position = root.position_m.cast<float>();

@@ -28,6 +28,10 @@ struct Outputs {
   static Outputs resolve(const DaemonConfig& config, const Model& model, int horizon_steps, double model_dt_s,
                          const std::string& source);
   bool any_3d() const { return root || positions || positions_std; }
+  /// The largest a forecast of these outputs encodes to (a stream id of 64 characters), for
+  /// a model of `channels` and `styles`, on skeletons of `joints` at most: what a
+  /// subscriber's queue is counted in.
+  std::size_t largest_forecast_bytes(int channels, int styles, std::size_t joints) const;
 };
 
 /// A stream's root and joint forecasts, and their single-precision copies for the wire.

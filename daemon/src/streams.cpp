@@ -94,27 +94,6 @@ const char* to_string(Drop d) {
 
 namespace {
 
-/// One forecast's encoding for a stream id of 64 characters, every output configured.
-std::size_t forecast_size(const ServingModel& m) {
-  const Outputs& o = m.outputs;
-  const auto n = static_cast<std::size_t>(o.steps);
-  const auto D = o.angles ? static_cast<std::size_t>(m.model->channel_count()) : std::size_t{0};
-  const std::vector<float> angles(D * n, 0.0f), root3(o.root ? 3 * n : 0, 0.0f), root1(o.root ? n : 0, 0.0f);
-  std::size_t P = 0;
-  for (const auto& s : m.skeletons) P = std::max(P, s.joints.size());
-  const std::vector<float> xyz(3 * n * P, 0.0f), now(3 * P, 0.0f);
-  const std::vector<double> style(static_cast<std::size_t>(m.model->style_count()), 0.0), q(D, 0.0);
-  const std::string id(64, 's');  // the view holds a string_view: the id must outlive it
-  proto::ForecastView v{id, 0, 0.0, o.dt_s, o.steps, static_cast<int>(D), angles, angles, 0.0, 0.0,
-                        style, "tracking", q, root3, root3, root1, root1, static_cast<int>(P),
-                        o.positions ? std::span<const float>(xyz) : std::span<const float>(),
-                        o.positions_std ? std::span<const float>(xyz) : std::span<const float>(), {},
-                        o.positions ? std::span<const float>(now) : std::span<const float>()};
-  std::vector<std::uint8_t> encoded;
-  proto::encode_forecast(v, encoded);
-  return encoded.size();
-}
-
 /// ServingModel::skeletons: the model's, then each of [skeletons] read and placed once
 /// (BodyForecaster checks its channels and axes against the model's).
 std::vector<ServingModel::NamedSkeleton> load_skeletons(const DaemonConfig& config, const Model& model) {
@@ -161,7 +140,9 @@ std::shared_ptr<const ServingModel> ServingModel::load(const std::filesystem::pa
   m->angles = reference_angles_of(*m->model);
   m->outputs = Outputs::resolve(config, *m->model, m->steps, m->dt_s, path.string());
   m->skeletons = load_skeletons(config, *m->model);
-  m->forecast_bytes = forecast_size(*m);
+  std::size_t joints = 0;
+  for (const auto& sk : m->skeletons) joints = std::max(joints, sk.joints.size());
+  m->forecast_bytes = m->outputs.largest_forecast_bytes(m->model->channel_count(), m->model->style_count(), joints);
   return m;
 }
 
