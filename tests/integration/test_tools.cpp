@@ -23,6 +23,18 @@ std::string slurp(const std::filesystem::path& p) {
   return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
 }
 
+/// Until the daemon's forecast socket has `n` clients through their handshake (bounded:
+/// 30 s), and a moment for a new one's subscription to follow: a fixed sleep let a loaded
+/// machine's replay start before a sanitized listener had subscribed.
+void wait_for_subscribers(DaemonProcess& d, std::uint64_t n) {
+  for (int i = 0; i < 300; ++i) {
+    const auto c = d.status().connections;
+    if (const auto it = c.find("forecast"); (it == c.end() ? 0 : it->second) == n) break;
+    std::this_thread::sleep_for(100ms);
+  }
+  std::this_thread::sleep_for(300ms);
+}
+
 TEST(Tools, SynthReplayListenAndReplayOfTheRecording) {
   TempDir dir;
   DaemonProcess d(dir);
@@ -39,7 +51,7 @@ TEST(Tools, SynthReplayListenAndReplayOfTheRecording) {
                   "--quiet", "--idle-exit", "3", "--duration", "120", "--record", recorded.string(),
                   "--summary-json", (dir / "live.json").string()},
                  dir / "listen.log");
-  std::this_thread::sleep_for(1500ms);  // let its subscription reach the daemon before frames flow
+  wait_for_subscribers(d, 1);
   ASSERT_EQ(run({PHASECAST_CLI, "replay", "--pose-endpoint", d.pose, "--control-endpoint", d.control, "--stream",
                  "synth", "--speed", "8", rec.string()},
                 dir / "replay.log"),
@@ -58,11 +70,12 @@ TEST(Tools, SynthReplayListenAndReplayOfTheRecording) {
   EXPECT_LT(model, 0.1 * zero) << "model " << model << " vs zero velocity " << zero;
 
   // The recording of forecasts plays back as the same frames: the same errors exactly.
+  wait_for_subscribers(d, 0);  // the first listener gone
   Process again({PHASECAST_CLI, "listen", "--forecast-endpoint", d.forecast, "--control-endpoint", d.control,
                  "--stream", "again", "--quiet", "--idle-exit", "3", "--duration", "120",
                  "--summary-json", (dir / "again.json").string()},
                 dir / "again.log");
-  std::this_thread::sleep_for(1500ms);
+  wait_for_subscribers(d, 1);
   ASSERT_EQ(run({PHASECAST_CLI, "replay", "--pose-endpoint", d.pose, "--control-endpoint", d.control, "--stream",
                  "again", "--max-rate", recorded.string()},
                 dir / "replay2.log"),
