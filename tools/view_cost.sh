@@ -3,9 +3,10 @@
 # with its std, loaded by `phasecast loadgen`, in runs that alternate between no view and
 # `phasecast view` with a headless Chromium on its page (SwiftShader: WebGL in software,
 # as on a machine without a GPU). Each run reports the daemon's CPU, the bridge's (in all
-# and per stream), the states the page received and drew per second, what the bridge
-# dropped for it, how far behind the bridge the last second's drawn states were at most
-# and the frames it rendered in that second, and the forecasts' p99 as loadgen sees them.
+# and per stream), the states the page received, drew and skipped per second (over 6 s
+# while every stream sends), what the bridge dropped for it, how far behind the bridge the
+# last second's drawn states were at most and the frames it rendered in that second, and
+# the forecasts' p99 as loadgen sees them.
 #
 # The daemon publishes STEPS steps over the horizon (5, 0.1 s apart: what the view draws;
 # 0: every frame's, 30).
@@ -35,7 +36,7 @@ cpu_s() {  # pids...: their utime + stime and their reaped children's, in second
 tree() { echo "$1" $(pgrep -P "$1" | while read -r c; do tree "$c"; done); }  # a process and its descendants
 stats() { /usr/bin/python3 -c 'import sys, urllib.request; sys.stdout.write(urllib.request.urlopen(sys.argv[1], timeout=5).read().decode())' \
   "http://$http/stats"; }
-echo "view   daemon_cpu_s   bridge_cpu_s   bridge_%core   a_stream_%core   browser_cpu_s   drawn_/s   received_/s   dropped   lag_ms   fps   p99_ms"
+echo "view   daemon_cpu_s   bridge_cpu_s   bridge_%core   a_stream_%core   browser_cpu_s   drawn_/s   received_/s   skipped_/s   dropped   lag_ms   fps   p99_ms"
 for run in $(seq "$runs"); do
   for view in off on; do
     view_pids=() browser=()
@@ -57,8 +58,12 @@ for run in $(seq "$runs"); do
     "$dir/tools/phasecast" loadgen --model config/default.pcm --streams "$streams" --duration 10 --warmup 2 \
       --pose-endpoint "$pose" "${endpoints[@]}" --json "$work/run.json" >/dev/null 2>&1 &
     load=$!
-    sleep 8
-    [[ $view == on ]] && stats >"$work/mid.json"  # the page's lag while states arrive
+    # The page's rates between two of its reports while every stream sends (loadgen's 12 s
+    # include its connecting and its last frames' drain).
+    sleep 3
+    [[ $view == on ]] && stats >"$work/first.json"
+    sleep 6
+    [[ $view == on ]] && stats >"$work/mid.json"  # and its lag and frames then
     wait "$load"
     after_daemon=$(cpu_s "$daemon") after_view=$(cpu_s "${view_pids[@]}") after_browser=$(cpu_s $(browser_tree))
     [[ $view == on ]] && stats >"$work/after.json"
@@ -69,15 +74,16 @@ work, view, streams, elapsed = sys.argv[1], sys.argv[2], int(sys.argv[3]), float
 daemon, bridge, browser = (float(sys.argv[i + 1]) - float(sys.argv[i]) for i in (5, 7, 9))  # over loadgen's 12 s
 p99 = json.load(open(f"{work}/run.json"))[-1]["latency_ms"]["p99"]
 if view == "off":
-    print(f"off    {daemon:>12.2f}   {'-':>12}   {'-':>12}   {'-':>14}   {'-':>13}   {'-':>8}   {'-':>11}   {'-':>7}   {'-':>6}   {'-':>3}   {p99:>6.2f}")
+    print(f"off    {daemon:>12.2f}   {'-':>12}   {'-':>12}   {'-':>14}   {'-':>13}   {'-':>8}   {'-':>11}   {'-':>10}   {'-':>7}   {'-':>6}   {'-':>3}   {p99:>6.2f}")
     sys.exit()
 page = lambda name: json.load(open(f"{work}/{name}.json"))["browsers"][0]
-b, a = page("before"), page("after")
+b, a = page("first"), page("mid")
 page_s = (a["page"]["clock_ms"] - b["page"]["clock_ms"]) / 1000  # between the page's own reports
 drawn = (a["page"]["drawn"] - b["page"]["drawn"]) / page_s
 received = (a["page"]["received"] - b["page"]["received"]) / page_s
+skipped = (a["page"]["skipped"] - b["page"]["skipped"]) / page_s
 print(f"on     {daemon:>12.2f}   {bridge:>12.2f}   {100 * bridge / elapsed:>12.1f}   {100 * bridge / elapsed / streams:>14.2f}   "
-      f"{browser:>13.2f}   {drawn:>8.1f}   {received:>11.1f}   {a['dropped'] - b['dropped']:>7}   {page('mid')['page']['lag_ms']:>6}   {page('mid')['page']['fps']:>3}   {p99:>6.2f}")
+      f"{browser:>13.2f}   {drawn:>8.1f}   {received:>11.1f}   {skipped:>10.1f}   {page('after')['dropped'] - page('before')['dropped']:>7}   {page('mid')['page']['lag_ms']:>6}   {page('mid')['page']['fps']:>3}   {p99:>6.2f}")
 PY
     if [[ $view == on ]]; then kill "${browser[0]}" "${view_pids[0]}" 2>/dev/null; wait "${browser[0]}" "${view_pids[0]}" 2>/dev/null || true; fi
   done

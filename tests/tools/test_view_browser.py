@@ -4,7 +4,8 @@
 phasecastd. Through Chromium's DevTools protocol the test reads what the page counted,
 the status changes it drew, and a screenshot, and checks that:
   - the page received and drew states, reported its counters to the bridge (/stats), and
-    drew each less than a second after the bridge built it (it never queues);
+    drew each less than a second after the bridge built it (it never queues), holding no
+    more than its two-state play-out buffer;
   - the badge's colour changed at the switch (tracking's green before, another after);
   - the skeleton's colour lies where the page put the bones, and the horizon ghost's where
     it put the ghost (screen boxes the page computes with its own camera).
@@ -166,9 +167,12 @@ def main():
         green_in, green_all, magenta_in = check_pixels(png, regions, rig)
         if counters["drawn"] < 60 or not any(p.get("received", 0) > 0 for p in reported):
             rig.fail(f"the page's counters {counters}, as the bridge has them: {reported}")
+        waiting = counters["received"] - counters["drawn"] - counters["skipped"]
+        if not 0 <= waiting <= 2:  # the page's play-out buffer holds two states at most
+            rig.fail(f"the page holds {waiting} states neither drawn nor skipped: {counters}")
         if not 0 <= lag_ms < 1000:  # a page that queued states would be seconds behind by now
             rig.fail(f"a state drawn {lag_ms} ms after the bridge built it")
-        print(f"OK: the page received {counters['received']} states and drew {counters['drawn']} ({counters['fps']} "
+        print(f"OK: the page received {counters['received']} states, drew {counters['drawn']} and skipped {counters['skipped']} ({counters['fps']} "
               f"frames/s at the end, {lag_ms} ms behind at most in the run); the badge went {walked['status']} {walked['colour']} at seq {walked['seq']} -> "
               f"{switched['status']} {switched['colour']} at seq {switched['seq']} (switch at "
               f"{int(SWITCH_S * RATE_HZ)}); {green_in} of {green_all} skeleton pixels in its box {regions['now']}, "

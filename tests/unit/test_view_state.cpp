@@ -150,5 +150,23 @@ TEST(LatestOnly, ABrowserGetsEachNewerStateOnceAndADropWhileItIsBehind) {
   EXPECT_FALSE(browser.ready(5, 0));
 }
 
+TEST(TickSchedule, KeepsItsPeriodWhateverEachTickTakesAndSkipsTicksItMissed) {
+  using namespace std::chrono_literals;
+  const auto start = TickSchedule::Clock::time_point{} + 1s;
+  const std::chrono::microseconds period(16'667);
+  TickSchedule ticks(period, start);
+  EXPECT_EQ(ticks.wait_ms(start), 17) << "16.667 ms rounded up";
+  // 60 ticks, each run 3 ms after its deadline: still 60 deadlines a second, not 60 / 1.02 s.
+  auto due = start + period;
+  for (int i = 0; i < 60; ++i) due = ticks.next(due + 3ms);
+  EXPECT_EQ(due, start + 61 * period);
+  EXPECT_EQ(ticks.wait_ms(due - 5ms), 5);
+  EXPECT_EQ(ticks.wait_ms(due + 1ms), 0) << "late: at once";
+  // A stall of 100 ms: the next deadline is now, not six ticks in a burst.
+  const auto stalled = due + 100ms;
+  EXPECT_EQ(ticks.next(stalled), stalled);
+  EXPECT_EQ(ticks.next(stalled + 1ms), stalled + period) << "and the period from there";
+}
+
 }  // namespace
 }  // namespace phasecast::cli::view_state_test

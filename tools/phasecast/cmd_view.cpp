@@ -14,6 +14,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <thread>
 
@@ -109,8 +110,9 @@ class Bridge {
     }
     spdlog::info("view: http://{}/ (forecasts from {}; Ctrl-C stops)", args_.http, args_.forecast);
     started_ = last_log_ = Clock::now();
+    ticks_.emplace(std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / args_.tick_hz)), started_);
     std::thread reader([&] { read(sub); });
-    web_.after(tick_ms(), [this] { on_tick(); });
+    web_.after(ticks_->wait_ms(Clock::now()), [this] { on_tick(); });
     web_.run();
     reading_ = false;
     reader.join();
@@ -119,8 +121,6 @@ class Bridge {
   }
 
  private:
-  long tick_ms() const { return std::max(1L, std::lround(1000.0 / args_.tick_hz)); }
-
   /// Wakes at most every kBatch and then reads everything that arrived meanwhile: a wake
   /// per forecast (600 a second at 10 streams) spent a third of the bridge's CPU in system
   /// calls (10 ms rather than 5 took the bridge from 5 to 4.2 % of a core, docs/decisions.md).
@@ -175,7 +175,9 @@ class Bridge {
       if (built_version_ == version && b.sending.ready(version, web_.unsent_bytes(c)))
         web_.send(c, built_, WebServer::Frame::kBinary);  // web_server.h says why binary
     if (Clock::now() - last_log_ >= std::chrono::seconds(10)) log_load();
-    web_.after(tick_ms(), [this] { on_tick(); });
+    const auto now = Clock::now();
+    ticks_->next(now);
+    web_.after(ticks_->wait_ms(now), [this] { on_tick(); });
   }
 
   WebServer::Reply serve(const std::string& path) {
@@ -256,6 +258,7 @@ class Bridge {
   WebServer web_;
   std::map<WebServer::Client, Browser> browsers_;  // the server's thread only
   Clock::time_point started_{}, last_log_{};
+  std::optional<TickSchedule> ticks_;  // from run()
   double last_cpu_s_ = 0.0;
   std::string built_;  // the state message of built_version_, made once for every browser
   std::uint64_t built_version_ = 0;

@@ -201,4 +201,15 @@ bool LatestOnly::ready(std::uint64_t version, std::size_t unsent_bytes) {
   return true;
 }
 
+TickSchedule::Clock::time_point TickSchedule::next(Clock::time_point now) {
+  due_ += period_;
+  if (due_ + period_ < now) due_ = now;  // more than a period behind: from now on
+  return due_;
+}
+
+long TickSchedule::wait_ms(Clock::time_point now) const {
+  if (due_ <= now) return 0;
+  return static_cast<long>(std::chrono::ceil<std::chrono::milliseconds>(due_ - now).count());
+}
+
 }  // namespace phasecast::cli

@@ -5,6 +5,7 @@
 /// serves it).
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <map>
 #include <string>
@@ -92,6 +93,24 @@ class LatestOnly {
  private:
   std::size_t max_unsent_bytes_;
   std::uint64_t last_version_ = 0, sent_ = 0, dropped_ = 0;
+};
+
+/// The ticks' schedule: a fixed one, deadline after deadline a period apart, so that neither
+/// the timer's latency nor a tick's work stretches the period (re-arming a 17 ms timer after
+/// each tick's work gave 49 ticks a second, not 60). A tick more than a period late starts
+/// the schedule again from `now` instead of firing the missed ones in a burst.
+class TickSchedule {
+ public:
+  using Clock = std::chrono::steady_clock;
+  TickSchedule(Clock::duration period, Clock::time_point start) : period_(period), due_(start + period) {}
+  /// The deadline of the tick after the one that has just run at `now`.
+  Clock::time_point next(Clock::time_point now);
+  /// How long from `now` until the deadline, in whole milliseconds rounded up (the timer's unit).
+  long wait_ms(Clock::time_point now) const;
+
+ private:
+  Clock::duration period_;
+  Clock::time_point due_;
 };
 
 }  // namespace phasecast::cli

@@ -1,8 +1,11 @@
 // phasecast view: draws what `phasecast view` sends over its WebSocket.
 //   {"type": "skeleton", joints, parents, up_axis}   once, at connect
 //   {"type": "state", version, streams: [...]}        the latest state (view_state.h), a binary frame
-// A state is drawn on the next animation frame; states that arrive in between replace it
-// (never queued), so a slow page drops frames instead of falling behind. Every second the
+// States are drawn one an animation frame, the oldest of at most two waiting: a one-state
+// play-out buffer. States (60 a second) and frames (60) arrive each with its own jitter, so
+// two often land between one frame and the next and none before the one after; drawing only
+// the newest drew 31 of 60 a second (tools/view_cost.sh). A third arriving pushes out the
+// oldest, so a slow page drops states and is never more than one state behind the newest. Every second the
 // page reports its counters back ({"type": "counters", ...}) and shows them in #counters.
 // window.phasecastView holds the counters, each stream's status changes, pause() and the
 // screen regions of the followed stream's bones: what a test in a real browser reads.
@@ -14,10 +17,12 @@ const STATUS_CSS = { warming: "warming", tracking: "tracking", lost: "lost" };
 // clock_ms: the page's clock at the report; lag_ms: the most a state drawn in the last
 // second was behind the bridge (its built_ms against this machine's clock, so meaningful
 // when the browser runs where the bridge does): a page that falls behind shows here.
-const counters = { received: 0, drawn: 0, streams: 0, fps: 0, clock_ms: 0, lag_ms: 0 };
+// skipped: states pushed out of the play-out buffer before they were drawn.
+const counters = { received: 0, drawn: 0, skipped: 0, streams: 0, fps: 0, clock_ms: 0, lag_ms: 0 };
 let lagMax = 0;
 let skeleton = null;    // {joints, parents, up_axis}
-let pending = null;     // the latest state not drawn yet
+const waiting = [];     // states not drawn yet, oldest first: at most kWaiting
+const kWaiting = 2;
 let picked = "";        // "" every stream, else one id
 const drawn = new Map();  // stream id -> its three.js objects
 const transitions = new Map();  // stream id -> [{seq, status, colour}], its last 64 status changes
@@ -79,7 +84,9 @@ function makeStream() {
   const group = new THREE.Group();
   const now = bones(COLOURS.now, 1.0);
   const ghosts = [0.18, 0.26, 0.34, 0.42, 0.9].map((o) => bones(COLOURS.ghost, o));
-  const sphereGeometry = new THREE.SphereGeometry(1, 12, 8);
+  // 80 even triangles: a 12 x 8 UV sphere's 192 at 380 spheres (10 streams) held software
+  // WebGL to 50 frames a second, this 60 (tools/view_cost.sh, docs/decisions.md).
+  const sphereGeometry = new THREE.IcosahedronBufferGeometry(1, 1);
   const sphereMaterial = new THREE.MeshBasicMaterial({ color: COLOURS.sphere, transparent: true, opacity: 0.18,
                                                        depthWrite: false });
   const spheres = new THREE.InstancedMesh(sphereGeometry, sphereMaterial, skeleton.joints.length);
@@ -237,10 +244,10 @@ function follow(s) {
 let frames = 0, frameClock = performance.now();
 function animate() {
   requestAnimationFrame(animate);
-  if (pending && skeleton && !paused) {
-    lagMax = Math.max(lagMax, Date.now() - pending.built_ms);
-    draw(pending);
-    pending = null;
+  if (waiting.length && skeleton && !paused) {
+    const state = waiting.shift();
+    lagMax = Math.max(lagMax, Date.now() - state.built_ms);
+    draw(state);
   }
   controls.update();
   renderer.render(scene, camera);
@@ -292,7 +299,11 @@ function connect() {
       setUpAxis(message.up_axis);
     } else if (message.type === "state") {
       counters.received += 1;
-      pending = message;  // replaces one not drawn yet
+      waiting.push(message);
+      if (waiting.length > kWaiting) {  // the oldest not drawn: dropped
+        waiting.shift();
+        counters.skipped += 1;
+      }
     }
   };
   socket.onclose = () => setTimeout(connect, 1000);  // the bridge restarted: again
@@ -306,7 +317,7 @@ function connect() {
     frameClock = now;
     const el = document.getElementById("counters");
     Object.entries(counters).forEach(([k, v]) => { el.dataset[k] = v; });
-    el.textContent = `${counters.received} states received, ${counters.drawn} drawn, ${counters.fps} frames/s, ` +
+    el.textContent = `${counters.received} states received, ${counters.drawn} drawn, ${counters.skipped} skipped, ${counters.fps} frames/s, ` +
                      `${counters.lag_ms} ms behind at most`;
     if (socket.readyState === WebSocket.OPEN) socket.send(JSON.stringify({ type: "counters", ...counters }));
     else if (socket.readyState === WebSocket.CLOSED) clearInterval(report);
