@@ -111,8 +111,8 @@ gtest_discover_tests(phasecast_data_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "Band
 
 # Benchmarks (numbers in README.md come from a Release build of these).
 find_package(benchmark REQUIRED)
-add_executable(phasecast_bench bench/bench_estimator.cpp)
-target_link_libraries(phasecast_bench PRIVATE phasecast_training benchmark::benchmark phasecast_warnings)
+add_executable(phasecast_bench bench/bench_estimator.cpp bench/bench_codec.cpp)
+target_link_libraries(phasecast_bench PRIVATE phasecast_training phasecast_proto benchmark::benchmark phasecast_warnings)
 target_include_directories(phasecast_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(phasecast_bench PRIVATE PHASECAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 set_target_properties(phasecast_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/bench)
