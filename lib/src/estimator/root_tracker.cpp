@@ -249,7 +249,7 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
       swing(phi + omega * ((k - 1) * sub + i) * h, omega, r);  // (4)
       r = r.cwiseProduct(gain_) + base;
       psi += r(kYawRate) * kRadPerDeg * h;
-      travel += posed && travel_rate != 0.0 ? travel_rate * h : r(kYawRate) * kRadPerDeg * h;
+      travel += posed ? travel_rate * h : r(kYawRate) * kRadPerDeg * h;
       // H(travel) [v_f, v_l]: forward is (cos, sin) on the floor's (a, b) axes, left is u x forward.
       const double sf = std::sin(travel), cf = std::cos(travel);
       x(a) += (cf * r(kForward) - sf * r(kLateral)) * h;

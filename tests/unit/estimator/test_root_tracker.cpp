@@ -117,6 +117,40 @@ TEST(RootTracker, APersonWhoSwaysTwiceAsMuchAsTheModelIsForecastSo) {
   EXPECT_LT(f.position_sd_m(29), 0.01) << "a steady walk is known to within a centimetre";
 }
 
+/// The hand-made walker whose pelvis swings in yaw: 60 cos(phi) deg/s, 10 deg either way at
+/// the cadence (root_walker_model's other channels), over 32 phases.
+std::shared_ptr<const Model> yawing_model() {
+  auto m = std::make_shared<Model>(*swaying_model());
+  RootModel& r = *m->root_motion;
+  for (int c = 0; c < 32; ++c) r.bases[0](c, 1) = 0.0, r.bases[0](c, 2) = 60.0 * std::cos(2.0 * kPi * c / 32);
+  return m;
+}
+
+TEST(RootTracker, ThePelvissYawSwingDoesNotBendThePathWhileNoTurnIsKnown) {
+  // Less than a cycle (0.3 s of a 1.05 s period) of a straight walk along +Z whose pelvis
+  // swings as the model says: no turn is known yet, and the travel holds its direction
+  // while the heading swings on.
+  RootTracker tracker(yawing_model(), RootTrackerConfig{});
+  const double dt = 1.0 / kRateHz, amplitude_rad = 60.0 / kOmega * kPi / 180.0;
+  Eigen::Vector3d x(0, 0.9, 0);
+  double t = 0.0;
+  for (int i = 0; i < 18; ++i, t = i * dt) {
+    x.z() = 1.5 * t;
+    tracker.observe(t, facing(x, amplitude_rad * std::sin(kOmega * t)), kOmega * t, kOmega);
+  }
+  RootForecast f;
+  tracker.forecast(kOmega * t, kOmega, 30, dt, f);
+  const Eigen::Vector3d first = f.position_m.col(0), along = (f.position_m.col(29) - first).normalized();
+  double bend_m = 0.0;
+  for (int k = 1; k < 30; ++k) {
+    const Eigen::Vector3d off = f.position_m.col(k) - first;
+    bend_m = std::max(bend_m, (off - off.dot(along) * along).norm());
+  }
+  EXPECT_LT(bend_m, 1e-9) << "the path bent with the pelvis (a swing of 10 deg bends it by centimetres)";
+  const double swung_rad = std::remainder(f.heading_rad(14) - f.heading_rad(0), 2 * kPi);
+  EXPECT_GT(std::abs(swung_rad), 0.5 * amplitude_rad) << "the heading itself swings";
+}
+
 TEST(RootTracker, TheStatedStdCoversAWalkWhoseSpeedWanders) {
   RootTracker tracker(test::root_walker_model(), RootTrackerConfig{});
   std::mt19937 rng(3);
