@@ -71,6 +71,7 @@ void RootTracker::reset() {
   cycle_ok_ = false;
   swing_xy_ = swing_xx_ = swing_power_;  // (6): gain 1 until the person shows their own
   gain_.setOnes(kRootMotionChannels);
+  yaw_xy_ = yaw_xx_ = 0.0, yaw_scale_ = 1.0;
   // (5) before any hindcast: the model's frame noise as an error that persists over H.
   const double H = cfg_.hindcast_s;
   floor_abs_ = kAbsPerSd * std::sqrt(0.5 * (root_.noise_var(kForward) + root_.noise_var(kLateral))) * H;
@@ -154,8 +155,14 @@ void RootTracker::hindcast(double omega, double a) {
   miss(ia) -= std::cos(travel) * forward - std::sin(travel) * left;
   miss(ib) -= std::sin(travel) * forward + std::cos(travel) * left;
   miss(up) = 0.0;
-  const double turn_miss = now.heading_rad - then.heading_rad - before.turn_rad_s * h - swung(kYawRate) * kRadPerDeg;
+  const double turned = now.heading_rad - then.heading_rad - before.turn_rad_s * h, swung_rad = swung(kYawRate) * kRadPerDeg;
+  const double turn_miss = turned - yaw_scale_ * swung_rad;
   const double b = std::max(a, 1.0 / static_cast<double>(++hindcasts_ + 1));  // the prior counts as one
+  // (7): the yaw swing's weight as a predictor, from beta = 1 (the model's swing) as the first.
+  if (hindcasts_ == 1) yaw_xy_ = yaw_xx_ = swung_rad * swung_rad;
+  yaw_xy_ += b * (swung_rad * turned - yaw_xy_);
+  yaw_xx_ += b * (swung_rad * swung_rad - yaw_xx_);
+  yaw_scale_ = yaw_xx_ > 0.0 ? std::clamp(yaw_xy_ / yaw_xx_, 0.0, 1.0) : 1.0;
   const double height_miss = now.position_m(up) - then.position_m(up) - (now.swing_height - then.swing_height);
   floor_abs_ += b * (0.5 * (std::abs(miss(ia)) + std::abs(miss(ib))) * H / h - floor_abs_);
   heading_abs_ += b * (std::abs(turn_miss) * H / h - heading_abs_);
@@ -241,6 +248,7 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
   Channels r;
   swing(phi, omega, r);  // step 0: the frame's own time
   out.now_channels = r.cwiseProduct(gain_) + base;
+  out.now_channels(kYawRate) = base(kYawRate) + yaw_scale_ * (out.now_channels(kYawRate) - base(kYawRate));
   out.now_position_m = x;
   if (!posed) out.now_position_m(up) = out.now_channels(kHeight);
   out.now_heading_rad = psi;
@@ -248,6 +256,7 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
     for (int i = 1; i <= sub; ++i) {
       swing(phi + omega * ((k - 1) * sub + i) * h, omega, r);  // (4)
       r = r.cwiseProduct(gain_) + base;
+      r(kYawRate) = base(kYawRate) + yaw_scale_ * (r(kYawRate) - base(kYawRate));  // (7)
       psi += r(kYawRate) * kRadPerDeg * h;
       travel += posed ? travel_rate * h : r(kYawRate) * kRadPerDeg * h;
       // H(travel) [v_f, v_l]: forward is (cos, sin) on the floor's (a, b) axes, left is u x forward.

@@ -151,6 +151,30 @@ TEST(RootTracker, ThePelvissYawSwingDoesNotBendThePathWhileNoTurnIsKnown) {
   EXPECT_GT(std::abs(swung_rad), 0.5 * amplitude_rad) << "the heading itself swings";
 }
 
+/// The 0.5 s heading forecast's worst miss over the last of 6 s of a straight walk along +Z
+/// whose pelvis swings `amplitude_rad` sin(phi) (the model's swing is 10 deg).
+double worst_heading_miss_rad(double amplitude_rad) {
+  RootTracker tracker(yawing_model(), RootTrackerConfig{});
+  const double dt = 1.0 / kRateHz;
+  auto heading = [&](double t) { return amplitude_rad * std::sin(kOmega * t); };
+  double worst = 0.0;
+  RootForecast f;
+  for (int i = 0; i < 6 * 60; ++i) {
+    const double t = i * dt;
+    tracker.observe(t, facing({0, 0.9, 1.5 * t}, heading(t)), kOmega * t, kOmega);
+    if (i < 5 * 60) continue;
+    tracker.forecast(kOmega * t, kOmega, 30, dt, f);
+    worst = std::max(worst, std::abs(f.heading_rad(29) - heading(t + 0.5)));
+  }
+  return worst;
+}
+
+TEST(RootTracker, APelvisThatSwingsAsTheModelSaysIsForecastSwingingAndOneThatDoesNotIsHeld) {
+  const double model_rad = 60.0 / kOmega * kPi / 180.0;  // 10 deg
+  EXPECT_LT(worst_heading_miss_rad(model_rad), 0.1 * model_rad) << "the model's swing, kept: it forecasts well";
+  EXPECT_LT(worst_heading_miss_rad(0.0), 0.1 * model_rad) << "a pelvis that keeps still is held";
+}
+
 TEST(RootTracker, TheStatedStdCoversAWalkWhoseSpeedWanders) {
   RootTracker tracker(test::root_walker_model(), RootTrackerConfig{});
   std::mt19937 rng(3);
