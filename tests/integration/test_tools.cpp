@@ -435,7 +435,7 @@ TEST(ToolsData, EvalDrawsTheRootsPathFromAboveAndTheForecastGhostsOfTheBody) {
   }
   // The root CSV is eval's root error: the mean miss over its rows is the JSON's at 0.5 s.
   const nlohmann::json j = read_json(dir / "eval.json");
-  std::ifstream root_csv(dir / "e.png-root.csv");
+  std::ifstream root_csv(dir / "e-root.csv");
   std::string line;
   std::getline(root_csv, line);
   ASSERT_EQ(line, "segment,up_axis,t_s,true_x_m,true_y_m,true_z_m,predicted_x_m,predicted_y_m,predicted_z_m");
@@ -452,7 +452,7 @@ TEST(ToolsData, EvalDrawsTheRootsPathFromAboveAndTheForecastGhostsOfTheBody) {
   EXPECT_EQ(rows, j["segments"][0]["scored_frames"].get<int>());
   EXPECT_NEAR(1e3 * sum_m / rows, j["segments"][0]["body"]["model"]["root_error_mm"]["0.5"].get<double>(), 0.01);
   // Two instants, each: now, then the truth and the forecast at 0.1 s steps to 0.5 s.
-  std::ifstream ghost_csv(dir / "e.png-ghost.csv");
+  std::ifstream ghost_csv(dir / "e-ghost.csv");
   std::getline(ghost_csv, line);
   int ghost_rows = 0, with_std = 0;
   while (std::getline(ghost_csv, line)) {

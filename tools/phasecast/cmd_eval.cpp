@@ -344,8 +344,10 @@ std::filesystem::path beside(const std::filesystem::path& path, const char* what
 
 /// The CSV files (--csv, or beside --plot for the plots) and the plots.
 void write_series(const EvalArgs& a, const EvalResult& r) {
-  const std::filesystem::path csv = a.csv ? *a.csv : a.plot ? std::filesystem::path(a.plot->string() + ".csv")
-                                                            : std::filesystem::path();
+  // Beside --plot e.png: e.csv, e-joints.csv, e-root.csv, as its e-root.png.
+  const std::filesystem::path csv = a.csv    ? *a.csv
+                                    : a.plot ? std::filesystem::path(*a.plot).replace_extension(".csv")
+                                             : std::filesystem::path();
   if (csv.empty()) return;
   write_errors_csv(r, csv);
   if (r.protocol != "online") return;
