@@ -71,7 +71,7 @@ void RootTracker::reset() {
   cycle_ok_ = false;
   swing_xy_ = swing_xx_ = swing_power_;  // (6): gain 1 until the person shows their own
   gain_.setOnes(kRootMotionChannels);
-  yaw_xy_ = yaw_xx_ = 0.0, yaw_scale_ = 1.0;
+  skill_.fill(SwingSkill{});
   // (5) before any hindcast: the model's frame noise as an error that persists over H.
   const double H = cfg_.hindcast_s;
   floor_abs_ = kAbsPerSd * std::sqrt(0.5 * (root_.noise_var(kForward) + root_.noise_var(kLateral))) * H;
@@ -149,24 +149,33 @@ void RootTracker::hindcast(double omega, double a) {
   // travel heading (the chord of its turn).
   const Channels swung = now.swing_integral - then.swing_integral;
   const double travel = before.heading_rad + before.turn_rad_s * (then.t_s - before.time_s + 0.5 * h);
-  const double forward = before.forward_m_s * h + swung(kForward), left = before.lateral_m_s * h + swung(kLateral);
   const int up = static_cast<int>(root_.frame.up), ia = (up + 1) % 3, ib = (up + 2) % 3;
-  Eigen::Vector3d miss = now.position_m - then.position_m;
-  miss(ia) -= std::cos(travel) * forward - std::sin(travel) * left;
-  miss(ib) -= std::sin(travel) * forward + std::cos(travel) * left;
-  miss(up) = 0.0;
-  const double turned = now.heading_rad - then.heading_rad - before.turn_rad_s * h, swung_rad = swung(kYawRate) * kRadPerDeg;
-  const double turn_miss = turned - yaw_scale_ * swung_rad;
+  const Eigen::Vector3d moved = now.position_m - then.position_m;
+  // (7): each channel's swing x against what the means leave of the motion, y.
+  Channels x = Channels::Zero(), y = Channels::Zero();
+  x(kForward) = swung(kForward), x(kLateral) = swung(kLateral), x(kYawRate) = swung(kYawRate) * kRadPerDeg;
+  y(kForward) = std::cos(travel) * moved(ia) + std::sin(travel) * moved(ib) - before.forward_m_s * h;
+  y(kLateral) = -std::sin(travel) * moved(ia) + std::cos(travel) * moved(ib) - before.lateral_m_s * h;
+  y(kYawRate) = now.heading_rad - then.heading_rad - before.turn_rad_s * h;
+  Channels miss = Channels::Zero();
+  for (int k = kForward; k <= kYawRate; ++k) miss(k) = y(k) - skill_[static_cast<size_t>(k)].beta * x(k);
   const double b = std::max(a, 1.0 / static_cast<double>(++hindcasts_ + 1));  // the prior counts as one
-  // (7): the yaw swing's weight as a predictor, from beta = 1 (the model's swing) as the first.
-  if (hindcasts_ == 1) yaw_xy_ = yaw_xx_ = swung_rad * swung_rad;
-  yaw_xy_ += b * (swung_rad * turned - yaw_xy_);
-  yaw_xx_ += b * (swung_rad * swung_rad - yaw_xx_);
-  yaw_scale_ = yaw_xx_ > 0.0 ? std::clamp(yaw_xy_ / yaw_xx_, 0.0, 1.0) : 1.0;
+  for (int k = kForward; k <= kYawRate; ++k) skill_[static_cast<size_t>(k)].follow(x(k), y(k), b, hindcasts_ == 1);
   const double height_miss = now.position_m(up) - then.position_m(up) - (now.swing_height - then.swing_height);
-  floor_abs_ += b * (0.5 * (std::abs(miss(ia)) + std::abs(miss(ib))) * H / h - floor_abs_);
-  heading_abs_ += b * (std::abs(turn_miss) * H / h - heading_abs_);
+  floor_abs_ += b * (0.5 * (std::abs(miss(kForward)) + std::abs(miss(kLateral))) * H / h - floor_abs_);
+  heading_abs_ += b * (std::abs(miss(kYawRate)) * H / h - heading_abs_);
   height_abs_ += b * (std::abs(height_miss) - height_abs_);
+}
+
+void RootTracker::SwingSkill::follow(double x, double y, double b, bool first) {
+  if (first) xy = xx = x * x;  // the prior: beta = 1, the model's swing, counts as the first
+  xy += b * (x * y - xy);
+  xx += b * (x * x - xx);
+  beta = xx > 0.0 ? std::clamp(xy / xx, 0.0, 1.0) : 1.0;
+}
+
+void RootTracker::weigh(const Channels& base, Channels& c) const {
+  for (int k = kForward; k <= kYawRate; ++k) c(k) = base(k) + skill_[static_cast<size_t>(k)].beta * (c(k) - base(k));
 }
 
 void RootTracker::follow_gains(const Eigen::Ref<const Eigen::VectorXd>& step, double a) {
@@ -248,7 +257,7 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
   Channels r;
   swing(phi, omega, r);  // step 0: the frame's own time
   out.now_channels = r.cwiseProduct(gain_) + base;
-  out.now_channels(kYawRate) = base(kYawRate) + yaw_scale_ * (out.now_channels(kYawRate) - base(kYawRate));
+  weigh(base, out.now_channels);
   out.now_position_m = x;
   if (!posed) out.now_position_m(up) = out.now_channels(kHeight);
   out.now_heading_rad = psi;
@@ -256,7 +265,7 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
     for (int i = 1; i <= sub; ++i) {
       swing(phi + omega * ((k - 1) * sub + i) * h, omega, r);  // (4)
       r = r.cwiseProduct(gain_) + base;
-      r(kYawRate) = base(kYawRate) + yaw_scale_ * (r(kYawRate) - base(kYawRate));  // (7)
+      weigh(base, r);  // (7)
       psi += r(kYawRate) * kRadPerDeg * h;
       travel += posed ? travel_rate * h : r(kYawRate) * kRadPerDeg * h;
       // H(travel) [v_f, v_l]: forward is (cos, sin) on the floor's (a, b) axes, left is u x forward.

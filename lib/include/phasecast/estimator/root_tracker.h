@@ -35,11 +35,13 @@
 ///   (6) gains      how much of the model's swing this person shows, per channel:
 ///                  g = <s, c_t - means> / <s, s>, both followed as in (3) from the model's
 ///                  own swing power (g = 1), clamped to [0, 2]. A person's own sway and bob.
-///   (7) yaw's skill how far the yaw swing predicts the heading 0.5 s on: from (5)'s hindcasts,
-///                  x = the swing g . s_yaw integrated over one, y = the heading's change less
-///                  the turn, beta = <x, y> / <x, x> followed as in (5) from beta = 1,
-///                  clamped to [0, 1]; the heading of (4) swings by beta g . s_yaw. (6) fits
-///                  the yaw rate frame by frame, the pelvis's noisiest channel, differentiated.
+///   (7) skill      how far the swing of speed, sway and yaw predicts the motion 0.5 s on,
+///                  from (5)'s hindcasts: x = the swing g . s integrated over one, y = what
+///                  the means leave of the motion (the travel along and across the heading
+///                  less V h, the heading's change less the turn), beta = <x, y> / <x, x>
+///                  followed as in (5) from beta = 1, clamped to [0, 1]; (4) swings by
+///                  beta g . s. (6) fits the channels frame by frame, and the yaw rate is
+///                  the pelvis's noisiest channel, differentiated.
 ///
 /// Without a pose (a source that sends none) the root starts at the origin, heading 0,
 /// and the person's means are the model's at the cadence: the trajectory is then in the
@@ -47,6 +49,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <memory>
 #include <vector>
 
@@ -152,7 +155,14 @@ class RootTracker {
   Eigen::Matrix3d previous_orientation_ = Eigen::Matrix3d::Identity();
   Eigen::Matrix<double, kRootMotionChannels, 1> last_swing_ = Eigen::Matrix<double, kRootMotionChannels, 1>::Zero();
   double floor_abs_ = 0.0, heading_abs_ = 0.0, height_abs_ = 0.0;  // (5): mean |miss| over H, m per axis, rad, m
-  double yaw_xy_ = 0.0, yaw_xx_ = 0.0, yaw_scale_ = 1.0;  // (7): the sums and beta
+  /// (7): how far one channel's swing predicts the motion 0.5 s on.
+  struct SwingSkill {
+    double xy = 0.0, xx = 0.0, beta = 1.0;
+    void follow(double x, double y, double b, bool first);
+  };
+  std::array<SwingSkill, 3> skill_{};  // forward, lateral, yaw rate
+  /// c's forward, lateral and yaw rate: the means `base` plus beta of their swing.
+  void weigh(const Eigen::Matrix<double, kRootMotionChannels, 1>& base, Eigen::Matrix<double, kRootMotionChannels, 1>& c) const;
 };
 
 }  // namespace phasecast
