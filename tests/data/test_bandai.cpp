@@ -246,7 +246,7 @@ TEST(BandaiData, LeaveOneStyleOutBeatsZeroVelocityOnEveryStyleItNeverSaw) {
     std::cout << motion << "s in 3D: global MPJPE " << s.global_mm / scored[motion] << " mm vs the best simple baseline's "
               << s.best_baseline_mm / scored[motion] << ", " << s.global_mm / s.best_baseline_mm << "x\n";
     EXPECT_GE(s.zero_deg / s.rmse_deg, 2.5) << motion << "s: the mean 0.5 s error is not 2.5x below zero velocity";
-    // Measured 0.41x on walks (the target 0.5x) and 0.52x on runs (not yet 0.5x).
+    // Measured 0.40x on walks (the target 0.5x) and 0.51x on runs (not yet 0.5x).
     EXPECT_LT(s.global_mm / s.best_baseline_mm, motion == "walk" ? 0.5 : 0.6) << motion << "s: global MPJPE";
     EXPECT_GE(scored.at(motion), motion == "walk" ? 29 : 14) << motion << "s: more than one take skipped";
   }

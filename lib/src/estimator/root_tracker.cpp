@@ -126,8 +126,8 @@ bool RootTracker::cycle_means(int end, double omega, CycleMeans& out) const {
   // The mean heading's forward axis is (cos, sin) on the floor's (a, b) axes; left is u x forward.
   const double psi = 0.5 * (last.heading_rad + first.heading_rad), c = std::cos(psi), s = std::sin(psi);
   const Eigen::Vector3d travelled = (last.position_m - first.position_m) / span;
-  out.forward_m_s = c * travelled(a) + s * travelled(b) - swung(kForward);
-  out.lateral_m_s = -s * travelled(a) + c * travelled(b) - swung(kLateral);
+  out.forward_m_s = c * travelled(a) + s * travelled(b) - skill_[kForward].beta * swung(kForward);
+  out.lateral_m_s = -s * travelled(a) + c * travelled(b) - skill_[kLateral].beta * swung(kLateral);
   // The heading's swing is the model's least certain (the pelvis's yaw, differentiated):
   // over less than a cycle no turn is known yet.
   out.turn_rad_s = span >= kWholeCycle * period ? (last.heading_rad - first.heading_rad) / span : 0.0;
