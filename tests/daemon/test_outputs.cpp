@@ -86,12 +86,18 @@ TEST(DaemonOutputs, AStreamThatSendsItsRootGetsItsPathAndEveryJointInMetres) {
   EXPECT_NEAR(m.root_position[3 * 29 + 0], 0.0, 0.05);
   EXPECT_NEAR(m.root_position[3 * 29 + 1], 0.95, 0.05);
   EXPECT_NEAR(std::remainder(m.root_heading[29], 2 * std::numbers::pi), 0.0, 0.1);
-  // Joint 0 is the body root; every joint is within a body's reach of it, and the std grows.
+  // Joint 0 is the body root; every joint is within a body's reach of it. The std grows
+  // over the horizon: the root's, and the body's in all (a joint's own may not: its lever
+  // arm to the rotations it hangs from changes with the pose).
+  double sd_first_m = 0.0, sd_last_m = 0.0;
   for (std::size_t j = 0; j < P; ++j) {
     const Eigen::Vector3f x(&m.position[3 * (29 * P + j)]);
     EXPECT_LT((x - Eigen::Vector3f(&m.root_position[3 * 29])).norm(), 1.2f) << model->skeletons.front().joints[j];
-    EXPECT_GT(m.position_std[3 * (29 * P + j)], m.position_std[3 * j]) << model->skeletons.front().joints[j];
+    sd_first_m += Eigen::Vector3f(&m.position_std[3 * j]).norm();
+    sd_last_m += Eigen::Vector3f(&m.position_std[3 * (29 * P + j)]).norm();
   }
+  EXPECT_GT(sd_last_m, sd_first_m);
+  EXPECT_GT(m.position_std[3 * 29 * P], m.position_std[0]) << "the body root's";
   EXPECT_FLOAT_EQ(m.position[3 * 29 * P + 2], m.root_position[3 * 29 + 2]);
   proto::DaemonStatus status;
   table.snapshot(Clock::now(), status);
