@@ -77,9 +77,11 @@ target_compile_definitions(phasecast_integration_tests PRIVATE
   PHASECAST_CLI="$<TARGET_FILE:phasecast_cli>")
 add_dependencies(phasecast_integration_tests phasecastd phasecast_cli)
 # The tests that time the daemon against real-time deadlines (fairness under a flood, a
-# stalled subscriber, the soak) share a lock with the leave-one-style-out data test,
-# whose two training threads would otherwise starve the daemon they time.
-set(PHASECAST_TIMED_TESTS "Fairness.*:Memory.*:Tools.ASoak*")
+# stalled subscriber, the soak, loadgen's every forecast and the streams a ramp sustains)
+# share a lock with the leave-one-style-out data test, whose two training threads would
+# otherwise starve the daemon they time (a sanitized daemon beside them once shed a frame
+# of a 4-stream ramp, 370 ms behind).
+set(PHASECAST_TIMED_TESTS "Fairness.*:Memory.*:Tools.ASoak*:Tools.Loadgen*")
 gtest_discover_tests(phasecast_integration_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-${PHASECAST_TIMED_TESTS}"
                      PROPERTIES LABELS integration TIMEOUT 300)
 gtest_discover_tests(phasecast_integration_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${PHASECAST_TIMED_TESTS}"
