@@ -221,7 +221,7 @@ auto read_map(std::span<const std::uint8_t> payload, std::size_t max_payload, ms
 /// takes more than a 16-byte object for it (a map's key and value, 32 for two bytes), so
 /// the one chunk holds the whole message's objects. A zone of msgpack's default 8 KB
 /// chunks grew through chunks of up to 64 KB for a 30-step forecast with every output
-/// (53 KB), freed them, and the heap gave the pages back: 300 us a decode, 60 with the one
+/// (53 KB), freed them, and the heap gave the pages back: 309 us a decode, 57 with the one
 /// chunk (`phasecast_bench --benchmark_filter=DecodeForecast`). Beyond kMaxChunk (a 1 MiB
 /// payload) the zone grows as msgpack's does.
 inline std::size_t zone_chunk_bytes(std::size_t payload_bytes) {

@@ -97,7 +97,7 @@ class LatestOnly {
 
 /// The ticks' schedule: a fixed one, deadline after deadline a period apart, so that neither
 /// the timer's latency nor a tick's work stretches the period (re-arming a 17 ms timer after
-/// each tick's work gave 49 ticks a second, not 60). A tick more than a period late starts
+/// each tick's work gave 57.5 ticks a second, not 60). A tick more than a period late starts
 /// the schedule again from `now` instead of firing the missed ones in a burst.
 class TickSchedule {
  public:

@@ -40,8 +40,9 @@
 ///                  the means leave of the motion (the travel along and across the heading
 ///                  less V h, the heading's change less the turn), beta = <x, y> / <x, x>
 ///                  followed as in (5) from beta = 1, clamped to [0, 1]; (4) swings by
-///                  beta g . s, and (2) takes beta g . s out of a partial cycle's means. (6) fits the channels frame by frame, and the yaw rate is
-///                  the pelvis's noisiest channel, differentiated.
+///                  beta g . s, and (2) takes beta g . s out of a partial cycle's means.
+///                  (6) fits the channels frame by frame, and the yaw rate is the pelvis's
+///                  noisiest channel, differentiated.
 ///
 /// Without a pose (a source that sends none) the root starts at the origin, heading 0,
 /// and the person's means are the model's at the cadence: the trajectory is then in the
