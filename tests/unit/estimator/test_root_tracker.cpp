@@ -126,17 +126,16 @@ std::shared_ptr<const Model> yawing_model() {
   return m;
 }
 
-TEST(RootTracker, ThePelvissYawSwingDoesNotBendThePathWhileNoTurnIsKnown) {
+TEST(RootTracker, ThePelvisYawSwingDoesNotBendThePathWhileNoTurnIsKnown) {
   // Less than a cycle (0.3 s of a 1.05 s period) of a straight walk along +Z whose pelvis
   // swings as the model says: no turn is known yet, and the travel holds its direction
   // while the heading swings on.
   RootTracker tracker(yawing_model(), RootTrackerConfig{});
   const double dt = 1.0 / kRateHz, amplitude_rad = 60.0 / kOmega * kPi / 180.0;
-  Eigen::Vector3d x(0, 0.9, 0);
-  double t = 0.0;
-  for (int i = 0; i < 18; ++i, t = i * dt) {
-    x.z() = 1.5 * t;
-    tracker.observe(t, facing(x, amplitude_rad * std::sin(kOmega * t)), kOmega * t, kOmega);
+  double t = 0.0;  // the latest pose's time
+  for (int i = 0; i < 18; ++i) {
+    t = i * dt;
+    tracker.observe(t, facing({0, 0.9, 1.5 * t}, amplitude_rad * std::sin(kOmega * t)), kOmega * t, kOmega);
   }
   RootForecast f;
   tracker.forecast(kOmega * t, kOmega, 30, dt, f);
