@@ -125,10 +125,10 @@ void Server::hand_out(Receiver& rx) {
 void Server::worker_loop(Worker& w) {
   name_this_thread(fmt::format("pcd-worker-{}", w.index));
   for (;;) {
-    read_inbox(w, /*wait=*/w.fast.empty() && w.slow.empty() && !w.stopping);
+    read_inbox(w, /*wait=*/w.idle() && !w.stopping);
     handle_fast(w);
     handle_slow(w);
-    if (w.stopping && w.fast.empty() && w.slow.empty()) {
+    if (w.stopping && w.idle()) {
       w.outbox.send(meta(Kind::kDone), zmq::send_flags::none);
       return;
     }
@@ -142,7 +142,11 @@ void Server::read_inbox(Worker& w, bool wait) {
     wait = false;
     const Meta m = read_meta(head);
     if (m.kind == Kind::kFrame) {
+      // Each batch's fast frames are handled before the next batch is read, so a backlog
+      // in the inbox (a flood behind a stall) never counts a steady stream's frames of
+      // several batches against its fast-lane share at once.
       queue_frames(w, m.parts);
+      handle_fast(w);
     } else if (m.kind == Kind::kShed) {  // m.parts topics
       const auto now = Clock::now();
       for (std::uint32_t i = 0; i < m.parts; ++i) {
@@ -169,10 +173,11 @@ void Server::queue_frames(Worker& w, std::uint32_t frames) {
     (void)w.inbox.recv(p.payload);
     if (count.size() == sizeof p.parts) std::memcpy(&p.parts, count.data(), sizeof p.parts);
     p.arrived = now;
-    if (w.table.lane_of(p.topic.to_string_view(), p.payload.size()) == StreamTable::Lane::kFast)
-      w.fast.push_back(std::move(p));
-    else
-      w.slow.push_back(std::move(p));
+    switch (w.table.lane_of(p.topic.to_string_view(), p.payload.size())) {
+      case StreamTable::Lane::kFast: w.fast.push_back(std::move(p)); break;
+      case StreamTable::Lane::kSlow: w.slow.push_back(std::move(p)); break;
+      case StreamTable::Lane::kNew: w.fresh.push_back(std::move(p)); break;
+    }
   }
 }
 
@@ -184,22 +189,30 @@ void Server::handle_fast(Worker& w) {
   publish_batch(w);
 }
 
-void Server::handle_slow(Worker& w) {
+void Server::shed_stale(Worker& w, std::deque<PendingFrame>& lane, StreamTable::Lane which, Clock::time_point now) {
   // A frame that waited longer than this behind other work is shed: its forecast would
   // come too late to be of use (the horizon is 0.5 s), and handling it would delay more.
   constexpr auto kMaxWait = std::chrono::milliseconds(250);
-  const auto now = Clock::now();
-  while (!w.slow.empty() && now - w.slow.front().arrived > kMaxWait) {
-    PendingFrame& p = w.slow.front();
-    w.table.left_lane(p.topic.to_string_view(), StreamTable::Lane::kSlow);
+  while (!lane.empty() && now - lane.front().arrived > kMaxWait) {
+    PendingFrame& p = lane.front();
+    w.table.left_lane(p.topic.to_string_view(), which);
     w.log.dropped(w.table.shed(p.topic.to_string_view()), now);
     overloaded_.fetch_add(1, std::memory_order_relaxed);
     w.queued.fetch_sub(1, std::memory_order_relaxed);
-    w.slow.pop_front();
+    lane.pop_front();
   }
-  if (w.slow.empty()) return;
-  handle(w, w.slow.front(), StreamTable::Lane::kSlow);
-  w.slow.pop_front();
+}
+
+void Server::handle_slow(Worker& w) {
+  const auto now = Clock::now();
+  shed_stale(w, w.slow, StreamTable::Lane::kSlow, now);
+  shed_stale(w, w.fresh, StreamTable::Lane::kNew, now);
+  // Streams that exist come before streams that do not: a flood of new ids waits.
+  const bool slow = !w.slow.empty();
+  auto& lane = slow ? w.slow : w.fresh;
+  if (lane.empty()) return;
+  handle(w, lane.front(), slow ? StreamTable::Lane::kSlow : StreamTable::Lane::kNew);
+  lane.pop_front();
   w.queued.fetch_sub(1, std::memory_order_relaxed);
   publish_batch(w);
 }
@@ -236,8 +249,9 @@ void Server::run_in_worker(Worker& w, Command& c) {
     case Op::kReset: {
       // Frames of the stream still queued were sent before the reset: they go with it.
       auto of_stream = [&](const PendingFrame& p) { return proto::pose_topic_stream(p.topic.to_string_view()) == c.stream; };
-      const auto fast = std::erase_if(w.fast, of_stream), slow = std::erase_if(w.slow, of_stream);
-      w.queued.fetch_sub(fast + slow, std::memory_order_relaxed);
+      const auto erased = std::erase_if(w.fast, of_stream) + std::erase_if(w.slow, of_stream) +
+                          std::erase_if(w.fresh, of_stream);
+      w.queued.fetch_sub(erased, std::memory_order_relaxed);
       c.existed = w.table.reset(c.stream);
       break;
     }

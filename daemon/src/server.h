@@ -13,6 +13,7 @@
 #pragma once
 
 #include <atomic>
+#include <deque>
 #include <functional>
 #include <memory>
 #include <thread>
@@ -57,7 +58,8 @@ class Server {
   void read_inbox(Worker& w, bool wait);
   void queue_frames(Worker& w, std::uint32_t frames);  // a batch off the inbox into the lanes
   void handle_fast(Worker& w);                         // every fast frame, its forecasts out as one batch
-  void handle_slow(Worker& w);                         // one slow frame, or shed those waiting too long
+  void handle_slow(Worker& w);  // one slow frame (or new, when none is slow), after shedding stale ones
+  void shed_stale(Worker& w, std::deque<PendingFrame>& lane, StreamTable::Lane which, Clock::time_point now);
   void handle(Worker& w, PendingFrame& p, StreamTable::Lane lane);  // one frame, its forecast to the batch
   void publish_batch(Worker& w);
   void run_in_worker(Worker& w, Command& c);            // a command, on the worker's thread

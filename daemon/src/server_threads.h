@@ -223,6 +223,8 @@ struct Server::Worker {
   // The frames read off the inbox and not yet handled, by lane (StreamTable::lane_of).
   std::vector<PendingFrame> fast;  // handled in one go, oldest first (its capacity is kept)
   std::deque<PendingFrame> slow;   // one at a time between reads of the inbox; shed when too old
+  std::deque<PendingFrame> fresh;  // new streams' frames: as `slow`, when `slow` is empty
+  bool idle() const { return fast.empty() && slow.empty() && fresh.empty(); }
   bool stopping = false;      // kStop came: finish what is queued, then report done
   std::string topic_out;                   // work space of handle_frames: a forecast's topic...
   std::vector<std::uint8_t> payload_out;   // ...and its encoding

@@ -272,7 +272,7 @@ StreamTable::Lane StreamTable::lane_of(std::string_view topic, std::size_t paylo
   if (auto it = unborn_.find(id); !s || it != unborn_.end()) {
     if (it == unborn_.end()) it = unborn_.emplace(std::string(id), 0).first;
     ++it->second;
-    return Lane::kSlow;
+    return Lane::kNew;
   }
   const bool fast = payload_bytes <= kFastPayloadBytes && s->waiting_slow == 0 && s->waiting_fast < kFastPerStream;
   ++(fast ? s->waiting_fast : s->waiting_slow);
@@ -281,8 +281,8 @@ StreamTable::Lane StreamTable::lane_of(std::string_view topic, std::size_t paylo
 
 void StreamTable::left_lane(std::string_view topic, Lane lane) {
   const std::string_view id = proto::pose_topic_stream(topic);
-  if (auto it = unborn_.find(id); lane == Lane::kSlow && it != unborn_.end()) {
-    if (--it->second <= 0) unborn_.erase(it);
+  if (lane == Lane::kNew) {
+    if (auto it = unborn_.find(id); it != unborn_.end() && --it->second <= 0) unborn_.erase(it);
     return;
   }
   Stream* s = find(id);

@@ -142,10 +142,12 @@ class StreamTable {
 
   /// Which lane a worker queues a frame in, before it is decoded (docs/design.md, "Fair
   /// work"): fast for a small frame of a stream that exists, with fewer than
-  /// kFastPerStream of its frames already waiting there; slow for a new stream's, a large
-  /// one, or any frame of a stream with frames in the slow lane (its frames keep their
-  /// order). The worker serves the fast lane first and sheds slow frames that wait too long.
-  enum class Lane { kFast, kSlow };
+  /// kFastPerStream of its frames already waiting there; slow for a large one, or any
+  /// frame of a stream with frames in the slow lane (its frames keep their order); new for
+  /// the frames of a stream that does not exist yet. The worker serves the fast lane
+  /// first, then the slow, then the new, and sheds slow and new frames that wait too long:
+  /// a stream that was there first never waits behind streams that were not.
+  enum class Lane { kFast, kSlow, kNew };
   static constexpr std::size_t kFastPayloadBytes = 16 << 10;  ///< a frame of 1000 named channels is smaller
   static constexpr int kFastPerStream = 4;  ///< a 60 Hz stream has one or two frames waiting at most
   Lane lane_of(std::string_view topic, std::size_t payload_bytes);

@@ -500,17 +500,17 @@ TEST(DaemonStreams, AnglesBeyondTheBoundAreUnobservedAndCountedAndForecastsStayB
   EXPECT_EQ(st.values_out_of_range, 10u * serving()->model->channel_count());
 }
 
-TEST(DaemonStreams, LanesKeepEachStreamsFramesInOrderAndPutNewLargeOrPiledUpFramesInTheSlowOne) {
+TEST(DaemonStreams, LanesKeepEachStreamsFramesInOrderAndPutNewLargeOrPiledUpFramesInTheSlowOnes) {
   using Lane = StreamTable::Lane;
   StreamTable table(serving(), DaemonConfig{});
-  // A new stream: slow, and so are its later frames while its first still waits.
-  EXPECT_EQ(table.lane_of("pose/a", 600), Lane::kSlow);
-  EXPECT_EQ(table.lane_of("pose/a", 600), Lane::kSlow);
+  // A new stream: its lane is the new one, and so are its later frames while its first still waits.
+  EXPECT_EQ(table.lane_of("pose/a", 600), Lane::kNew);
+  EXPECT_EQ(table.lane_of("pose/a", 600), Lane::kNew);
   ASSERT_TRUE(feed(table, walk_frame("a", 0)).outcome.published);  // the first creates it...
-  table.left_lane("pose/a", Lane::kSlow);
-  EXPECT_EQ(table.lane_of("pose/a", 600), Lane::kSlow) << "...but its second has not been handled";
-  table.left_lane("pose/a", Lane::kSlow);
-  table.left_lane("pose/a", Lane::kSlow);
+  table.left_lane("pose/a", Lane::kNew);
+  EXPECT_EQ(table.lane_of("pose/a", 600), Lane::kNew) << "...but its second has not been handled";
+  table.left_lane("pose/a", Lane::kNew);
+  table.left_lane("pose/a", Lane::kNew);
   EXPECT_EQ(table.lane_of("pose/a", 600), Lane::kFast);  // an existing stream's small frame
   table.left_lane("pose/a", Lane::kFast);
   // A large frame goes slow, and the small ones after it follow it there.

@@ -126,6 +126,36 @@ TEST(Fairness, AFloodOfNewStreamIdsDoesNotDelayAStreamThatWasThereFirst) {
   expect_unharmed(d, l);
 }
 
+// A stall of the whole daemon (a host that took its cores away for 0.2 s) piles up about
+// 12 frames of the stream in one read: they keep the fast lane, and are not shed behind a
+// flood of new streams waiting in the slow one.
+TEST(Fairness, AStreamThatWasThereFirstLosesNoFrameWhenTheDaemonStallsDuringAFlood) {
+  TempDir dir;
+  DaemonProcess d(dir);
+  double stalled_s = 0.0;
+  const Lateness l = during(d, 4.0, [&](zmq::socket_t& evil) {
+    proto::PoseFrame f = model_frame("x", 0);
+    auto flood = [&](int from, int to) {
+      for (int i = from; i < to; ++i) {
+        f.stream = fmt::format("burst-{}", i);
+        client::send_pose(evil, f);
+      }
+    };
+    flood(0, 2000);
+    const auto stop = Clock::now();
+    d.process().signal(SIGSTOP);
+    flood(2000, 12000);  // queued in ZeroMQ meanwhile
+    std::this_thread::sleep_until(stop + 200ms);
+    d.process().signal(SIGCONT);
+    stalled_s = std::chrono::duration<double>(Clock::now() - stop).count();
+    flood(12000, 20000);
+  });
+  std::printf("[ stall    ] %.0f ms\n", 1e3 * stalled_s);
+  EXPECT_EQ(l.missing, 0);
+  EXPECT_LT(l.worst_s, kBoundS + stalled_s);
+  EXPECT_TRUE(d.process().running());
+}
+
 TEST(Fairness, AFloodOfOneMebibytePayloadsDoesNotDelayAStreamThatWasThereFirst) {
   TempDir dir;
   DaemonProcess d(dir);
