@@ -81,14 +81,16 @@ Lateness during(DaemonProcess& d, double seconds, const std::function<void(zmq::
     }
   });
   std::vector<bool> got(static_cast<std::size_t>(frames), false);
-  const auto end = start + std::chrono::duration<double>(seconds + 3.0);
-  while (Clock::now() < end) {
+  int received = 0;
+  const auto end = start + std::chrono::duration<double>(seconds + 3.0);  // 3 s for the last to come
+  while (Clock::now() < end && received < frames) {
     auto m = DaemonProcess::receive(sub, 100ms);
     if (!m || m->topic != "forecast/good") continue;
     const auto f = std::get<proto::ForecastMessage>(proto::decode_forecast(m->topic, m->payload));
     const auto i = static_cast<std::size_t>(f.seq);
-    if (i >= got.size() || static_cast<int>(i) >= sent_count.load(std::memory_order_acquire)) continue;
+    if (i >= got.size() || static_cast<int>(i) >= sent_count.load(std::memory_order_acquire) || got[i]) continue;
     got[i] = true;
+    ++received;
     out.worst_s = std::max(out.worst_s, std::chrono::duration<double>(Clock::now() - sent[i]).count());
   }
   source.join();
