@@ -103,21 +103,25 @@ TEST(EstimatorRoot, ASpeedUpAndATurnAreFollowedInTheRootForecast) {
     const double time = static_cast<double>(t) / kRateHz;
     est.update(time, w.joints.row(t).transpose(), &w.root[static_cast<size_t>(t)]);
     if (t == std::lround(4.4 * kRateHz) || t == std::lround((change_s + 0.25) * kRateHz) ||
-        t == std::lround(9.0 * kRateHz))
+        t == std::lround((change_s + 2.0) * kRateHz) || t == std::lround(9.0 * kRateHz))
       misses.push_back(miss_at(time));
   }
-  ASSERT_EQ(misses.size(), 3u);
+  ASSERT_EQ(misses.size(), 4u);
   for (const auto& [m, h] : misses) std::printf("root forecast at 0.5 s misses by %.1f mm and %.2f deg\n", 1e3 * m, h);
   // Before the change: the person's own speed and height (2 s time constant, 4.4 s in),
   // and the sway at the model's phase. 0.2 m/s unlearned would miss by 10 cm.
   EXPECT_LT(misses[0].first, 0.03) << "before the change";
   EXPECT_LT(misses[0].second, 1.0);
-  // Mid-turn the forecast lags (a 0.3 s time constant on the turn): it must still turn.
-  EXPECT_LT(misses[1].second, 12.0) << "mid-turn, heading (the turn still to come is 22.5 deg)";
+  // Mid-turn the forecast lags (the turn is the chords', each of a whole cycle): it must
+  // have begun to turn. Then it turns on after the person has stopped turning, until the
+  // chords of the last 1.5 cycles are both straight again: 2 s after the turn began.
+  EXPECT_LT(misses[1].second, 20.0) << "mid-turn, heading (the turn still to come is 22.5 deg)";
+  EXPECT_LT(misses[2].first, 0.03) << "1.5 cycles after the turn";
+  EXPECT_LT(misses[2].second, 1.0);
   // 4 s after: the new speed learned to within e^-2 (0.4 m/s -> 0.054 m/s: 2.7 cm over
   // 0.5 s), the turn over.
-  EXPECT_LT(misses[2].first, 0.04) << "after the change";
-  EXPECT_LT(misses[2].second, 1.0);
+  EXPECT_LT(misses[3].first, 0.04) << "after the change";
+  EXPECT_LT(misses[3].second, 1.0);
   EXPECT_NEAR(est.root_tracker()->offsets()(0), 0.6, 0.08) << "the person's speed over the model's";
 }
 

@@ -28,6 +28,11 @@ constexpr int kForward = 0, kLateral = 1, kYawRate = 2, kHeight = 3;  // root_mo
 constexpr double kMinWindowS = 0.1;  // (2) over less than this is a frame's jitter, not a mean
 constexpr double kWholeCycle = 0.95;  // a window this share of the period, or more, is the whole cycle
 constexpr double kMaxGain = 2.0;
+// (2) the turn: between the chords of the last cycle and of the cycle this share of one
+// before it. Each spans a whole cycle (no sway in it); half a cycle follows a corner a
+// quarter of a second behind the pelvis's heading, a whole one three quarters.
+constexpr double kTurnLag = 0.5;
+constexpr double kMinTravelMS = 0.3;  // (2) slower over a cycle, its chord has no direction (a slow walk: 0.8 m/s)
 constexpr double kMinHindcast = 0.4;  // (5) over this share of H, scaled up, in a stream's first second
 // (5): E|e| = sd sqrt(2 / pi) for a normal error. The misses have heavier tails than a
 // normal's, whose root mean square would state a std that +-2 of covers 99 % of them.
@@ -128,12 +133,32 @@ bool RootTracker::cycle_means(int end, double omega, CycleMeans& out) const {
   const Eigen::Vector3d travelled = (last.position_m - first.position_m) / span;
   out.forward_m_s = c * travelled(a) + s * travelled(b) - skill_[kForward].beta * swung(kForward);
   out.lateral_m_s = -s * travelled(a) + c * travelled(b) - skill_[kLateral].beta * swung(kLateral);
-  // The heading's swing is the model's least certain (the pelvis's yaw, differentiated):
-  // over less than a cycle no turn is known yet.
-  out.turn_rad_s = span >= kWholeCycle * period ? (last.heading_rad - first.heading_rad) / span : 0.0;
+  out.turn_rad_s = turn_rate(end, period);
   out.heading_rad = psi;
   out.time_s = 0.5 * (last.t_s + first.t_s);
   return true;
+}
+
+double RootTracker::turn_rate(int end, double period) const {
+  // The travel's turn: how the chord of the last cycle turned from the chord of the cycle
+  // kTurnLag before. A whole cycle's chord has no sway in it. The pelvis's heading a cycle
+  // apart does: its yaw swings widest of the root's channels, and a runner's pelvis is
+  // not periodic to the degree in a cycle's time.
+  const Sample& last = sample(end);
+  const Sample& first = sample(back_to(last.t_s - period));
+  const Sample& last_before = sample(back_to(last.t_s - kTurnLag * period));
+  const Sample& first_before = sample(back_to(last_before.t_s - period));
+  const double span = last.t_s - first.t_s, span_before = last_before.t_s - first_before.t_s;
+  if (!(span >= kWholeCycle * period)) return 0.0;  // less than a cycle: no turn known yet
+  const int up = static_cast<int>(root_.frame.up), a = (up + 1) % 3, b = (up + 2) % 3;
+  const Eigen::Vector3d chord = last.position_m - first.position_m;
+  const Eigen::Vector3d chord_before = last_before.position_m - first_before.position_m;
+  // Turning on the spot: the chord has no direction, and the heading's change is the turn.
+  if (std::hypot(chord(a), chord(b)) < kMinTravelMS * span) return (last.heading_rad - first.heading_rad) / span;
+  if (!(span_before >= kWholeCycle * period) || std::hypot(chord_before(a), chord_before(b)) < kMinTravelMS * span_before)
+    return 0.0;  // less than kTurnLag more than a cycle of travel
+  const double turned = std::atan2(chord(b), chord(a)) - std::atan2(chord_before(b), chord_before(a));
+  return std::remainder(turned, 2.0 * std::numbers::pi) / (last.t_s - last_before.t_s);
 }
 
 void RootTracker::hindcast(double omega, double a) {
@@ -261,17 +286,20 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
   out.now_position_m = x;
   if (!posed) out.now_position_m(up) = out.now_channels(kHeight);
   out.now_heading_rad = psi;
+  Channels before = out.now_channels;  // the rates at the substep's start: trapezoids, as the truth's
   for (int k = 1; k <= steps; ++k) {
     for (int i = 1; i <= sub; ++i) {
       swing(phi + omega * ((k - 1) * sub + i) * h, omega, r);  // (4)
       r = r.cwiseProduct(gain_) + base;
       weigh(base, r);  // (7)
-      psi += r(kYawRate) * kRadPerDeg * h;
-      travel += posed ? travel_rate * h : r(kYawRate) * kRadPerDeg * h;
+      const Channels rate = 0.5 * (before + r);
+      before = r;
+      psi += rate(kYawRate) * kRadPerDeg * h;
+      travel += posed ? travel_rate * h : rate(kYawRate) * kRadPerDeg * h;
       // H(travel) [v_f, v_l]: forward is (cos, sin) on the floor's (a, b) axes, left is u x forward.
       const double sf = std::sin(travel), cf = std::cos(travel);
-      x(a) += (cf * r(kForward) - sf * r(kLateral)) * h;
-      x(b) += (sf * r(kForward) + cf * r(kLateral)) * h;
+      x(a) += (cf * rate(kForward) - sf * rate(kLateral)) * h;
+      x(b) += (sf * rate(kForward) + cf * rate(kLateral)) * h;
     }
     out.channels.col(k - 1) = r;
     x(up) = r(kHeight);

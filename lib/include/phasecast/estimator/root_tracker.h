@@ -8,13 +8,16 @@
 ///   (1) history    the latest poses (RootTracker::kHistory): time, position, heading psi
 ///                  (unwrapped); afresh after a gap (max_gap_s) or a jump (a body root faster
 ///                  than max_speed_m_s: another take, a capture re-calibrated)
-///   (2) cycle      W = min(2 pi / omega, the history's span): over the last W seconds,
-///                  the mean turn rate  Omega = (psi_t - psi_{t-W} - S_yaw) / W  and the mean
-///                  floor velocity  [V_f, V_l] = floor(x_t - x_{t-W}) / W - [S_f, S_l] / W  on
-///                  the forward and lateral axes of the mean heading (psi_t + psi_{t-W}) / 2,
-///                  S the integral of the model's swing g . s (4, 6) over the window: over a
-///                  whole cycle it is 0, over part of one (a stream's first second) it takes
-///                  the step-to-step swing of speed, sway and yaw out of the means
+///   (2) cycle      W = min(P, the history's span), P = 2 pi / omega: over the last W
+///                  seconds the mean floor velocity  [V_f, V_l] = floor(x_t - x_{t-W}) / W
+///                  - [S_f, S_l] / W  on the forward and lateral axes of the mean heading
+///                  (psi_t + psi_{t-W}) / 2, S the integral of the model's swing g . s (4, 6)
+///                  over the window: over a whole cycle it is 0, over part of one (a
+///                  stream's first second) it takes the step-to-step swing of speed and
+///                  sway out of the means. The turn rate  Omega = angle(d_t, d_{t-P/2})
+///                  / (P/2), d_t = floor(x_t - x_{t-P}) the chord of the cycle to t: 0 until
+///                  1.5 cycles are seen, and below 0.3 m/s (turning on the spot) the heading's
+///                  (psi_t - psi_{t-P}) / P
 ///   (3) means      of height, pitch and roll less the model's swing,
 ///                  m <- m + max(a, 1/n) (c_t - s(phi_t, omega_t) - m),  a = min(1, dt / tau),
 ///                  s = r - rbar(omega) the swing, rbar the model's mean over the cycle,
@@ -126,6 +129,8 @@ class RootTracker {
     double heading_rad = 0.0, time_s = 0.0;  // the window's mean heading, and its middle
   };
   bool cycle_means(int end, double omega, CycleMeans& out) const;
+  /// (2)'s Omega at sample `end` for a cycle of `period` s (rad/s).
+  double turn_rate(int end, double period) const;
   /// (6): the person's swing gains from this frame's step channels `step`.
   void follow_gains(const Eigen::Ref<const Eigen::VectorXd>& step, double a);
   /// (5): the latest pose against the forecast made H s before it.
