@@ -193,10 +193,10 @@ void RootTracker::hindcast(double omega, double a) {
 }
 
 void RootTracker::SwingSkill::follow(double x, double y, double b, bool first) {
-  if (first) xy = xx = x * x;  // the prior: beta = 1, the model's swing, counts as the first
+  if (first) xx = x * x, xy = 0.0;  // the prior: beta = 0, no swing, counts as the first
   xy += b * (x * y - xy);
   xx += b * (x * x - xx);
-  beta = xx > 0.0 ? std::clamp(xy / xx, 0.0, 1.0) : 1.0;
+  beta = xx > 0.0 ? std::clamp(xy / xx, 0.0, 1.0) : 0.0;
 }
 
 void RootTracker::weigh(const Channels& base, Channels& c) const {

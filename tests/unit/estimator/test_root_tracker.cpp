@@ -127,18 +127,24 @@ std::shared_ptr<const Model> yawing_model() {
 }
 
 TEST(RootTracker, ThePelvisYawSwingDoesNotBendThePathWhileNoTurnIsKnown) {
-  // Less than a cycle (0.3 s of a 1.05 s period) of a straight walk along +Z whose pelvis
-  // swings as the model says: no turn is known yet, and the travel holds its direction
-  // while the heading swings on.
+  // Less than a cycle (0.4 s of a 1.05 s period) of a straight walk along +Z whose pelvis
+  // swings as the model says: no turn is known yet, the travel holds its direction, and
+  // the heading swings once the hindcasts have shown the model's swing (7).
   RootTracker tracker(yawing_model(), RootTrackerConfig{});
   const double dt = 1.0 / kRateHz, amplitude_rad = 60.0 / kOmega * kPi / 180.0;
   double t = 0.0;  // the latest pose's time
-  for (int i = 0; i < 18; ++i) {
-    t = i * dt;
-    tracker.observe(t, facing({0, 0.9, 1.5 * t}, amplitude_rad * std::sin(kOmega * t)), kOmega * t, kOmega);
-  }
   RootForecast f;
-  tracker.forecast(kOmega * t, kOmega, 30, dt, f);
+  auto walk_to = [&](int frames) {
+    for (int i = 0; i < frames; ++i) {
+      t = i * dt;
+      tracker.observe(t, facing({0, 0.9, 1.5 * t}, amplitude_rad * std::sin(kOmega * t)), kOmega * t, kOmega);
+    }
+    tracker.forecast(kOmega * t, kOmega, 30, dt, f);
+  };
+  walk_to(12);  // 0.2 s: before any hindcast, no swing is forecast
+  EXPECT_NEAR(f.heading_rad(14) - f.heading_rad(0), 0.0, 1e-12) << "a swing no hindcast has shown";
+  tracker.reset();
+  walk_to(24);
   const Eigen::Vector3d first = f.position_m.col(0), along = (f.position_m.col(29) - first).normalized();
   double bend_m = 0.0;
   for (int k = 1; k < 30; ++k) {

@@ -42,10 +42,13 @@
 ///                  from (5)'s hindcasts: x = the swing g . s integrated over one, y = what
 ///                  the means leave of the motion (the travel along and across the heading
 ///                  less V h, the heading's change less the turn), beta = <x, y> / <x, x>
-///                  followed as in (5) from beta = 1, clamped to [0, 1]; (4) swings by
+///                  followed as in (5) from beta = 0, clamped to [0, 1]; (4) swings by
 ///                  beta g . s, and (2) takes beta g . s out of a partial cycle's means.
 ///                  (6) fits the channels frame by frame, and the yaw rate is the pelvis's
-///                  noisiest channel, differentiated.
+///                  noisiest channel, differentiated. From 0: the model's swing is other
+///                  people's, and in a stream's first frames the filter's phase and
+///                  cadence are not locked yet, so a swing is forecast once this person's
+///                  hindcasts have shown it.
 ///
 /// Without a pose (a source that sends none) the root starts at the origin, heading 0,
 /// and the person's means are the model's at the cadence: the trajectory is then in the
@@ -163,7 +166,7 @@ class RootTracker {
   double floor_abs_ = 0.0, heading_abs_ = 0.0, height_abs_ = 0.0;  // (5): mean |miss| over H, m per axis, rad, m
   /// (7): how far one channel's swing predicts the motion 0.5 s on.
   struct SwingSkill {
-    double xy = 0.0, xx = 0.0, beta = 1.0;
+    double xy = 0.0, xx = 0.0, beta = 0.0;
     void follow(double x, double y, double b, bool first);
   };
   std::array<SwingSkill, 3> skill_{};  // forward, lateral, yaw rate
