@@ -82,6 +82,19 @@ TEST(RootTracker, APersonsOwnSpeedHeightAndTurnAreFollowedAndForecast) {
   EXPECT_NEAR(travelled, 0.8 * 0.5, 0.03) << "slowed with the person (a chord of the turn)";
 }
 
+TEST(RootTracker, APersonTurningOnTheSpotTurnsByTheHeadingAndOneWalkingByTheChords) {
+  // Turning at 40 deg/s for 3 s: on the spot (no chord to take a direction from), the
+  // heading's change over a cycle is the turn; walking a circle at 1.2 m/s, the chords'.
+  for (const double speed_m_s : {0.0, 1.2}) {
+    RootTracker tracker(test::root_walker_model(), RootTrackerConfig{});
+    const RootPose last = walk(tracker, facing({0, 0.95, 0}, 0.0), speed_m_s, 40.0, 0.95, 0.0, 3.0);
+    RootForecast f;
+    tracker.forecast(0.0, kOmega, 30, 1.0 / kRateHz, f);
+    const double turned_rad = std::remainder(f.heading_rad(29) - root_heading_rad(RootFrame{}, last.orientation), 2 * kPi);
+    EXPECT_NEAR(turned_rad, 40.0 * kPi / 180.0 * 0.5, 0.01) << speed_m_s << " m/s";
+  }
+}
+
 /// The hand-made walker with a sway: 0.1 sin(phi) m/s to the left (root_walker_model's
 /// other channels), over 32 phases.
 std::shared_ptr<const Model> swaying_model() {
