@@ -29,8 +29,8 @@ constexpr double kMinWindowS = 0.1;  // (2) over less than this is a frame's jit
 constexpr double kWholeCycle = 0.95;  // a window this share of the period, or more, is the whole cycle
 constexpr double kMaxGain = 2.0;
 // (2) the turn: between the chords of the last cycle and of the cycle this share of one
-// before it. Each spans a whole cycle (no sway in it); half a cycle follows a corner a
-// quarter of a second behind the pelvis's heading, a whole one three quarters.
+// before it. Each spans a whole cycle (no sway in it). On a 1 s cycle, half a cycle
+// follows a corner 0.25 s behind the pelvis's heading, a whole one 0.75 s behind.
 constexpr double kTurnLag = 0.5;
 constexpr double kMinTravelMS = 0.3;  // (2) slower over a cycle, its chord has no direction (a slow walk: 0.8 m/s)
 constexpr double kMinHindcast = 0.4;  // (5) over this share of H, scaled up, in a stream's first second
@@ -156,7 +156,7 @@ double RootTracker::turn_rate(int end, double period) const {
   // Turning on the spot: the chord has no direction, and the heading's change is the turn.
   if (std::hypot(chord(a), chord(b)) < kMinTravelMS * span) return (last.heading_rad - first.heading_rad) / span;
   if (!(span_before >= kWholeCycle * period) || std::hypot(chord_before(a), chord_before(b)) < kMinTravelMS * span_before)
-    return 0.0;  // less than kTurnLag more than a cycle of travel
+    return 0.0;  // less than 1 + kTurnLag cycles of travel seen
   const double turned = std::atan2(chord(b), chord(a)) - std::atan2(chord_before(b), chord_before(a));
   return std::remainder(turned, 2.0 * std::numbers::pi) / (last.t_s - last_before.t_s);
 }
@@ -286,7 +286,8 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
   out.now_position_m = x;
   if (!posed) out.now_position_m(up) = out.now_channels(kHeight);
   out.now_heading_rad = psi;
-  Channels before = out.now_channels;  // the rates at the substep's start: trapezoids, as the truth's
+  // Trapezoids: the rates at each substep's end alone would put the swing half a substep late.
+  Channels before = out.now_channels;  // the rates at the substep's start
   for (int k = 1; k <= steps; ++k) {
     for (int i = 1; i <= sub; ++i) {
       swing(phi + omega * ((k - 1) * sub + i) * h, omega, r);  // (4)
