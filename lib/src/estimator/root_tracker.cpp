@@ -50,6 +50,9 @@ using Channels = Eigen::Matrix<double, kRootMotionChannels, 1>;
 RootTracker::RootTracker(std::shared_ptr<const Model> model, const RootTrackerConfig& config)
     : model_(std::move(model)),
       root_(root_of(*model_)),
+      up_(static_cast<int>(root_.frame.up)),
+      floor_a_((up_ + 1) % 3),
+      floor_b_((up_ + 2) % 3),
       cfg_(config),
       base_means_(RootModel::kBases, kRootMotionChannels),
       mean_(kRootMotionChannels),
@@ -126,13 +129,12 @@ bool RootTracker::cycle_means(int end, double omega, CycleMeans& out) const {
   const Sample& first = sample(back_to(last.t_s - window));
   const double span = last.t_s - first.t_s;
   if (!(span > 0.0)) return false;
-  const int up = static_cast<int>(root_.frame.up), a = (up + 1) % 3, b = (up + 2) % 3;
   const Channels swung = (last.swing_integral - first.swing_integral) / span;  // S / W
   // The mean heading's forward axis is (cos, sin) on the floor's (a, b) axes; left is u x forward.
   const double psi = 0.5 * (last.heading_rad + first.heading_rad), c = std::cos(psi), s = std::sin(psi);
   const Eigen::Vector3d travelled = (last.position_m - first.position_m) / span;
-  out.forward_m_s = c * travelled(a) + s * travelled(b) - skill_[kForward].beta * swung(kForward);
-  out.lateral_m_s = -s * travelled(a) + c * travelled(b) - skill_[kLateral].beta * swung(kLateral);
+  out.forward_m_s = c * travelled(floor_a_) + s * travelled(floor_b_) - skill_[kForward].beta * swung(kForward);
+  out.lateral_m_s = -s * travelled(floor_a_) + c * travelled(floor_b_) - skill_[kLateral].beta * swung(kLateral);
   out.turn_rad_s = turn_rate(end, period);
   out.heading_rad = psi;
   out.time_s = 0.5 * (last.t_s + first.t_s);
@@ -150,14 +152,13 @@ double RootTracker::turn_rate(int end, double period) const {
   const Sample& first_before = sample(back_to(last_before.t_s - period));
   const double span = last.t_s - first.t_s, span_before = last_before.t_s - first_before.t_s;
   if (!(span >= kWholeCycle * period)) return 0.0;  // less than a cycle: no turn known yet
-  const int up = static_cast<int>(root_.frame.up), a = (up + 1) % 3, b = (up + 2) % 3;
   const Eigen::Vector3d chord = last.position_m - first.position_m;
   const Eigen::Vector3d chord_before = last_before.position_m - first_before.position_m;
   // Turning on the spot: the chord has no direction, and the heading's change is the turn.
-  if (std::hypot(chord(a), chord(b)) < kMinTravelMS * span) return (last.heading_rad - first.heading_rad) / span;
-  if (!(span_before >= kWholeCycle * period) || std::hypot(chord_before(a), chord_before(b)) < kMinTravelMS * span_before)
+  if (std::hypot(chord(floor_a_), chord(floor_b_)) < kMinTravelMS * span) return (last.heading_rad - first.heading_rad) / span;
+  if (!(span_before >= kWholeCycle * period) || std::hypot(chord_before(floor_a_), chord_before(floor_b_)) < kMinTravelMS * span_before)
     return 0.0;  // less than 1 + kTurnLag cycles of travel seen
-  const double turned = std::atan2(chord(b), chord(a)) - std::atan2(chord_before(b), chord_before(a));
+  const double turned = std::atan2(chord(floor_b_), chord(floor_a_)) - std::atan2(chord_before(floor_b_), chord_before(floor_a_));
   return std::remainder(turned, 2.0 * std::numbers::pi) / (last.t_s - last_before.t_s);
 }
 
@@ -174,19 +175,18 @@ void RootTracker::hindcast(double omega, double a) {
   // travel heading (the chord of its turn).
   const Channels swung = now.swing_integral - then.swing_integral;
   const double travel = before.heading_rad + before.turn_rad_s * (then.t_s - before.time_s + 0.5 * h);
-  const int up = static_cast<int>(root_.frame.up), ia = (up + 1) % 3, ib = (up + 2) % 3;
   const Eigen::Vector3d moved = now.position_m - then.position_m;
   // (7): each channel's swing x against what the means leave of the motion, y.
   Channels x = Channels::Zero(), y = Channels::Zero();
   x(kForward) = swung(kForward), x(kLateral) = swung(kLateral), x(kYawRate) = swung(kYawRate) * kRadPerDeg;
-  y(kForward) = std::cos(travel) * moved(ia) + std::sin(travel) * moved(ib) - before.forward_m_s * h;
-  y(kLateral) = -std::sin(travel) * moved(ia) + std::cos(travel) * moved(ib) - before.lateral_m_s * h;
+  y(kForward) = std::cos(travel) * moved(floor_a_) + std::sin(travel) * moved(floor_b_) - before.forward_m_s * h;
+  y(kLateral) = -std::sin(travel) * moved(floor_a_) + std::cos(travel) * moved(floor_b_) - before.lateral_m_s * h;
   y(kYawRate) = now.heading_rad - then.heading_rad - before.turn_rad_s * h;
   Channels miss = Channels::Zero();
   for (int k = kForward; k <= kYawRate; ++k) miss(k) = y(k) - skill_[static_cast<size_t>(k)].beta * x(k);
   const double b = std::max(a, 1.0 / static_cast<double>(++hindcasts_ + 1));  // the prior counts as one
   for (int k = kForward; k <= kYawRate; ++k) skill_[static_cast<size_t>(k)].follow(x(k), y(k), b, hindcasts_ == 1);
-  const double height_miss = now.position_m(up) - then.position_m(up) - (now.swing_height - then.swing_height);
+  const double height_miss = now.position_m(up_) - then.position_m(up_) - (now.swing_height - then.swing_height);
   floor_abs_ += b * (0.5 * (std::abs(miss(kForward)) + std::abs(miss(kLateral))) * H / h - floor_abs_);
   heading_abs_ += b * (std::abs(miss(kYawRate)) * H / h - heading_abs_);
   height_abs_ += b * (std::abs(height_miss) - height_abs_);
@@ -250,7 +250,6 @@ void RootTracker::observe(double t_s, const RootPose& pose, double phi, double o
 
 void RootTracker::forecast(double phi, double omega, int steps, double dt_s, RootForecast& out) const {
   out.resize(steps);
-  const int up = static_cast<int>(root_.frame.up), a = (up + 1) % 3, b = (up + 2) % 3;  // the floor's axes
   const bool posed = has_pose();
   Eigen::Vector3d x = posed ? latest().position_m : Eigen::Vector3d::Zero();
   double psi = posed ? std::remainder(latest().heading_rad, 2.0 * std::numbers::pi) : 0.0;
@@ -272,7 +271,7 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
   if (seen_ > 0) base.tail<3>() = mean_.tail<3>();
   // The height from the latest pose's (a person's height above the floor is known to the
   // millimetre now, and only its swing is to come).
-  if (posed) base(kHeight) = latest().position_m(up) - latest().swing_height;
+  if (posed) base(kHeight) = latest().position_m(up_) - latest().swing_height;
   const double floor_sd_per_s = floor_abs_ / kAbsPerSd / cfg_.hindcast_s;  // (5), per axis
   const double heading_sd_per_s = heading_abs_ / kAbsPerSd / cfg_.hindcast_s;
   // Integrated at the model's frame rate whatever the published step, so that the path
@@ -284,7 +283,7 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
   out.now_channels = r.cwiseProduct(gain_) + base;
   weigh(base, out.now_channels);
   out.now_position_m = x;
-  if (!posed) out.now_position_m(up) = out.now_channels(kHeight);
+  if (!posed) out.now_position_m(up_) = out.now_channels(kHeight);
   out.now_heading_rad = psi;
   // Trapezoids: the rates at each substep's end alone would put the swing half a substep late.
   Channels before = out.now_channels;  // the rates at the substep's start
@@ -299,11 +298,11 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
       travel += posed ? travel_rate * h : rate(kYawRate) * kRadPerDeg * h;
       // H(travel) [v_f, v_l]: forward is (cos, sin) on the floor's (a, b) axes, left is u x forward.
       const double sf = std::sin(travel), cf = std::cos(travel);
-      x(a) += (cf * rate(kForward) - sf * rate(kLateral)) * h;
-      x(b) += (sf * rate(kForward) + cf * rate(kLateral)) * h;
+      x(floor_a_) += (cf * rate(kForward) - sf * rate(kLateral)) * h;
+      x(floor_b_) += (sf * rate(kForward) + cf * rate(kLateral)) * h;
     }
     out.channels.col(k - 1) = r;
-    x(up) = r(kHeight);
+    x(up_) = r(kHeight);
     out.position_m.col(k - 1) = x;
     out.heading_rad(k - 1) = psi;
     out.position_sd_m(k - 1) = floor_sd_per_s * k * dt_s;  // (5)

@@ -149,6 +149,7 @@ class RootTracker {
 
   std::shared_ptr<const Model> model_;
   const RootModel& root_;
+  const int up_, floor_a_, floor_b_;  // the up axis, and the floor's two (root_motion.h (2))
   RootTrackerConfig cfg_;
   Eigen::Matrix<double, RootModel::kBases, Eigen::Dynamic> base_means_;  // rbar's coefficients, kBases x 6
   std::vector<Sample> ring_;
