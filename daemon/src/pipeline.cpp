@@ -125,8 +125,7 @@ void Server::hand_out(Receiver& rx) {
 void Server::worker_loop(Worker& w) {
   name_this_thread(fmt::format("pcd-worker-{}", w.index));
   for (;;) {
-    read_inbox(w, /*wait=*/w.idle() && !w.stopping);
-    handle_fast(w);
+    read_inbox(w, /*wait=*/w.idle() && !w.stopping);  // and the fast lane of each batch
     handle_slow(w);
     if (w.stopping && w.idle()) {
       w.outbox.send(meta(Kind::kDone), zmq::send_flags::none);
