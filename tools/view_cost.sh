@@ -9,7 +9,9 @@
 # the forecasts' p99 as loadgen sees them.
 #
 # The daemon publishes STEPS steps over the horizon (5, 0.1 s apart: what the view draws;
-# 0: every frame's, 30).
+# 0: every frame's, 30). WINDOW "none" runs the bridge with no browser on its page: the
+# daemon's CPU then shows what one more subscriber costs it, apart from a browser's
+# drawing on the same cores.
 #
 # Usage: tools/view_cost.sh [BUILD_DIR] [STREAMS] [RUNS] [STEPS] [WINDOW]   (defaults: build 10 3 5 1280,800)
 set -euo pipefail
@@ -45,6 +47,8 @@ for run in $(seq "$runs"); do
       view_pids=($!)
       pids+=("$!")
       for _ in $(seq 50); do stats >/dev/null 2>&1 && break; sleep 0.1; done
+    fi
+    if [[ $view == on && $window != none ]]; then
       "$chromium" --headless --no-sandbox --disable-gpu --use-gl=swiftshader --enable-unsafe-swiftshader \
         --window-size="$window" --force-device-scale-factor=1 --no-first-run --mute-audio \
         --user-data-dir="$work/chromium-$run" "http://$http/" >"$work/chromium.log" 2>&1 &
@@ -76,6 +80,10 @@ p99 = json.load(open(f"{work}/run.json"))[-1]["latency_ms"]["p99"]
 if view == "off":
     print(f"off    {daemon:>12.2f}   {'-':>12}   {'-':>12}   {'-':>14}   {'-':>13}   {'-':>8}   {'-':>11}   {'-':>10}   {'-':>7}   {'-':>6}   {'-':>3}   {p99:>6.2f}")
     sys.exit()
+if not json.load(open(f"{work}/mid.json"))["browsers"]:  # the bridge alone (WINDOW none)
+    print(f"on     {daemon:>12.2f}   {bridge:>12.2f}   {100 * bridge / elapsed:>12.1f}   {100 * bridge / elapsed / streams:>14.2f}   "
+          f"{'-':>13}   {'-':>8}   {'-':>11}   {'-':>10}   {'-':>7}   {'-':>6}   {'-':>3}   {p99:>6.2f}")
+    sys.exit()
 page = lambda name: json.load(open(f"{work}/{name}.json"))["browsers"][0]
 b, a = page("first"), page("mid")
 page_s = (a["page"]["clock_ms"] - b["page"]["clock_ms"]) / 1000  # between the page's own reports
@@ -85,6 +93,6 @@ skipped = (a["page"]["skipped"] - b["page"]["skipped"]) / page_s
 print(f"on     {daemon:>12.2f}   {bridge:>12.2f}   {100 * bridge / elapsed:>12.1f}   {100 * bridge / elapsed / streams:>14.2f}   "
       f"{browser:>13.2f}   {drawn:>8.1f}   {received:>11.1f}   {skipped:>10.1f}   {page('after')['dropped'] - page('before')['dropped']:>7}   {page('mid')['page']['lag_ms']:>6}   {page('mid')['page']['fps']:>3}   {p99:>6.2f}")
 PY
-    if [[ $view == on ]]; then kill "${browser[0]}" "${view_pids[0]}" 2>/dev/null; wait "${browser[0]}" "${view_pids[0]}" 2>/dev/null || true; fi
+    if [[ $view == on ]]; then kill "${browser[@]}" "${view_pids[0]}" 2>/dev/null; wait "${browser[@]}" "${view_pids[0]}" 2>/dev/null || true; fi
   done
 done
