@@ -133,7 +133,14 @@ bool RootTracker::cycle_means(int end, double omega, CycleMeans& out) const {
   // The mean heading's forward axis is (cos, sin) on the floor's (a, b) axes; left is u x forward.
   const double psi = 0.5 * (last.heading_rad + first.heading_rad), c = std::cos(psi), s = std::sin(psi);
   const Eigen::Vector3d travelled = (last.position_m - first.position_m) / span;
-  out.forward_m_s = c * travelled(floor_a_) + s * travelled(floor_b_) - skill_[kForward].beta * swung(kForward);
+  // The speed over the last step (half a cycle): it swings once a step, so a step's mean
+  // has none of the swing, and lags an accelerating person by P / 4 where a cycle's lags
+  // by P / 2. The sway swings once a cycle: the lateral mean takes the whole window.
+  const Sample& step_start = sample(back_to(last.t_s - std::max(kMinWindowS, std::min(0.5 * period, window))));
+  const double step_span = last.t_s - step_start.t_s;  // >= kMinWindowS: the window holds a sample that old
+  const Eigen::Vector3d stepped = (last.position_m - step_start.position_m) / step_span;
+  const double step_swung = (last.swing_integral(kForward) - step_start.swing_integral(kForward)) / step_span;
+  out.forward_m_s = c * stepped(floor_a_) + s * stepped(floor_b_) - skill_[kForward].beta * step_swung;
   out.lateral_m_s = -s * travelled(floor_a_) + c * travelled(floor_b_) - skill_[kLateral].beta * swung(kLateral);
   out.turn_rad_s = turn_rate(end, period);
   out.heading_rad = psi;

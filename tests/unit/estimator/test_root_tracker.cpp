@@ -95,6 +95,29 @@ TEST(RootTracker, APersonTurningOnTheSpotTurnsByTheHeadingAndOneWalkingByTheChor
   }
 }
 
+TEST(RootTracker, AnAcceleratingWalkerIsFollowedWithTheLagOfAStepNotOfACycle) {
+  // Along +Z from 1.0 m/s at a = 0.2 m/s^2, the speed swinging 0.15 m/s twice a cycle (a
+  // step each); after 3 s the forecast at 0.5 s carries on at the mean speed over the last
+  // step, P/4 old: it falls short by a (P/4 H + H^2 / 2), 5 cm, where the mean over the
+  // last cycle (P/2 old) would fall 8 cm short. The swing averages out over a step.
+  RootTracker tracker(test::root_walker_model(), RootTrackerConfig{});
+  const double dt = 1.0 / kRateHz, a = 0.2, period = 2 * kPi / kOmega, H = 0.5;
+  auto speed = [&](double t) { return 1.0 + a * t + 0.15 * std::sin(2 * kOmega * t); };
+  double z = 0.0;
+  std::vector<double> path;
+  for (int i = 0; i <= 3 * 60 + 30; ++i) {
+    const double t = i * dt;
+    z += speed(t) * dt;
+    path.push_back(z);
+    if (i <= 3 * 60) tracker.observe(t, facing({0, 0.9, z}, 0.0), kOmega * t, kOmega);
+  }
+  RootForecast f;
+  tracker.forecast(kOmega * 3.0, kOmega, 30, dt, f);
+  const double short_m = path.back() - f.position_m(2, 29);
+  EXPECT_NEAR(short_m, a * (0.25 * period * H + 0.5 * H * H), 0.01) << "a cycle's lag: " << a * (0.5 * period * H + 0.5 * H * H);
+  EXPECT_NEAR(f.position_m(0, 29), 0.0, 1e-9) << "straight ahead";
+}
+
 /// The hand-made walker with a sway: 0.1 sin(phi) m/s to the left (root_walker_model's
 /// other channels), over 32 phases.
 std::shared_ptr<const Model> swaying_model() {

@@ -8,13 +8,15 @@
 ///   (1) history    the latest poses (RootTracker::kHistory): time, position, heading psi
 ///                  (unwrapped); afresh after a gap (max_gap_s) or a jump (a body root faster
 ///                  than max_speed_m_s: another take, a capture re-calibrated)
-///   (2) cycle      W = min(P, the history's span), P = 2 pi / omega: over the last W
-///                  seconds the mean floor velocity  [V_f, V_l] = floor(x_t - x_{t-W}) / W
-///                  - [S_f, S_l] / W  on the forward and lateral axes of the mean heading
-///                  (psi_t + psi_{t-W}) / 2, S the integral of the model's swing g . s (4, 6)
-///                  over the window: over a whole cycle it is 0, over part of one (a
-///                  stream's first second) it takes the step-to-step swing of speed and
-///                  sway out of the means. The turn rate  Omega = angle(d_t, d_{t-P/2})
+///   (2) cycle      W = min(P, the history's span), P = 2 pi / omega: the mean floor
+///                  velocity on the forward and lateral axes of the mean heading
+///                  (psi_t + psi_{t-W}) / 2, V_l = lateral(x_t - x_{t-W}) / W - S_l / W over
+///                  the last W seconds, and V_f = forward(x_t - x_{t-w}) / w - S_f / w over
+///                  the last step, w = min(P / 2, W): the speed swings twice a cycle (a step
+///                  each), the sway once, and a step's mean lags an accelerating person by
+///                  P / 4, not P / 2. S is the integral of the model's swing beta g . s (4,
+///                  6, 7) over the window: over whole swings it is 0, over part of one (a
+///                  stream's first second) it takes the swing out of the means. The turn rate  Omega = angle(d_t, d_{t-P/2})
 ///                  / (P/2), d_t = floor(x_t - x_{t-P}) the chord of the cycle to t: 0 until
 ///                  1.5 cycles are seen, and below 0.3 m/s (turning on the spot) the heading's
 ///                  (psi_t - psi_{t-P}) / P
