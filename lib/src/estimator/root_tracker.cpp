@@ -5,6 +5,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "phasecast/constants.h"
@@ -33,6 +34,7 @@ constexpr double kMaxGain = 2.0;
 // follows a corner 0.25 s behind the pelvis's heading, a whole one 0.75 s behind.
 constexpr double kTurnLag = 0.5;
 constexpr double kMinTravelMS = 0.3;  // (2) slower over a cycle, its chord has no direction (a slow walk: 0.8 m/s)
+constexpr double kSwingGate = 2.0;  // (4) a heading's deviation within +-2 rms of the swing's is a swing
 constexpr double kMinHindcast = 0.4;  // (5) over this share of H, scaled up, in a stream's first second
 // (5): E|e| = sd sqrt(2 / pi) for a normal error. The misses have heavier tails than a
 // normal's, whose root mean square would state a std that +-2 of covers 99 % of them.
@@ -144,8 +146,21 @@ bool RootTracker::cycle_means(int end, double omega, CycleMeans& out) const {
   out.lateral_m_s = -s * travelled(floor_a_) + c * travelled(floor_b_) - skill_[kLateral].beta * swung(kLateral);
   out.turn_rad_s = turn_rate(end, period);
   out.heading_rad = psi;
+  out.average_heading_rad = (last.heading_integral - first.heading_integral) / span;
   out.time_s = 0.5 * (last.t_s + first.t_s);
   return true;
+}
+
+double RootTracker::deviation(const CycleMeans& cycle, const Sample& at) {
+  return at.heading_rad - (cycle.average_heading_rad + cycle.turn_rad_s * (at.t_s - cycle.time_s));
+}
+
+double RootTracker::kept_deviation(double d) const {
+  // A deviation beyond twice the swing's root mean square is a turn begun, which the
+  // chords see a cycle later: held whole.
+  const SwingSkill& yaw = skill_[kYawRate];
+  const double swing = std::clamp(d, -kSwingGate * std::sqrt(yaw.uu), kSwingGate * std::sqrt(yaw.uu));
+  return yaw.rho * swing + (d - swing);
 }
 
 double RootTracker::turn_rate(int end, double period) const {
@@ -184,26 +199,43 @@ void RootTracker::hindcast(double omega, double a) {
   const double travel = before.heading_rad + before.turn_rad_s * (then.t_s - before.time_s + 0.5 * h);
   const Eigen::Vector3d moved = now.position_m - then.position_m;
   // (7): each channel's swing x against what the means leave of the motion, y.
-  Channels x = Channels::Zero(), y = Channels::Zero();
+  // The heading's y is its deviation now from the average carried on, u the one then.
+  Channels u = Channels::Zero(), x = Channels::Zero(), y = Channels::Zero();
   x(kForward) = swung(kForward), x(kLateral) = swung(kLateral), x(kYawRate) = swung(kYawRate) * kRadPerDeg;
   y(kForward) = std::cos(travel) * moved(floor_a_) + std::sin(travel) * moved(floor_b_) - before.forward_m_s * h;
   y(kLateral) = -std::sin(travel) * moved(floor_a_) + std::cos(travel) * moved(floor_b_) - before.lateral_m_s * h;
-  y(kYawRate) = now.heading_rad - then.heading_rad - before.turn_rad_s * h;
+  u(kYawRate) = deviation(before, then);
+  y(kYawRate) = now.heading_rad - then.heading_rad + u(kYawRate) - before.turn_rad_s * h;
   Channels miss = Channels::Zero();
   for (int k = kForward; k <= kYawRate; ++k) miss(k) = y(k) - skill_[static_cast<size_t>(k)].beta * x(k);
+  miss(kYawRate) -= kept_deviation(u(kYawRate));
   const double b = std::max(a, 1.0 / static_cast<double>(++hindcasts_ + 1));  // the prior counts as one
-  for (int k = kForward; k <= kYawRate; ++k) skill_[static_cast<size_t>(k)].follow(x(k), y(k), b, hindcasts_ == 1);
+  for (int k = kForward; k <= kYawRate; ++k) skill_[static_cast<size_t>(k)].follow(u(k), x(k), y(k), b, hindcasts_ == 1);
   const double height_miss = now.position_m(up_) - then.position_m(up_) - (now.swing_height - then.swing_height);
   floor_abs_ += b * (0.5 * (std::abs(miss(kForward)) + std::abs(miss(kLateral))) * H / h - floor_abs_);
   heading_abs_ += b * (std::abs(miss(kYawRate)) * H / h - heading_abs_);
   height_abs_ += b * (std::abs(height_miss) - height_abs_);
 }
 
-void RootTracker::SwingSkill::follow(double x, double y, double b, bool first) {
-  if (first) xx = x * x, xy = 0.0;  // the prior: beta = 0, no swing, counts as the first
-  xy += b * (x * y - xy);
-  xx += b * (x * x - xx);
-  beta = xx > 0.0 ? std::clamp(xy / xx, 0.0, 1.0) : 0.0;
+void RootTracker::SwingSkill::follow(double u, double x, double y, double b, bool first) {
+  if (first) uu = u * u, xx = x * x, ux = uy = xy = 0.0;  // the prior: rho = beta = 0, counting as the first
+  uu += b * (u * u - uu), ux += b * (u * x - ux), xx += b * (x * x - xx);
+  uy += b * (u * y - uy), xy += b * (x * y - xy);
+  // The least squares on the box [0, 1]^2: the free minimum if it is inside, else the
+  // best of each edge's own minimum (the loss less its constant y y).
+  const auto loss = [&](double r, double be) { return r * r * uu + 2 * r * be * ux + be * be * xx - 2 * r * uy - 2 * be * xy; };
+  const auto best_beta = [&](double r) { return xx > 0.0 ? std::clamp((xy - r * ux) / xx, 0.0, 1.0) : 0.0; };
+  const auto best_rho = [&](double be) { return uu > 0.0 ? std::clamp((uy - be * ux) / uu, 0.0, 1.0) : 0.0; };
+  const double det = uu * xx - ux * ux;
+  if (det > 0.0) {
+    rho = (uy * xx - xy * ux) / det, beta = (xy * uu - uy * ux) / det;
+    if (rho >= 0.0 && rho <= 1.0 && beta >= 0.0 && beta <= 1.0) return;
+  }
+  double best = std::numeric_limits<double>::infinity();
+  for (const double edge : {0.0, 1.0}) {
+    for (const auto& [r, be] : {std::pair{edge, best_beta(edge)}, std::pair{best_rho(edge), edge}})
+      if (const double l = loss(r, be); l < best) best = l, rho = r, beta = be;
+  }
 }
 
 void RootTracker::weigh(const Channels& base, Channels& c) const {
@@ -246,6 +278,7 @@ void RootTracker::observe(double t_s, const RootPose& pose, double phi, double o
   const Channels swung = swing_.cwiseProduct(gain_);
   now.swing_height = swung(kHeight);
   if (count_ > 1) now.swing_integral = sample(1).swing_integral + 0.5 * dt * (last_swing_ + swung);
+  if (count_ > 1) now.heading_integral = sample(1).heading_integral + 0.5 * dt * (sample(1).heading_rad + unwrapped);
   last_swing_ = swung;
   const double a = std::min(1.0, dt / cfg_.offset_time_s), first = 1.0 / static_cast<double>(++seen_);
   cycle_omega_ = omega;
@@ -275,6 +308,13 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
     travel = cycle.heading_rad + cycle.turn_rad_s * (latest().t_s - cycle.time_s);
     travel_rate = cycle.turn_rad_s;
   }
+  // The heading to come (4): the cycle's average carried on, what (7) keeps of the
+  // pelvis's deviation from it now, and the swing to come.
+  double psi_start = psi;
+  if (cycled) {
+    const double d = deviation(cycle, latest());
+    psi_start += kept_deviation(d) - d;
+  }
   if (seen_ > 0) base.tail<3>() = mean_.tail<3>();
   // The height from the latest pose's (a person's height above the floor is known to the
   // millimetre now, and only its swing is to come).
@@ -292,6 +332,7 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
   out.now_position_m = x;
   if (!posed) out.now_position_m(up_) = out.now_channels(kHeight);
   out.now_heading_rad = psi;
+  psi = psi_start;
   // Trapezoids: the rates at each substep's end alone would put the swing half a substep late.
   Channels before = out.now_channels;  // the rates at the substep's start
   for (int k = 1; k <= steps; ++k) {

@@ -216,6 +216,28 @@ TEST(RootTracker, APelvisThatSwingsAsTheModelSaysIsForecastSwingingAndOneThatDoe
   EXPECT_LT(worst_heading_miss_rad(0.0), 0.1 * model_rad) << "a pelvis that keeps still is held";
 }
 
+TEST(RootTracker, APelvisThatWandersOutOfStepIsForecastAtItsMeanHeadingNotHeldWhereItIs) {
+  // A straight walk along +Z whose pelvis turns 8 deg either way at 2.7 times the cadence,
+  // where the model says it swings at the cadence: neither its deviation now nor the
+  // model's swing says where it will be 0.5 s on (the deviation's correlation over 0.5 s is
+  // cos(2.7 omega 0.5) = -0.24), so the hindcasts weigh both at 0 (7) and the forecast is
+  // the cycle's average heading. Holding the heading misses by about 1.6x as much.
+  RootTracker tracker(yawing_model(), RootTrackerConfig{});
+  const double dt = 1.0 / kRateHz, nu = 2.7 * kOmega, amplitude_rad = 8.0 * kPi / 180.0;
+  auto heading = [&](double t) { return amplitude_rad * std::sin(nu * t); };
+  double forecast_miss = 0.0, held_miss = 0.0;
+  RootForecast f;
+  for (int i = 0; i < 8 * 60; ++i) {
+    const double t = i * dt;
+    tracker.observe(t, facing({0, 0.9, 1.5 * t}, heading(t)), kOmega * t, kOmega);
+    if (i < 6 * 60) continue;
+    tracker.forecast(kOmega * t, kOmega, 30, dt, f);
+    forecast_miss += std::abs(f.heading_rad(29) - heading(t + 0.5));
+    held_miss += std::abs(heading(t) - heading(t + 0.5));
+  }
+  EXPECT_LT(forecast_miss, 0.75 * held_miss) << "mean miss " << forecast_miss / 120 << " rad, held " << held_miss / 120;
+}
+
 TEST(RootTracker, TheStatedStdCoversAWalkWhoseSpeedWanders) {
   RootTracker tracker(test::root_walker_model(), RootTrackerConfig{});
   std::mt19937 rng(3);

@@ -25,9 +25,14 @@
 ///                  s = r - rbar(omega) the swing, rbar the model's mean over the cycle,
 ///                  n the poses seen (the mean of the first ones)
 ///   (4) forecast   c_k = [V_f, V_l, Omega, m_h, m_p, m_r] + g . s(phi_t + omega k dt, omega);
-///                  psi_k = psi_{k-1} + yaw_k dt (the pelvis, swinging), the travel heading
-///                  psibar_k = the cycle's mean heading carried on at Omega (it does not
-///                  swing), x_k = x_{k-1} + H(psibar_k) [v_f, v_l]_k dt, the height c_k's
+///                  psi_k = psi_{k-1} + yaw_k dt (the pelvis, swinging) from
+///                  psi_0 = A_t + rho sat(d_t) + (d_t - sat(d_t)): A_t the heading's time
+///                  average over the window carried on to t at Omega, d_t = psi_t - A_t the
+///                  pelvis's deviation from it, sat clamping it to +-2 sqrt(<u, u>) of (7)
+///                  (beyond the swing's reach it is a turn begun, which the chords see a
+///                  cycle later: held); the travel heading psibar_k = the cycle's mean
+///                  heading carried on at Omega (it does not swing), x_k = x_{k-1} +
+///                  H(psibar_k) [v_f, v_l]_k dt, the height c_k's
 ///   (5) std        from the tracker's own hindcasts: each pose against what (4) made H s
 ///                  before it said of it (its means, and the swing the person showed since,
 ///                  along the travel heading), e = floor(x_t - x_{t-H}) - that (and of the
@@ -43,9 +48,15 @@
 ///   (7) skill      how far the swing of speed, sway and yaw predicts the motion 0.5 s on,
 ///                  from (5)'s hindcasts: x = the swing g . s integrated over one, y = what
 ///                  the means leave of the motion (the travel along and across the heading
-///                  less V h, the heading's change less the turn), beta = <x, y> / <x, x>
-///                  followed as in (5) from beta = 0, clamped to [0, 1]; (4) swings by
-///                  beta g . s, and (2) takes beta g . s out of a partial cycle's means.
+///                  less V h; the heading's deviation d from its average carried on), and
+///                  for the heading u = d at the hindcast's start; y ~ rho u + beta x by
+///                  least squares on [0, 1]^2 over the sums <u, u>, <u, x>, <x, x>, <u, y>,
+///                  <x, y> followed as in (5) from rho = beta = 0 (speed and sway: u = 0);
+///                  (4) swings by beta g . s and keeps rho of the heading's deviation, and
+///                  (2) takes beta g . s out of a partial cycle's means. A pelvis whose
+///                  yaw swings as the model's does has rho = beta = 1; one that wanders out
+///                  of step, rho = beta = 0: its average is then the best forecast, and
+///                  holding where it is now misses by up to twice as much.
 ///                  (6) fits the channels frame by frame, and the yaw rate is the pelvis's
 ///                  noisiest channel, differentiated. From 0: the model's swing is other
 ///                  people's, and in a stream's first frames the filter's phase and
@@ -126,14 +137,20 @@ class RootTracker {
     double swing_height = 0.0;  // the height's g . s
     Eigen::Matrix<double, kRootMotionChannels, 1> swing_integral =
         Eigen::Matrix<double, kRootMotionChannels, 1>::Zero();  // of g . s dt along the history (trapezoids)
+    double heading_integral = 0.0;  // of the unwrapped heading dt along the history (trapezoids)
   };
   /// (2) over the window ending at sample `end` (0: the latest): the mean floor velocity on
   /// the mean heading's axes and the turn rate; false when the history is too short.
   struct CycleMeans {
     double forward_m_s = 0.0, lateral_m_s = 0.0, turn_rad_s = 0.0;
     double heading_rad = 0.0, time_s = 0.0;  // the window's mean heading, and its middle
+    double average_heading_rad = 0.0;  // the heading's time average over the window: no swing in it
   };
   bool cycle_means(int end, double omega, CycleMeans& out) const;
+  /// The pelvis's heading at `at` less the window's average carried on to it at the turn rate (rad).
+  static double deviation(const CycleMeans& cycle, const Sample& at);
+  /// (4): what the forecast keeps of a heading deviation d (rad) 0.5 s on, rho sat(d) + (d - sat(d)).
+  double kept_deviation(double d) const;
   /// (2)'s Omega at sample `end` for a cycle of `period` s (rad/s).
   double turn_rate(int end, double period) const;
   /// (6): the person's swing gains from this frame's step channels `step`.
@@ -167,10 +184,12 @@ class RootTracker {
   Eigen::Matrix3d previous_orientation_ = Eigen::Matrix3d::Identity();
   Eigen::Matrix<double, kRootMotionChannels, 1> last_swing_ = Eigen::Matrix<double, kRootMotionChannels, 1>::Zero();
   double floor_abs_ = 0.0, heading_abs_ = 0.0, height_abs_ = 0.0;  // (5): mean |miss| over H, m per axis, rad, m
-  /// (7): how far one channel's swing predicts the motion 0.5 s on.
+  /// (7): how far one channel's swing x, and its deviation u held from now, predict what
+  /// its means leave of the motion 0.5 s on, y ~ rho u + beta x: least squares over the
+  /// hindcasts with rho and beta in [0, 1]. A channel without a deviation has u = 0, rho 0.
   struct SwingSkill {
-    double xy = 0.0, xx = 0.0, beta = 0.0;
-    void follow(double x, double y, double b, bool first);
+    double uu = 0.0, ux = 0.0, xx = 0.0, uy = 0.0, xy = 0.0, rho = 0.0, beta = 0.0;
+    void follow(double u, double x, double y, double b, bool first);
   };
   std::array<SwingSkill, 3> skill_{};  // forward, lateral, yaw rate
   /// c's forward, lateral and yaw rate: the means `base` plus beta of their swing.
