@@ -298,7 +298,9 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
   // The direction of travel: the cycle's mean heading carried on at its turn rate (the
   // heading psi itself swings with the pelvis; the travel does not). (2) as the latest
   // pose left it, unless asked at another cadence.
-  double travel = psi, travel_rate = 0.0;
+  // The heading to come starts from the cycle's average carried on, plus what (7) keeps of
+  // the pelvis's deviation from it now.
+  double travel = psi, travel_rate = 0.0, psi_start = psi;
   CycleMeans cycle = cycle_;
   const bool cycled = posed && (omega == cycle_omega_ ? cycle_ok_ : cycle_means(0, omega, cycle));
   if (cycled) {
@@ -307,11 +309,6 @@ void RootTracker::forecast(double phi, double omega, int steps, double dt_s, Roo
     base(kYawRate) = cycle.turn_rad_s / kRadPerDeg;
     travel = cycle.heading_rad + cycle.turn_rad_s * (latest().t_s - cycle.time_s);
     travel_rate = cycle.turn_rad_s;
-  }
-  // The heading to come (4): the cycle's average carried on, what (7) keeps of the
-  // pelvis's deviation from it now, and the swing to come.
-  double psi_start = psi;
-  if (cycled) {
     const double d = deviation(cycle, latest());
     psi_start += kept_deviation(d) - d;
   }
