@@ -192,22 +192,33 @@ TEST(RootTracker, ThePelvisYawSwingDoesNotBendThePathWhileNoTurnIsKnown) {
   EXPECT_GT(std::abs(swung_rad), 0.5 * amplitude_rad) << "the heading itself swings";
 }
 
-/// The 0.5 s heading forecast's worst miss over the last of 6 s of a straight walk along +Z
-/// whose pelvis swings `amplitude_rad` sin(phi) (the model's swing is 10 deg).
-double worst_heading_miss_rad(double amplitude_rad) {
+/// The 0.5 s heading forecast's misses over the last second of `seconds` of a straight walk
+/// along +Z at the cadence whose pelvis turns to heading(t) (rad), on the yawing model (its
+/// swing is 10 deg at the cadence): the worst and the mean, and holding the heading's mean.
+struct HeadingMisses {
+  double worst_rad = 0.0, mean_rad = 0.0, held_mean_rad = 0.0;
+};
+template <typename Heading>
+HeadingMisses heading_misses(Heading heading, int seconds) {
   RootTracker tracker(yawing_model(), RootTrackerConfig{});
   const double dt = 1.0 / kRateHz;
-  auto heading = [&](double t) { return amplitude_rad * std::sin(kOmega * t); };
-  double worst = 0.0;
+  HeadingMisses m;
   RootForecast f;
-  for (int i = 0; i < 6 * 60; ++i) {
+  for (int i = 0; i < seconds * 60; ++i) {
     const double t = i * dt;
     tracker.observe(t, facing({0, 0.9, 1.5 * t}, heading(t)), kOmega * t, kOmega);
-    if (i < 5 * 60) continue;
+    if (i < (seconds - 1) * 60) continue;
     tracker.forecast(kOmega * t, kOmega, 30, dt, f);
-    worst = std::max(worst, std::abs(f.heading_rad(29) - heading(t + 0.5)));
+    const double miss = std::abs(f.heading_rad(29) - heading(t + 0.5));
+    m.worst_rad = std::max(m.worst_rad, miss);
+    m.mean_rad += miss / 60;
+    m.held_mean_rad += std::abs(heading(t) - heading(t + 0.5)) / 60;
   }
-  return worst;
+  return m;
+}
+
+double worst_heading_miss_rad(double amplitude_rad) {
+  return heading_misses([&](double t) { return amplitude_rad * std::sin(kOmega * t); }, 6).worst_rad;
 }
 
 TEST(RootTracker, APelvisThatSwingsAsTheModelSaysIsForecastSwingingAndOneThatDoesNotIsHeld) {
@@ -217,25 +228,14 @@ TEST(RootTracker, APelvisThatSwingsAsTheModelSaysIsForecastSwingingAndOneThatDoe
 }
 
 TEST(RootTracker, APelvisThatWandersOutOfStepIsForecastAtItsMeanHeadingNotHeldWhereItIs) {
-  // A straight walk along +Z whose pelvis turns 8 deg either way at 2.7 times the cadence,
-  // where the model says it swings at the cadence: neither its deviation now nor the
-  // model's swing says where it will be 0.5 s on (the deviation's correlation over 0.5 s is
-  // cos(2.7 omega 0.5) = -0.24), so the hindcasts weigh both at 0 (7) and the forecast is
-  // the cycle's average heading. Holding the heading misses by about 1.6x as much.
-  RootTracker tracker(yawing_model(), RootTrackerConfig{});
-  const double dt = 1.0 / kRateHz, nu = 2.7 * kOmega, amplitude_rad = 8.0 * kPi / 180.0;
-  auto heading = [&](double t) { return amplitude_rad * std::sin(nu * t); };
-  double forecast_miss = 0.0, held_miss = 0.0;
-  RootForecast f;
-  for (int i = 0; i < 8 * 60; ++i) {
-    const double t = i * dt;
-    tracker.observe(t, facing({0, 0.9, 1.5 * t}, heading(t)), kOmega * t, kOmega);
-    if (i < 6 * 60) continue;
-    tracker.forecast(kOmega * t, kOmega, 30, dt, f);
-    forecast_miss += std::abs(f.heading_rad(29) - heading(t + 0.5));
-    held_miss += std::abs(heading(t) - heading(t + 0.5));
-  }
-  EXPECT_LT(forecast_miss, 0.75 * held_miss) << "mean miss " << forecast_miss / 120 << " rad, held " << held_miss / 120;
+  // The pelvis turns 8 deg either way at 2.7 times the cadence, where the model says it
+  // swings at the cadence: neither its deviation now nor the model's swing says where it
+  // will be 0.5 s on (the deviation's correlation over 0.5 s is cos(2.7 omega 0.5) = -0.24),
+  // so the hindcasts weigh both at 0 (7) and the forecast is the cycle's average heading.
+  // Holding the heading misses by about 1.6x as much.
+  const double nu = 2.7 * kOmega, amplitude_rad = 8.0 * kPi / 180.0;
+  const HeadingMisses m = heading_misses([&](double t) { return amplitude_rad * std::sin(nu * t); }, 8);
+  EXPECT_LT(m.mean_rad, 0.75 * m.held_mean_rad) << "mean miss " << m.mean_rad << " rad, held " << m.held_mean_rad;
 }
 
 TEST(RootTracker, TheStatedStdCoversAWalkWhoseSpeedWanders) {
