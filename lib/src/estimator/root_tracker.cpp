@@ -159,7 +159,8 @@ double RootTracker::kept_deviation(double d) const {
   // A deviation beyond twice the swing's root mean square is a turn begun, which the
   // chords see a cycle later: held whole.
   const SwingSkill& yaw = skill_[kYawRate];
-  const double swing = std::clamp(d, -kSwingGate * std::sqrt(yaw.uu), kSwingGate * std::sqrt(yaw.uu));
+  const double reach = kSwingGate * std::sqrt(yaw.uu);
+  const double swing = std::clamp(d, -reach, reach);
   return yaw.rho * swing + (d - swing);
 }
 

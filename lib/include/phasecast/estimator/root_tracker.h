@@ -16,10 +16,10 @@
 ///                  each), the sway once, and a step's mean lags an accelerating person by
 ///                  P / 4, not P / 2. S is the integral of the model's swing beta g . s (4,
 ///                  6, 7) over the window: over whole swings it is 0, over part of one (a
-///                  stream's first second) it takes the swing out of the means. The turn rate  Omega = angle(d_t, d_{t-P/2})
-///                  / (P/2), d_t = floor(x_t - x_{t-P}) the chord of the cycle to t: 0 until
-///                  1.5 cycles are seen, and below 0.3 m/s (turning on the spot) the heading's
-///                  (psi_t - psi_{t-P}) / P
+///                  stream's first second) it takes the swing out of the means. The turn
+///                  rate  Omega = angle(d_t, d_{t-P/2}) / (P/2), d_t = floor(x_t - x_{t-P})
+///                  the chord of the cycle to t: 0 until 1.5 cycles are seen, and below
+///                  0.3 m/s (turning on the spot) the heading's (psi_t - psi_{t-P}) / P
 ///   (3) means      of height, pitch and roll less the model's swing,
 ///                  m <- m + max(a, 1/n) (c_t - s(phi_t, omega_t) - m),  a = min(1, dt / tau),
 ///                  s = r - rbar(omega) the swing, rbar the model's mean over the cycle,
