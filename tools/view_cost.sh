@@ -80,9 +80,9 @@ p99 = json.load(open(f"{work}/run.json"))[-1]["latency_ms"]["p99"]
 if view == "off":
     print(f"off    {daemon:>12.2f}   {'-':>12}   {'-':>12}   {'-':>14}   {'-':>13}   {'-':>8}   {'-':>11}   {'-':>10}   {'-':>7}   {'-':>6}   {'-':>3}   {p99:>6.2f}")
     sys.exit()
+bridge_columns = f"on     {daemon:>12.2f}   {bridge:>12.2f}   {100 * bridge / elapsed:>12.1f}   {100 * bridge / elapsed / streams:>14.2f}   "
 if not json.load(open(f"{work}/mid.json"))["browsers"]:  # the bridge alone (WINDOW none)
-    print(f"on     {daemon:>12.2f}   {bridge:>12.2f}   {100 * bridge / elapsed:>12.1f}   {100 * bridge / elapsed / streams:>14.2f}   "
-          f"{'-':>13}   {'-':>8}   {'-':>11}   {'-':>10}   {'-':>7}   {'-':>6}   {'-':>3}   {p99:>6.2f}")
+    print(bridge_columns + f"{'-':>13}   {'-':>8}   {'-':>11}   {'-':>10}   {'-':>7}   {'-':>6}   {'-':>3}   {p99:>6.2f}")
     sys.exit()
 page = lambda name: json.load(open(f"{work}/{name}.json"))["browsers"][0]
 b, a = page("first"), page("mid")
@@ -90,8 +90,8 @@ page_s = (a["page"]["clock_ms"] - b["page"]["clock_ms"]) / 1000  # between the p
 drawn = (a["page"]["drawn"] - b["page"]["drawn"]) / page_s
 received = (a["page"]["received"] - b["page"]["received"]) / page_s
 skipped = (a["page"]["skipped"] - b["page"]["skipped"]) / page_s
-print(f"on     {daemon:>12.2f}   {bridge:>12.2f}   {100 * bridge / elapsed:>12.1f}   {100 * bridge / elapsed / streams:>14.2f}   "
-      f"{browser:>13.2f}   {drawn:>8.1f}   {received:>11.1f}   {skipped:>10.1f}   {page('after')['dropped'] - page('before')['dropped']:>7}   {page('mid')['page']['lag_ms']:>6}   {page('mid')['page']['fps']:>3}   {p99:>6.2f}")
+print(bridge_columns + f"{browser:>13.2f}   {drawn:>8.1f}   {received:>11.1f}   {skipped:>10.1f}   "
+      f"{page('after')['dropped'] - page('before')['dropped']:>7}   {page('mid')['page']['lag_ms']:>6}   {page('mid')['page']['fps']:>3}   {p99:>6.2f}")
 PY
     if [[ $view == on ]]; then kill "${browser[@]}" "${view_pids[0]}" 2>/dev/null; wait "${browser[@]}" "${view_pids[0]}" 2>/dev/null || true; fi
   done
