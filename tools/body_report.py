@@ -9,7 +9,7 @@ Usage: tools/body_report.py DIR MANIFEST [--step 0.5]
 """
 import argparse, csv, glob, json, math, os, sys
 
-PREDICTORS = ["model", "zero_velocity", "constant_velocity", "constant_root_velocity"]
+PREDICTORS = ["model", "zero_velocity", "constant_velocity", "constant_root_velocity", "floor_root_velocity"]
 METRICS = ["global_mpjpe_mm", "relative_mpjpe_mm", "root_error_mm", "heading_error_deg"]
 
 
@@ -43,13 +43,14 @@ def main():
         for p in PREDICTORS:
             print("  %-24s %14.1f %14.1f %10.1f %10.2f" % ((p,) + tuple(mean(p, m) for m in METRICS)))
         cover = sum(t["model"]["coverage_2std"] for t in trials) / len(trials)
-        best = min(mean(p, "global_mpjpe_mm") for p in PREDICTORS[1:])
-        print("  model: global %.2fx the best baseline, root-relative %.2fx zero velocity's, root %.2fx the 1 s "
-              "mean-velocity root's, heading %.2fx holding it; +-2 std covers %.1f %%"
-              % (mean("model", "global_mpjpe_mm") / best,
-                 mean("model", "relative_mpjpe_mm") / mean("zero_velocity", "relative_mpjpe_mm"),
-                 mean("model", "root_error_mm") / mean("constant_root_velocity", "root_error_mm"),
-                 mean("model", "heading_error_deg") / mean("zero_velocity", "heading_error_deg"), 100 * cover))
+        ratio = lambda m, p: mean("model", m) / mean(p, m)
+        print("  model: global %.2fx the rigid pose at the root's 1 s mean velocity (%.2fx the same with the height "
+              "held), root-relative %.2fx zero velocity's, root %.2fx the 1 s mean-velocity root's (%.2fx), heading "
+              "%.2fx holding it; +-2 std covers %.1f %%"
+              % (ratio("global_mpjpe_mm", "constant_root_velocity"), ratio("global_mpjpe_mm", "floor_root_velocity"),
+                 ratio("relative_mpjpe_mm", "zero_velocity"), ratio("root_error_mm", "constant_root_velocity"),
+                 ratio("root_error_mm", "floor_root_velocity"), ratio("heading_error_deg", "zero_velocity"),
+                 100 * cover))
 
 
 if __name__ == "__main__":

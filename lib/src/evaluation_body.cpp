@@ -127,8 +127,7 @@ void BodyScorer::begin(const Segment& segment, SegmentResult& seg) {
     const double h = root_heading_rad(body_->root_frame(), pose.orientation);
     heading_rad_(t) = t == 0 ? h : heading_rad_(t - 1) + std::remainder(h - heading_rad_(t - 1), 2.0 * std::numbers::pi);
   }
-  for (const char* name : {"model", "zero_velocity", "constant_velocity", "constant_root_velocity"})
-    seg.body[name].resize(steps_);
+  for (const char* name : kBodyPredictors) seg.body[name].resize(steps_);
   seg.body_joints = body_->joint_names();
   seg.body_up_axis = up_;
   seg.body_parents = body_->joint_parents();
@@ -198,17 +197,23 @@ void BodyScorer::score_baselines(SegmentResult& seg, Eigen::Index t) {
   const Eigen::VectorXd rate = w > 0 ? Eigen::VectorXd((now - truth_m_.col(t - w)) / static_cast<double>(w))
                                      : Eigen::VectorXd::Zero(3 * joints_);
   const double turn = w > 0 ? (heading_rad_(t) - heading_rad_(t - w)) / static_cast<double>(w) : 0.0;
-  // Constant root velocity: the body root's mean velocity over the floor in the last second.
-  Eigen::Vector3d drift = W > 0 ? Eigen::Vector3d((now.head<3>() - truth_m_.col(t - W).head<3>()) / static_cast<double>(W))
-                                : Eigen::Vector3d::Zero();
-  drift(up_) = 0.0;
+  // Constant root velocity: the body root's mean velocity over the last second, and the
+  // same on the floor alone.
+  const Eigen::Vector3d drift = W > 0 ? Eigen::Vector3d((now.head<3>() - truth_m_.col(t - W).head<3>()) / static_cast<double>(W))
+                                      : Eigen::Vector3d::Zero();
+  Eigen::Vector3d floor_drift = drift;
+  floor_drift(up_) = 0.0;
+  const auto rigid = [&](const char* name, int k, const Eigen::Vector3d& velocity) {
+    guess_ = now;
+    for (int p = 0; p < joints_; ++p) guess_.segment<3>(3 * p) += k * velocity;
+    add(seg.body[name], t, k, guess_, heading_rad_(t), nullptr);
+  };
   for (int k = 1; k <= steps_; ++k) {
     add(seg.body["zero_velocity"], t, k, now, heading_rad_(t), nullptr);
     guess_ = now + k * rate;
     add(seg.body["constant_velocity"], t, k, guess_, heading_rad_(t) + k * turn, nullptr);
-    guess_ = now;
-    for (int p = 0; p < joints_; ++p) guess_.segment<3>(3 * p) += k * drift;
-    add(seg.body["constant_root_velocity"], t, k, guess_, heading_rad_(t), nullptr);
+    rigid("constant_root_velocity", k, drift);
+    rigid("floor_root_velocity", k, floor_drift);
   }
 }
 

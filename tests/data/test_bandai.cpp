@@ -184,7 +184,8 @@ HeldOut score_take(const std::shared_ptr<const Model>& model, const test::Bandai
   h.global_mm = r.overall.body.at("model").global_mm(n);
   h.best_baseline_mm = std::min({r.overall.body.at("zero_velocity").global_mm(n),
                                  r.overall.body.at("constant_velocity").global_mm(n),
-                                 r.overall.body.at("constant_root_velocity").global_mm(n)});
+                                 r.overall.body.at("constant_root_velocity").global_mm(n),
+                                 r.overall.body.at("floor_root_velocity").global_mm(n)});
   return h;
 }
 

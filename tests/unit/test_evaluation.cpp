@@ -5,6 +5,7 @@
 #include "model_fixture.h"
 #include "phasecast/error.h"
 #include "phasecast/evaluation.h"
+#include "skeletons.h"
 
 namespace phasecast {
 namespace {
@@ -67,6 +68,61 @@ TEST(Evaluation, ScoresTheRightFramesAndComputesTheBaselinesExactly) {
   EXPECT_NEAR(std::sqrt(s.channel_sse.sum() / (s.scored * static_cast<double>(model->channel_count()))),
               s.model.rmse_all(30), 1e-9);
   EXPECT_NEAR(r.overall.channel_sse.sum(), s.channel_sse.sum(), 1e-9);
+}
+
+/// The synthetic model on a skeleton (a root, and the four bones its channels turn) with a
+/// root model of its own: 1.2 m/s ahead (+Z), 0.9 m high. What the tracker does with it
+/// does not matter here, only that the 3D forecast is scored.
+std::shared_ptr<const Model> synthetic_model_on_a_skeleton() {
+  auto m = std::make_shared<Model>(*test::synthetic_model());
+  Skeleton sk;
+  sk.name = "synthetic";
+  test::add_joint(sk, "root", -1, Eigen::Vector3d::Zero(), {"tx", "ty", "tz", "rx", "ry", "rz"});
+  for (int b = 0; b < 4; ++b)
+    test::add_joint(sk, "bone" + std::to_string(b), b % 2 == 0 ? 0 : b, {0, -0.2, 0}, {"rx", "ry", "rz"});
+  m->skeleton = std::make_shared<const Skeleton>(test::finished(sk));
+  RootModel r;
+  const Eigen::MatrixXd zero = Eigen::MatrixXd::Zero(m->phases, kRootMotionChannels);
+  Eigen::MatrixXd shared = zero;
+  shared.col(0).setConstant(1.2);
+  shared.col(3).setConstant(0.9);
+  r.bases = {shared, zero, zero};
+  r.noise_var = (Eigen::VectorXd(kRootMotionChannels) << 0.01, 0.01, 100.0, 1e-4, 1.0, 1.0).finished();
+  m->root_motion = r;
+  return m;
+}
+
+TEST(Evaluation, TheRigidBaselinesCarryTheRootOnAtItsMeanVelocityOverTheLastSecond) {
+  // A root that climbs a ramp (0.1 m/s up, 1.2 m/s ahead) and bobs 3 cm twice a cycle.
+  const auto model = synthetic_model_on_a_skeleton();
+  Segment seg = generated(model, "ramp", model->training[0].style, 1.0, 3.0);  // 180 frames at 60 Hz
+  const Eigen::Index T = seg.frames.rows();
+  seg.root_poses.resize(T, 12);
+  std::vector<Eigen::Vector3d> root(static_cast<size_t>(T));
+  for (Eigen::Index t = 0; t < T; ++t) {
+    const double time = static_cast<double>(t) / 60.0;
+    root[static_cast<size_t>(t)] = {0.0, 0.9 + 0.1 * time + 0.03 * std::cos(2.0 * kTwoPi * time), 1.2 * time};
+    seg.root_poses.row(t) << root[static_cast<size_t>(t)].transpose(), 1, 0, 0, 0, 1, 0, 0, 0, 1;
+  }
+  const EvalResult r = evaluate_online(model, {seg}, EstimatorConfig{});
+  const SegmentResult& s = r.segments[0];
+  ASSERT_FALSE(s.body.empty());
+  for (const char* name : kBodyPredictors) EXPECT_TRUE(s.body.contains(name)) << name;
+  // By hand, over the scored frames (from 0.2 s): the mean velocity over the last second,
+  // or as much of it as there is; the floor's baseline holds the height.
+  double miss_m = 0.0, floor_miss_m = 0.0;
+  for (Eigen::Index t = 12; t + 30 < T; ++t) {
+    const Eigen::Index W = std::min<Eigen::Index>(60, t);
+    const Eigen::Vector3d now = root[static_cast<size_t>(t)], then = root[static_cast<size_t>(t + 30)];
+    const Eigen::Vector3d velocity = (now - root[static_cast<size_t>(t - W)]) / static_cast<double>(W);
+    miss_m += (then - now - 30.0 * velocity).norm();
+    floor_miss_m += (then - now - 30.0 * Eigen::Vector3d(velocity.x(), 0.0, velocity.z())).norm();
+  }
+  const double n = static_cast<double>(T - 30 - 12);
+  EXPECT_NEAR(s.body.at("constant_root_velocity").root_mm(30), 1e3 * miss_m / n, 1e-6);
+  EXPECT_NEAR(s.body.at("floor_root_velocity").root_mm(30), 1e3 * floor_miss_m / n, 1e-6);
+  // Holding the height misses the climb: 5 cm over 0.5 s.
+  EXPECT_GT(s.body.at("floor_root_velocity").root_mm(30), s.body.at("constant_root_velocity").root_mm(30) + 20.0);
 }
 
 TEST(Evaluation, SegmentsArePlayedBackToBackAndPooled) {

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <iterator>
 #include <memory>
 #include <nlohmann/json.hpp>
 
@@ -81,7 +82,6 @@ nlohmann::ordered_json body_json(const BodyTable& t, const std::vector<int>& ste
   return j;
 }
 
-const char* const kBodyPredictors[] = {"model", "zero_velocity", "constant_velocity", "constant_root_velocity"};
 
 nlohmann::ordered_json segment_json(const SegmentResult& s, const std::vector<int>& steps, const Model& model) {
   const std::vector<std::string>& channels = model.channels;
@@ -135,18 +135,20 @@ void print_body(const EvalResult& r, const std::vector<int>& steps) {
   if (all.body.empty()) return;
   const int n = all.body.at("model").steps();
   fmt::print("3D, mm and degrees at {:.2f} s: global MPJPE over {} joints from {} down, root-relative over the {} below "
-             "it;\n  model [zero velocity | constant velocity 0.1 s | root at its 1 s mean velocity, pose rigid]\n",
+             "it;\n  model [zero velocity | constant velocity 0.1 s | root at its 1 s mean velocity, pose rigid | the same, "
+             "height held]\n",
              r.horizon_s, all.body_joints.size(), all.body_joints.front(), all.body_joints.size() - 1);
-  fmt::print("  {:<10} {:>30} {:>30} {:>30} {:>26} {:>6}\n", "segment", "global MPJPE", "root-relative", "root",
+  fmt::print("  {:<10} {:>34} {:>34} {:>34} {:>30} {:>6}\n", "segment", "global MPJPE", "root-relative", "root",
              "heading", "cover");
   auto cells = [&](const SegmentResult& s, double (BodyTable::*f)(int) const, int k, const char* format) {
     std::string out = fmt::format(fmt::runtime(format), (s.body.at("model").*f)(k)) + " [";
-    for (size_t i = 1; i < 4; ++i)
-      out += fmt::format(fmt::runtime(format), (s.body.at(kBodyPredictors[i]).*f)(k)) + (i < 3 ? "|" : "]");
+    constexpr size_t n = std::size(kBodyPredictors);
+    for (size_t i = 1; i < n; ++i)
+      out += fmt::format(fmt::runtime(format), (s.body.at(kBodyPredictors[i]).*f)(k)) + (i + 1 < n ? "|" : "]");
     return out;
   };
   auto row = [&](const SegmentResult& s, int k, const std::string& label) {
-    fmt::print("  {:<10} {:>30} {:>30} {:>30} {:>26} {:>5.1f}%\n", label, cells(s, &BodyTable::global_mm, k, "{:.0f}"),
+    fmt::print("  {:<10} {:>34} {:>34} {:>34} {:>30} {:>5.1f}%\n", label, cells(s, &BodyTable::global_mm, k, "{:.0f}"),
                cells(s, &BodyTable::relative_mm, k, "{:.0f}"), cells(s, &BodyTable::root_mm, k, "{:.0f}"),
                cells(s, &BodyTable::heading_deg, k, "{:.1f}"), 100.0 * s.body.at("model").coverage());
   };

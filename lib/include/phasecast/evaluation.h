@@ -141,6 +141,17 @@ struct BodyGhost {
   Eigen::VectorXd sd_m;                 ///< 3P, at the horizon
 };
 
+/// SegmentResult::body's keys: the model, then the baselines on the same frames.
+///   zero_velocity           every joint held where it is
+///   constant_velocity       every joint and the heading at their rate over the last 0.1 s
+///   constant_root_velocity  the root at its mean velocity over the last 1 s (or as much
+///                           as there is), the pose held rigid, the heading held
+///   floor_root_velocity     the same, its velocity on the floor only: the height held.
+///                           A partial second's mean takes part of a bob, and a runner's
+///                           bob carried on for 0.5 s misses by more than holding it.
+inline constexpr const char* kBodyPredictors[] = {"model", "zero_velocity", "constant_velocity",
+                                                  "constant_root_velocity", "floor_root_velocity"};
+
 struct SegmentResult {
   std::string name;
   int frames = 0, scored = 0;
@@ -161,10 +172,7 @@ struct SegmentResult {
   std::map<std::string, PositionTable> mpjpe;
   int mpjpe_joints = 0;  ///< joints the MPJPE averages over
   /// With root poses (Segment::root_poses) and a model that gives positions (on-line
-  /// protocol): the 3D forecast against the truth, keys "model", "zero_velocity",
-  /// "constant_velocity" (every joint and the heading extrapolated from the last 0.1 s)
-  /// and "constant_root_velocity" (the root at its mean velocity over the last 1 s, the
-  /// pose held rigid, the heading held).
+  /// protocol): the 3D forecast against the truth, keyed by kBodyPredictors.
   std::map<std::string, BodyTable> body;
   std::vector<std::string> body_joints;  ///< the P joints, body root first
   std::vector<int> body_parents;         ///< each joint's parent among them (-1: the body root)
