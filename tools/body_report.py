@@ -38,7 +38,9 @@ def main():
         sys.exit(f"body_report: no 3D scores in {a.dir}")
     for motion, trials in sorted(groups.items()):
         mean = lambda p, m: sum(t[p][m][a.step] for t in trials) / len(trials)
-        print(f"{motion}s: {len(trials)} trials, {len(trials[0]['joints'])} joints, at {a.step} s (mean over trials)")
+        points = len(trials[0].get("scored_joints", trials[0]["joints"]))
+        print(f"{motion}s: {len(trials)} trials, {points} points of {len(trials[0]['joints'])} joints, at {a.step} s "
+              "(mean over trials)")
         print("  %-24s %14s %14s %10s %10s" % ("predictor", "global_mm", "relative_mm", "root_mm", "heading_deg"))
         for p in PREDICTORS:
             print("  %-24s %14.1f %14.1f %10.1f %10.2f" % ((p,) + tuple(mean(p, m) for m in METRICS)))

@@ -119,7 +119,7 @@ void pool_overall(EvalResult& result) {
     for (const auto& [k, v] : s.mpjpe) all.mpjpe[k].add(v);
     all.mpjpe_joints = s.mpjpe_joints;
     for (const auto& [k, v] : s.body) all.body[k].add(v);
-    if (!s.body_joints.empty()) all.body_joints = s.body_joints;
+    if (!s.body_joints.empty()) all.body_joints = s.body_joints, all.body_scored = s.body_scored;
     if (all.channel_sse.size() == 0) all.channel_sse = Eigen::VectorXd::Zero(s.channel_sse.size());
     if (s.channel_sse.size() == all.channel_sse.size()) all.channel_sse += s.channel_sse;  // (empty offline)
     all.covered += s.covered;

@@ -129,6 +129,8 @@ void BodyScorer::begin(const Segment& segment, SegmentResult& seg) {
   }
   for (const char* name : kBodyPredictors) seg.body[name].resize(steps_);
   seg.body_joints = body_->joint_names();
+  seg.body_scored.clear();
+  for (const int p : body_->distinct_joints()) seg.body_scored.push_back(body_->joint_names()[static_cast<size_t>(p)]);
   seg.body_up_axis = up_;
   seg.body_parents = body_->joint_parents();
   ghost_frames_.clear();
@@ -140,7 +142,8 @@ void BodyScorer::add(BodyTable& table, Eigen::Index t, int k, const Eigen::Ref<c
   const auto truth = truth_m_.col(t + k);
   double global = 0.0, relative = 0.0;
   const Eigen::Vector3d root_miss = guess_m.head<3>() - truth.head<3>();
-  for (int p = 0; p < joints_; ++p) {
+  const std::vector<int>& points = body_->distinct_joints();  // the body root first
+  for (const int p : points) {
     const Eigen::Vector3d miss = guess_m.segment<3>(3 * p) - truth.segment<3>(3 * p);
     global += miss.norm();
     if (p > 0) relative += (miss - root_miss).norm();
@@ -148,8 +151,9 @@ void BodyScorer::add(BodyTable& table, Eigen::Index t, int k, const Eigen::Ref<c
     for (int a = 0; a < 3; ++a) table.covered += std::abs(miss(a)) <= 2.0 * sd_m[3 * p + a] ? 1 : 0;
     table.counted += 3;
   }
-  table.global_m(k - 1) += global / joints_;
-  table.relative_m(k - 1) += joints_ > 1 ? relative / (joints_ - 1) : 0.0;
+  const auto n = static_cast<double>(points.size());
+  table.global_m(k - 1) += global / n;
+  table.relative_m(k - 1) += n > 1 ? relative / (n - 1) : 0.0;
   table.root_m(k - 1) += root_miss.norm();
   table.heading_rad(k - 1) += std::abs(std::remainder(heading_rad - heading_rad_(t + k), 2.0 * std::numbers::pi));
   table.count(k - 1) += 1;

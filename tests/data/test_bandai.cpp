@@ -247,7 +247,7 @@ TEST(BandaiData, LeaveOneStyleOutBeatsZeroVelocityOnEveryStyleItNeverSaw) {
     std::cout << motion << "s in 3D: global MPJPE " << s.global_mm / scored[motion] << " mm vs the best simple baseline's "
               << s.best_baseline_mm / scored[motion] << ", " << s.global_mm / s.best_baseline_mm << "x\n";
     EXPECT_GE(s.zero_deg / s.rmse_deg, 2.5) << motion << "s: the mean 0.5 s error is not 2.5x below zero velocity";
-    // The target, 0.5x on each (measured: 0.38x on walks, 0.44x on runs).
+    // The target, 0.5x on each (measured: 0.41x on walks, 0.47x on runs).
     EXPECT_LT(s.global_mm / s.best_baseline_mm, 0.5) << motion << "s: global MPJPE";
     EXPECT_GE(scored.at(motion), motion == "walk" ? 29 : 14) << motion << "s: more than one take skipped";
   }

@@ -404,9 +404,9 @@ TEST(ToolsData, APlannerScoringTheReplayedPositionsOverTheWireGetsEvalsFigure) {
     body.place(truth.frames.row(static_cast<Eigen::Index>(i + N)).transpose(),
                root_pose_row(truth.root_poses, static_cast<Eigen::Index>(i + N)), placed);
     double joints_m = 0.0;
-    for (int j = 0; j < P; ++j)
+    for (const int j : body.distinct_joints())  // eval's points, each counted once
       joints_m += (Eigen::Vector3f(&fc[i].position[3 * ((N - 1) * P + j)]).cast<double>() - placed.col(j)).norm();
-    sum_m += joints_m / P, count += 1;
+    sum_m += joints_m / static_cast<double>(body.distinct_joints().size()), count += 1;
   }
   const double wire_mm = 1e3 * sum_m / count;
   ASSERT_EQ(run({PHASECAST_CLI, "eval", "--model", kDefaultModel.string(), "--json", (dir / "eval.json").string(),

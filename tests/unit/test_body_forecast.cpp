@@ -290,6 +290,40 @@ TEST(BodyForecast, AModelOrSkeletonThatCannotGivePositionsIsNamed) {
   }
 }
 
+TEST(BodyForecast, AJointWhereItsParentOrASiblingAlwaysIsIsOnePoint) {
+  // As in an ASF skeleton: a hip joint starting at the root, two collar bones and a neck
+  // starting where the chest ends; a slider at the root's place that a channel moves.
+  Skeleton s;
+  s.name = "collared";
+  test::add_joint(s, "root", -1, Eigen::Vector3d::Zero(), {"tx", "ty", "tz", "ry", "rz"});
+  test::add_joint(s, "hipjoint", 0, Eigen::Vector3d::Zero(), {});
+  test::add_joint(s, "hip", 1, {0, -0.1, 0.1}, {"rz", "rx"});
+  test::add_joint(s, "hip_end", 2, {0, -0.9, 0}, {});
+  test::add_joint(s, "chest", 0, {0, 0.3, 0}, {});
+  test::add_joint(s, "neck", 4, {0, 0.2, 0}, {"rx"});
+  test::add_joint(s, "lcollar", 4, {0, 0.2, 0}, {"rz"});
+  test::add_joint(s, "arm", 6, {0.2, 0, 0}, {});  // lcollar's end: its own point
+  test::add_joint(s, "rcollar", 4, {0, 0.2, 0}, {"rz"});
+  test::add_joint(s, "slider", 0, Eigen::Vector3d::Zero(), {"tx"});
+  Model m = walker_model();
+  m.channels = {"hip.rz", "hip.rx", "neck.rx", "lcollar.rz", "rcollar.rz", "slider.tx"};
+  m.skeleton = std::make_shared<const Skeleton>(test::finished(s));
+  BodyForecaster body(m);
+  std::vector<std::string> points;
+  for (const int p : body.distinct_joints()) points.push_back(body.joint_names()[static_cast<size_t>(p)]);
+  EXPECT_EQ(points, (std::vector<std::string>{"root", "hip", "hip_end", "chest", "neck", "arm", "slider"}));
+  // Whatever the angles, each joint left out is placed where a counted one is.
+  Eigen::VectorXd angles(6);
+  angles << 20.0, -35.0, 10.0, 40.0, -25.0, 0.0;
+  Eigen::Matrix3Xd placed;
+  body.place(angles, RootPose{}, placed);
+  const auto at = [&](int p) { return placed.col(p); };
+  EXPECT_LT((at(1) - at(0)).norm(), 1e-12) << "the hip joint at the root";
+  EXPECT_LT((at(6) - at(5)).norm(), 1e-6) << "the collars where the neck starts";
+  EXPECT_LT((at(8) - at(5)).norm(), 1e-6);
+  EXPECT_GT((at(7) - at(5)).norm(), 0.1) << "the arm, where the collar turned it";
+}
+
 TEST(BodyForecast, StepsOfAnotherCountThanTheRootsAreRefused) {
   const Model model = walker_model();
   BodyForecaster body(model);

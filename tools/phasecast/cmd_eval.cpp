@@ -103,6 +103,7 @@ nlohmann::ordered_json segment_json(const SegmentResult& s, const std::vector<in
   if (s.style) j["style"] = style_json(s, model);
   if (!s.body.empty()) {
     j["body"]["joints"] = s.body_joints;
+    j["body"]["scored_joints"] = s.body_scored;
     for (const char* name : kBodyPredictors) j["body"][name] = body_json(s.body.at(name), steps);
   }
   for (const auto& [name, table] : s.bounds)
@@ -134,10 +135,11 @@ void print_body(const EvalResult& r, const std::vector<int>& steps) {
   const SegmentResult& all = r.overall;
   if (all.body.empty()) return;
   const int n = all.body.at("model").steps();
-  fmt::print("3D, mm and degrees at {:.2f} s: global MPJPE over {} joints from {} down, root-relative over the {} below "
-             "it;\n  model [zero velocity | constant velocity 0.1 s | root at its 1 s mean velocity, pose rigid | the same, "
+  fmt::print("3D, mm and degrees at {:.2f} s: global MPJPE over the {} points of the {} joints from {} down (a joint "
+             "where its parent or a sibling is counted once), root-relative over the {} below it;\n"
+             "  model [zero velocity | constant velocity 0.1 s | root at its 1 s mean velocity, pose rigid | the same, "
              "height held]\n",
-             r.horizon_s, all.body_joints.size(), all.body_joints.front(), all.body_joints.size() - 1);
+             r.horizon_s, all.body_scored.size(), all.body_joints.size(), all.body_joints.front(), all.body_scored.size() - 1);
   fmt::print("  {:<10} {:>34} {:>34} {:>34} {:>30} {:>6}\n", "segment", "global MPJPE", "root-relative", "root",
              "heading", "cover");
   auto cells = [&](const SegmentResult& s, double (BodyTable::*f)(int) const, int k, const char* format) {

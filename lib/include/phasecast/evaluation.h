@@ -175,6 +175,8 @@ struct SegmentResult {
   /// protocol): the 3D forecast against the truth, keyed by kBodyPredictors.
   std::map<std::string, BodyTable> body;
   std::vector<std::string> body_joints;  ///< the P joints, body root first
+  /// The joints the MPJPE and the coverage count, each point once (BodyForecaster::distinct_joints).
+  std::vector<std::string> body_scored;
   std::vector<int> body_parents;         ///< each joint's parent among them (-1: the body root)
   int body_up_axis = 1;                  ///< the world's up axis (0 x, 1 y, 2 z)
   RootTrace root_trace;                  ///< with keep_series and `body`
