@@ -203,8 +203,9 @@ void BodyScorer::score_baselines(SegmentResult& seg, Eigen::Index t) {
   const double turn = w > 0 ? (heading_rad_(t) - heading_rad_(t - w)) / static_cast<double>(w) : 0.0;
   // Constant root velocity: the body root's mean velocity over the last second, and the
   // same on the floor alone.
-  const Eigen::Vector3d drift = W > 0 ? Eigen::Vector3d((now.head<3>() - truth_m_.col(t - W).head<3>()) / static_cast<double>(W))
-                                      : Eigen::Vector3d::Zero();
+  const Eigen::Vector3d drift =
+      W > 0 ? Eigen::Vector3d((now.head<3>() - truth_m_.col(t - W).head<3>()) / static_cast<double>(W))
+            : Eigen::Vector3d::Zero();
   Eigen::Vector3d floor_drift = drift;
   floor_drift(up_) = 0.0;
   const auto rigid = [&](const char* name, int k, const Eigen::Vector3d& velocity) {

@@ -394,7 +394,8 @@ TEST(CmuForecast3D, UnseenPeoplesBodiesAreForecastInMetresWithAnHonestStd) {
     for (const auto& [name, table] : r.overall.body)
       std::printf("%s %s: global %.0f mm, root-relative %.0f mm, root %.0f mm, heading %.1f deg\n", clip.name.c_str(),
                   name.c_str(), table.global_mm(30), table.relative_mm(30), table.root_mm(30), table.heading_deg(30));
-    const BodyTable &m = r.overall.body.at("model"), &rigid = r.overall.body.at("floor_root_velocity");  // the stronger rigid baseline
+    // Against the stronger of the two rigid baselines: the height held.
+    const BodyTable &m = r.overall.body.at("model"), &rigid = r.overall.body.at("floor_root_velocity");
     EXPECT_LT(m.global_mm(30), rigid.global_mm(30)) << clip.name << " (measured: 0.21-0.49x)";
     EXPECT_LT(m.relative_mm(30), 0.35 * r.overall.body.at("zero_velocity").relative_mm(30)) << clip.name;
     model_mm += m.global_mm(30);

@@ -139,7 +139,8 @@ void print_body(const EvalResult& r, const std::vector<int>& steps) {
              "where its parent or a sibling is counted once), root-relative over the {} below it;\n"
              "  model [zero velocity | constant velocity 0.1 s | root at its 1 s mean velocity, pose rigid | the same, "
              "height held]\n",
-             r.horizon_s, all.body_scored.size(), all.body_joints.size(), all.body_joints.front(), all.body_scored.size() - 1);
+             r.horizon_s, all.body_scored.size(), all.body_joints.size(), all.body_joints.front(),
+             all.body_scored.size() - 1);
   fmt::print("  {:<10} {:>34} {:>34} {:>34} {:>30} {:>6}\n", "segment", "global MPJPE", "root-relative", "root",
              "heading", "cover");
   auto cells = [&](const SegmentResult& s, double (BodyTable::*f)(int) const, int k, const char* format) {
