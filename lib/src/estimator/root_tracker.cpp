@@ -63,6 +63,11 @@ RootTracker::RootTracker(std::shared_ptr<const Model> model, const RootTrackerCo
     throw Error(fmt::format("RootTracker: offset_time_s, hindcast_s and max_gap_s must be > 0, got {}, {} and {}",
                             cfg_.offset_time_s, cfg_.hindcast_s, cfg_.max_gap_s));
   for (int b = 0; b < RootModel::kBases; ++b) base_means_.row(b) = root_.bases[static_cast<size_t>(b)].colwise().mean();
+  for (const TrainingStyle& trial : model_->training) {
+    swing_omega_lo_ = std::min(swing_omega_lo_, 2.0 * std::numbers::pi / trial.period_s);
+    swing_omega_hi_ = std::max(swing_omega_hi_, 2.0 * std::numbers::pi / trial.period_s);
+  }
+  if (swing_omega_lo_ > swing_omega_hi_) swing_omega_lo_ = 0.0, swing_omega_hi_ = std::numeric_limits<double>::infinity();
   // The prior of (6): the model's swing power over the cycle at the training's mean cadence.
   swing_power_.setZero(kRootMotionChannels);
   const int C = root_.phases();
@@ -94,6 +99,9 @@ Eigen::Matrix<double, kRootMotionChannels, 1> RootTracker::mean_at(double omega)
 }
 
 void RootTracker::swing(double phi, double omega, Eigen::Ref<Eigen::VectorXd> out) const {
+  // r is quadratic in the cadence, fitted over the training's: beyond their range it is
+  // extrapolated, and a run's bob at a cadence above every run trained on doubled.
+  omega = std::clamp(omega, swing_omega_lo_, swing_omega_hi_);
   root_.mean(phi, omega, out);
   out -= mean_at(omega);
 }

@@ -153,6 +153,24 @@ TEST(RootTracker, APersonWhoSwaysTwiceAsMuchAsTheModelIsForecastSo) {
   EXPECT_LT(f.position_sd_m(29), 0.01) << "a steady walk is known to within a centimetre";
 }
 
+TEST(RootTracker, TheModelsSwingIsNotExtrapolatedBeyondTheCadencesItWasTrainedOn) {
+  // A bob of 2 cm at 6 rad/s that grows with the cadence squared (r is quadratic in it),
+  // trained on trials at 5 and 7 rad/s.
+  auto m = std::make_shared<Model>(*swaying_model());
+  RootModel& r = *m->root_motion;
+  for (int c = 0; c < 32; ++c) r.bases[2](c, 3) = 0.02 / 36.0 * std::cos(2.0 * 2.0 * kPi * c / 32);
+  for (const double omega : {5.0, 7.0}) m->training.push_back({.trial = "t", .period_s = 2.0 * kPi / omega});
+  const RootTracker tracker(m, RootTrackerConfig{});
+  const auto bob_m = [&](double omega) {  // half the height's range over a cycle, without a pose
+    RootForecast f;
+    tracker.forecast(0.0, omega, 90, 1.0 / kRateHz, f);
+    return 0.5 * (f.position_m.row(1).maxCoeff() - f.position_m.row(1).minCoeff());
+  };
+  EXPECT_NEAR(bob_m(6.0), 0.02, 1e-3) << "inside the trained cadences";
+  EXPECT_NEAR(bob_m(10.0), 0.02 * 49.0 / 36.0, 1e-3) << "at 10 rad/s, the bob at 7 (extrapolated: 5.6 cm)";
+  EXPECT_NEAR(bob_m(3.0), 0.02 * 25.0 / 36.0, 1e-3) << "at 3 rad/s, the bob at 5";
+}
+
 /// The hand-made walker whose pelvis swings in yaw: 60 cos(phi) deg/s, 10 deg either way at
 /// the cadence (root_walker_model's other channels), over 32 phases.
 std::shared_ptr<const Model> yawing_model() {

@@ -23,7 +23,8 @@
 ///   (3) means      of height, pitch and roll less the model's swing,
 ///                  m <- m + max(a, 1/n) (c_t - s(phi_t, omega_t) - m),  a = min(1, dt / tau),
 ///                  s = r - rbar(omega) the swing, rbar the model's mean over the cycle,
-///                  n the poses seen (the mean of the first ones)
+///                  omega within the training trials' cadences (r is quadratic in it:
+///                  beyond them, extrapolated), n the poses seen (the mean of the first ones)
 ///   (4) forecast   c_k = [V_f, V_l, Omega, m_h, m_p, m_r] + g . s(phi_t + omega k dt, omega);
 ///                  psi_k = psi_{k-1} + yaw_k dt (the pelvis, swinging) from
 ///                  psi_0 = A_t + rho sat(d_t) + (d_t - sat(d_t)): A_t the heading's time
@@ -70,6 +71,7 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -161,7 +163,8 @@ class RootTracker {
   const Sample& latest() const { return sample(0); }
   /// The newest sample at or before t_s (the oldest when none is): its index back.
   int back_to(double t_s) const;
-  /// The model's swing s(phi, omega) = r(phi, omega) - rbar(omega) into `out`.
+  /// The model's swing s(phi, omega) = r(phi, omega) - rbar(omega) into `out`, at omega
+  /// within the training trials' cadences.
   void swing(double phi, double omega, Eigen::Ref<Eigen::VectorXd> out) const;
   /// rbar(omega): the model's mean of each root-motion channel at cadence omega.
   Eigen::Matrix<double, kRootMotionChannels, 1> mean_at(double omega) const;
@@ -171,6 +174,9 @@ class RootTracker {
   const int up_, floor_a_, floor_b_;  // the up axis, and the floor's two (root_motion.h (2))
   RootTrackerConfig cfg_;
   Eigen::Matrix<double, RootModel::kBases, Eigen::Dynamic> base_means_;  // rbar's coefficients, kBases x 6
+  // The training trials' cadences (rad/s): the swing is read within them (a model that
+  // lists no trials, at any cadence).
+  double swing_omega_lo_ = std::numeric_limits<double>::infinity(), swing_omega_hi_ = 0.0;
   std::vector<Sample> ring_;
   int head_ = 0, count_ = 0;
   long seen_ = 0, hindcasts_ = 0;  // n of (3) and of (5)
