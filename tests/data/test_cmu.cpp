@@ -396,7 +396,7 @@ TEST(CmuForecast3D, UnseenPeoplesBodiesAreForecastInMetresWithAnHonestStd) {
                   name.c_str(), table.global_mm(30), table.relative_mm(30), table.root_mm(30), table.heading_deg(30));
     // Against the stronger of the two rigid baselines: the height held.
     const BodyTable &m = r.overall.body.at("model"), &rigid = r.overall.body.at("floor_root_velocity");
-    EXPECT_LT(m.global_mm(30), rigid.global_mm(30)) << clip.name << " (measured: 0.21-0.49x)";
+    EXPECT_LT(m.global_mm(30), rigid.global_mm(30)) << clip.name << " (measured: 0.21-0.50x)";
     EXPECT_LT(m.relative_mm(30), 0.35 * r.overall.body.at("zero_velocity").relative_mm(30)) << clip.name;
     model_mm += m.global_mm(30);
     rigid_mm += rigid.global_mm(30);
@@ -404,7 +404,7 @@ TEST(CmuForecast3D, UnseenPeoplesBodiesAreForecastInMetresWithAnHonestStd) {
   }
   std::printf("+-2 std covers %.1f %% of the joints' coordinates; global MPJPE %.2fx the rigid pose's\n",
               100 * all.coverage(), model_mm / rigid_mm);
-  EXPECT_LT(model_mm / rigid_mm, 0.45) << "mean over trials (measured: 0.38)";
+  EXPECT_LT(model_mm / rigid_mm, 0.45) << "mean over trials (measured: 0.37)";
   EXPECT_GT(all.coverage(), 0.90);
   EXPECT_LT(all.coverage(), 0.99);
 }
