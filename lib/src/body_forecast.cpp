@@ -32,7 +32,6 @@ constexpr double kMaxTiltDeg = 45.0;
 constexpr int kPitch = 4, kRoll = 5;  // root_motion_channels() order
 constexpr double kMaxAxisChangeDeg = 0.5;  // between a joint's axes on two skeletons of one convention
 constexpr int kMoments = 6;            // per world axis, (4)'s 3 x 3 symmetric moments
-constexpr double kSamePointM = 1e-9;   // offsets this close are one point written twice
 
 /// The skeleton the angles are placed on: the model's, or `given` with the model's
 /// reference rotations on the joints of the same name (the angles are measured from them,
@@ -62,24 +61,6 @@ std::shared_ptr<const Skeleton> skeleton_of(const Model& model, std::shared_ptr<
 bool in_model_root_chain(const Model& model, const std::string& name) {
   const int c = model.skeleton->find_channel(name);
   return c >= 0 && model.skeleton->channels[static_cast<size_t>(c)].joint <= model.root_motion->frame.joint;
-}
-
-/// Whether joint j of `s` is placed at a point its parent or an earlier sibling already
-/// is, whatever the angles: no translation channel, and a zero offset or a sibling's.
-bool coincides(const Skeleton& s, int j, int first) {
-  const SkeletonJoint& joint = s.joints[static_cast<size_t>(j)];
-  const auto translated = [](const SkeletonJoint& k) {
-    return std::any_of(k.translation_channel.begin(), k.translation_channel.end(), [](int c) { return c >= 0; });
-  };
-  if (j == first || translated(joint)) return false;
-  if (joint.offset_m.norm() <= kSamePointM) return true;
-  for (int k = first + 1; k < j; ++k) {
-    const SkeletonJoint& sibling = s.joints[static_cast<size_t>(k)];
-    if (sibling.parent == joint.parent && !translated(sibling) &&
-        (sibling.offset_m - joint.offset_m).norm() <= kSamePointM)
-      return true;
-  }
-  return false;
 }
 
 /// sin and cos of every lane: SLEEF's vector sincos (3.5 ULP, the CPU's best SSE / AVX2 build
@@ -170,7 +151,7 @@ BodyForecaster::BodyForecaster(const Model& model, std::shared_ptr<const Skeleto
   const Skeleton& s = *skeleton_;
   frame_.joint = body_root_joint(s);
   for (int j = frame_.joint; j < s.joints[static_cast<size_t>(frame_.joint)].subtree_end; ++j) {
-    if (!coincides(s, j, frame_.joint)) distinct_.push_back(static_cast<int>(names_.size()));
+    if (!repeats_a_point(s, j, frame_.joint)) distinct_.push_back(static_cast<int>(names_.size()));
     names_.push_back(s.joints[static_cast<size_t>(j)].name);
   }
   compile(model);

@@ -13,7 +13,8 @@
 namespace phasecast {
 
 /// Forward kinematics of a model's channel values on its skeleton, for MPJPE: the other
-/// channels at their rest values, and the joints the model's channels move.
+/// channels at their rest values, and the joints the model's channels move, each point
+/// once (repeats_a_point).
 class PoseScorer {
  public:
   explicit PoseScorer(const Model& model) : skeleton_(model.skeleton) {
@@ -26,12 +27,14 @@ class PoseScorer {
       column_.push_back(c);
       moved_by[static_cast<size_t>(s.channels[static_cast<size_t>(c)].joint)] = 1;
     }
-    for (int j = 0; j < s.joint_count(); ++j)  // moved: below a joint with a model channel
+    for (int j = 0; j < s.joint_count(); ++j) {  // moved: below a joint with a model channel
+      if (repeats_a_point(s, j)) continue;          // each point once
       for (int p = s.joints[static_cast<size_t>(j)].parent; p >= 0; p = s.joints[static_cast<size_t>(p)].parent)
         if (moved_by[static_cast<size_t>(p)]) {
           joints_.push_back(j);
           break;
         }
+    }
     truth_.resize(s);
     guess_.resize(s);
   }

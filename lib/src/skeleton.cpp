@@ -109,6 +109,22 @@ void Skeleton::validate() const {
     throw Error(fmt::format("{}: rest values must be {} finite numbers, got {}", name, channel_count(), rest_values.size()));
 }
 
+bool repeats_a_point(const Skeleton& s, int joint, int first) {
+  constexpr double kSamePointM = 1e-9;  // offsets this close are one point written twice
+  const auto translated = [](const SkeletonJoint& j) {
+    return std::any_of(j.translation_channel.begin(), j.translation_channel.end(), [](int c) { return c >= 0; });
+  };
+  const SkeletonJoint& j = s.joints[static_cast<size_t>(joint)];
+  if (joint == first || translated(j)) return false;
+  if (j.offset_m.norm() <= kSamePointM) return true;
+  for (int k = first + 1; k < joint; ++k) {
+    const SkeletonJoint& sibling = s.joints[static_cast<size_t>(k)];
+    if (sibling.parent == j.parent && !translated(sibling) && (sibling.offset_m - j.offset_m).norm() <= kSamePointM)
+      return true;
+  }
+  return false;
+}
+
 void finish_skeleton(Skeleton& s) {
   for (int j = s.joint_count() - 1; j >= 0; --j) {
     SkeletonJoint& joint = s.joints[static_cast<size_t>(j)];

@@ -353,7 +353,7 @@ TEST(BandaiData, TheCliTrainsOnBvhAtItsRateAndEvaluatesWithMpjpeSkippingShortTak
   EXPECT_EQ(j["skipped"][0]["file"], "dataset-1_walk_normal_002");
   EXPECT_NE(j["skipped"][0]["why"].get<std::string>().find("shorter than a cycle"), std::string::npos);
   const auto& o = j["overall"];
-  EXPECT_EQ(o["mpjpe_joints"], 22);
+  EXPECT_EQ(o["mpjpe_joints"], 17) << "22 joints the channels move, 5 of them end sites on their joints";
   EXPECT_LT(o["mpjpe_mm"]["model"]["0.5"].get<double>(), o["mpjpe_mm"]["zero_velocity"]["0.5"].get<double>());
   EXPECT_LT(o["rmse_deg"]["0.5"].get<double>(), o["baselines"]["zero_velocity"]["rmse_deg"]["0.5"].get<double>());
   const auto& style = j["segments"][0]["style"];

@@ -115,7 +115,7 @@ nlohmann::ordered_json segment_json(const SegmentResult& s, const std::vector<in
 /// MPJPE (mm) of the model and of zero velocity, by forward kinematics of the model's skeleton.
 void print_mpjpe(const EvalResult& r, const std::vector<int>& steps) {
   if (r.overall.mpjpe.empty()) return;
-  fmt::print("MPJPE in mm over the {} joints the model's channels move (root-relative), model [zero velocity]\n",
+  fmt::print("MPJPE in mm over the {} points the model's channels move (root-relative), model [zero velocity]\n",
              r.overall.mpjpe_joints);
   fmt::print("  {:<10} {:>15} {:>15} {:>15} {:>15}\n", "segment", "0.1 s", "0.2 s", "0.4 s", "0.5 s");
   auto row = [&](const SegmentResult& s) {

@@ -82,11 +82,9 @@ class BodyForecaster {
   const std::vector<std::string>& joint_names() const { return names_; }
   /// Each joint's parent among joint_names() (-1 for the first, the body root): the bones to draw.
   std::vector<int> joint_parents() const;
-  /// The joints that are points of their own, indices into joint_names() in order: not
-  /// where the parent is (a zero offset) nor where an earlier sibling is (the same offset
-  /// from the same parent), neither moved by a translation channel. An ASF hip joint starts
-  /// at the root, its clavicles and lower neck at one point: 31 of the CMU skeleton's 38
-  /// joints, and an MPJPE counts each point once (docs/algorithm.md section 12).
+  /// The joints that are points of their own (not repeats_a_point, skeleton.h), indices
+  /// into joint_names() in order: 31 of the CMU skeleton's 38 joints. An MPJPE counts each
+  /// point once (docs/algorithm.md section 12).
   const std::vector<int>& distinct_joints() const { return distinct_; }
   const Skeleton& skeleton() const { return *skeleton_; }
   const RootFrame& root_frame() const { return frame_; }  ///< the model's axes on this skeleton's body root

@@ -80,6 +80,13 @@ struct Skeleton {
 /// rest_values from the offsets. Builders call it last.
 void finish_skeleton(Skeleton& skeleton);
 
+/// Whether `joint` is always placed where its parent or an earlier sibling (among the
+/// joints from `first` on) is, whatever the channel values: it has no translation channel,
+/// and a zero offset or the sibling's. ASF's hip joints start at the root and its clavicles
+/// where the lower neck does; a BVH end site often sits on its joint. An MPJPE counts such
+/// a point once.
+bool repeats_a_point(const Skeleton& skeleton, int joint, int first = 0);
+
 /// Where every joint is for one frame. Sized once for a skeleton; forward_kinematics then
 /// fills it without allocating.
 struct SkeletonPose {
