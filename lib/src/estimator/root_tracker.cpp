@@ -63,11 +63,8 @@ RootTracker::RootTracker(std::shared_ptr<const Model> model, const RootTrackerCo
     throw Error(fmt::format("RootTracker: offset_time_s, hindcast_s and max_gap_s must be > 0, got {}, {} and {}",
                             cfg_.offset_time_s, cfg_.hindcast_s, cfg_.max_gap_s));
   for (int b = 0; b < RootModel::kBases; ++b) base_means_.row(b) = root_.bases[static_cast<size_t>(b)].colwise().mean();
-  for (const TrainingStyle& trial : model_->training) {
-    swing_omega_lo_ = std::min(swing_omega_lo_, 2.0 * std::numbers::pi / trial.period_s);
-    swing_omega_hi_ = std::max(swing_omega_hi_, 2.0 * std::numbers::pi / trial.period_s);
-  }
-  if (swing_omega_lo_ > swing_omega_hi_) swing_omega_lo_ = 0.0, swing_omega_hi_ = std::numeric_limits<double>::infinity();
+  if (model_->omega_min > 0.0 && model_->omega_min <= model_->omega_max)  // the training trials' (a model file's always)
+    swing_omega_lo_ = model_->omega_min, swing_omega_hi_ = model_->omega_max;
   // The prior of (6): the model's swing power over the cycle at the training's mean cadence.
   swing_power_.setZero(kRootMotionChannels);
   const int C = root_.phases();

@@ -159,7 +159,7 @@ TEST(RootTracker, TheModelsSwingIsNotExtrapolatedBeyondTheCadencesItWasTrainedOn
   auto m = std::make_shared<Model>(*swaying_model());
   RootModel& r = *m->root_motion;
   for (int c = 0; c < 32; ++c) r.bases[2](c, 3) = 0.02 / 36.0 * std::cos(2.0 * 2.0 * kPi * c / 32);
-  for (const double omega : {5.0, 7.0}) m->training.push_back({.trial = "t", .period_s = 2.0 * kPi / omega});
+  m->omega_min = 5.0, m->omega_max = 7.0;
   const RootTracker tracker(m, RootTrackerConfig{});
   const auto bob_m = [&](double omega) {  // half the height's range over a cycle, without a pose
     RootForecast f;

@@ -174,9 +174,9 @@ class RootTracker {
   const int up_, floor_a_, floor_b_;  // the up axis, and the floor's two (root_motion.h (2))
   RootTrackerConfig cfg_;
   Eigen::Matrix<double, RootModel::kBases, Eigen::Dynamic> base_means_;  // rbar's coefficients, kBases x 6
-  // The training trials' cadences (rad/s): the swing is read within them (a model that
-  // lists no trials, at any cadence).
-  double swing_omega_lo_ = std::numeric_limits<double>::infinity(), swing_omega_hi_ = 0.0;
+  // The training trials' cadences, Model::omega_min .. omega_max (rad/s): the swing is read
+  // within them (a model that states none, at any cadence).
+  double swing_omega_lo_ = 0.0, swing_omega_hi_ = std::numeric_limits<double>::infinity();
   std::vector<Sample> ring_;
   int head_ = 0, count_ = 0;
   long seen_ = 0, hindcasts_ = 0;  // n of (3) and of (5)
