@@ -2,6 +2,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -35,6 +36,20 @@ inline Skeleton finished(Skeleton s) {
   finish_skeleton(s);
   s.validate();
   return s;
+}
+
+/// The skeleton of synthetic.h's clips: a root with six channels and two legs of two
+/// bones, bone0 .. bone3, each turned by rx, ry and rz (make_clip's joint channels).
+inline std::shared_ptr<const Skeleton> synthetic_skeleton() {
+  Skeleton sk;
+  sk.name = "synthetic";
+  add_joint(sk, "root", -1, Eigen::Vector3d::Zero(), {"tx", "ty", "tz", "rx", "ry", "rz"});
+  for (int b = 0; b < 4; ++b) {
+    std::string name = "bone";  // not "bone" + to_string: GCC 12 warns of a false overlap (-Wrestrict)
+    name += std::to_string(b);
+    add_joint(sk, name, b % 2 == 0 ? 0 : b, {0, -0.2, 0}, {"rx", "ry", "rz"});
+  }
+  return std::make_shared<const Skeleton>(finished(sk));
 }
 
 }  // namespace phasecast::test

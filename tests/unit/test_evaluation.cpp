@@ -75,12 +75,7 @@ TEST(Evaluation, ScoresTheRightFramesAndComputesTheBaselinesExactly) {
 /// does not matter here, only that the 3D forecast is scored.
 std::shared_ptr<const Model> synthetic_model_on_a_skeleton() {
   auto m = std::make_shared<Model>(*test::synthetic_model());
-  Skeleton sk;
-  sk.name = "synthetic";
-  test::add_joint(sk, "root", -1, Eigen::Vector3d::Zero(), {"tx", "ty", "tz", "rx", "ry", "rz"});
-  for (int b = 0; b < 4; ++b)
-    test::add_joint(sk, "bone" + std::to_string(b), b % 2 == 0 ? 0 : b, {0, -0.2, 0}, {"rx", "ry", "rz"});
-  m->skeleton = std::make_shared<const Skeleton>(test::finished(sk));
+  m->skeleton = test::synthetic_skeleton();
   RootModel r;
   const Eigen::MatrixXd zero = Eigen::MatrixXd::Zero(m->phases, kRootMotionChannels);
   Eigen::MatrixXd shared = zero;

@@ -129,15 +129,7 @@ struct RootTruth {
 };
 
 std::vector<MotionClip> walking_trials(double heading_rad) {
-  Skeleton sk;
-  sk.name = "synthetic";
-  test::add_joint(sk, "root", -1, Eigen::Vector3d::Zero(), {"tx", "ty", "tz", "rx", "ry", "rz"});
-  for (int b = 0; b < 4; ++b) {
-    std::string name = "bone";  // not "bone" + to_string: GCC 12 warns of a false overlap (-Wrestrict)
-    name += std::to_string(b);
-    test::add_joint(sk, name, b % 2 == 0 ? 0 : b, {0, -0.2, 0}, {"rx", "ry", "rz"});  // two legs of two bones
-  }
-  auto skeleton = std::make_shared<const Skeleton>(test::finished(sk));
+  const auto skeleton = test::synthetic_skeleton();
   std::vector<MotionClip> clips = synthetic_trials(0.3);
   for (size_t s = 0; s < clips.size(); ++s) {
     MotionClip& c = clips[s];
